@@ -1,0 +1,28 @@
+# The two commands a user needs: `make run` and `make test`. Both build .venv from scratch.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test bench figures clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/python launch_fad.py --scenario paper --duration 10
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python bench/run_all.py
+
+figures: $(STAMP)
+	$(BIN)/fad-analysis figures --out figures
+
+clean:
+	rm -rf $(VENV) .pytest_cache

@@ -1,0 +1,350 @@
+"""`fad-analysis`: the stability analysis of the human-FAD loop from the command line.
+
+Every subcommand takes `--set KEY=VALUE` (the paper's symbols) and `--params FILE`; the
+defaults are the paper's values. `--json` prints one JSON document and nothing else.
+Bad input exits with code 2 and one line on stderr naming the problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from fad_msgs_py.params import ParamError, resolve
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit code 2
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a parameter (repeatable)")
+    parser.add_argument("--params", action="append", default=[], metavar="FILE",
+                        help="YAML parameter file (flat, or a ROS params file)")
+    parser.add_argument("--json", action="store_true", help="print JSON only")
+
+
+def _delay(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"delay must be a finite number >= 0 (got {text})")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0 (got {text})")
+    return value
+
+
+def _progress(enabled: bool, label: str) -> Callable[[int, int], None] | None:
+    if not enabled:
+        return None
+
+    def report(done: int, total: int) -> None:
+        sys.stderr.write(f"\r{label}: {done}/{total}")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return report
+
+
+def _number(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+# --- subcommands: each returns (json document, plain report) ---------------------------------
+
+def cmd_routh(p, args):
+    from fad_analysis.characteristic import zero_delay_coefficients
+    from fad_analysis.routh import routh
+    result = routh(zero_delay_coefficients(p))
+    eig = np.roots(result.coefficients)
+    doc = {"stable": result.stable, "coefficients": result.coefficients,
+           "first_column": result.first_column,
+           "eigenvalue_check": bool(np.all(eig.real < 0)) == result.stable}
+    text = ["Zero delay, P(s) = " + " + ".join(
+        f"{c:.6g} s^{len(result.coefficients) - 1 - i}" for i, c in enumerate(result.coefficients)),
+        "Routh first column: " + ", ".join(f"{c:.6g}" for c in result.first_column),
+        f"Verdict: {'STABLE' if result.stable else 'UNSTABLE'} (roots: "
+        + ", ".join(f"{r:.4g}" for r in eig) + ")"]
+    return doc, "\n".join(text)
+
+
+def cmd_critical_delay(p, args):
+    from fad_analysis.equal_delay import equal_delay
+    result = equal_delay(p, max_delay=args.max_delay)
+    sweep, critical = result.sweep, result.critical
+    doc: dict[str, Any] = {
+        "stable_at_zero_delay": result.stable_at_zero_delay,
+        "d_c": _number(sweep.critical_delay),
+        "omega_c": critical.omega if critical else None,
+        "T": critical.T if critical else None,
+        "crossing_delays": [c.delay for c in sweep.crossings],
+        "crossings": [vars(c) for c in sweep.crossings],
+        "intervals": [{"from": a, "to": b, "unstable_roots": n} for a, b, n in sweep.intervals],
+        "rekasius": [{"T": r.T, "omega": r.omega, "real_omega": r.real_omega}
+                     for r in result.rekasius],
+    }
+    if not result.stable_at_zero_delay:
+        doc["message"] = "unstable at zero delay: d_c = 0"
+        text = "Unstable at zero delay (d_c = 0)."
+    elif critical is None:
+        doc["message"] = "no imaginary-axis crossing: stable for every equal delay"
+        text = "Stable for every equal delay d1 = d2 = d (no crossing): d_c does not exist."
+    else:
+        text = (f"Critical equal delay d_c = {critical.delay:.6g} s at w = {critical.omega:.6g} "
+                f"rad/s (Rekasius T = {critical.T:.6g})")
+    lines = [text]
+    for a, b, n in sweep.intervals:
+        lines.append(f"  {a:8.5f} s .. {b:8.5f} s : {n} unstable roots")
+    for r in result.rekasius:
+        lines.append(f"  Rekasius root T = {r.T:.6g}: "
+                     + (f"w = {r.omega:.6g} rad/s" if r.real_omega else "w imaginary (discarded)"))
+    return doc, "\n".join(lines)
+
+
+def cmd_roots(p, args):
+    from fad_analysis.spectrum import rightmost_roots
+    d1 = p["d1"] if args.d1 is None else args.d1
+    d2 = p["d2"] if args.d2 is None else args.d2
+    spec = rightmost_roots(p, d1, d2, count=args.count)
+    doc = {"d1": d1, "d2": d2, "stable": spec.stable,
+           "spectral_abscissa": spec.spectral_abscissa,
+           "unstable_roots": spec.unstable_count(),
+           "rightmost": [{"re": float(r.real), "im": float(r.imag)} for r in spec.roots]}
+    lines = [f"Rightmost roots at d1 = {d1:g} s, d2 = {d2:g} s:"]
+    lines += [f"  {r.real:+.6f} {'+-' if r.imag else '  '} {abs(r.imag):.6f}j"
+              for r in spec.roots]
+    lines.append(f"Spectral abscissa {spec.spectral_abscissa:+.6f} 1/s: "
+                 f"{'STABLE' if spec.stable else 'UNSTABLE'}")
+    return doc, "\n".join(lines)
+
+
+def cmd_sampled(p, args):
+    from fad_analysis import sampled
+    from fad_analysis.spectrum import rightmost_roots
+    rate = p["rate"] if args.rate is None else args.rate
+    d1 = p["d1"] if args.d1 is None else args.d1
+    d2 = p["d2"] if args.d2 is None else args.d2
+    result = sampled.sampled_stability(p, rate, d1, d2)
+    continuous = rightmost_roots(p, d1, d2)
+    doc: dict[str, Any] = {
+        "rate": rate, "d1": d1, "d2": d2, "stable": result.stable,
+        "spectral_radius": result.spectral_radius, "growth_rate": result.growth_rate,
+        "dominant_frequency_hz": _number(result.dominant_frequency_hz),
+        "min_stable_rate_hz": sampled.min_stable_rate(p, d1, d2, highest=args.max_rate),
+        "continuous": {"stable": continuous.stable,
+                       "spectral_abscissa": continuous.spectral_abscissa},
+    }
+    if args.max_gain:
+        doc["max_stable_KA"] = sampled.max_stable_gain(p, rate, d1, d2)
+    if args.critical_delay:
+        doc["sampled_critical_delay"] = sampled.sampled_critical_delay(p, rate)
+    lines = [f"Sampled loop at {rate:g} Hz, d1 = {d1:g} s, d2 = {d2:g} s: "
+             f"{'STABLE' if result.stable else 'UNSTABLE'}"]
+    if result.spectral_radius is not None:
+        lines.append(f"  spectral radius {result.spectral_radius:.9f}, growth "
+                     f"{result.growth_rate:+.4f} 1/s at {result.dominant_frequency_hz:.3f} Hz")
+    lines.append(f"  continuous loop: spectral abscissa {continuous.spectral_abscissa:+.4f} 1/s"
+                 f" ({'stable' if continuous.stable else 'unstable'})")
+    lowest = doc["min_stable_rate_hz"]
+    lines.append("  lowest stable rate: " + (f"{lowest:.1f} Hz" if lowest else
+                                             f"none up to {args.max_rate:g} Hz"))
+    for key, label in (("max_stable_KA", "largest stable K_A"),
+                       ("sampled_critical_delay", "sampled critical equal delay")):
+        if key in doc:
+            lines.append(f"  {label}: {doc[key]}")
+    return doc, "\n".join(lines)
+
+
+def cmd_sweep(p, args):
+    from fad_analysis.equal_delay import critical_delays
+    from fad_msgs_py.params import validate_one
+    values = np.linspace(args.start, args.stop, args.num)
+    for end in (args.start, args.stop):
+        validate_one(args.param, end)
+    report = _progress(not args.json and sys.stderr.isatty(), f"sweep {args.param}")
+    rows = []
+    for i, value in enumerate(values):
+        rows.append(critical_delays({**p, args.param: float(value)}))
+        if report:
+            report(i + 1, len(values))
+    curves = {key: [r[key] for r in rows] for key in ("d_c", "d1_c", "d2_c")}
+    doc: dict[str, Any] = {"param": args.param, "values": values.tolist(), **curves}
+    if args.plot:
+        from fad_analysis.figures import plot_sweep
+        doc["plot"] = str(plot_sweep(values, curves, args.param, args.plot))
+    lines = [f"{args.param:>10} {'d_c':>10} {'d1_c':>10} {'d2_c':>10}"]
+    step = max(1, len(values) // 15)
+    for value, row in list(zip(values, rows))[::step]:
+        lines.append(f"{value:10.4g} " + " ".join(
+            f"{row[k]:10.5f}" if row[k] is not None else f"{'none':>10}"
+            for k in ("d_c", "d1_c", "d2_c")))
+    return doc, "\n".join(lines)
+
+
+def cmd_chart(p, args):
+    from fad_analysis.independent import stability_chart
+    from fad_analysis.paper import FIG4_POINTS
+    report = _progress(not args.json and sys.stderr.isatty(), "chart rows")
+    chart = stability_chart(p, args.d1_max, args.d2_max, args.n1, args.n2, report)
+    points = {}
+    for name, (d1, d2) in FIG4_POINTS.items():
+        if d1 <= args.d1_max and d2 <= args.d2_max:
+            i = int(np.argmin(np.abs(chart.d2 - d2)))
+            j = int(np.argmin(np.abs(chart.d1 - d1)))
+            points[name] = {"d1": d1, "d2": d2, "unstable_roots": int(chart.unstable[i, j])}
+    doc: dict[str, Any] = {"d1": chart.d1.tolist(), "d2": chart.d2.tolist(),
+                           "unstable": chart.unstable.tolist(),
+                           "stable_fraction": float(chart.stable.mean()), "points": points}
+    if args.plot:
+        from fad_analysis.figures import plot_chart
+        doc["plot"] = str(plot_chart(p, args.d1_max, args.d2_max, args.plot, chart=chart))
+    lines = [f"Stability chart {args.n1} x {args.n2} on d1 <= {args.d1_max} s, "
+             f"d2 <= {args.d2_max} s: {100 * chart.stable.mean():.1f}% stable"]
+    lines += [f"  {k} (d1 = {v['d1']}, d2 = {v['d2']}): {v['unstable_roots']} unstable roots"
+              for k, v in points.items()]
+    return doc, "\n".join(lines)
+
+
+def cmd_simulate(p, args):
+    from fad_analysis.simulate import simulate
+    from fad_human_model.trajectory import steady_force
+    step = 1e-3 if args.method == "rk4-1ms" else args.step
+    run = simulate(p, args.duration, step)
+    finite = bool(np.all(np.isfinite(run.x)))
+    tail = run.t >= run.t[-1] - min(1.0, run.t[-1] / 4)
+    doc: dict[str, Any] = {
+        "step": step, "duration": float(run.t[-1]), "finite": finite,
+        "final_y_e": _number(float(run.y_e[-1])),
+        "max_abs_y_e": _number(float(np.max(np.abs(run.y_e)))),
+        "steady_force": _number(float(np.mean(run.force_sensor[tail]))),
+        "expected_steady_force": steady_force(p, p["lift_height"]),
+        "tail_force_peak_to_peak": _number(float(np.ptp(run.force_sensor[tail]))),
+    }
+    if args.csv:
+        data = np.column_stack([run.t, run.x, run.force_sensor, run.motor_force])
+        np.savetxt(args.csv, data, delimiter=",", comments="",
+                   header="t,theta_h,omega_h,y_e,v_e,F_e,F_A")
+        doc["csv"] = str(args.csv)
+    if args.plot:
+        from fad_analysis.figures import plot_time_series
+        doc["plot"] = str(plot_time_series(run, p, args.plot))
+    text = (f"Continuous simulation, RK4 step {step:g} s, {doc['duration']:g} s: "
+            f"final y_e = {doc['final_y_e']} m, steady F_e = {doc['steady_force']} N "
+            f"(expected {doc['expected_steady_force']:.4f} N), tail F_e peak-to-peak "
+            f"{doc['tail_force_peak_to_peak']} N")
+    return doc, text
+
+
+def cmd_figures(p, args):
+    from fad_analysis import figures
+    from fad_analysis.equal_delay import critical_delays
+    out = Path(args.out)
+    gains = np.linspace(50, 200, 151)
+    rows = [critical_delays({**p, "KA": float(g)}) for g in gains]
+    paths = [
+        figures.plot_sweep(gains, {"d_c": [r["d_c"] for r in rows]}, "$K_A$", out / "fig2.png"),
+        figures.plot_crossing_curves(p, 0.8, 0.45, out / "fig3a.png"),
+        figures.plot_boundaries_vs_gain(p, np.linspace(50, 200, 7), 0.8, 0.45,
+                                        out / "fig3b.png"),
+        figures.plot_chart(p, 0.8, 0.45, out / "chart.png"),
+    ]
+    doc = {"figures": [str(x) for x in paths]}
+    return doc, "Wrote " + ", ".join(doc["figures"])
+
+
+def _build_parser() -> _Parser:
+    parser = _Parser(prog="fad-analysis", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("routh", help="Routh-Hurwitz at zero delay")
+    p.set_defaults(run=cmd_routh)
+    p = sub.add_parser("critical-delay", help="equal-delay crossings and d_c")
+    p.add_argument("--max-delay", type=_positive, default=2.0)
+    p.set_defaults(run=cmd_critical_delay)
+    p = sub.add_parser("roots", help="rightmost characteristic roots at (d1, d2)")
+    p.add_argument("--d1", type=_delay)
+    p.add_argument("--d2", type=_delay)
+    p.add_argument("--count", type=int, default=6)
+    p.set_defaults(run=cmd_roots)
+    p = sub.add_parser("sampled", help="stability of the loop as the node graph samples it")
+    p.add_argument("--rate", type=_positive)
+    p.add_argument("--d1", type=_delay)
+    p.add_argument("--d2", type=_delay)
+    p.add_argument("--max-rate", type=_positive, default=20000.0,
+                   help="highest rate searched for min_stable_rate_hz")
+    p.add_argument("--max-gain", action="store_true", help="also the largest stable K_A")
+    p.add_argument("--critical-delay", action="store_true",
+                   help="also the sampled loop's critical equal delay")
+    p.set_defaults(run=cmd_sampled)
+    p = sub.add_parser("sweep", help="critical delays against one parameter")
+    p.add_argument("--param", default="KA")
+    p.add_argument("--from", dest="start", type=float, default=50.0)
+    p.add_argument("--to", dest="stop", type=float, default=200.0)
+    p.add_argument("--num", type=int, default=151)
+    p.add_argument("--plot", metavar="FILE")
+    p.set_defaults(run=cmd_sweep)
+    p = sub.add_parser("chart", help="stability chart in the (d1, d2) plane")
+    p.add_argument("--d1-max", type=_positive, default=0.8)
+    p.add_argument("--d2-max", type=_positive, default=0.45)
+    p.add_argument("--n1", type=int, default=100)
+    p.add_argument("--n2", type=int, default=100)
+    p.add_argument("--plot", metavar="FILE")
+    p.set_defaults(run=cmd_chart)
+    p = sub.add_parser("simulate", help="continuous reference simulation of the delay loop")
+    p.add_argument("--duration", type=_positive)
+    p.add_argument("--step", type=_positive, default=1e-4)
+    p.add_argument("--method", choices=("rk4", "rk4-1ms"), default="rk4",
+                   help="rk4-1ms: the paper's RK4 at 1 ms")
+    p.add_argument("--csv", metavar="FILE")
+    p.add_argument("--plot", metavar="FILE")
+    p.set_defaults(run=cmd_simulate)
+    p = sub.add_parser("figures", help="Figs. 2, 3a, 3b and the stability chart as PNG")
+    p.add_argument("--out", default="figures")
+    p.set_defaults(run=cmd_figures)
+    for action in sub.choices.values():
+        _common(action)
+    return parser
+
+
+def _check_sizes(args) -> None:
+    for name in ("num", "n1", "n2", "count"):
+        value = getattr(args, name, None)
+        if value is not None and not 1 <= value <= 2000:
+            raise _UsageError(f"fad-analysis: --{name} must be between 1 and 2000 (got {value})")
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = _build_parser().parse_args(argv)
+        _check_sizes(args)
+        params = resolve(args.params, args.set)
+        doc, text = args.run(params, args)
+    except (_UsageError, ParamError) as exc:
+        print(str(exc).splitlines()[0] if str(exc) else "fad-analysis: bad input", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fad-analysis: interrupted", file=sys.stderr)
+        return 130
+    print(json.dumps(doc) if args.json else text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

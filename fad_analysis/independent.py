@@ -1,0 +1,134 @@
+"""Independent delays: stability crossing curves in the (d1, d2) plane and the stability chart.
+
+Crossing curves (the geometric method of Gu, Niculescu and Chen): s = j w is a root for
+some (d1, d2) iff the phasors a(jw), b(jw) e^{-j w d1}, c(jw) e^{-j w d2} close a triangle,
+which fixes both angles up to a mirror image and multiples of 2 pi.
+
+Chart: along each row d2 = const the loop is a single-delay problem in d1 with
+p(s) = a(s) + c(s) e^{-s d2}. Its crossing frequencies solve |p(jw)| = |b(jw)| (found on a
+fine w grid, refined by Brent's method), each crossing changes the number of unstable roots
+by 2 x its direction, and the count at d1 = 0 comes from the exact single-delay sweep in d2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+from scipy.optimize import brentq
+
+from fad_analysis.characteristic import QuasiPolynomial, quasi_polynomial
+from fad_analysis.single_delay import delay_sweep
+from fad_analysis.spectrum import _frequency_bound
+
+__all__ = ["CrossingCurves", "crossing_curves", "StabilityChart", "stability_chart",
+           "row_crossings"]
+
+
+@dataclass(frozen=True)
+class CrossingCurves:
+    """Branches of points (d1, d2, w) on which a root pair sits on the imaginary axis."""
+
+    branches: list[np.ndarray]  # each an array of shape (n, 3)
+
+
+def crossing_curves(p: Mapping[str, float], d1_max: float, d2_max: float,
+                    samples: int = 4000) -> CrossingCurves:
+    q = quasi_polynomial(p)
+    w = np.linspace(1e-4, _frequency_bound(p), samples)
+    s = 1j * w
+    a, b, c = np.polyval(q.a, s), np.polyval(q.b, s), np.polyval(q.c, s)
+    A, B, C = np.abs(a), np.abs(b), np.abs(c)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_alpha = (A**2 + B**2 - C**2) / (2 * A * B)
+    closes = np.abs(cos_alpha) <= 1.0
+    alpha = np.arccos(np.clip(cos_alpha, -1.0, 1.0))
+    branches = []
+    for sign in (1.0, -1.0):
+        u = B * np.exp(1j * (np.angle(-a) + sign * alpha))  # b e^{-j w d1}
+        v = -a - u  # c e^{-j w d2}
+        base1 = np.mod(np.angle(b) - np.angle(u), 2 * np.pi) / w
+        base2 = np.mod(np.angle(c) - np.angle(v), 2 * np.pi) / w
+        period = 2 * np.pi / w
+        for m in range(int(np.ceil(d1_max * w.max() / (2 * np.pi))) + 1):
+            d1 = base1 + m * period
+            if not np.any(closes & (d1 <= d1_max)):
+                break
+            for n in range(int(np.ceil(d2_max * w.max() / (2 * np.pi))) + 1):
+                d2 = base2 + n * period
+                keep = closes & (d1 <= d1_max) & (d2 <= d2_max)
+                if not keep.any():
+                    if np.all(base2[closes] + n * period[closes] > d2_max):
+                        break
+                    continue
+                points = np.column_stack([d1, d2, w])
+                points[~keep] = np.nan  # gaps split a branch where it leaves the window
+                branches.append(points)
+    return CrossingCurves(branches)
+
+
+def _sign_changes(f: Callable[[np.ndarray], np.ndarray], grid: np.ndarray) -> list[float]:
+    values = f(grid)
+    roots = []
+    for i in np.nonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)[0]:
+        roots.append(brentq(lambda x: float(f(np.array([x]))[0]), grid[i], grid[i + 1],
+                            xtol=1e-13, rtol=1e-13))
+    return roots
+
+
+def row_crossings(q: QuasiPolynomial, d2: float, d1_max: float, w_max: float,
+                  grid_points: int = 6000) -> list[tuple[float, int, float]]:
+    """(d1, direction, w) of every crossing along the row d2 = const, 0 < d1 < d1_max."""
+    def p_of(s):
+        return np.polyval(q.a, s) + np.polyval(q.c, s) * np.exp(-s * d2)
+
+    def gap(w):
+        s = 1j * w
+        return np.abs(p_of(s)) ** 2 - np.abs(np.polyval(q.b, s)) ** 2
+
+    grid = np.linspace(1e-6, w_max, grid_points)
+    out = []
+    for w in _sign_changes(gap, grid):
+        s = 1j * w
+        bs = np.polyval(q.b, s)
+        d0 = np.mod(-np.angle(-p_of(s) / bs), 2 * np.pi) / w
+        for d1 in np.arange(d0, d1_max, 2 * np.pi / w):
+            if d1 <= 0:
+                continue
+            dP_ds = q.derivative(s, d1, d2)
+            dP_dd1 = -s * bs * np.exp(-s * d1)
+            out.append((float(d1), int(np.sign((-dP_dd1 / dP_ds).real)), float(w)))
+    return sorted(out)
+
+
+@dataclass(frozen=True)
+class StabilityChart:
+    d1: np.ndarray  # grid columns (s)
+    d2: np.ndarray  # grid rows (s)
+    unstable: np.ndarray  # shape (len(d2), len(d1)): number of roots in Re s > 0
+
+    @property
+    def stable(self) -> np.ndarray:
+        return self.unstable == 0
+
+
+def stability_chart(p: Mapping[str, float], d1_max: float, d2_max: float, n1: int = 100,
+                    n2: int = 100, progress: Callable[[int, int], None] | None = None
+                    ) -> StabilityChart:
+    """Number of unstable roots on an n2 x n1 grid of (d1, d2) by the direct method."""
+    q = quasi_polynomial(p)
+    w_max = _frequency_bound(p)
+    d1 = np.linspace(0.0, d1_max, n1)
+    d2 = np.linspace(0.0, d2_max, n2)
+    column = delay_sweep(np.polyadd(q.a, q.b), q.c, max_delay=d2_max * 1.0001 + 1e-9)
+    counts = np.zeros((n2, n1), dtype=int)
+    for i, row_delay in enumerate(d2):
+        start = column.count_at(row_delay)
+        row = np.full(n1, start)
+        for where, direction, _ in row_crossings(q, row_delay, d1_max * 1.0001 + 1e-9, w_max):
+            row[d1 > where] += 2 * direction
+        counts[i] = row
+        if progress:
+            progress(i + 1, n2)
+    return StabilityChart(d1, d2, counts)

@@ -1,0 +1,94 @@
+"""The human arm of eqs. 3-4: a servo model with delayed position and velocity reflexes.
+
+    J th'' + B th' + K (th - th_v) = tau_h,            tau_h = -la F_e      (eqs. 3, 7)
+    th_v = th_vd + Gp (th_vd - th(t - d1)) + Gv (th_vd' - th'(t - d2))      (eq. 4)
+
+One tick of length h goes from t_k to t_k + h: the interaction force F_e_k is held, the
+delayed samples th(t - d1) and th'(t - d2) ramp linearly between their values at the two
+ends of the tick (read from delay queues with interpolation), and so does the brain's
+command; the arm's own dynamics are integrated exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from fad_human_model.delay_queue import DelayQueue
+from fad_human_model.trajectory import (MinimumJerkLift, equilibrium_angles, lift_for,
+                                        steady_force)
+from fad_msgs_py.tick import HoldDiscretization, period_ns
+
+__all__ = ["ArmState", "ArmModel"]
+
+
+@dataclass(frozen=True)
+class ArmState:
+    k: int  # tick index
+    theta: float  # arm angle theta_h (rad)
+    omega: float  # arm rate (rad/s)
+    y_h: float  # hand position la * theta_h (m)
+    torque: float  # external joint torque tau_h over the last tick (N m)
+    theta_vd: float  # the brain's virtual desired angle (rad)
+
+
+def arm_dynamics(p: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of x = [th, th'] with inputs u = [th(t-d1), th'(t-d2), r, F_e].
+
+    r = (1 + Gp) th_vd + Gv th_vd' is the brain's part of K th_v / K.
+    """
+    J, B, K, Gp, Gv, la = (p[s] for s in ("J", "B", "K", "Gp", "Gv", "la"))
+    A = np.array([[0.0, 1.0], [-K / J, -B / J]])
+    Bu = np.array([[0.0, 0.0, 0.0, 0.0], [-K * Gp / J, -K * Gv / J, K / J, -la / J]])
+    return A, Bu
+
+
+class ArmModel:
+    """The arm, its reflex delay queues and the brain's trajectory; `step(F_e)` is one tick."""
+
+    def __init__(self, params: Mapping[str, float], trajectory: MinimumJerkLift | None = None):
+        theta0, _ = equilibrium_angles(params, 0.0)
+        self.k = 0
+        self.x = np.array([theta0, 0.0])
+        self.force = steady_force(params, 0.0)
+        self.theta_queue = DelayQueue(theta0)
+        self.omega_queue = DelayQueue(0.0)
+        self.retune(params, trajectory)
+
+    def retune(self, params: Mapping[str, float],
+               trajectory: MinimumJerkLift | None = None) -> None:
+        """Apply new parameters; the arm's state and its reflex history carry over."""
+        self.params = dict(params)
+        self.h = period_ns(params["rate"]) * 1e-9
+        self.trajectory = trajectory or lift_for(params)
+        self.lag1 = params["d1"] / self.h
+        self.lag2 = params["d2"] / self.h
+        self.theta_queue.ensure_capacity(DelayQueue.capacity_for(params["d1"], self.h))
+        self.omega_queue.ensure_capacity(DelayQueue.capacity_for(params["d2"], self.h))
+        self.hold = HoldDiscretization.of(*arm_dynamics(params), self.h)
+
+    def reference(self, k: int) -> float:
+        """r = (1 + Gp) th_vd + Gv th_vd' at tick k."""
+        theta_vd, rate_vd = self.trajectory(k * self.h)
+        return (1.0 + self.params["Gp"]) * theta_vd + self.params["Gv"] * rate_vd
+
+    def state(self) -> ArmState:
+        theta, omega = self.x
+        return ArmState(self.k, float(theta), float(omega), float(self.params["la"] * theta),
+                        -self.params["la"] * self.force, self.trajectory(self.k * self.h)[0])
+
+    def step(self, force: float) -> ArmState:
+        """Advance one tick with the interaction force F_e (N) held; return the new state."""
+        self.force = force
+        u0 = np.array([self.theta_queue.read(self.lag1), self.omega_queue.read(self.lag2),
+                       self.reference(self.k), force])
+        u1 = np.array([self.theta_queue.read(self.lag1 - 1.0),
+                       self.omega_queue.read(self.lag2 - 1.0),
+                       self.reference(self.k + 1), force])
+        self.x = self.hold.step(self.x, u0, u1)
+        self.k += 1
+        self.theta_queue.push(self.x[0])
+        self.omega_queue.push(self.x[1])
+        return self.state()

@@ -1,0 +1,68 @@
+"""A delay line of past samples, read with linear interpolation between ticks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["DelayQueue"]
+
+# Delays within this many ticks of a whole number are read as whole, so that a delay of
+# 0.04 s at 1 kHz is exactly 40 ticks and not 39.999999 (which would blend two samples).
+_WHOLE_TICK_TOLERANCE = 1e-9
+
+
+class DelayQueue:
+    """Holds the newest samples of one signal, one per tick.
+
+    Before the first push the queue reads as its initial value everywhere: the arm starts
+    at rest, so its past equals its present.
+    """
+
+    def __init__(self, initial: float, capacity: int = 2) -> None:
+        self._buffer = np.full(max(int(capacity), 2), float(initial))
+        self._newest = 0  # index of the newest sample in the ring buffer
+
+    @staticmethod
+    def capacity_for(delay: float, period: float) -> int:
+        """Samples needed to read `delay` seconds back at the start and end of a tick."""
+        return int(math.ceil(delay / period)) + 2
+
+    def ensure_capacity(self, capacity: int) -> None:
+        """Grow (never shrink) the queue, keeping history; older slots take the oldest value."""
+        if capacity <= self._buffer.size:
+            return
+        ordered = self.newest_first(self._buffer.size)
+        grown = np.full(capacity, ordered[-1])
+        grown[:ordered.size] = ordered
+        self._buffer = grown[::-1].copy()
+        self._newest = capacity - 1
+
+    def push(self, value: float) -> None:
+        self._newest = (self._newest + 1) % self._buffer.size
+        self._buffer[self._newest] = value
+
+    def newest_first(self, count: int) -> np.ndarray:
+        """The `count` newest samples, newest first."""
+        indices = (self._newest - np.arange(count)) % self._buffer.size
+        return self._buffer[indices]
+
+    def sample(self, ticks_back: int) -> float:
+        """The sample `ticks_back` ticks before the newest (clamped to the oldest held)."""
+        ticks_back = min(ticks_back, self._buffer.size - 1)
+        return float(self._buffer[(self._newest - ticks_back) % self._buffer.size])
+
+    def read(self, lag_ticks: float) -> float:
+        """The signal `lag_ticks` ticks before the newest sample, linearly interpolated.
+
+        A lag of zero or less reads the newest sample: the queue never extrapolates.
+        """
+        if lag_ticks <= 0.0:
+            return self.sample(0)
+        whole = round(lag_ticks)
+        if abs(lag_ticks - whole) < _WHOLE_TICK_TOLERANCE:
+            return self.sample(whole)
+        i = math.floor(lag_ticks)
+        frac = lag_ticks - i
+        return (1.0 - frac) * self.sample(i) + frac * self.sample(i + 1)

@@ -1,0 +1,62 @@
+"""The brain's virtual desired trajectory theta_vd: a minimum-jerk lift, then hold.
+
+The brain aims the *carriage* at a target height and commands the virtual arm angle that
+holds the hand there in steady state against the force it expects to feel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+__all__ = ["steady_force", "equilibrium_angles", "MinimumJerkLift", "lift_for"]
+
+
+def steady_force(p: Mapping[str, float], ye: float) -> float:
+    """Force F_e the human applies at rest with the carriage at `ye` (N).
+
+    At rest eqs. 1, 2 and 8 give 0 = F_A + F_e - W with F_A = (KA - 1) F_e - Kp ye,
+    so F_e = (W + Kp ye) / KA: the paper's headline (about 1.9 N for 24 kg).
+    """
+    return (p["M"] * p["g"] + p["Kp"] * ye) / p["KA"]
+
+
+def equilibrium_angles(p: Mapping[str, float], ye: float) -> tuple[float, float]:
+    """(theta_h, theta_vd) that hold the carriage at rest at `ye` (rad).
+
+    The flesh is compressed by F_e / E (eq. 5), so y_h = ye + F_e / E and theta_h = y_h / la
+    (eq. 6). At rest eqs. 3, 4 and 7 give K (1 + Gp)(theta_vd - theta_h) = la F_e.
+    """
+    force = steady_force(p, ye)
+    theta_h = (ye + force / p["E"]) / p["la"]
+    theta_vd = theta_h + p["la"] * force / (p["K"] * (1.0 + p["Gp"]))
+    return theta_h, theta_vd
+
+
+@dataclass(frozen=True)
+class MinimumJerkLift:
+    """theta_vd(t): `start` until `t0`, a minimum-jerk move to `end` over `duration`, hold."""
+
+    start: float
+    end: float
+    t0: float
+    duration: float
+
+    def __call__(self, t: float) -> tuple[float, float]:
+        """(theta_vd, d theta_vd / dt) at time t (rad, rad/s)."""
+        tau = (t - self.t0) / self.duration
+        if tau <= 0.0:
+            return self.start, 0.0
+        if tau >= 1.0:
+            return self.end, 0.0
+        span = self.end - self.start
+        shape = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+        slope = 30.0 * tau**2 * (1.0 - tau) ** 2
+        return self.start + span * shape, span * slope / self.duration
+
+
+def lift_for(p: Mapping[str, float]) -> MinimumJerkLift:
+    """The lift of the carriage from 0 to `lift_height` described by the parameters."""
+    _, start = equilibrium_angles(p, 0.0)
+    _, end = equilibrium_angles(p, p["lift_height"])
+    return MinimumJerkLift(start, end, p["lift_start"], p["lift_duration"])

@@ -1,0 +1,222 @@
+"""The one table of fad parameters: name, unit, default (the paper's values), bounds, meaning.
+
+Everything else is derived from `SCHEMA`: the nodes' ROS parameter declarations, the
+runner's and the CLI's `--set KEY=VALUE` parser, the YAML loader and the README table.
+Symbols are spelled as in Gadi et al. (2017): K_A -> ``KA``, l_a -> ``la``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+__all__ = [
+    "ParamError",
+    "Param",
+    "SCHEMA",
+    "PHYSICAL",
+    "defaults",
+    "validate",
+    "validate_one",
+    "parse_assignments",
+    "load_file",
+    "resolve",
+    "markdown_table",
+]
+
+
+class ParamError(ValueError):
+    """A parameter value or file that breaks the schema; the message is one line."""
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    unit: str
+    description: str
+    gt: float | None = None  # value must be > gt
+    ge: float | None = None  # value must be >= ge
+    le: float | None = None  # value must be <= le
+    choices: tuple[str, ...] | None = None
+
+    @property
+    def kind(self) -> type:
+        return type(self.default)
+
+    def rule(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        parts = []
+        if self.gt is not None:
+            parts.append(f"> {self.gt:g}")
+        if self.ge is not None:
+            parts.append(f">= {self.ge:g}")
+        if self.le is not None:
+            parts.append(f"<= {self.le:g}")
+        if self.kind is bool:
+            return "true or false"
+        return " and ".join(parts) if parts else "finite"
+
+    def check(self, value: Any) -> Any:
+        """Return `value` coerced to this parameter's type, or raise ParamError."""
+        kind = self.kind
+        if kind is bool:
+            if isinstance(value, bool):
+                return value
+            if isinstance(value, str) and value.lower() in ("true", "false"):
+                return value.lower() == "true"
+            raise self._error(value)
+        if kind is str:
+            if not isinstance(value, str) or (self.choices and value not in self.choices):
+                raise self._error(value)
+            return value
+        if isinstance(value, bool):
+            raise self._error(value)
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise self._error(value) from None
+        if not math.isfinite(number):
+            raise self._error(value)
+        if self.gt is not None and not number > self.gt:
+            raise self._error(value)
+        if self.ge is not None and not number >= self.ge:
+            raise self._error(value)
+        if self.le is not None and not number <= self.le:
+            raise self._error(value)
+        return number
+
+    def _error(self, value: Any) -> ParamError:
+        return ParamError(f"parameter '{self.name}' must be {self.rule()} (got {value!r})")
+
+
+_TABLE = (
+    # The paper's section 5 values.
+    Param("M", 23.4, "kg", "mass of the moving block (carriage and load)", gt=0),
+    Param("g", 9.81, "m/s^2", "gravity; the load's weight is W = M g", gt=0),
+    Param("Kf", 0.0, "N s/m", "viscous friction of the FAD", ge=0),
+    Param("J", 0.1, "kg m^2", "moment of inertia of the human arm", gt=0),
+    Param("B", 0.89, "N m s/rad", "viscous friction of the arm", ge=0),
+    Param("K", 4.0, "N m/rad", "muscle stiffness", gt=0),
+    Param("Gp", 2.0, "1", "spinal position-reflex gain", ge=0),
+    Param("Gv", 0.3, "s", "spinal velocity-reflex gain", ge=0),
+    Param("E", 920.0, "N/m", "stiffness of the flesh between hand and force sensor", gt=0),
+    Param("la", 0.35, "m", "arm length (hand displacement y_h = la * theta_h)", gt=0),
+    Param("KA", 125.0, "1", "force augmenting factor of eq. 8", gt=0),
+    Param("Kd", 65.0, "N s/m", "controller derivative gain", ge=0),
+    Param("Kp", 45.0, "N/m", "controller proportional gain", ge=0),
+    Param("zoh_lead", 0.0, "tick", "ticks the controller extrapolates F_e by, to offset the "
+          "half-tick lag of the motor's zero-order hold; 0 = eq. 8 sampled as written",
+          ge=0, le=1),
+    Param("d1", 0.04, "s", "position-reflex delay", ge=0, le=5.0),
+    Param("d2", 0.04, "s", "velocity-reflex delay", ge=0, le=5.0),
+    # The node graph.
+    Param("rate", 1000.0, "Hz", "tick rate of every node", ge=10, le=20000),
+    Param("mode", "lockstep", "", "lockstep (sim time, deterministic) or realtime (wall clock)",
+          choices=("lockstep", "realtime")),
+    Param("duration", 10.0, "s", "run length; the plant ends a lockstep run there", gt=0,
+          le=86400),
+    Param("lockstep_timeout", 5.0, "s", "wall time a lockstep node waits for an input",
+          gt=0, le=600),
+    # The brain's virtual desired trajectory: a minimum-jerk lift, then hold.
+    Param("lift_height", 0.2, "m", "carriage height the brain aims for", ge=-1, le=1),
+    Param("lift_start", 0.5, "s", "time the lift begins", ge=0),
+    Param("lift_duration", 2.0, "s", "duration of the minimum-jerk lift", gt=0),
+    # Plant options, off by default so the paper case is reproduced exactly.
+    Param("motor_force_limit", 0.0, "N", "saturation of |F_A| at the plant; 0 = none", ge=0),
+    Param("end_stops", False, "", "clamp the carriage to [travel_min, travel_max]"),
+    Param("travel_min", -0.1, "m", "lower end-stop of the ball screw", ge=-10, le=10),
+    Param("travel_max", 0.6, "m", "upper end-stop of the ball screw", ge=-10, le=10),
+    Param("pulse_force", 0.0, "N", "disturbance force pulse on the carriage; 0 = none",
+          ge=-1e4, le=1e4),
+    Param("pulse_start", 5.0, "s", "time the disturbance pulse begins", ge=0),
+    Param("pulse_duration", 0.01, "s", "duration of the disturbance pulse", gt=0),
+)
+
+SCHEMA: dict[str, Param] = {p.name: p for p in _TABLE}
+
+#: The symbols of the paper's model (what the analysis needs), in the paper's order.
+PHYSICAL = ("M", "Kf", "J", "B", "K", "Gp", "Gv", "E", "la", "KA", "Kd", "Kp", "g")
+
+
+def defaults() -> dict[str, Any]:
+    return {p.name: p.default for p in _TABLE}
+
+
+def validate_one(name: str, value: Any) -> Any:
+    if name not in SCHEMA:
+        raise ParamError(f"unknown parameter '{name}' (known: {', '.join(SCHEMA)})")
+    return SCHEMA[name].check(value)
+
+
+def validate(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Validate a full or partial set; also the rules between parameters."""
+    checked = {name: validate_one(name, value) for name, value in values.items()}
+    merged = {**defaults(), **checked}
+    if merged["travel_min"] >= merged["travel_max"]:
+        raise ParamError(
+            f"parameter 'travel_min' must be < travel_max "
+            f"(got {merged['travel_min']} >= {merged['travel_max']})")
+    return checked
+
+
+def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
+    """Parse ``KEY=VALUE`` strings (the ``--set`` option)."""
+    values: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise ParamError(f"--set expects KEY=VALUE (got {item!r})")
+        values[name.strip()] = validate_one(name.strip(), yaml.safe_load(text) if text else text)
+    return validate(values)
+
+
+def load_file(path: str | Path) -> dict[str, Any]:
+    """Load parameters from a flat YAML mapping or a ROS params file (``node: ros__parameters``)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ParamError(f"cannot read parameter file {path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ParamError(f"malformed YAML in {path}{where}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ParamError(f"parameter file {path} must hold a mapping of names to values")
+    data = _unwrap_ros_params(data)
+    data.pop("description", None)
+    return validate(data)
+
+
+def _unwrap_ros_params(data: dict) -> dict:
+    """Accept ``{/**: {ros__parameters: {...}}}`` as written by ROS tools."""
+    if len(data) == 1:
+        (inner,) = data.values()
+        if isinstance(inner, dict) and set(inner) == {"ros__parameters"}:
+            params = inner["ros__parameters"]
+            return dict(params) if isinstance(params, dict) else {}
+    return dict(data)
+
+
+def resolve(files: Iterable[str | Path] = (), assignments: Iterable[str] = ()) -> dict[str, Any]:
+    """Defaults, overridden by each file in turn, then by ``--set`` assignments."""
+    values = defaults()
+    for path in files:
+        values.update(load_file(path))
+    values.update(parse_assignments(assignments))
+    return {**values, **validate(values)}
+
+
+def markdown_table() -> str:
+    rows = ["| name | unit | default | rule | meaning |", "|---|---|---|---|---|"]
+    for p in _TABLE:
+        rows.append(f"| `{p.name}` | {p.unit} | {p.default} | {p.rule()} | {p.description} |")
+    return "\n".join(rows)

@@ -1,0 +1,97 @@
+"""The ball-screw FAD: the carriage of eq. 2 and the flesh contact / force sensor of eq. 5.
+
+    M ye'' + Kf ye' = F = F_A + F_e - W,   F_e = E (y_h - ye),   W = M g   (eqs. 1, 2, 5)
+
+One tick goes from t_k to t_k + h: the motor force F_A_k is held (the drive's zero-order
+hold), the hand position ramps linearly from y_h(t_k) to y_h(t_k + h) (both are known in
+lockstep), and the carriage with the flesh spring is integrated exactly.
+Options (off by default): motor force saturation, travel end-stops, a disturbance pulse.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from fad_human_model.trajectory import equilibrium_angles
+from fad_msgs_py.tick import HoldDiscretization, period_ns
+
+__all__ = ["PlantState", "PlantModel", "plant_dynamics"]
+
+
+@dataclass(frozen=True)
+class PlantState:
+    k: int  # tick index
+    y_e: float  # carriage position (m)
+    v_e: float  # carriage velocity (m/s)
+    force_sensor: float  # F_e = E (y_h - y_e), the force the human applies (N)
+    total_force: float  # F over the tick that ended at t_k (N)
+    motor_force: float  # F_A applied over that tick, after saturation (N)
+
+
+def plant_dynamics(p: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of x = [ye, ye'] with inputs u = [y_h, F_A + F_dist - W]."""
+    M, Kf, E = p["M"], p["Kf"], p["E"]
+    A = np.array([[0.0, 1.0], [-E / M, -Kf / M]])
+    Bu = np.array([[0.0, 0.0], [E / M, 1.0 / M]])
+    return A, Bu
+
+
+class PlantModel:
+    """Carriage state and options; `step(F_A, y_h_next)` is one tick."""
+
+    def __init__(self, params: Mapping[str, float], y_h: float | None = None):
+        self.k = 0
+        self.x = np.zeros(2)
+        theta_h, _ = equilibrium_angles(params, 0.0)
+        self.y_h = params["la"] * theta_h if y_h is None else y_h
+        self.applied = 0.0
+        self.retune(params)
+        self.applied = self.params["M"] * self.params["g"] - self.force_sensor()
+
+    def retune(self, params: Mapping[str, float]) -> None:
+        self.params = dict(params)
+        self.h = period_ns(params["rate"]) * 1e-9
+        self.hold = HoldDiscretization.of(*plant_dynamics(params), self.h)
+
+    def force_sensor(self) -> float:
+        return self.params["E"] * (self.y_h - self.x[0])
+
+    def state(self) -> PlantState:
+        fe = self.force_sensor()
+        weight = self.params["M"] * self.params["g"]
+        total = self.applied + self._disturbance(self.k - 1) + fe - weight
+        return PlantState(self.k, float(self.x[0]), float(self.x[1]), float(fe),
+                          float(total), float(self.applied))
+
+    def saturate(self, motor_force: float) -> float:
+        limit = self.params["motor_force_limit"]
+        return float(np.clip(motor_force, -limit, limit)) if limit > 0 else motor_force
+
+    def _disturbance(self, k: int) -> float:
+        p = self.params
+        t = k * self.h
+        active = p["pulse_force"] != 0.0 and p["pulse_start"] <= t < p["pulse_start"] + \
+            p["pulse_duration"]
+        return p["pulse_force"] if active else 0.0
+
+    def step(self, motor_force: float, y_h_next: float) -> PlantState:
+        """Advance one tick: F_A held, y_h ramping to `y_h_next`; return the new state."""
+        self.applied = self.saturate(motor_force)
+        push = self.applied + self._disturbance(self.k) - self.params["M"] * self.params["g"]
+        self.x = self.hold.step(self.x, np.array([self.y_h, push]), np.array([y_h_next, push]))
+        self.y_h = y_h_next
+        self.k += 1
+        if self.params["end_stops"]:
+            self._clamp_to_travel()
+        return self.state()
+
+    def _clamp_to_travel(self) -> None:
+        """An end-stop absorbs the impact: position clamped, velocity into the stop zeroed."""
+        low, high = self.params["travel_min"], self.params["travel_max"]
+        if self.x[0] < low:
+            self.x = np.array([low, max(self.x[1], 0.0)])
+        elif self.x[0] > high:
+            self.x = np.array([high, min(self.x[1], 0.0)])
