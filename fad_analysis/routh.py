@@ -24,11 +24,12 @@ def routh_array(coefficients) -> np.ndarray:
     rows = np.zeros((n + 1, width + 1))
     rows[0, :c[0::2].size] = c[0::2]
     rows[1, :c[1::2].size] = c[1::2]
-    for i in range(2, n + 1):
-        pivot = rows[i - 1, 0]
-        if pivot == 0.0:
-            break  # a zero pivot: the polynomial is not Hurwitz; leave the rest zero
-        rows[i, :-1] = (pivot * rows[i - 2, 1:] - rows[i - 2, 0] * rows[i - 1, 1:]) / pivot
+    with np.errstate(all="ignore"):  # an overflow leaves a non-finite entry: "not stable"
+        for i in range(2, n + 1):
+            pivot = rows[i - 1, 0]
+            if pivot == 0.0 or not np.isfinite(pivot):
+                break  # a zero pivot: the polynomial is not Hurwitz; leave the rest zero
+            rows[i, :-1] = (pivot * rows[i - 2, 1:] - rows[i - 2, 0] * rows[i - 1, 1:]) / pivot
     return rows[:, :width]
 
 
@@ -36,5 +37,6 @@ def routh(coefficients) -> RouthResult:
     """Stable iff every first-column entry is nonzero and of the leading coefficient's sign."""
     c = np.trim_zeros(np.asarray(coefficients, dtype=float), "f")
     column = routh_array(c)[:, 0]
-    stable = bool(np.all(np.sign(column) == np.sign(c[0])) and np.all(column != 0.0))
+    stable = bool(np.all(np.isfinite(column)) and np.all(np.sign(column) == np.sign(c[0]))
+                  and np.all(column != 0.0))
     return RouthResult([float(x) for x in c], [float(x) for x in column], stable)
