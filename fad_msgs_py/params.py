@@ -60,6 +60,8 @@ class Param:
             parts.append(f"<= {self.le:g}")
         if self.kind is bool:
             return "true or false"
+        if self.kind is int:
+            parts.insert(0, "an integer")
         return " and ".join(parts) if parts else "finite"
 
     def check(self, value: Any) -> Any:
@@ -77,6 +79,11 @@ class Param:
             return value
         if isinstance(value, bool):
             raise self._error(value)
+        if kind is int:
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            if not isinstance(value, int):
+                raise self._error(value)
         try:
             number = float(value)
         except (TypeError, ValueError):
@@ -89,7 +96,7 @@ class Param:
             raise self._error(value)
         if self.le is not None and not number <= self.le:
             raise self._error(value)
-        return number
+        return int(number) if kind is int else number
 
     def _error(self, value: Any) -> ParamError:
         return ParamError(f"parameter '{self.name}' must be {self.rule()} (got {value!r})")
@@ -121,6 +128,8 @@ _TABLE = (
           choices=("lockstep", "realtime")),
     Param("duration", 10.0, "s", "run length; the plant ends a lockstep run there", gt=0,
           le=86400),
+    Param("observers", 0, "", "recorders a lockstep run waits for before its first tick",
+          ge=0, le=16),
     Param("lockstep_timeout", 5.0, "s", "wall time a lockstep node waits for an input",
           gt=0, le=600),
     # The brain's virtual desired trajectory: a minimum-jerk lift, then hold.

@@ -1,0 +1,80 @@
+"""`fad-human-node`: the arm model on the graph. Force sensor in, arm and hand state out."""
+
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from fad_human_model.arm import ArmModel, ArmState
+from fad_msgs_py.conversions import (force_of, human_state_msg, stamp_of_tick, tick_of_stamp)
+from fad_msgs_py.lockstep import Watchdog, finish, steady_clock, tick_count
+from fad_msgs_py.node_main import run_nodes
+from fad_msgs_py.ros_params import declare_all, watch
+from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE, NODE_NAMES
+
+
+class HumanNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAMES["human"])
+        self.finished, self.exit_code = False, 0
+        self.params = declare_all(self)
+        self.arm = ArmModel(self.params)
+        self.publisher = self.create_publisher(JointState, HUMAN_STATE, DATA_QOS)
+        self.create_subscription(WrenchStamped, FORCE_SENSOR, self.on_force, DATA_QOS)
+        watch(self, lambda: self.params, self.retune)
+        self.lockstep = self.params["mode"] == "lockstep"
+        self.ticks = tick_count(self.params)
+        self.forces: dict[int, float] = {}
+        self.latest_force = self.arm.force
+        self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
+        if self.lockstep:
+            self.create_timer(0.01, self.on_watch, clock=steady_clock())
+        else:
+            self.create_timer(1.0 / self.params["rate"], self.on_realtime_tick,
+                              clock=steady_clock())
+
+    def retune(self, params) -> None:
+        self.params = params
+        self.arm.retune(params)
+
+    def publish(self, state: ArmState, stamp) -> None:
+        self.publisher.publish(human_state_msg(
+            stamp, state.theta, state.omega, state.torque, state.y_h, self.params["la"],
+            self.arm.force))
+
+    def on_watch(self) -> None:
+        if not self.watchdog.started:
+            if self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
+                self.publish(self.arm.state(), stamp_of_tick(0, self.params["rate"]))
+                self.watchdog.progress()
+            return
+        self.watchdog.check(f"force sensor sample for tick {self.arm.k}")
+
+    def on_force(self, msg: WrenchStamped) -> None:
+        if not self.lockstep:
+            self.latest_force = force_of(msg)
+            return
+        self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force_of(msg)
+        while self.arm.k in self.forces and not self.finished:
+            force = self.forces.pop(self.arm.k)
+            if self.arm.k == self.ticks - 1:
+                finish(self, [self.publisher])
+                return
+            state = self.arm.step(force)
+            self.publish(state, stamp_of_tick(state.k, self.params["rate"]))
+            self.watchdog.progress()
+
+    def on_realtime_tick(self) -> None:
+        state = self.arm.step(self.latest_force)
+        self.publish(state, self.get_clock().now().to_msg())
+
+
+def main(args=None) -> None:
+    sys.exit(run_nodes([HumanNode], args))
+
+
+if __name__ == "__main__":
+    main()

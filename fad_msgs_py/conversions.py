@@ -1,0 +1,71 @@
+"""Model values <-> standard ROS messages, and tick index <-> stamp. The only place they meet."""
+
+from __future__ import annotations
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from fad_msgs_py.tick import period_ns
+
+__all__ = ["stamp_of_tick", "tick_of_stamp", "stamp_ns", "clock_msg", "force_msg", "force_of",
+           "human_state_msg", "human_state_of", "plant_state_msg", "plant_state_of"]
+
+FORCE_SENSOR_FRAME = "fad_force_sensor"
+MOTOR_FRAME = "fad_carriage"
+ARM_JOINTS = ["arm", "hand"]
+CARRIAGE_JOINTS = ["carriage"]
+
+
+def stamp_of_tick(k: int, rate: float) -> Time:
+    ns = k * period_ns(rate)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_ns(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def tick_of_stamp(stamp: Time, rate: float) -> int:
+    return round(stamp_ns(stamp) / period_ns(rate))
+
+
+def clock_msg(stamp: Time) -> Clock:
+    return Clock(clock=stamp)
+
+
+def force_msg(stamp: Time, force: float, frame: str) -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    msg.wrench.force.z = float(force)
+    return msg
+
+
+def force_of(msg: WrenchStamped) -> float:
+    return msg.wrench.force.z
+
+
+def human_state_msg(stamp: Time, theta: float, omega: float, torque: float, y_h: float,
+                    la: float, force: float) -> JointState:
+    msg = JointState(name=ARM_JOINTS, position=[theta, y_h], velocity=[omega, la * omega],
+                     effort=[torque, force])
+    msg.header.stamp = stamp
+    return msg
+
+
+def human_state_of(msg: JointState) -> float:
+    """The hand position y_h (m)."""
+    return msg.position[1]
+
+
+def plant_state_msg(stamp: Time, y_e: float, v_e: float, total_force: float) -> JointState:
+    msg = JointState(name=CARRIAGE_JOINTS, position=[y_e], velocity=[v_e], effort=[total_force])
+    msg.header.stamp = stamp
+    return msg
+
+
+def plant_state_of(msg: JointState) -> tuple[float, float]:
+    """(y_e, y_e')."""
+    return msg.position[0], msg.velocity[0]

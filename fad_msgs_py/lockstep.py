@@ -1,0 +1,59 @@
+"""Helpers every node uses to take part in a run: inbox by tick, watchdog, clean finish."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.node import Node
+
+from fad_msgs_py.node_main import NodeFailure
+from fad_msgs_py.tick import period_ns
+
+__all__ = ["steady_clock", "tick_count", "Watchdog", "finish"]
+
+# How long a node may wait for its peers to appear at start-up (DDS discovery).
+STARTUP_LIMIT = 20.0
+
+
+def steady_clock() -> Clock:
+    """Wall-clock timers that keep running when /clock stops (use_sim_time)."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def tick_count(p: dict[str, Any]) -> int:
+    """Ticks in a run: 0 .. N-1, every 1 kHz topic holds exactly N messages."""
+    return max(1, int(round(p["duration"] * 1e9 / period_ns(p["rate"]))))
+
+
+class Watchdog:
+    """Fails the node (one line, exit 1) when a lockstep input stops arriving."""
+
+    def __init__(self, node: Node, timeout: float):
+        self.node = node
+        self.timeout = timeout
+        self.started = False
+        self.last = time.monotonic()
+        self.created = self.last
+
+    def progress(self) -> None:
+        self.started = True
+        self.last = time.monotonic()
+
+    def check(self, waiting_for: str) -> None:
+        now = time.monotonic()
+        if self.started and now - self.last > self.timeout:
+            raise NodeFailure(f"{self.node.get_name()}: no {waiting_for} within "
+                              f"{self.timeout:g} s (a peer node stopped or stalled)")
+        if not self.started and now - self.created > max(STARTUP_LIMIT, self.timeout):
+            raise NodeFailure(f"{self.node.get_name()}: peers never appeared "
+                              f"(waiting for {waiting_for})")
+
+
+def finish(node: Node, publishers) -> None:
+    """Let reliable samples reach their readers before the node goes away."""
+    for publisher in publishers:
+        publisher.wait_for_all_acked(Duration(seconds=2.0))
+    node.finished = True

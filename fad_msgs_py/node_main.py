@@ -1,0 +1,62 @@
+"""The shared `main` of a fad node: init, build, spin, exit with a code; never a traceback."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from fad_msgs_py.params import ParamError
+
+__all__ = ["NodeFailure", "make_executor", "run_nodes"]
+
+
+class NodeFailure(Exception):
+    """A node cannot go on (lost input, bad state): the message is one line, exit code 1."""
+
+
+def make_executor(kind: str = "single"):
+    if kind == "events":
+        from rclpy.experimental.events_executor import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Build the nodes and spin them on one executor until shutdown or failure.
+
+    The executor is rclpy's experimental EventsExecutor (2-4x cheaper per message here, see
+    bench/); `--single-threaded-executor` (before `--ros-args`) picks SingleThreadedExecutor.
+    """
+    argv = sys.argv if args is None else args
+    executor_kind = "single" if "--single-threaded-executor" in argv else "events"
+    rclpy.init(args=argv)
+    nodes: list[Node] = []
+    executor = None
+    code = 0
+    try:
+        nodes = [factory() for factory in factories]
+        executor = make_executor(executor_kind)
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok() and not all(getattr(n, "finished", False) for n in nodes):
+            executor.spin_once(timeout_sec=0.1)
+        code = max((getattr(n, "exit_code", 0) for n in nodes), default=0)
+    except ParamError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    except NodeFailure as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

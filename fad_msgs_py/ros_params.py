@@ -1,0 +1,60 @@
+"""ROS parameters of a fad node, declared from the one table in `fad_msgs_py.params`.
+
+Every node declares every parameter (so one params file serves all), validates the set at
+start-up, and refuses a bad `ros2 param set` at runtime with the schema's reason while it
+keeps running on its old values.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+
+from fad_msgs_py.params import SCHEMA, ParamError, validate, validate_one
+
+__all__ = ["READ_ONLY", "declare_all", "watch"]
+
+#: Fixed for the life of a node: they shape its timers, queues and protocol.
+READ_ONLY = frozenset({"rate", "mode", "duration", "observers"})
+
+
+def declare_all(node: Node) -> dict[str, Any]:
+    """Declare the whole schema on `node`; return the validated values (raises ParamError)."""
+    for p in SCHEMA.values():
+        descriptor = ParameterDescriptor(
+            description=f"{p.description} [{p.unit}]" if p.unit else p.description,
+            additional_constraints=p.rule(), read_only=p.name in READ_ONLY,
+            dynamic_typing=p.kind is float)  # accept 150 as well as 150.0
+        node.declare_parameter(p.name, p.default, descriptor)
+    values = {name: node.get_parameter(name).value for name in SCHEMA}
+    return {**values, **validate(values)}
+
+
+def watch(node: Node, current: Callable[[], dict[str, Any]],
+          apply: Callable[[dict[str, Any]], None]) -> None:
+    """Validate runtime changes against the schema; hand accepted sets to `apply`."""
+    pending: dict[str, Any] = {}
+
+    def check(parameters) -> SetParametersResult:
+        changes = {}
+        try:
+            for parameter in parameters:
+                changes[parameter.name] = validate_one(parameter.name, parameter.value)
+            merged = {**current(), **changes}
+            validate(merged)
+        except ParamError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        pending.clear()
+        pending.update(merged)
+        return SetParametersResult(successful=True)
+
+    def accepted(parameters) -> None:
+        if pending:
+            apply(dict(pending))
+            changed = ", ".join(f"{p.name}={p.value}" for p in parameters)
+            node.get_logger().info(f"retuned: {changed}")
+
+    node.add_on_set_parameters_callback(check)
+    node.add_post_set_parameters_callback(accepted)

@@ -1,0 +1,4 @@
+description: "Fig. 4 point p4: d1 = 0.6 s, d2 = 0.15 s at K_A = 125"
+KA: 125.0
+d1: 0.6
+d2: 0.15

@@ -1,0 +1,302 @@
+#!/usr/bin/env python3
+"""Run the FAD node graph: human, plant and controller nodes, then print a short summary.
+
+    python launch_fad.py --scenario paper --duration 10 --mode lockstep
+    python launch_fad.py --scenario fig4_p3 --set KA=150 --series out.npz
+    python launch_fad.py --mode realtime --duration 5 --compose
+
+Every node is its own process (or, with --compose, all share one process and executor,
+still talking only through topics). All get the same parameters. The graph runs in the ROS
+domain of the environment (ROS_DOMAIN_ID); discovery stays on this host unless
+ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise. Exit codes: 0 done, 1 a node failed (named),
+2 bad input, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from fad_msgs_py.params import ParamError, SCHEMA, parse_assignments, resolve, validate
+from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
+from fad_msgs_py.topics import NODE_NAMES
+
+NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
+                "controller": "fad_control.node"}
+STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ParamError(f"launch_fad.py: {message}")
+
+
+def parse_args(argv):
+    parser = _Parser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenario", default="paper",
+                        help="one of: " + ", ".join(scenario_names()))
+    parser.add_argument("--duration", type=float, help="seconds of simulated (lockstep) or "
+                        "wall (realtime) time")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"))
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--params", action="append", default=[], metavar="FILE")
+    parser.add_argument("--bag", metavar="PATH", help="record the run as an MCAP bag")
+    parser.add_argument("--compose", action="store_true",
+                        help="all nodes in one process on one executor")
+    parser.add_argument("--single-threaded-executor", action="store_true",
+                        help="spin with SingleThreadedExecutor instead of the EventsExecutor")
+    parser.add_argument("--series", metavar="FILE.npz", help="save every recorded sample")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--no-analysis", action="store_true",
+                        help="skip the stability prediction printed before the run")
+    parser.add_argument("--composed-child", action="store_true", help=argparse.SUPPRESS)
+    return parser.parse_known_args(argv)
+
+
+def resolve_params(args) -> dict:
+    files = [scenario_path(args.scenario), *args.params]
+    params = resolve(files, args.set)
+    if args.duration is not None:
+        params["duration"] = args.duration
+    if args.mode is not None:
+        params["mode"] = args.mode
+    params["observers"] = 1  # the runner's own observer
+    return {**params, **validate(params)}
+
+
+def write_ros_params(params: dict, folder: Path) -> Path:
+    path = folder / "fad_params.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
+    return path
+
+
+def prediction(params: dict) -> dict:
+    from fad_analysis.sampled import sampled_stability
+    from fad_analysis.spectrum import rightmost_roots
+    continuous = rightmost_roots(params, params["d1"], params["d2"])
+    sampled = sampled_stability(params, params["rate"], params["d1"], params["d2"])
+    return {"continuous_abscissa": continuous.spectral_abscissa,
+            "continuous_stable": continuous.stable, "sampled_stable": sampled.stable,
+            "sampled_growth_rate": sampled.growth_rate}
+
+
+def describe_prediction(params: dict, pred: dict) -> str:
+    rate = params["rate"]
+    lines = [f"continuous loop: spectral abscissa {pred['continuous_abscissa']:+.3f} 1/s "
+             f"({'stable' if pred['continuous_stable'] else 'UNSTABLE'})"]
+    growth = pred["sampled_growth_rate"]
+    if pred["sampled_stable"]:
+        lines.append(f"sampled loop at {rate:g} Hz: stable (growth {growth:+.3f} 1/s)")
+    else:
+        detail = f", growth {growth:+.3f} 1/s: x2 every {0.693 / growth:.2f} s" if growth else ""
+        lines.append(f"WARNING: sampled loop at {rate:g} Hz is UNSTABLE{detail}. "
+                     "See `fad-analysis sampled` for the rate it needs.")
+    return "\n".join(lines)
+
+
+def node_command(module: str, params_file: Path, args, use_sim_time: bool) -> list[str]:
+    command = [sys.executable, "-m", module]
+    if args.single_threaded_executor:
+        command.append("--single-threaded-executor")
+    command += ["--ros-args", "--params-file", str(params_file)]
+    if use_sim_time:
+        command += ["-p", "use_sim_time:=true"]
+    return command
+
+
+def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, subprocess.Popen]:
+    lockstep = params["mode"] == "lockstep"
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.compose:
+        plan = {"composed": [sys.executable, str(Path(__file__).resolve()), "--composed-child",
+                             *(["--single-threaded-executor"] if args.single_threaded_executor else []),
+                             "--ros-args", "--params-file", str(params_file)]}
+        if lockstep:
+            for role in ("human", "controller"):
+                plan["composed"] += ["-p", f"{NODE_NAMES[role]}:use_sim_time:=true"]
+    else:
+        plan = {role: node_command(module, params_file, args, lockstep and role != "plant")
+                for role, module in NODE_MODULES.items()}
+    children = {}
+    for role, command in plan.items():
+        log = open(logs / f"{role}.log", "wb")
+        children[role] = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
+                                          env=env, start_new_session=True)
+    return children
+
+
+def last_error_line(logs: Path, role: str) -> str:
+    lines = (logs / f"{role}.log").read_text(errors="replace").strip().splitlines()
+    errors = [line for line in lines if "error" in line.lower()] or lines
+    return errors[-1].strip() if errors else "(no output)"
+
+
+def stop(children: dict[str, subprocess.Popen]) -> None:
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        alive = [c for c in children.values() if c.poll() is None]
+        if not alive:
+            return
+        for child in alive:
+            try:
+                child.send_signal(sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + STOP_GRACE
+        while time.monotonic() < deadline and any(c.poll() is None for c in alive):
+            time.sleep(0.02)
+
+
+def supervise(params, children, observer, executor, logs) -> tuple[int, str, float]:
+    """Spin the observer until the run ends; (exit code, message, wall seconds)."""
+    lockstep = params["mode"] == "lockstep"
+    start = time.monotonic()
+    while True:
+        executor.spin_once(timeout_sec=0.05)
+        for role, child in children.items():
+            code = child.poll()
+            if code not in (None, 0):
+                name = NODE_NAMES.get(role, role)
+                return 1, f"{name} exited with code {code}: {last_error_line(logs, role)}", \
+                    time.monotonic() - start
+        if lockstep and all(c.poll() == 0 for c in children.values()):
+            # drain what is still in flight to the observer
+            for _ in range(40):
+                executor.spin_once(timeout_sec=0.01)
+            return 0, "", time.monotonic() - start
+        if not lockstep and time.monotonic() - start >= params["duration"]:
+            return 0, "", time.monotonic() - start
+
+
+def summarise(params, series, wall: float, active: float) -> dict:
+    from fad_human_model.trajectory import steady_force
+    from fad_msgs_py.topics import FORCE_SENSOR, PLANT_STATE
+    import numpy as np
+    counts = series.counts()
+    doc = {"scenario_params": {k: params[k] for k in ("KA", "d1", "d2", "rate", "mode")},
+           "messages": counts, "wall_seconds": round(wall, 3)}
+    y = series.values[PLANT_STATE][:, 0] if counts[PLANT_STATE] else np.array([])
+    force = series.values[FORCE_SENSOR]
+    if y.size:
+        stamps = series.stamps[FORCE_SENSOR] * 1e-9
+        tail = stamps >= stamps[-1] - min(1.0, 0.2 * (stamps[-1] - stamps[0] + 1e-9))
+        simulated = (series.stamps[PLANT_STATE][-1] - series.stamps[PLANT_STATE][0]) * 1e-9
+        doc.update({
+            "final_y_e": float(y[-1]), "target_y_e": params["lift_height"],
+            "steady_force": float(np.mean(force[tail])),
+            "expected_steady_force": steady_force(params, float(y[-1])),
+            "force_peak_to_peak_last_second": float(np.ptp(force[tail])),
+            "max_abs_y_e": float(np.max(np.abs(y))),
+        })
+        if params["mode"] == "lockstep" and active > 0:
+            doc["real_time_factor"] = round(simulated / active, 3)
+    return doc
+
+
+def print_summary(doc: dict) -> None:
+    counts = ", ".join(f"{t}: {n}" for t, n in doc["messages"].items())
+    print(f"messages: {counts}")
+    if "final_y_e" in doc:
+        print(f"carriage: final y_e = {doc['final_y_e']:.4f} m (target {doc['target_y_e']} m), "
+              f"max |y_e| = {doc['max_abs_y_e']:.4f} m")
+        print(f"human force: {doc['steady_force']:.4f} N over the last second (expected "
+              f"(W + Kp y_e)/KA = {doc['expected_steady_force']:.4f} N), peak-to-peak "
+              f"{doc['force_peak_to_peak_last_second']:.4f} N")
+    if "real_time_factor" in doc:
+        print(f"real-time factor {doc['real_time_factor']} (simulated time / wall time from the "
+              f"first to the last tick; {doc['wall_seconds']} s wall in all)")
+
+
+def run_composed(ros_args: list[str], single_threaded: bool) -> int:
+    from fad_control.node import ControllerNode
+    from fad_human_model.node import HumanNode
+    from fad_msgs_py.node_main import run_nodes
+    from fad_plant_sim.node import PlantNode
+    argv = [sys.argv[0], *(["--single-threaded-executor"] if single_threaded else []), *ros_args]
+    return run_nodes([PlantNode, HumanNode, ControllerNode], argv)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args, rest = parse_args(argv)
+        if args.composed_child:
+            return run_composed(rest, args.single_threaded_executor)
+        if rest:
+            raise ParamError(f"launch_fad.py: unrecognized arguments: {' '.join(rest)}")
+        if args.bag:
+            raise ParamError("launch_fad.py: --bag needs the analysis node, which is not "
+                             "part of this version; use --series FILE.npz")
+        for item in args.set:  # the rate is settable too; everything else by its symbol
+            parse_assignments([item])
+        params = resolve_params(args)
+    except ParamError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    say = (lambda text: None) if args.json else print
+    say(f"scenario {args.scenario}: {describe(args.scenario)}")
+    say(f"mode {params['mode']}, {params['duration']:g} s at {params['rate']:g} Hz, "
+        f"K_A = {params['KA']:g}, d1 = {params['d1']:g} s, d2 = {params['d2']:g} s")
+    pred = None
+    if not args.no_analysis:
+        pred = prediction(params)
+        say(describe_prediction(params, pred))
+
+    import rclpy
+    from fad_analysis.observer import Observer
+    from fad_msgs_py.node_main import make_executor
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    with tempfile.TemporaryDirectory(prefix="fad_run_") as folder:
+        folder = Path(folder)
+        params_file = write_ros_params(params, folder)
+        rclpy.init(args=[])
+        observer = Observer()
+        executor = make_executor("single" if args.single_threaded_executor else "events")
+        executor.add_node(observer)
+        children = start_nodes(params, params_file, args, folder)
+        code, message = 0, ""
+        try:
+            code, message, wall = supervise(params, children, observer, executor, folder)
+        except KeyboardInterrupt:
+            code, message, wall = 130, "interrupted: nodes stopped", 0.0
+        finally:
+            stop(children)
+        series = observer.series()
+        active = observer.active_seconds()
+        observer.destroy_node()
+        rclpy.try_shutdown()
+
+    doc = summarise(params, series, wall, active)
+    if pred:
+        doc["prediction"] = pred
+    if args.series:
+        import numpy as np
+        arrays = {}
+        for topic, stamps in series.stamps.items():
+            key = topic.strip("/").replace("/", "_")
+            arrays[f"{key}_stamp_ns"] = stamps
+            arrays[key] = series.values[topic]
+        np.savez(args.series, **arrays)
+        doc["series"] = args.series
+    if message:
+        doc["error"] = message
+        print(f"error: {message}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print_summary(doc)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
