@@ -28,6 +28,7 @@ import yaml
 
 from fad_msgs_py.params import ParamError, SCHEMA, parse_assignments, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
+from fad_msgs_py.lockstep import STARTUP_LIMIT
 from fad_msgs_py.topics import NODE_NAMES
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
@@ -173,8 +174,12 @@ def supervise(params, children, observer, executor, logs) -> tuple[int, str, flo
             for _ in range(40):
                 executor.spin_once(timeout_sec=0.01)
             return 0, "", time.monotonic() - start
-        if not lockstep and time.monotonic() - start >= params["duration"]:
+        if not lockstep and observer.first_arrival is not None and \
+                time.monotonic() - observer.first_arrival >= params["duration"]:
             return 0, "", time.monotonic() - start
+        if not lockstep and observer.first_arrival is None and \
+                time.monotonic() - start > STARTUP_LIMIT:
+            return 1, "no plant sample arrived: the graph did not start", time.monotonic() - start
 
 
 def summarise(params, series, wall: float, active: float) -> dict:

@@ -35,13 +35,10 @@ class ControllerNode(Node):
         self.next_tick = 0
         self.forces: dict[int, float] = {}
         self.states: dict[int, tuple[float, float]] = {}
-        self.latest_force, self.latest_state = None, None  # realtime mode
+        self.latest_state = None  # realtime mode: the newest (y_e, y_e')
         self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
         if self.lockstep:
             self.create_timer(0.01, self.on_watch, clock=steady_clock())
-        else:
-            self.create_timer(1.0 / self.params["rate"], self.on_realtime_tick,
-                              clock=steady_clock())
 
     def retune(self, params) -> None:
         self.params = params
@@ -53,7 +50,7 @@ class ControllerNode(Node):
 
     def on_force(self, msg: WrenchStamped) -> None:
         if not self.lockstep:
-            self.latest_force = force_of(msg)
+            self.on_realtime_sample(msg)
             return
         self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force_of(msg)
         self.advance()
@@ -81,12 +78,18 @@ class ControllerNode(Node):
             if self.next_tick == self.ticks:
                 finish(self, [self.publisher])
 
-    def on_realtime_tick(self) -> None:
-        if self.latest_force is None or self.latest_state is None:
-            return  # nothing measured yet: command nothing
+    def on_realtime_sample(self, msg: WrenchStamped) -> None:
+        """Realtime: each force-sensor sample triggers one command, stamped like the sample.
+
+        Driven by the sensor rather than by a timer of its own, the command reaches the
+        plant before its next tick, as a hardware control loop would; a free-running timer
+        would add up to a tick of lag that the stiff K_A E loop does not tolerate.
+        """
+        if self.latest_state is None:
+            return  # no carriage state yet: command nothing
         y_e, v_e = self.latest_state
-        motor = self.controller.motor_force(self.latest_force, y_e, v_e)
-        self.publisher.publish(force_msg(self.get_clock().now().to_msg(), motor, MOTOR_FRAME))
+        motor = self.controller.motor_force(force_of(msg), y_e, v_e)
+        self.publisher.publish(force_msg(msg.header.stamp, motor, MOTOR_FRAME))
 
 
 def main(args=None) -> None:

@@ -12,6 +12,7 @@ from fad_human_model.arm import ArmModel, ArmState
 from fad_msgs_py.conversions import (force_of, human_state_msg, stamp_of_tick, tick_of_stamp)
 from fad_msgs_py.lockstep import Watchdog, finish, steady_clock, tick_count
 from fad_msgs_py.node_main import run_nodes
+from fad_msgs_py.realtime import FixedRateLoop
 from fad_msgs_py.ros_params import declare_all, watch
 from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE, NODE_NAMES
 
@@ -30,11 +31,10 @@ class HumanNode(Node):
         self.forces: dict[int, float] = {}
         self.latest_force = self.arm.force
         self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
-        if self.lockstep:
-            self.create_timer(0.01, self.on_watch, clock=steady_clock())
-        else:
-            self.create_timer(1.0 / self.params["rate"], self.on_realtime_tick,
-                              clock=steady_clock())
+        self.announced = False  # our first state is out (lockstep) or our loop runs
+        self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
+                                                              self.on_realtime_tick)
+        self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
         self.params = params
@@ -46,12 +46,16 @@ class HumanNode(Node):
             self.arm.force))
 
     def on_watch(self) -> None:
-        if not self.watchdog.started:
+        if not self.announced:
             if self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
-                self.publish(self.arm.state(), stamp_of_tick(0, self.params["rate"]))
-                self.watchdog.progress()
+                self.announced = True
+                if self.lockstep:  # the plant needs y_h at tick 0 before its first tick
+                    self.publish(self.arm.state(), stamp_of_tick(0, self.params["rate"]))
+                else:
+                    self.loop.start()
             return
-        self.watchdog.check(f"force sensor sample for tick {self.arm.k}")
+        if self.lockstep:
+            self.watchdog.check(f"force sensor sample for tick {self.arm.k}")
 
     def on_force(self, msg: WrenchStamped) -> None:
         if not self.lockstep:

@@ -54,6 +54,10 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
+        for node in nodes:
+            loop = getattr(node, "loop", None)  # realtime mode's fixed-rate thread
+            if loop is not None:
+                loop.stop()
         if executor is not None:
             executor.shutdown()
         for node in nodes:

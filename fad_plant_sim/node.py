@@ -17,6 +17,7 @@ from fad_msgs_py.conversions import (FORCE_SENSOR_FRAME, clock_msg, force_msg, f
                                      tick_of_stamp)
 from fad_msgs_py.lockstep import Watchdog, finish, steady_clock, tick_count
 from fad_msgs_py.node_main import run_nodes
+from fad_msgs_py.realtime import FixedRateLoop
 from fad_msgs_py.ros_params import declare_all, watch
 from fad_msgs_py.topics import (CLOCK, DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE,
                                 NODE_NAMES, PLANT_STATE)
@@ -40,12 +41,11 @@ class PlantNode(Node):
         self.hand: dict[int, float] = {}
         self.latest_motor = self.plant.applied
         self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
-        if self.lockstep:
-            self.clock_publisher = self.create_publisher(Clock, CLOCK, DATA_QOS)
-            self.create_timer(0.01, self.on_watch, clock=steady_clock())
-        else:
-            self.create_timer(1.0 / self.params["rate"], self.on_realtime_tick,
-                              clock=steady_clock())
+        self.clock_publisher = self.create_publisher(Clock, CLOCK, DATA_QOS) \
+            if self.lockstep else None
+        self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
+                                                              self.on_realtime_tick)
+        self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
         self.params = params
@@ -64,14 +64,19 @@ class PlantNode(Node):
         observers = self.params["observers"]
         return (self.force_publisher.get_subscription_count() >= 2 + observers
                 and self.state_publisher.get_subscription_count() >= 1 + observers
-                and 0 in self.hand)
+                and (0 in self.hand or not self.lockstep))
 
     def on_watch(self) -> None:
         if not self.watchdog.started:
             if self.peers_ready():
-                self.plant.y_h = self.hand.pop(0)
-                self.publish(stamp_of_tick(0, self.params["rate"]))
                 self.watchdog.progress()
+                if self.lockstep:
+                    self.plant.y_h = self.hand.pop(0)
+                    self.publish(stamp_of_tick(0, self.params["rate"]))
+                else:
+                    self.loop.start()
+            return
+        if not self.lockstep:
             return
         k = self.plant.k
         missing = [name for name, inbox, tick in (

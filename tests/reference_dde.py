@@ -26,8 +26,8 @@ def solve_reference(p, duration, sample_times):
         if t <= 0.0:
             return x0
         for start, end, sol in reversed(pieces):
-            if start <= t <= end:
-                return sol(t)
+            if start - 1e-12 <= t <= end + 1e-12:  # break points carry rounding
+                return sol(min(max(t, start), end))
         raise AssertionError(f"history at {t} not yet computed")
 
     def rhs(t, x):

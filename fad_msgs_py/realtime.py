@@ -1,0 +1,50 @@
+"""A fixed-rate loop on the wall clock for realtime mode, in its own thread.
+
+rcl timers skip a period whenever a callback runs late, so under load a 1 kHz timer
+delivers less than 1 kHz. This loop keeps absolute deadlines t0 + k h instead: a late tick
+is followed by on-time ones and the average rate stays exact; only a stall of more than
+`MAX_BEHIND` ticks drops ticks (and counts them).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Callable
+
+from fad_msgs_py.tick import period_ns
+
+__all__ = ["FixedRateLoop"]
+
+MAX_BEHIND = 50
+
+
+class FixedRateLoop:
+    def __init__(self, rate: float, tick: Callable[[], None]):
+        self.period = period_ns(rate)
+        self.tick = tick
+        self.ticks = 0
+        self.dropped = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="fad-realtime")
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+
+    def _run(self) -> None:
+        deadline = time.monotonic_ns()
+        while not self._stop.is_set():
+            wait = deadline - time.monotonic_ns()
+            if wait > 0:
+                time.sleep(wait * 1e-9)
+            self.tick()
+            self.ticks += 1
+            deadline += self.period
+            behind = (time.monotonic_ns() - deadline) // self.period
+            if behind > MAX_BEHIND:
+                self.dropped += behind
+                deadline += behind * self.period

@@ -1,0 +1,56 @@
+"""Running the real node graph from tests: isolated ROS domains, runner and probe processes."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+_counter = itertools.count()
+
+
+def isolated_env() -> dict[str, str]:
+    """A ROS domain of this test's own (from the pid) on the local host only."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str((os.getpid() * 7 + next(_counter) * 13) % 100 + 1)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONPATH"] = str(ROOT)
+    return env
+
+
+def launch(*args: str, env=None, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "launch_fad.py"), *args],
+                          capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+                          env=env or isolated_env())
+
+
+def launch_json(*args: str, **kw) -> dict:
+    result = launch(*args, "--json", **kw)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def start(*args: str, env) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT, env=env)
+
+
+def probe(script: str, *args: str, env, timeout: float = 60.0) -> dict:
+    """Run tests/probes/SCRIPT in its own process (a separate rclpy participant)."""
+    result = subprocess.run([sys.executable, str(ROOT / "tests" / "probes" / script), *args],
+                            capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def one_clean_line(stderr: str) -> str:
+    """The runner's or node's error output: exactly one line, no traceback."""
+    lines = [line for line in stderr.strip().splitlines() if line.strip()]
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    return lines[0]

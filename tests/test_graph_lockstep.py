@@ -1,0 +1,78 @@
+"""The node graph in lockstep: the paper lift, determinism, and agreement with the equations."""
+
+import numpy as np
+import pytest
+
+from fad_analysis.scheme import run_scheme
+from fad_human_model.trajectory import steady_force
+from fad_msgs_py.params import defaults
+from fad_msgs_py.scenarios import load_scenario
+from graph_support import launch_json
+from reference_dde import solve_reference
+
+DURATION = 10.0
+
+
+@pytest.fixture(scope="module")
+def paper_params():
+    return {**defaults(), **load_scenario("paper"), "duration": DURATION}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("lockstep")
+    out = {}
+    for name, extra in (("separate", []), ("composed", ["--compose"])):
+        path = folder / f"{name}.npz"
+        summary = launch_json("--scenario", "paper", "--duration", str(DURATION),
+                              "--series", str(path), *extra)
+        out[name] = (summary, dict(np.load(path)))
+    return out
+
+
+def test_every_tick_arrives_once_in_order(runs):
+    summary, series = runs["separate"]
+    ticks = int(DURATION * 1000)
+    assert set(summary["messages"].values()) == {ticks}
+    for key, stamps in series.items():
+        if key.endswith("_stamp_ns"):
+            assert np.array_equal(stamps, np.arange(ticks) * 1_000_000), key
+
+
+def test_paper_lift_reaches_target_with_about_two_newtons(runs, paper_params):
+    summary, series = runs["separate"]
+    y_e = series["fad_plant_joint_states"][:, 0]
+    force = series["fad_plant_force_sensor"]
+    assert abs(y_e[-1] - paper_params["lift_height"]) < 0.005 * paper_params["lift_height"]
+    expected = steady_force(paper_params, y_e[-1])  # (W + Kp y_e) / KA
+    assert abs(np.mean(force[-1000:]) - expected) < 0.01 * expected
+    assert 1.8 < expected < 2.0  # the paper's "about 2 N" for 24 kg
+    assert abs(summary["steady_force"] - expected) < 0.01 * expected
+
+
+def test_two_runs_separate_and_composed_are_bit_identical(runs):
+    (_, first), (_, second) = runs["separate"], runs["composed"]
+    assert first.keys() == second.keys()
+    for key in first:
+        assert np.array_equal(first[key], second[key]), key
+
+
+def test_graph_equals_the_single_process_scheme_exactly(runs, paper_params):
+    _, series = runs["separate"]
+    scheme = run_scheme(paper_params)
+    n = int(DURATION * 1000)
+    assert np.array_equal(series["fad_plant_joint_states"][:, 0], scheme.y_e[:n])
+    assert np.array_equal(series["fad_plant_force_sensor"], scheme.force_sensor[:n])
+    assert np.array_equal(series["fad_controller_motor_force"], scheme.motor_force[:n])
+    assert np.array_equal(series["fad_human_joint_states"][:, 0], scheme.theta_h[:n])
+
+
+def test_graph_follows_the_delay_equations(runs, paper_params):
+    _, series = runs["separate"]
+    y_e = series["fad_plant_joint_states"][:, 0]
+    t = np.arange(y_e.size) * 1e-3
+    reference = solve_reference(paper_params, DURATION, t)[:, 2]
+    rms = np.sqrt(np.mean((y_e - reference) ** 2))
+    assert rms < 0.01 * paper_params["lift_height"]
+    # the graph's error is that of its 1 kHz holds: far below the 1 % bound, but not zero
+    assert rms > 1e-7

@@ -1,0 +1,69 @@
+"""The graph on the wall clock, and retuning a running node with ros2-param-set semantics."""
+
+import signal
+import time
+
+from graph_support import isolated_env, probe, start
+
+
+def test_force_sensor_arrives_at_1khz_in_another_process():
+    env = isolated_env()
+    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", env=env)
+    try:
+        seen = probe("topic_rate.py", "/fad/plant/force_sensor", "2.0", "4.0", env=env)
+    finally:
+        runner.send_signal(signal.SIGINT)
+        runner.communicate(timeout=30)
+    assert abs(seen["rate_hz"] - 1000.0) <= 10.0, seen
+    assert abs(seen["rate_by_stamp_hz"] - 1000.0) <= 10.0, seen
+
+
+def test_interrupt_stops_every_node_and_exits_130():
+    env = isolated_env()
+    runner = start("--mode", "realtime", "--duration", "30", "--no-analysis", env=env)
+    probe("topic_rate.py", "/fad/plant/force_sensor", "0.2", "0.5", env=env)
+    runner.send_signal(signal.SIGINT)
+    _, err = runner.communicate(timeout=30)
+    assert runner.returncode == 130
+    assert "interrupted" in err
+
+
+def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
+    env = isolated_env()
+    runner = start("--mode", "realtime", "--duration", "12", "--no-analysis", env=env)
+    try:
+        refused = probe("set_param.py", "fad_controller", "KA", "-5", env=env)
+        assert not refused["successful"]
+        assert "KA" in refused["reason"] and "> 0" in refused["reason"]
+        assert refused["value"] == 125.0
+        accepted = probe("set_param.py", "fad_controller", "KA", "150", env=env)
+        assert accepted["successful"] and accepted["value"] == 150.0
+        seen = probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "1.0", env=env)
+        assert seen["rate_hz"] > 900  # still commanding the motor at its rate
+        assert runner.poll() is None
+        _, err = runner.communicate(timeout=60)  # it ends by itself, after its duration
+    finally:
+        if runner.poll() is None:
+            runner.send_signal(signal.SIGINT)
+            runner.communicate(timeout=30)
+    assert runner.returncode == 0, err
+
+
+def test_runner_names_the_node_that_died():
+    env = isolated_env()
+    runner = start("--duration", "60", "--no-analysis", "--set", "lockstep_timeout=1", env=env)
+    deadline = time.monotonic() + 30
+    import subprocess
+    victim = None
+    while time.monotonic() < deadline and victim is None:
+        found = subprocess.run(["pgrep", "-f", "-P", str(runner.pid), "fad_human_model.node"],
+                               capture_output=True, text=True).stdout.split()
+        victim = int(found[0]) if found else None
+        time.sleep(0.2)
+    assert victim, "human node not started"
+    time.sleep(3.0)
+    import os
+    os.kill(victim, signal.SIGKILL)
+    _, err = runner.communicate(timeout=30)
+    assert runner.returncode == 1
+    assert "fad_human" in err and "-9" in err
