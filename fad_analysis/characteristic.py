@@ -56,6 +56,7 @@ class QuasiPolynomial:
 
 
 def quasi_polynomial(p: Mapping[str, float]) -> QuasiPolynomial:
+    """a(s), b(s), c(s) of the module docstring from the physical parameters."""
     M, Kf, J, B, K, Gp, Gv, E, la, KA, Kd, Kp = (
         p[s] for s in ("M", "Kf", "J", "B", "K", "Gp", "Gv", "E", "la", "KA", "Kd", "Kp"))
     carriage = np.array([M, Kd + Kf, Kp + KA * E])

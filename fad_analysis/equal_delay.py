@@ -32,6 +32,7 @@ class EqualDelayResult:
 
 
 def equal_delay(p: Mapping[str, float], max_delay: float = 2.0) -> EqualDelayResult:
+    """Crossings for d1 = d2 = d < `max_delay` (s) by the direct method and by Rekasius."""
     q = quasi_polynomial(p)
     return EqualDelayResult(delay_sweep(*q.equal_delay(), max_delay=max_delay),
                             rekasius_crossings(q))

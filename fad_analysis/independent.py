@@ -35,6 +35,7 @@ class CrossingCurves:
 
 def crossing_curves(p: Mapping[str, float], d1_max: float, d2_max: float,
                     samples: int = 4000) -> CrossingCurves:
+    """Crossing curves inside [0, d1_max] x [0, d2_max] (s), `samples` frequencies."""
     q = quasi_polynomial(p)
     w = np.linspace(1e-4, _frequency_bound(p), samples)
     s = 1j * w

@@ -146,6 +146,7 @@ class SampledResult:
 
 def sampled_stability(p: Mapping[str, float], rate: float, d1: float, d2: float
                       ) -> SampledResult:
+    """Verdict, spectral radius and dominant mode of the graph's loop at `rate` Hz."""
     h = period_ns(rate) * 1e-9
     n = 5 + _taps(d1, h) + _taps(d2, h)
     if n > _DENSE_LIMIT:
@@ -160,6 +161,7 @@ def sampled_stability(p: Mapping[str, float], rate: float, d1: float, d2: float
 
 
 def growth_rate(p: Mapping[str, float], rate: float, d1: float, d2: float) -> float:
+    """rate * ln(spectral radius) (1/s): the sampled loop's counterpart of Re s."""
     return sampled_stability(p, rate, d1, d2).growth_rate
 
 

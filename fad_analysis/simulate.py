@@ -45,21 +45,20 @@ class _History:
         self.x[0], self.f[0] = x0, np.zeros_like(f0)  # at rest before t = 0
         self.count = 1
 
-    def at(self, t: float) -> np.ndarray:
-        if t <= 0.0:
-            return self.x[0]
+    def at(self, t: float, component: int) -> float:
+        """One component of the state at time t (the initial state before t = 0)."""
         position = t / self.h
         i = min(int(position), self.count - 2)
-        if i < 0:
-            return self.x[0]
+        if t <= 0.0 or i < 0:
+            return float(self.x[0, component])
         u = position - i
-        h = self.h
-        x0, x1, f0, f1 = self.x[i], self.x[i + 1], self.f[i], self.f[i + 1]
+        x, f = self.x, self.f
         h00 = (1 + 2 * u) * (1 - u) ** 2
         h10 = u * (1 - u) ** 2
         h01 = u * u * (3 - 2 * u)
         h11 = u * u * (u - 1)
-        return h00 * x0 + h10 * h * f0 + h01 * x1 + h11 * h * f1
+        return (h00 * x[i, component] + h01 * x[i + 1, component]
+                + self.h * (h10 * f[i, component] + h11 * f[i + 1, component]))
 
 
 def simulate(p: Mapping[str, float], duration: float | None = None, step: float = 1e-4
@@ -79,12 +78,12 @@ def simulate(p: Mapping[str, float], duration: float | None = None, step: float 
         return fe, (float(np.clip(fa, -limit, limit)) if limit > 0 else fa)
 
     def rhs(t, x, history):
-        past1 = x if d1 == 0.0 else history.at(t - d1)
-        past2 = x if d2 == 0.0 else history.at(t - d2)
+        theta_past = x[0] if d1 == 0.0 else history.at(t - d1, 0)
+        omega_past = x[1] if d2 == 0.0 else history.at(t - d2, 1)
         theta_vd, rate_vd = lift(t)
         fe, fa = forces(x)
         push = pulse[0] if pulse[1] <= t < pulse[2] else 0.0
-        torque = K * ((1 + Gp) * theta_vd + Gv * rate_vd - Gp * past1[0] - Gv * past2[1])
+        torque = K * ((1 + Gp) * theta_vd + Gv * rate_vd - Gp * theta_past - Gv * omega_past)
         return np.array([
             x[1],
             (-B * x[1] - K * x[0] + torque - la * fe) / J,

@@ -90,6 +90,7 @@ def crossing_frequencies(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def unstable_roots_of_polynomial(coefficients: np.ndarray) -> int:
+    """Number of roots with Re s > 0 (the count at zero delay)."""
     return int(np.sum(np.roots(coefficients).real > 0.0))
 
 

@@ -154,10 +154,12 @@ PHYSICAL = ("M", "Kf", "J", "B", "K", "Gp", "Gv", "E", "la", "KA", "Kd", "Kp", "
 
 
 def defaults() -> dict[str, Any]:
+    """Every parameter at its default (the paper's values)."""
     return {p.name: p.default for p in _TABLE}
 
 
 def validate_one(name: str, value: Any) -> Any:
+    """`value` checked and coerced for parameter `name`, or ParamError."""
     if name not in SCHEMA:
         raise ParamError(f"unknown parameter '{name}' (known: {', '.join(SCHEMA)})")
     return SCHEMA[name].check(value)
@@ -225,6 +227,7 @@ def resolve(files: Iterable[str | Path] = (), assignments: Iterable[str] = ()) -
 
 
 def markdown_table() -> str:
+    """The table as Markdown, for the README."""
     rows = ["| name | unit | default | rule | meaning |", "|---|---|---|---|---|"]
     for p in _TABLE:
         rows.append(f"| `{p.name}` | {p.unit} | {p.default} | {p.rule()} | {p.description} |")
