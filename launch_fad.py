@@ -98,7 +98,10 @@ def describe_prediction(params: dict, pred: dict) -> str:
     if pred["sampled_stable"]:
         lines.append(f"sampled loop at {rate:g} Hz: stable (growth {growth:+.3f} 1/s)")
     else:
-        detail = f", growth {growth:+.3f} 1/s: x2 every {0.693 / growth:.2f} s" if growth else ""
+        doubling = 0.693 / growth if growth else None
+        detail = "" if doubling is None else (
+            f", growth {growth:+.3f} 1/s: x2 every "
+            + (f"{doubling:.2f} s" if doubling >= 0.1 else f"{1e3 * doubling:.2f} ms"))
         lines.append(f"WARNING: sampled loop at {rate:g} Hz is UNSTABLE{detail}. "
                      "See `fad-analysis sampled` for the rate it needs.")
     return "\n".join(lines)
