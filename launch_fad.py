@@ -29,7 +29,7 @@ import yaml
 from fad_msgs_py.params import ParamError, SCHEMA, parse_assignments, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
 from fad_msgs_py.lockstep import STARTUP_LIMIT
-from fad_msgs_py.topics import NODE_NAMES
+from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}
@@ -177,17 +177,16 @@ def supervise(params, children, observer, executor, logs) -> tuple[int, str, flo
             for _ in range(40):
                 executor.spin_once(timeout_sec=0.01)
             return 0, "", time.monotonic() - start
-        if not lockstep and observer.first_arrival is not None and \
-                time.monotonic() - observer.first_arrival >= params["duration"]:
+        first = observer.arrivals[PLANT_STATE][:1]
+        if not lockstep and first and time.time_ns() - first[0] >= params["duration"] * 1e9:
             return 0, "", time.monotonic() - start
-        if not lockstep and observer.first_arrival is None and \
-                time.monotonic() - start > STARTUP_LIMIT:
+        if not lockstep and not first and time.monotonic() - start > STARTUP_LIMIT:
             return 1, "no plant sample arrived: the graph did not start", time.monotonic() - start
 
 
 def summarise(params, series, wall: float, active: float) -> dict:
     from fad_human_model.trajectory import steady_force
-    from fad_msgs_py.topics import FORCE_SENSOR, PLANT_STATE
+    from fad_msgs_py.topics import FORCE_SENSOR
     import numpy as np
     counts = series.counts()
     doc = {"scenario_params": {k: params[k] for k in ("KA", "d1", "d2", "rate", "mode")},

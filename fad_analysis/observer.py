@@ -1,13 +1,15 @@
-"""An rclpy node that records every sample of the graph's data topics, raw from the wire.
+"""An rclpy node that records every sample of some of the graph's topics, raw from the wire.
 
-The runner uses it for its summary and `--series`; it takes serialized messages (no
-deserialisation on the hot path) and decodes them once the run is over.
+The runner uses it for its summary and `--series`, the probes of tests and benchmarks for
+rates and latencies. It keeps serialized messages (no deserialisation on the hot path) with
+their wall-clock arrival times, and decodes them once the run is over.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 from rclpy.node import Node
@@ -17,16 +19,17 @@ from fad_msgs_py.conversions import force_of, stamp_ns
 from fad_msgs_py.topics import (DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
                                 TOPICS)
 
-__all__ = ["Observer", "Series"]
+__all__ = ["Observer", "Series", "RECORDED", "record_for"]
 
 RECORDED = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)
 
 
 @dataclass(frozen=True)
 class Series:
-    """Decoded samples per topic: stamps (ns) and values, in arrival order."""
+    """Decoded samples per topic, in arrival order: stamps (ns), arrivals (ns), values."""
 
     stamps: dict[str, np.ndarray]
+    arrivals: dict[str, np.ndarray]
     values: dict[str, np.ndarray]
 
     def counts(self) -> dict[str, int]:
@@ -34,29 +37,30 @@ class Series:
 
 
 class Observer(Node):
-    def __init__(self, name: str = "fad_observer"):
+    def __init__(self, name: str = "fad_observer", topics: Iterable[str] = RECORDED):
         super().__init__(name)
-        self.raw: dict[str, list[bytes]] = {topic: [] for topic in RECORDED}
-        self.first_arrival: float | None = None  # monotonic seconds, first /fad/plant sample
-        self.last_arrival: float | None = None
-        for topic in RECORDED:
-            callback = self._on_plant_state if topic == PLANT_STATE else self.raw[topic].append
-            self.create_subscription(TOPICS[topic], topic, callback, DATA_QOS, raw=True)
+        self.raw: dict[str, list[bytes]] = {}
+        self.arrivals: dict[str, list[int]] = {}
+        for topic in topics:
+            self.raw[topic], self.arrivals[topic] = [], []
+            self.create_subscription(TOPICS[topic], topic, self._recorder(topic), DATA_QOS,
+                                     raw=True)
 
-    def _on_plant_state(self, blob: bytes) -> None:
-        self.raw[PLANT_STATE].append(blob)
-        self.last_arrival = time.monotonic()
-        if self.first_arrival is None:
-            self.first_arrival = self.last_arrival
+    def _recorder(self, topic: str):
+        blobs, arrivals = self.raw[topic], self.arrivals[topic]
 
-    def active_seconds(self) -> float:
-        """Wall time from the first to the last plant sample (the run proper)."""
-        if self.first_arrival is None:
-            return 0.0
-        return self.last_arrival - self.first_arrival
+        def record(blob: bytes) -> None:  # one argument: safe on the EventsExecutor
+            arrivals.append(time.time_ns())
+            blobs.append(blob)
+        return record
 
     def count(self, topic: str) -> int:
         return len(self.raw[topic])
+
+    def active_seconds(self, topic: str = PLANT_STATE) -> float:
+        """Wall time from the first to the last sample of `topic` (the run proper)."""
+        arrivals = self.arrivals[topic]
+        return (arrivals[-1] - arrivals[0]) * 1e-9 if arrivals else 0.0
 
     def series(self) -> Series:
         stamps, values = {}, {}
@@ -68,4 +72,23 @@ class Observer(Node):
             else:  # position, velocity, effort of every joint, side by side
                 rows = [list(m.position) + list(m.velocity) + list(m.effort) for m in messages]
                 values[topic] = np.array(rows) if rows else np.zeros((0, 0))
-        return Series(stamps, values)
+        arrivals = {t: np.array(a, dtype=np.int64) for t, a in self.arrivals.items()}
+        return Series(stamps, arrivals, values)
+
+
+def record_for(topic: str, seconds: float, name: str = "fad_probe",
+               give_up: float = 60.0) -> Series:
+    """Record `topic` in this process from its first sample for `seconds` of wall time."""
+    from rclpy.experimental.events_executor import EventsExecutor
+    observer = Observer(name, [topic])
+    executor = EventsExecutor()
+    executor.add_node(observer)
+    deadline = time.monotonic() + give_up
+    try:
+        while time.monotonic() < deadline and not (
+                observer.count(topic) and observer.active_seconds(topic) >= seconds):
+            executor.spin_once(timeout_sec=0.05)
+        return observer.series()
+    finally:
+        executor.shutdown()
+        observer.destroy_node()

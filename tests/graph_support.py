@@ -54,3 +54,11 @@ def one_clean_line(stderr: str) -> str:
     assert len(lines) == 1, stderr
     assert "Traceback" not in stderr
     return lines[0]
+
+
+def assert_error(result: subprocess.CompletedProcess, words, code: int = 2) -> None:
+    """Exit `code` and one clean line holding every one of `words`."""
+    assert result.returncode == code, (result.returncode, result.stderr)
+    line = one_clean_line(result.stderr)
+    for word in words:
+        assert word in line, (word, line)

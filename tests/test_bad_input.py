@@ -6,7 +6,7 @@ import sys
 import pytest
 
 from fad_msgs_py.params import ParamError, load_file, parse_assignments
-from graph_support import ROOT, isolated_env, launch, one_clean_line
+from graph_support import ROOT, assert_error, isolated_env, launch
 
 
 @pytest.mark.parametrize("assignment,words", [
@@ -15,17 +15,11 @@ from graph_support import ROOT, isolated_env, launch, one_clean_line
     ("bogus=1", ["unknown parameter 'bogus'"]), ("KA", ["KEY=VALUE"]),
 ])
 def test_runner_rejects_bad_set(assignment, words):
-    result = launch("--set", assignment, "--no-analysis")
-    assert result.returncode == 2
-    line = one_clean_line(result.stderr)
-    for word in words:
-        assert word in line
+    assert_error(launch("--set", assignment, "--no-analysis"), words)
 
 
 def test_runner_rejects_unknown_scenario():
-    result = launch("--scenario", "nope")
-    assert result.returncode == 2
-    assert "unknown scenario 'nope'" in one_clean_line(result.stderr)
+    assert_error(launch("--scenario", "nope"), ["unknown scenario 'nope'"])
 
 
 @pytest.mark.parametrize("text,words", [
@@ -35,17 +29,11 @@ def test_runner_rejects_unknown_scenario():
 def test_runner_rejects_bad_parameter_file(tmp_path, text, words):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
-    result = launch("--params", str(path))
-    assert result.returncode == 2
-    line = one_clean_line(result.stderr)
-    for word in words:
-        assert word in line
+    assert_error(launch("--params", str(path)), words)
 
 
 def test_missing_parameter_file():
-    result = launch("--params", "/nonexistent/file.yaml")
-    assert result.returncode == 2
-    assert "cannot read" in one_clean_line(result.stderr)
+    assert_error(launch("--params", "/nonexistent/file.yaml"), ["cannot read"])
 
 
 @pytest.mark.parametrize("module", ["fad_plant_sim.node", "fad_human_model.node",
@@ -54,8 +42,7 @@ def test_node_refuses_bad_parameter_at_startup(module):
     result = subprocess.run([sys.executable, "-m", module, "--ros-args", "-p", "M:=-2.0"],
                             capture_output=True, text=True, timeout=60, cwd=ROOT,
                             env=isolated_env())
-    assert result.returncode == 2
-    assert "'M' must be > 0" in one_clean_line(result.stderr)
+    assert_error(result, ["'M' must be > 0"])
 
 
 def test_ros_params_file_and_set_parser(tmp_path):

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from graph_support import ROOT, one_clean_line
+from graph_support import ROOT, assert_error
 
 
 def cli(*args, check=True):
@@ -81,15 +81,10 @@ def test_json_output_is_only_json():
     (["routh", "--params", "/nonexistent.yaml"], ["cannot read"]),
 ])
 def test_bad_input_exits_2_with_one_line(args, words):
-    result = cli(*args, check=False)
-    assert result.returncode == 2
-    line = one_clean_line(result.stderr)
-    for word in words:
-        assert word in line
+    assert_error(cli(*args, check=False), words)
 
 
 def test_malformed_params_file(tmp_path):
     path = tmp_path / "p.yaml"
     path.write_text("KA: [\n")
-    result = cli("routh", "--params", str(path), check=False)
-    assert result.returncode == 2 and "malformed YAML" in one_clean_line(result.stderr)
+    assert_error(cli("routh", "--params", str(path), check=False), ["malformed YAML"])
