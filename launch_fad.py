@@ -32,7 +32,7 @@ from fad_msgs_py.lockstep import STARTUP_LIMIT
 from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
-                "controller": "fad_control.node"}
+                "controller": "fad_control.node"}  # the analysis node joins them with --bag
 STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
 
 
@@ -50,7 +50,8 @@ def parse_args(argv):
     parser.add_argument("--mode", choices=("lockstep", "realtime"))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--params", action="append", default=[], metavar="FILE")
-    parser.add_argument("--bag", metavar="PATH", help="record the run as an MCAP bag")
+    parser.add_argument("--bag", metavar="PATH", help="record the run as a rosbag2 MCAP bag "
+                        "(a new folder) with the analysis node, which also reports margins")
     parser.add_argument("--compose", action="store_true",
                         help="all nodes in one process on one executor")
     parser.add_argument("--single-threaded-executor", action="store_true",
@@ -70,7 +71,9 @@ def resolve_params(args) -> dict:
         params["duration"] = args.duration
     if args.mode is not None:
         params["mode"] = args.mode
-    params["observers"] = 1  # the runner's own observer
+    params["observers"] = 2 if args.bag else 1  # the runner's observer, the recorder
+    if args.bag:
+        params["bag_path"] = str(Path(args.bag).resolve())
     return {**params, **validate(params)}
 
 
@@ -131,6 +134,8 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
     else:
         plan = {role: node_command(module, params_file, args, lockstep and role != "plant")
                 for role, module in NODE_MODULES.items()}
+    if args.bag:  # the recorder always runs in a process of its own
+        plan["analysis"] = node_command("fad_analysis.node", params_file, args, lockstep)
     children = {}
     for role, command in plan.items():
         log = open(logs / f"{role}.log", "wb")
@@ -240,9 +245,8 @@ def main(argv=None) -> int:
             return run_composed(rest, args.single_threaded_executor)
         if rest:
             raise ParamError(f"launch_fad.py: unrecognized arguments: {' '.join(rest)}")
-        if args.bag:
-            raise ParamError("launch_fad.py: --bag needs the analysis node, which is not "
-                             "part of this version; use --series FILE.npz")
+        if args.bag and Path(args.bag).exists():
+            raise ParamError(f"launch_fad.py: --bag {args.bag} exists already; pick a new path")
         for item in args.set:  # the rate is settable too; everything else by its symbol
             parse_assignments([item])
         params = resolve_params(args)

@@ -270,6 +270,29 @@ def cmd_figures(p, args):
     return doc, "Wrote " + ", ".join(doc["figures"])
 
 
+def cmd_bag(p, args):
+    from fad_analysis.bag_report import BagError, analyse, markdown_report, read_bag
+    try:
+        report = analyse(args.path)
+    except BagError as exc:
+        raise _UsageError(f"fad-analysis bag: {exc}") from None
+    if args.report:
+        Path(args.report).write_text(markdown_report(report))
+        report["report"] = args.report
+    if args.plots:
+        from fad_analysis.figures import plot_bag
+        report["plots"] = [str(x) for x in plot_bag(read_bag(args.path), args.plots)]
+    counts = ", ".join(f"{t}: {n}" for t, n in report["topics"].items())
+    lines = [f"Bag {args.path}: {counts}"]
+    if report["steady_force"] is not None:
+        lines.append(f"  human force {report['steady_force']:.4f} N (expected "
+                     f"{report['effort']['expected_N']:.4f} N), final y_e "
+                     f"{report['lift']['final_y_e']:.4f} m")
+    lines.append("  " + report["verdict"]["summary"])
+    lines += [f"  problem: {x}" for x in report["problems"]]
+    return report, "\n".join(lines)
+
+
 def _build_parser() -> _Parser:
     parser = _Parser(prog="fad-analysis", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -315,6 +338,11 @@ def _build_parser() -> _Parser:
     p.add_argument("--csv", metavar="FILE")
     p.add_argument("--plot", metavar="FILE")
     p.set_defaults(run=cmd_simulate)
+    p = sub.add_parser("bag", help="analyse a recorded run (rosbag2 MCAP folder or .mcap)")
+    p.add_argument("path")
+    p.add_argument("--report", metavar="FILE.md")
+    p.add_argument("--plots", metavar="DIR")
+    p.set_defaults(run=cmd_bag)
     p = sub.add_parser("figures", help="Figs. 2, 3a, 3b and the stability chart as PNG")
     p.add_argument("--out", default="figures")
     p.set_defaults(run=cmd_figures)

@@ -16,7 +16,7 @@ from fad_analysis.independent import crossing_curves, stability_chart  # noqa: E
 from fad_analysis.paper import FIG4_POINTS  # noqa: E402
 
 __all__ = ["plot_sweep", "plot_crossing_curves", "plot_chart", "plot_boundaries_vs_gain",
-           "plot_time_series"]
+           "plot_time_series", "plot_bag"]
 
 
 def _mark_points(ax) -> None:
@@ -111,3 +111,26 @@ def plot_time_series(run, p: Mapping[str, float], path: str | Path) -> Path:
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
     return _save(fig, path)
+
+
+def plot_bag(data, folder: str | Path) -> list[Path]:
+    """Figs. 4-6 style plots of a recorded run: y_e, F_e and F_A against time."""
+    folder = Path(folder)
+    paths = []
+    for topic, label, name, column in (
+            ("/fad/plant/joint_states", "$y_e$ (m)", "carriage.png", 0),
+            ("/fad/plant/force_sensor", "$F_e$ (N)", "human_force.png", None),
+            ("/fad/controller/motor_force", "$F_A$ (N)", "motor_force.png", None)):
+        if topic not in data.values:
+            continue
+        stamps = np.array(data.stamps[topic], dtype=np.int64)
+        order = np.argsort(stamps)
+        values = np.array(data.values[topic], dtype=float)[order]
+        y = values[:, column] if column is not None else values
+        fig, ax = plt.subplots(figsize=(6.4, 3.2))
+        ax.plot((stamps[order] - stamps[order][0]) * 1e-9, y, lw=1)
+        ax.set(xlabel="t (s)", ylabel=label, title=f"{topic}, $K_A$ = {data.params['KA']:g}, "
+               f"$d_1$ = {data.params['d1']:g} s, $d_2$ = {data.params['d2']:g} s")
+        ax.grid(True, alpha=0.3)
+        paths.append(_save(fig, folder / name))
+    return paths

@@ -132,6 +132,10 @@ _TABLE = (
           ge=0, le=16),
     Param("lockstep_timeout", 5.0, "s", "wall time a lockstep node waits for an input",
           gt=0, le=600),
+    # The analysis node.
+    Param("bag_path", "", "", "folder the analysis node records the run to; empty: none"),
+    Param("identify_window", 4.0, "s", "seconds of force-sensor data the live mode estimate "
+          "uses", gt=0.5, le=60),
     # The brain's virtual desired trajectory: a minimum-jerk lift, then hold.
     Param("lift_height", 0.2, "m", "carriage height the brain aims for", ge=-1, le=1),
     Param("lift_start", 0.5, "s", "time the lift begins", ge=0),

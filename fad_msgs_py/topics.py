@@ -6,22 +6,30 @@ install without fad's packages.
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-__all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "TOPICS",
-           "DATA_QOS", "NODE_NAMES"]
+__all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
+           "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "EVENTS_QOS",
+           "DIAGNOSTICS_QOS", "NODE_NAMES", "ros_type_name"]
 
 HUMAN_STATE = "/fad/human/joint_states"  # JointState: arm [th_h, th_h', tau_h], hand [y_h, y_h', F_e]
 PLANT_STATE = "/fad/plant/joint_states"  # JointState: carriage [y_e, y_e', F]
 FORCE_SENSOR = "/fad/plant/force_sensor"  # WrenchStamped: F_e in force.z
 MOTOR_FORCE = "/fad/controller/motor_force"  # WrenchStamped: F_A in force.z
 CLOCK = "/clock"  # rosgraph_msgs/Clock, lockstep mode only
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: the analysis node's margins
+PARAMETER_EVENTS = "/parameter_events"  # rcl_interfaces/ParameterEvent, every node's changes
 
 TOPICS = {HUMAN_STATE: JointState, PLANT_STATE: JointState, FORCE_SENSOR: WrenchStamped,
-          MOTOR_FORCE: WrenchStamped, CLOCK: Clock}
+          MOTOR_FORCE: WrenchStamped, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
+          PARAMETER_EVENTS: ParameterEvent}
+#: The 1 kHz topics of a run: in lockstep each holds exactly one message per tick.
+TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE, CLOCK)
 
 # Reliable, so that lockstep never loses a tick; a deep history, so that a slow observer
 # (recorder, echo) has a second of slack at 1 kHz before the writer overwrites its samples.
@@ -29,4 +37,17 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
-NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller"}
+# rclpy's own /parameter_events profile (depth 1000, reliable) and a small one for /diagnostics.
+EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                        reliability=ReliabilityPolicy.RELIABLE)
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE)
+
+NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller",
+              "analysis": "fad_analysis"}
+
+
+def ros_type_name(msg_type) -> str:
+    """'sensor_msgs/msg/JointState' for sensor_msgs.msg.JointState."""
+    module = msg_type.__module__.split(".")[0]
+    return f"{module}/msg/{msg_type.__name__}"

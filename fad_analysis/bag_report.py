@@ -1,0 +1,291 @@
+"""Post-hoc analysis of a recorded run: did it behave as the analysis predicted?
+
+The bag is read record by record with the `mcap` library's stream reader, independent of
+the writer, so that a bag cut short (SIGKILL, full disk) still yields every complete chunk;
+CDR payloads are decoded with rosbags' Jazzy type store. No rclpy.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fad_analysis.recorder import PARAMS_FILE
+from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate
+
+__all__ = ["BagError", "BagData", "read_bag", "analyse", "markdown_report"]
+FORCE, PLANT, MOTOR, HUMAN = ("/fad/plant/force_sensor", "/fad/plant/joint_states",
+                              "/fad/controller/motor_force", "/fad/human/joint_states")
+
+
+class BagError(Exception):
+    """A bag that cannot be read at all; the message is one line."""
+
+
+@dataclass
+class BagData:
+    counts: dict[str, int] = field(default_factory=dict)
+    stamps: dict[str, list[int]] = field(default_factory=dict)  # header stamps, ns
+    values: dict[str, list[Any]] = field(default_factory=dict)
+    parameter_changes: list[tuple[str, str, Any]] = field(default_factory=list)
+    types: dict[str, str] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def _mcap_file(path: Path) -> Path:
+    if path.is_file():
+        return path
+    files = sorted(path.glob("*.mcap"))
+    if not files:
+        raise BagError(f"no .mcap file in {path}")
+    return files[0]
+
+
+def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
+    params = defaults()
+    sources = [folder / PARAMS_FILE]
+    for source in sources:
+        if source.is_file():
+            try:
+                stored = json.loads(source.read_text())
+                params.update({k: v for k, v in stored.items() if k in SCHEMA})
+                return params
+            except (ValueError, OSError):
+                data.problems.append(f"{source.name} unreadable; using defaults")
+    metadata = folder / "metadata.yaml"
+    if metadata.is_file():
+        try:
+            info = yaml.safe_load(metadata.read_text())["rosbag2_bagfile_information"]
+            stored = json.loads((info.get("custom_data") or {}).get("fad_params", "{}"))
+            params.update({k: v for k, v in stored.items() if k in SCHEMA})
+            return params
+        except (KeyError, TypeError, ValueError, yaml.YAMLError):
+            data.problems.append("metadata.yaml unreadable")
+    data.problems.append("no recorded parameters; the paper's defaults are assumed")
+    return params
+
+
+def read_bag(path: str | Path) -> BagData:
+    """Every decodable message of the bag; problems are listed, not raised, where possible."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"no bag at {path}")
+    folder = path if path.is_dir() else path.parent
+    data = BagData()
+    store = get_typestore(Stores.ROS2_JAZZY)
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    mcap_path = _mcap_file(path)
+    if not (folder / "metadata.yaml").is_file():
+        data.problems.append("no metadata.yaml: the bag was not closed (recovering the "
+                             "MCAP records written before the recorder stopped)")
+    try:
+        with open(mcap_path, "rb") as stream:
+            for record in StreamReader(stream, validate_crcs=True).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
+                    data.types[record.topic] = schemas.get(record.schema_id, "")
+                elif isinstance(record, Message) and record.channel_id in channels:
+                    _decode(store, data, *channels[record.channel_id], record.data)
+    except (McapError, EOFError, ValueError, OSError, AssertionError, KeyError) as exc:
+        what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        data.problems.append(f"bag ends early or is damaged ({what}); "
+                             f"kept {sum(data.counts.values())} messages read before it")
+    if not data.counts and not channels:
+        raise BagError(f"{mcap_path} holds no readable MCAP records"
+                       + (f" ({data.problems[-1]})" if data.problems else ""))
+    data.params = _load_params(folder, data)
+    for node, name, value in data.parameter_changes:
+        try:
+            data.params.update(validate({name: value}))
+        except ParamError:
+            data.problems.append(f"ignored refused change {node}: {name}={value!r}")
+    return data
+
+
+def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> None:
+    try:
+        msg = store.deserialize_cdr(payload, msgtype)
+    except Exception:  # one damaged message does not end the report
+        data.problems.append(f"undecodable message on {topic}")
+        return
+    data.counts[topic] = data.counts.get(topic, 0) + 1
+    if topic == "/parameter_events":
+        for p in list(msg.new_parameters) + list(msg.changed_parameters):
+            value = _parameter_value(p.value)
+            if p.name in SCHEMA and value is not None:
+                data.parameter_changes.append((msg.node, p.name, value))
+        return
+    header = getattr(msg, "header", None)
+    if header is None:
+        return
+    data.stamps.setdefault(topic, []).append(header.stamp.sec * 1_000_000_000 +
+                                             header.stamp.nanosec)
+    if topic in (FORCE, MOTOR):
+        data.values.setdefault(topic, []).append(msg.wrench.force.z)
+    elif topic in (PLANT, HUMAN):
+        data.values.setdefault(topic, []).append(list(msg.position) + list(msg.velocity))
+
+
+def _parameter_value(value) -> Any:
+    # rcl_interfaces/ParameterValue: type 1 bool, 2 integer, 3 double, 4 string
+    return {1: value.bool_value, 2: value.integer_value, 3: value.double_value,
+            4: value.string_value}.get(value.type)
+
+
+def _gaps(stamps: np.ndarray, period: int) -> dict[str, Any]:
+    if stamps.size < 2:
+        return {"gaps": 0, "largest_gap_s": 0.0}
+    steps = np.diff(np.sort(stamps))
+    missing = np.sum(np.maximum(np.round(steps / period) - 1, 0))
+    return {"gaps": int(np.sum(steps > 1.5 * period)), "missing_ticks": int(missing),
+            "largest_gap_s": float(steps.max() * 1e-9)}
+
+
+def _rise_and_settling(t: np.ndarray, y: np.ndarray, start: float, target: float):
+    if target == 0 or t.size < 10:
+        return None, None
+    moving = t >= start
+    rel = (y - y[0]) / target
+    rise = None
+    above10, above90 = np.nonzero(moving & (rel >= 0.1))[0], np.nonzero(moving & (rel >= 0.9))[0]
+    if above10.size and above90.size:
+        rise = float(t[above90[0]] - t[above10[0]])
+    outside = np.nonzero(np.abs(rel - 1.0) > 0.02)[0]
+    settling = float(t[outside[-1] + 1] - start) if outside.size and outside[-1] + 1 < t.size \
+        else (None if outside.size else 0.0)
+    return rise, settling
+
+
+def analyse(path: str | Path) -> dict[str, Any]:
+    """The report of a bag as a JSON-ready dictionary."""
+    from fad_analysis.identify import dominant_mode
+    from fad_analysis.sampled import sampled_stability
+    from fad_analysis.spectrum import rightmost_roots
+    from fad_human_model.trajectory import steady_force
+
+    data = read_bag(path)
+    p = data.params
+    period = int(round(1e9 / p["rate"]))
+    report: dict[str, Any] = {"bag": str(path), "topics": dict(sorted(data.counts.items())),
+                              "types": data.types, "problems": data.problems,
+                              "params": {k: p[k] for k in ("KA", "Kd", "Kp", "zoh_lead", "d1",
+                                                           "d2", "Gp", "Gv", "rate", "mode")},
+                              "parameter_changes": [list(c) for c in data.parameter_changes]}
+    report["gaps"] = {topic: _gaps(np.array(s, dtype=np.int64), period)
+                      for topic, s in data.stamps.items() if topic in (FORCE, PLANT, MOTOR, HUMAN)}
+    force = np.array(data.values.get(FORCE, []), dtype=float)
+    plant = np.array(data.values.get(PLANT, []), dtype=float)
+    continuous = rightmost_roots(p, p["d1"], p["d2"])
+    sampled = sampled_stability(p, p["rate"], p["d1"], p["d2"])
+    top = continuous.roots[0]
+    report["predicted"] = {
+        "continuous": {"growth_rate": continuous.spectral_abscissa,
+                       "frequency_hz": abs(top.imag) / (2 * np.pi), "stable": continuous.stable},
+        "sampled": {"growth_rate": sampled.growth_rate, "spectral_radius": sampled.spectral_radius,
+                    "frequency_hz": sampled.dominant_frequency_hz, "stable": sampled.stable,
+                    "rate": p["rate"]},
+    }
+    report["steady_force"] = None
+    report["identified"] = {"frequency_hz": None, "growth_rate": None}
+    if force.size and plant.size:
+        order = np.argsort(np.array(data.stamps[FORCE]))
+        force = force[order]
+        t = (np.sort(np.array(data.stamps[PLANT], dtype=np.int64)) - data.stamps[PLANT][0]) * 1e-9
+        y_e = plant[np.argsort(np.array(data.stamps[PLANT]))][:, 0]
+        last = max(1, int(round(1.0 / (period * 1e-9))))
+        weight = p["M"] * p["g"]
+        report["steady_force"] = float(np.mean(force[-last:]))
+        report["effort"] = {"weight_N": weight, "human_force_N": report["steady_force"],
+                            "expected_N": steady_force(p, float(y_e[-1])),
+                            "fraction_of_weight": report["steady_force"] / weight}
+        rise, settling = _rise_and_settling(t, y_e, p["lift_start"], p["lift_height"])
+        report["lift"] = {"final_y_e": float(y_e[-1]), "target": p["lift_height"],
+                          "rise_time_s": rise, "settling_time_s": settling}
+        mode = dominant_mode(force[force.size // 2:], period * 1e-9)
+        if mode is not None:
+            report["identified"] = {"frequency_hz": mode.frequency_hz,
+                                    "growth_rate": mode.growth_rate}
+    if not sampled.stable:  # say what rate this loop would need
+        from fad_analysis.sampled import min_stable_rate
+        report["predicted"]["sampled"]["min_stable_rate_hz"] = min_stable_rate(
+            p, p["d1"], p["d2"], highest=2e6, tolerance=0.05)
+    report["verdict"] = _verdict(report)
+    return report
+
+
+def _verdict(report: dict[str, Any]) -> dict[str, Any]:
+    sampled, continuous = report["predicted"]["sampled"], report["predicted"]["continuous"]
+    growth = report["identified"]["growth_rate"]
+    out: dict[str, Any] = {"predicted_sampled": "stable" if sampled["stable"] else "unstable",
+                           "predicted_continuous": "stable" if continuous["stable"]
+                           else "unstable"}
+    if growth is None:
+        out["observed"] = None
+        out["summary"] = "no oscillation identified in the data"
+        return out
+    out["observed"] = "unstable" if growth > 0 else "stable"
+    tolerance = max(0.10 * abs(sampled["growth_rate"]), 0.05)
+    out["agrees_with_sampled_prediction"] = bool(abs(growth - sampled["growth_rate"]) <= tolerance)
+    out["marginal"] = bool(abs(sampled["growth_rate"]) < 0.05)
+    notes = [f"observed {out['observed']} ({growth:+.4f} 1/s at "
+             f"{report['identified']['frequency_hz']:.3f} Hz); sampled-data prediction "
+             f"{out['predicted_sampled']} ({sampled['growth_rate']:+.4f} 1/s at "
+             f"{sampled['frequency_hz']:.3f} Hz)"]
+    if not sampled["stable"]:
+        needed = sampled.get("min_stable_rate_hz")
+        notes.append("the graph's loop grows because of its sampling: it needs "
+                     + (f"about {needed:.0f} Hz" if needed else "more than 2 MHz")
+                     + " (fad-analysis sampled)" if report["predicted"]["continuous"]["stable"]
+                     else "the loop is unstable in continuous time too")
+    if out["predicted_sampled"] != out["predicted_continuous"]:
+        notes.append(f"the continuous loop of the paper is {out['predicted_continuous']} "
+                     f"({continuous['growth_rate']:+.4f} 1/s): sampling at {sampled['rate']:g} "
+                     "Hz changes the verdict")
+    out["summary"] = "; ".join(notes)
+    return out
+
+
+def markdown_report(report: dict[str, Any]) -> str:
+    """A short Markdown report of `analyse`'s result."""
+    lines = [f"# Run report: {report['bag']}", "", "## Verdict", "", report["verdict"]["summary"],
+             "", "## Messages", "", "| topic | messages | gaps | missing ticks |",
+             "|---|---|---|---|"]
+    for topic, count in report["topics"].items():
+        gap = report["gaps"].get(topic, {})
+        lines.append(f"| {topic} | {count} | {gap.get('gaps', '')} | "
+                     f"{gap.get('missing_ticks', '')} |")
+    lines += ["", "## Parameters in force", "",
+              ", ".join(f"{k} = {v}" for k, v in report["params"].items())]
+    if report.get("effort"):
+        e = report["effort"]
+        lines += ["", "## Human effort", "",
+                  f"{e['human_force_N']:.4f} N held against a {e['weight_N']:.1f} N load "
+                  f"({100 * e['fraction_of_weight']:.2f} %); (W + Kp y_e)/KA = "
+                  f"{e['expected_N']:.4f} N"]
+        lift = report["lift"]
+        lines += [f"Lift: final y_e {lift['final_y_e']:.4f} m (target {lift['target']} m), "
+                  f"rise {lift['rise_time_s']} s, settling (2 %) {lift['settling_time_s']} s"]
+    ident, pred = report["identified"], report["predicted"]
+    lines += ["", "## Dominant mode", "", "| | growth (1/s) | frequency (Hz) |", "|---|---|---|",
+              f"| identified from the data | {ident['growth_rate']} | {ident['frequency_hz']} |",
+              f"| predicted, sampled at {pred['sampled']['rate']:g} Hz | "
+              f"{pred['sampled']['growth_rate']} | {pred['sampled']['frequency_hz']} |",
+              f"| predicted, continuous | {pred['continuous']['growth_rate']} | "
+              f"{pred['continuous']['frequency_hz']} |"]
+    if report["problems"]:
+        lines += ["", "## Problems", ""] + [f"- {p}" for p in report["problems"]]
+    return "\n".join(lines) + "\n"

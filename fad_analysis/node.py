@@ -1,0 +1,182 @@
+"""`fad-analysis-node`: records every run as an MCAP bag and reports stability margins live.
+
+Recording: raw subscriptions (serialized bytes straight from the wire) on every /fad topic,
+/clock, /diagnostics and /parameter_events, handed to a writer thread. Margins: at start and
+after every parameter event, a worker thread recomputes them with the fad_analysis core for
+the parameters and delays in force; once a second the node publishes them on /diagnostics
+with the dominant mode identified from the last `identify_window` seconds of force data.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+from collections import deque
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.serialization import deserialize_message
+
+from fad_analysis.identify import dominant_mode
+from fad_analysis.margins import margins
+from fad_analysis.recorder import BagRecorder, qos_profile
+from fad_msgs_py.conversions import force_of
+from fad_msgs_py.lockstep import steady_clock, tick_count
+from fad_msgs_py.node_main import run_nodes
+from fad_msgs_py.params import SCHEMA, ParamError, validate
+from fad_msgs_py.ros_params import declare_all
+from fad_msgs_py.topics import (DATA_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, FORCE_SENSOR,
+                                NODE_NAMES, PARAMETER_EVENTS, TICK_TOPICS, TOPICS, ros_type_name)
+from fad_msgs_py.tick import period_ns
+
+LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
+          "ERROR": DiagnosticStatus.ERROR}
+GRAPH_NODES = {f"/{NODE_NAMES[r]}" for r in ("human", "plant", "controller")}
+# Agreement between the identified and the predicted growth rate (1/s): 10 % or 0.05.
+AGREEMENT = (0.10, 0.05)
+
+
+def _qos_of(topic: str):
+    if topic == PARAMETER_EVENTS:
+        return EVENTS_QOS
+    return DIAGNOSTICS_QOS if topic == DIAGNOSTICS else DATA_QOS
+
+
+class AnalysisNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAMES["analysis"])
+        self.finished, self.exit_code = False, 0
+        self.params = declare_all(self)
+        self.in_force = dict(self.params)  # as the graph's nodes report it
+        self.lockstep = self.params["mode"] == "lockstep"
+        self.ticks = tick_count(self.params)
+        self.recorder = None
+        if self.params["bag_path"]:
+            topics = {t: (ros_type_name(TOPICS[t]), qos_profile(_qos_of(t).depth))
+                      for t in TOPICS}
+            try:
+                self.recorder = BagRecorder(self.params["bag_path"], topics,
+                                            {"fad_params": json.dumps(self.params)})
+            except (FileExistsError, OSError) as exc:
+                raise ParamError(f"parameter 'bag_path': {exc}") from None
+        window = int(self.params["identify_window"] * 1e9 / period_ns(self.params["rate"]))
+        self.recent_force: deque[bytes] = deque(maxlen=window)
+        self.counts = {t: 0 for t in TOPICS}
+        for topic, msg_type in TOPICS.items():
+            self.create_subscription(msg_type, topic, self._on_message(topic), _qos_of(topic),
+                                     raw=True)
+        self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.margins: dict | None = None
+        self._dirty = threading.Event()
+        self._dirty.set()
+        self._worker = threading.Thread(target=self._recompute_forever, daemon=True,
+                                        name="fad-margins")
+        self._worker.start()
+        self.create_timer(1.0, self.publish_diagnostics, clock=steady_clock())
+
+    # --- recording -----------------------------------------------------------------------
+    def _on_message(self, topic: str):
+        def record(blob: bytes) -> None:  # one argument: safe on the EventsExecutor
+            if self.recorder is not None:
+                self.recorder.put(topic, time.time_ns(), blob)
+            self.counts[topic] += 1
+            if topic == FORCE_SENSOR:
+                self.recent_force.append(blob)
+            elif topic == PARAMETER_EVENTS:
+                self.on_parameter_event(deserialize_message(blob, TOPICS[topic]))
+            if self.lockstep and all(self.counts[t] >= self.ticks for t in TICK_TOPICS):
+                self.finish()
+        return record
+
+    def finish(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+        self.finished = True
+
+    def destroy_node(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()  # SIGINT / SIGTERM / end of run: the bag is closed properly
+        super().destroy_node()
+
+    # --- margins -------------------------------------------------------------------------
+    def on_parameter_event(self, event) -> None:
+        if event.node not in GRAPH_NODES:
+            return
+        changes = {p.name: parameter_value_to_python(p.value)
+                   for p in list(event.new_parameters) + list(event.changed_parameters)
+                   if p.name in SCHEMA}
+        if not changes:
+            return
+        try:
+            validate({**self.in_force, **changes})
+        except ParamError:
+            return  # the node refused it too
+        if any(self.in_force.get(k) != v for k, v in changes.items()):
+            self.in_force.update(changes)
+            self._dirty.set()
+
+    def _recompute_forever(self) -> None:
+        while rclpy_ok():
+            if not self._dirty.wait(timeout=0.5):
+                continue
+            self._dirty.clear()
+            try:
+                self.margins = margins(self.in_force)
+            except Exception as exc:  # a numerical failure must not stop the recording
+                self.get_logger().error(f"margin computation failed: {exc}")
+            self.publish_diagnostics()
+
+    def identified(self):
+        """Dominant mode of the last window of force-sensor data, or None."""
+        if len(self.recent_force) < self.recent_force.maxlen // 2:
+            return None
+        force = np.array([force_of(deserialize_message(b, TOPICS[FORCE_SENSOR]))
+                          for b in list(self.recent_force)])
+        return dominant_mode(force, period_ns(self.params["rate"]) * 1e-9)
+
+    def publish_diagnostics(self) -> None:
+        m = self.margins
+        if m is None:
+            return
+        mode = self.identified()
+        level = m["verdict"]
+        message = (f"sampled loop at {m['rate']:g} Hz {'stable' if m['sampled_stable'] else 'UNSTABLE'}"
+                   f" ({m['sampled_growth_rate']:+.3f} 1/s); continuous "
+                   f"{'stable' if m['continuous_stable'] else 'UNSTABLE'}")
+        values = {k: m[k] for k in ("d1", "d2", "KA", "d_c_equal", "ray_margin",
+                                    "spectral_abscissa", "sampled_spectral_radius",
+                                    "sampled_growth_rate", "verdict")}
+        if mode is not None:
+            values.update(identified_frequency_hz=mode.frequency_hz,
+                          identified_growth_rate=mode.growth_rate)
+            predicted = m["sampled_growth_rate"]
+            tolerance = max(AGREEMENT[0] * abs(predicted), AGREEMENT[1])
+            if abs(mode.growth_rate - predicted) > tolerance:
+                message += f"; data disagree: identified {mode.growth_rate:+.3f} 1/s"
+                level = "ERROR" if level == "ERROR" else "WARN"
+            if mode.growth_rate > AGREEMENT[1]:
+                message += f"; oscillation at {mode.frequency_hz:.2f} Hz grows"
+                level = "ERROR" if level == "ERROR" else "WARN"
+        status = DiagnosticStatus(level=LEVELS[level], name="fad: stability margins",
+                                  message=message, hardware_id="fad",
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.publisher.publish(array)
+
+
+def rclpy_ok() -> bool:
+    import rclpy
+    return rclpy.ok()
+
+
+def main(args=None) -> None:
+    sys.exit(run_nodes([AnalysisNode], args))
+
+
+if __name__ == "__main__":
+    main()
