@@ -140,8 +140,16 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
     for role, command in plan.items():
         log = open(logs / f"{role}.log", "wb")
         children[role] = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
-                                          env=env, start_new_session=True)
+                                          env=env, start_new_session=True,
+                                          preexec_fn=_die_with_parent)
     return children
+
+
+def _die_with_parent() -> None:
+    """In the child: SIGTERM when the runner dies, even by SIGKILL (Linux prctl)."""
+    import ctypes
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def last_error_line(logs: Path, role: str) -> str:

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from fad_analysis.equal_delay import equal_delay
+import numpy as np
+
+from fad_analysis.equal_delay import critical_delays, equal_delay
+from fad_analysis.independent import crossing_curves
 from fad_analysis.sampled import sampled_stability
 from fad_analysis.spectrum import rightmost_roots
 
@@ -15,33 +18,40 @@ WARN_MARGIN = 1.2
 
 
 def ray_margin(p: Mapping[str, float], d1: float, d2: float, limit: float = 4.0,
-               steps: int = 40) -> float | None:
+               samples: int = 20000) -> float | None:
     """Smallest scale m such that delays (m d1, m d2) put a root on the imaginary axis.
 
-    m > 1: the delays can grow by that factor before the loop loses stability; m < 1: the
-    loop at (d1, d2) is already past a crossing. None when no crossing up to `limit`, or
-    when both delays are zero (the ray is a point).
+    m > 1: the delays can grow by that factor before a root reaches the axis; m < 1: the
+    point (d1, d2) is already past a crossing. Found where the crossing curves cut the ray
+    (interpolated between curve samples), so it costs one vectorised curve computation.
+    None when no crossing up to `limit`, or when both delays are zero.
     """
     if d1 == 0.0 and d2 == 0.0:
         return None
-
-    def abscissa(m: float) -> float:
-        return rightmost_roots(p, m * d1, m * d2, count=3).spectral_abscissa
-
-    low, low_value = 0.0, abscissa(0.0)
-    for i in range(1, steps + 1):
-        high = limit * i / steps
-        high_value = abscissa(high)
-        if (high_value >= 0) != (low_value >= 0):
-            for _ in range(40):
-                mid = 0.5 * (low + high)
-                if (abscissa(mid) >= 0) == (low_value >= 0):
-                    low = mid
-                else:
-                    high = mid
-            return 0.5 * (low + high)
-        low, low_value = high, high_value
-    return None
+    if d1 == 0.0 or d2 == 0.0:  # along an axis: the single-delay sweep is exact
+        key, delay = ("d2_c", d2) if d1 == 0.0 else ("d1_c", d1)
+        critical = critical_delays(p, max_delay=limit * delay)[key]
+        return None if critical is None else critical / delay
+    curves = crossing_curves(p, limit * d1 if d1 else 1e-9, limit * d2 if d2 else 1e-9,
+                             samples)
+    direction = np.array([d1, d2]) / np.hypot(d1, d2)
+    normal = np.array([-direction[1], direction[0]])
+    best = None
+    for branch in curves.branches:
+        points = branch[:, :2]
+        side = points @ normal  # signed distance from the ray's line
+        along = points @ direction
+        step = np.hypot(*np.diff(points, axis=0).T)
+        # a branch jumps where an angle wraps by 2 pi: those segments are not on a curve
+        ok = np.isfinite(step) & (step < 0.02 * limit * np.hypot(d1, d2))
+        cut = ok & (np.sign(side[:-1]) * np.sign(side[1:]) <= 0) & (side[:-1] != side[1:])
+        for i in np.nonzero(cut)[0]:
+            w = side[i] / (side[i] - side[i + 1])
+            distance = along[i] + w * (along[i + 1] - along[i])
+            if distance > 0:
+                m = distance / np.hypot(d1, d2)
+                best = m if best is None else min(best, m)
+    return None if best is None or best > limit else float(best)
 
 
 def verdict(continuous_stable: bool, sampled_stable: bool, margin: float | None) -> str:

@@ -5,26 +5,25 @@ Recording: raw subscriptions (serialized bytes straight from the wire) on every 
 after every parameter event, a worker thread recomputes them with the fad_analysis core for
 the parameters and delays in force; once a second the node publishes them on /diagnostics
 with the dominant mode identified from the last `identify_window` seconds of force data.
+Both computations run in a worker process: the recording callbacks never wait for them.
 """
 
 from __future__ import annotations
 
 import json
 import sys
-import threading
 import time
 from collections import deque
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.serialization import deserialize_message
 
-from fad_analysis.identify import dominant_mode
-from fad_analysis.margins import margins
+from fad_analysis.live import live_margins, live_mode
 from fad_analysis.recorder import BagRecorder, qos_profile
-from fad_msgs_py.conversions import force_of
 from fad_msgs_py.lockstep import steady_clock, tick_count
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.params import SCHEMA, ParamError, validate
@@ -71,12 +70,12 @@ class AnalysisNode(Node):
                                      raw=True)
         self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.margins: dict | None = None
-        self._dirty = threading.Event()
-        self._dirty.set()
-        self._worker = threading.Thread(target=self._recompute_forever, daemon=True,
-                                        name="fad-margins")
-        self._worker.start()
-        self.create_timer(1.0, self.publish_diagnostics, clock=steady_clock())
+        self.mode = None
+        self._pending_mode = None
+        # spawn, not fork: a forked child would inherit the DDS threads of this process
+        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"))
+        self.recompute()
+        self.create_timer(1.0, self.on_second, clock=steady_clock())
 
     # --- recording -----------------------------------------------------------------------
     def _on_message(self, topic: str):
@@ -100,6 +99,7 @@ class AnalysisNode(Node):
     def destroy_node(self) -> None:
         if self.recorder is not None:
             self.recorder.close()  # SIGINT / SIGTERM / end of run: the bag is closed properly
+        self.pool.shutdown(wait=False, cancel_futures=True)
         super().destroy_node()
 
     # --- margins -------------------------------------------------------------------------
@@ -117,32 +117,38 @@ class AnalysisNode(Node):
             return  # the node refused it too
         if any(self.in_force.get(k) != v for k, v in changes.items()):
             self.in_force.update(changes)
-            self._dirty.set()
+            self.recompute()
 
-    def _recompute_forever(self) -> None:
-        while rclpy_ok():
-            if not self._dirty.wait(timeout=0.5):
-                continue
-            self._dirty.clear()
-            try:
-                self.margins = margins(self.in_force)
-            except Exception as exc:  # a numerical failure must not stop the recording
-                self.get_logger().error(f"margin computation failed: {exc}")
-            self.publish_diagnostics()
+    def recompute(self) -> None:
+        future = self.pool.submit(live_margins, dict(self.in_force))
+        future.add_done_callback(self._on_margins)
 
-    def identified(self):
-        """Dominant mode of the last window of force-sensor data, or None."""
-        if len(self.recent_force) < self.recent_force.maxlen // 2:
-            return None
-        force = np.array([force_of(deserialize_message(b, TOPICS[FORCE_SENSOR]))
-                          for b in list(self.recent_force)])
-        return dominant_mode(force, period_ns(self.params["rate"]) * 1e-9)
+    def _on_margins(self, future) -> None:
+        if future.cancelled():
+            return
+        if future.exception() is not None:
+            self.get_logger().error(f"margin computation failed: {future.exception()}")
+            return
+        self.margins = future.result()
+        self.publish_diagnostics()
+
+    def on_second(self) -> None:
+        """Identify the dominant mode of the recent force data, then report."""
+        if self._pending_mode is None and len(self.recent_force) >= self.recent_force.maxlen // 2:
+            h = period_ns(self.params["rate"]) * 1e-9
+            self._pending_mode = self.pool.submit(live_mode, list(self.recent_force), h)
+            self._pending_mode.add_done_callback(self._on_mode)
+        self.publish_diagnostics()
+
+    def _on_mode(self, future) -> None:
+        self._pending_mode = None
+        if not future.cancelled() and future.exception() is None:
+            self.mode = future.result()
 
     def publish_diagnostics(self) -> None:
-        m = self.margins
+        m, mode = self.margins, self.mode
         if m is None:
             return
-        mode = self.identified()
         level = m["verdict"]
         message = (f"sampled loop at {m['rate']:g} Hz {'stable' if m['sampled_stable'] else 'UNSTABLE'}"
                    f" ({m['sampled_growth_rate']:+.3f} 1/s); continuous "
@@ -167,11 +173,6 @@ class AnalysisNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.publisher.publish(array)
-
-
-def rclpy_ok() -> bool:
-    import rclpy
-    return rclpy.ok()
 
 
 def main(args=None) -> None:

@@ -31,6 +31,8 @@ __all__ = ["SampledResult", "transition_matrix", "sampled_stability", "growth_ra
            "sampled_critical_delay"]
 
 _DENSE_LIMIT = 2500  # beyond this many states only the winding-number verdict is computed
+_WINDING_CHUNK = 1 << 16  # unit-circle samples evaluated at once
+_EIG_VERDICT_LIMIT = 800  # states up to which a verdict uses eigenvalues
 
 
 @dataclass(frozen=True)
@@ -121,16 +123,22 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
     core, layout = _core_rows(p, rate, d1, d2)
     history = layout.taps1 + layout.taps2
     samples = max(4096, 16 * history)
-    lam = np.exp(2j * np.pi * np.arange(samples) / samples)
-    folded = np.broadcast_to(core[:, :5].astype(complex), (samples, 5, 5)).copy()
-    for taps, index, column in ((layout.taps1, layout.theta, 2), (layout.taps2, layout.omega, 3)):
-        for back in range(1, taps + 1):
-            weights = core[:, index(back)]
-            if np.any(weights):
-                folded[:, :, column] += weights[None, :] * lam[:, None] ** (-back)
-    f = np.linalg.det(lam[:, None, None] * np.eye(5)[None] - folded)
-    phase = np.unwrap(np.angle(np.append(f, f[0])))
-    winding = int(round((phase[-1] - phase[0]) / (2 * np.pi)))
+    taps = [(column, back, core[:, index(back)])
+            for taps_, index, column in ((layout.taps1, layout.theta, 2),
+                                         (layout.taps2, layout.omega, 3))
+            for back in range(1, taps_ + 1) if np.any(core[:, index(back)])]
+    turned, previous = 0.0, None  # total change of arg f, summed increment by increment
+    for start in range(0, samples + 1, _WINDING_CHUNK):  # chunks bound the memory
+        k = np.arange(start, min(start + _WINDING_CHUNK, samples + 1))
+        lam = np.exp(2j * np.pi * k / samples)
+        folded = np.broadcast_to(core[:, :5].astype(complex), (k.size, 5, 5)).copy()
+        for column, back, weights in taps:
+            folded[:, :, column] += weights[None, :] * lam[:, None] ** (-back)
+        f = np.linalg.det(lam[:, None, None] * np.eye(5)[None] - folded)
+        chain = f if previous is None else np.concatenate([[previous], f])
+        turned += float(np.sum(np.angle(chain[1:] / chain[:-1])))
+        previous = f[-1]
+    winding = int(round(turned / (2 * np.pi)))
     return 5 - winding
 
 
@@ -166,27 +174,37 @@ def growth_rate(p: Mapping[str, float], rate: float, d1: float, d2: float) -> fl
 
 
 def _stable(p: Mapping[str, float], rate: float, d1: float, d2: float) -> bool:
-    return sampled_stability(p, rate, d1, d2).stable
+    """The verdict alone: eigenvalues for short queues (exact even next to the unit circle),
+    the winding count, far cheaper, for long ones."""
+    h = period_ns(rate) * 1e-9
+    if 5 + _taps(d1, h) + _taps(d2, h) <= _EIG_VERDICT_LIMIT:
+        return bool(np.max(np.abs(np.linalg.eigvals(transition_matrix(p, rate, d1, d2)))) < 1.0)
+    return unstable_count_winding(p, rate, d1, d2) == 0
 
 
 def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float = 50.0,
                     highest: float = 20000.0, tolerance: float = 0.01) -> float | None:
-    """Lowest rate (Hz) from which the loop is stable at every rate up to `highest`.
+    """Lowest rate (Hz) at which the loop is stable, and stays so at 2x, 4x, 8x and 16x it.
 
-    Scans a geometric grid downwards from `highest`, then bisects the last transition.
-    None when the loop is unstable even at `highest`.
+    Scans a geometric grid upwards (cheap rates first), confirms the first stable rate at
+    multiples of it, then bisects the transition below it. None when no rate up to
+    `highest` qualifies.
     """
-    grid = np.geomspace(lowest, highest, 40)[::-1]
-    if not _stable(p, grid[0], d1, d2):
-        return None
-    good = grid[0]
-    for rate in grid[1:]:
+    grid = np.geomspace(lowest, highest, int(np.ceil(np.log(highest / lowest) / np.log(1.25))) + 1)
+    bad = None
+    for rate in grid:
         if not _stable(p, rate, d1, d2):
             bad = rate
+            continue
+        checks = [r for r in rate * 2.0 ** np.arange(1, 5) if r <= highest]
+        if all(_stable(p, r, d1, d2) for r in checks):
             break
-        good = rate
+        bad = rate
     else:
-        return float(grid[-1])
+        return None
+    good = rate
+    if bad is None:
+        return float(good)
     while good / bad > 1.0 + tolerance:
         mid = math.sqrt(good * bad)
         if _stable(p, mid, d1, d2):

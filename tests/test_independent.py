@@ -58,3 +58,13 @@ def test_fig4_points_verdicts_by_two_methods(paper):
         i, j = int(round(d2 / 0.001)), int(round(d1 / 0.001))
         assert_allclose((chart.d1[j], chart.d2[i]), (d1, d2), atol=1e-12)
         assert rightmost_roots(paper, d1, d2).unstable_count() == chart.unstable[i, j], name
+
+
+def test_ray_margin_brackets_a_sign_change_of_the_abscissa(paper):
+    from fad_analysis.margins import ray_margin
+    for name, (d1, d2) in FIG4_POINTS.items():
+        m = ray_margin(paper, d1, d2)
+        before = rightmost_roots(paper, 0.995 * m * d1, 0.995 * m * d2).spectral_abscissa
+        after = rightmost_roots(paper, 1.005 * m * d1, 1.005 * m * d2).spectral_abscissa
+        assert before * after < 0, name
+    assert_allclose(ray_margin(paper, 0.04, 0.04), 0.159933 / 0.04, rtol=1e-3)

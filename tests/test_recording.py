@@ -1,0 +1,152 @@
+"""The analysis node: bags that any ROS 2 tool reads, live margins, and post-hoc reports."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from fad_analysis.bag_report import analyse
+from graph_support import ROOT, isolated_env, launch, launch_json, probe, start
+
+DURATION = 8.0
+
+
+@pytest.fixture(scope="module")
+def paper_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bags") / "paper"
+    launch_json("--scenario", "paper", "--duration", str(DURATION), "--bag", str(path))
+    return path
+
+
+def test_bag_is_rosbag2_mcap_that_rosbags_reads(paper_bag):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    info = yaml.safe_load((paper_bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    for entry in info["topics_with_message_count"]:
+        assert isinstance(entry["topic_metadata"]["offered_qos_profiles"], list)
+    with AnyReader([paper_bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        types = {c.topic: c.msgtype for c in reader.connections}
+        first = next(reader.messages(connections=[c for c in reader.connections
+                                                  if c.topic == "/fad/plant/force_sensor"]))
+        msg = reader.deserialize(first[2], first[0].msgtype)
+    ticks = int(DURATION * 1000)
+    for topic in ("/fad/plant/joint_states", "/fad/plant/force_sensor",
+                  "/fad/controller/motor_force", "/fad/human/joint_states", "/clock"):
+        assert counts[topic] == ticks, topic  # lockstep: not one message lost
+    assert counts["/diagnostics"] >= 1
+    assert types["/fad/plant/force_sensor"] == "geometry_msgs/msg/WrenchStamped"
+    assert types["/fad/plant/joint_states"] == "sensor_msgs/msg/JointState"
+    assert abs(msg.wrench.force.z - 1.836432) < 1e-9  # W / KA at rest
+
+
+def test_mcap_layout_matches_the_ros2_profile(paper_bag):
+    from mcap.reader import make_reader
+    with open(next(paper_bag.glob("*.mcap")), "rb") as stream:
+        reader = make_reader(stream)
+        header = reader.get_header()
+        summary = reader.get_summary()
+    assert header.profile == "ros2"
+    assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+    assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+    assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+
+
+def test_post_hoc_report_of_the_paper_lift(paper_bag, tmp_path):
+    result = subprocess.run([sys.executable, "-m", "fad_analysis.cli", "bag", str(paper_bag),
+                             "--json", "--report", str(tmp_path / "r.md"), "--plots",
+                             str(tmp_path / "plots")], capture_output=True, text=True,
+                            cwd=ROOT, timeout=120)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["topics"]["/fad/plant/force_sensor"] == int(DURATION * 1000)
+    assert abs(report["steady_force"] - report["effort"]["expected_N"]) < 0.01 * 1.9
+    predicted = report["predicted"]["sampled"]["growth_rate"]
+    assert abs(report["identified"]["growth_rate"] - predicted) <= max(0.1 * abs(predicted), 0.05)
+    assert report["verdict"]["observed"] == "stable"
+    assert (tmp_path / "r.md").read_text().startswith("# Run report")
+    assert len(list((tmp_path / "plots").glob("*.png"))) == 3
+
+
+@pytest.mark.parametrize("point", ["p1", "p2", "p3", "p4", "p5", "p6", "p7", "p8"])
+def test_fig4_as_a_node_graph_experiment(point, tmp_path):
+    """Each recorded run's identified growth matches the sampled-data prediction."""
+    path = tmp_path / point
+    launch_json("--scenario", f"fig4_{point}", "--duration", str(DURATION), "--bag", str(path),
+                "--no-analysis")
+    report = analyse(path)
+    verdict = report["verdict"]
+    sampled = report["predicted"]["sampled"]
+    assert verdict["observed"] == verdict["predicted_sampled"], verdict["summary"]
+    tolerance = max(0.1 * abs(sampled["growth_rate"]), 0.05)
+    assert abs(report["identified"]["growth_rate"] - sampled["growth_rate"]) <= tolerance
+    if verdict["predicted_sampled"] != verdict["predicted_continuous"]:
+        assert "sampling at 1000 Hz changes the verdict" in verdict["summary"]
+
+
+def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
+    env = isolated_env()
+    path = tmp_path / "killed"
+    runner = start("--mode", "realtime", "--duration", "30", "--no-analysis", "--bag", str(path),
+                   env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/force_sensor", "3.0", "2.0", env=env)
+        pid = int(subprocess.run(["pgrep", "-f", "-P", str(runner.pid), "fad_analysis.node"],
+                                 capture_output=True, text=True).stdout.split()[0])
+        os.kill(pid, signal.SIGKILL)
+        _, err = runner.communicate(timeout=30)
+    finally:
+        if runner.poll() is None:
+            runner.send_signal(signal.SIGINT)
+            runner.communicate(timeout=30)
+    assert runner.returncode == 1 and "fad_analysis" in err
+    report = analyse(path)
+    assert report["topics"]["/fad/plant/force_sensor"] > 1000  # the chunks written survive
+    assert any("not closed" in p for p in report["problems"])
+    assert report["params"]["KA"] == 125.0  # from the side file written at start
+
+
+def test_corrupt_and_empty_bags_give_one_line(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + os.urandom(5000))
+    for folder, words in ((empty, "no .mcap file"), (junk, "no readable MCAP records"),
+                          (tmp_path / "missing", "no bag at")):
+        result = subprocess.run([sys.executable, "-m", "fad_analysis.cli", "bag", str(folder)],
+                                capture_output=True, text=True, cwd=ROOT, timeout=60)
+        assert result.returncode == 2
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0] and "Traceback" not in result.stderr
+
+
+def test_existing_bag_path_is_refused(tmp_path):
+    (tmp_path / "taken").mkdir()
+    result = launch("--bag", str(tmp_path / "taken"), "--no-analysis")
+    assert result.returncode == 2 and "exists already" in result.stderr
+
+
+def test_live_margins_follow_a_parameter_change():
+    env = isolated_env()
+    runner = start("--mode", "realtime", "--duration", "25", "--no-analysis", "--bag",
+                   str(ROOT / "bags" / f"_test_live_{os.getpid()}"), env=env)
+    try:
+        first = probe("diagnostics.py", "KA", "125.0", "20", env=env)
+        assert first["level"] in (0, 1) and "ray_margin" in first["values"]
+        probe("set_param.py", "fad_controller", "KA", "150", env=env)
+        changed = time.monotonic()
+        second = probe("diagnostics.py", "KA", "150.0", "20", env=env)
+        assert second["received_at"] - changed < 3.0  # includes the probe's own start-up
+        assert second["values"]["KA"] == "150.0"
+    finally:
+        runner.send_signal(signal.SIGINT)
+        runner.communicate(timeout=30)
+        import shutil
+        shutil.rmtree(ROOT / "bags" / f"_test_live_{os.getpid()}", ignore_errors=True)
