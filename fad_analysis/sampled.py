@@ -188,8 +188,12 @@ def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float 
 
     Scans a geometric grid upwards (cheap rates first), confirms the first stable rate at
     multiples of it, then bisects the transition below it. None when no rate up to
-    `highest` qualifies.
+    `highest` qualifies, and at once when the continuous loop is unstable: the sampled loop
+    tends to it as the rate grows, so no rate can help.
     """
+    from fad_analysis.spectrum import rightmost_roots
+    if not rightmost_roots(p, d1, d2).stable:
+        return None
     grid = np.geomspace(lowest, highest, int(np.ceil(np.log(highest / lowest) / np.log(1.25))) + 1)
     bad = None
     for rate in grid:
