@@ -150,3 +150,23 @@ def test_live_margins_follow_a_parameter_change():
         runner.communicate(timeout=30)
         import shutil
         shutil.rmtree(ROOT / "bags" / f"_test_live_{os.getpid()}", ignore_errors=True)
+
+
+def test_fig5_in_the_graph_diverges_and_the_report_says_why(tmp_path):
+    path = tmp_path / "fig5"
+    launch_json("--scenario", "fig5_gv03", "--duration", "3", "--bag", str(path), "--no-analysis")
+    report = analyse(path)
+    assert report["predicted"]["continuous"]["stable"]  # Fig. 5b: stable in continuous time
+    assert not report["predicted"]["sampled"]["stable"]
+    assert 5e5 < report["predicted"]["sampled"]["min_stable_rate_hz"] < 1e6
+    assert "needs about" in report["verdict"]["summary"]
+    assert report["verdict"]["observed"] == "unstable"
+    assert report["lift"]["final_y_e"] == 0.6  # it diverged into the upper end-stop
+
+
+def test_fig5_with_motor_saturation_stays_bounded(tmp_path):
+    path = tmp_path / "saturated"
+    summary = launch_json("--scenario", "fig5_gv03", "--duration", "3", "--bag", str(path),
+                          "--set", "end_stops=false", "--set", "motor_force_limit=300",
+                          "--no-analysis")
+    assert summary["max_abs_y_e"] < 0.5  # the paper's explanation of its stable prototype
