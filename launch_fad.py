@@ -29,6 +29,7 @@ import yaml
 from fad_msgs_py.params import ParamError, SCHEMA, parse_assignments, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
 from fad_msgs_py.lockstep import STARTUP_LIMIT
+from fad_msgs_py.node_main import die_with_parent
 from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
@@ -141,15 +142,8 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
         log = open(logs / f"{role}.log", "wb")
         children[role] = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
                                           env=env, start_new_session=True,
-                                          preexec_fn=_die_with_parent)
+                                          preexec_fn=die_with_parent)
     return children
-
-
-def _die_with_parent() -> None:
-    """In the child: SIGTERM when the runner dies, even by SIGKILL (Linux prctl)."""
-    import ctypes
-    PR_SET_PDEATHSIG = 1
-    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def last_error_line(logs: Path, role: str) -> str:

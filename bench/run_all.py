@@ -83,6 +83,27 @@ def bench_lockstep(repeats: int, duration: float) -> dict:
     return results
 
 
+def bench_recording(repeats: int, duration: float, realtime_seconds: float) -> dict:
+    """The analysis node's cost: lockstep speed with --bag, and drops in a realtime bag."""
+    import tempfile
+    from fad_analysis.bag_report import analyse
+    out = {}
+    with tempfile.TemporaryDirectory() as folder:
+        factors = [_launch(["--duration", str(duration), "--bag", f"{folder}/l{r}"], 50 + r)
+                   ["real_time_factor"] for r in range(repeats)]
+        out["lockstep real-time factor with --bag (separate processes)"] = \
+            statistics.median(factors)
+        _launch(["--mode", "realtime", "--duration", str(realtime_seconds), "--bag",
+                 f"{folder}/rt"], 60)
+        report = analyse(f"{folder}/rt")
+        for topic, count in report["topics"].items():
+            if topic in report["gaps"]:
+                out[f"realtime {realtime_seconds:g} s recorded: {topic} messages "
+                    f"(expected about {1000 * realtime_seconds:.0f}), late ticks"] = \
+                    f"{count}, {report['gaps'][topic]['late_ticks']}"
+    return out
+
+
 def bench_reference(duration: float) -> float:
     from fad_analysis.scheme import run_scheme
     return median_time(lambda: run_scheme({**defaults(), "duration": duration}), 3)
@@ -113,6 +134,7 @@ def main() -> None:
     lockstep = bench_lockstep(repeats, duration)
     reference = bench_reference(duration)
     realtime = bench_realtime(5.0 if args.quick else 20.0)
+    recording = bench_recording(repeats, duration, 10.0 if args.quick else 60.0)
     best = max(lockstep.values())
     lines = [
         "# Benchmarks", "",
@@ -133,6 +155,8 @@ def main() -> None:
         "## Realtime mode (rate and period jitter seen by a separate subscriber process)", "",
         "| metric | value |", "|---|---|",
         *[f"| {k} | {v} |" for k, v in realtime.items()], "",
+        "## Recording (the analysis node, `--bag`)", "", "| metric | value |", "|---|---|",
+        *[f"| {k} | {v} |" for k, v in recording.items()], "",
     ]
     (ROOT / "BENCHMARKS.md").write_text("\n".join(lines))
     print("\n".join(lines))

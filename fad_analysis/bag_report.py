@@ -185,8 +185,13 @@ def analyse(path: str | Path) -> dict[str, Any]:
                               "params": {k: p[k] for k in ("KA", "Kd", "Kp", "zoh_lead", "d1",
                                                            "d2", "Gp", "Gv", "rate", "mode")},
                               "parameter_changes": [list(c) for c in data.parameter_changes]}
+    # In lockstep a stamp is a tick index, so a gap is a lost message; in realtime stamps
+    # are wall-clock times and a gap is a late tick (the next ones catch up).
     report["gaps"] = {topic: _gaps(np.array(s, dtype=np.int64), period)
                       for topic, s in data.stamps.items() if topic in (FORCE, PLANT, MOTOR, HUMAN)}
+    if p["mode"] == "realtime":
+        for gap in report["gaps"].values():
+            gap["late_ticks"] = gap.pop("missing_ticks", 0)
     force = np.array(data.values.get(FORCE, []), dtype=float)
     plant = np.array(data.values.get(PLANT, []), dtype=float)
     continuous = rightmost_roots(p, p["d1"], p["d2"])
@@ -262,12 +267,12 @@ def _verdict(report: dict[str, Any]) -> dict[str, Any]:
 def markdown_report(report: dict[str, Any]) -> str:
     """A short Markdown report of `analyse`'s result."""
     lines = [f"# Run report: {report['bag']}", "", "## Verdict", "", report["verdict"]["summary"],
-             "", "## Messages", "", "| topic | messages | gaps | missing ticks |",
-             "|---|---|---|---|"]
+             "", "## Messages", "", "| topic | messages | gaps | missing (lockstep) or late "
+             "(realtime) ticks |", "|---|---|---|---|"]
     for topic, count in report["topics"].items():
         gap = report["gaps"].get(topic, {})
         lines.append(f"| {topic} | {count} | {gap.get('gaps', '')} | "
-                     f"{gap.get('missing_ticks', '')} |")
+                     f"{gap.get('missing_ticks', gap.get('late_ticks', ''))} |")
     lines += ["", "## Parameters in force", "",
               ", ".join(f"{k} = {v}" for k, v in report["params"].items())]
     if report.get("effort"):

@@ -25,7 +25,7 @@ from rclpy.serialization import deserialize_message
 from fad_analysis.live import live_margins, live_mode
 from fad_analysis.recorder import BagRecorder, qos_profile
 from fad_msgs_py.lockstep import steady_clock, tick_count
-from fad_msgs_py.node_main import run_nodes
+from fad_msgs_py.node_main import die_with_parent, run_nodes
 from fad_msgs_py.params import SCHEMA, ParamError, validate
 from fad_msgs_py.ros_params import declare_all
 from fad_msgs_py.topics import (DATA_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, FORCE_SENSOR,
@@ -73,7 +73,8 @@ class AnalysisNode(Node):
         self.mode = None
         self._pending_mode = None
         # spawn, not fork: a forked child would inherit the DDS threads of this process
-        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"))
+        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"),
+                                        initializer=die_with_parent)
         self.recompute()
         self.create_timer(1.0, self.on_second, clock=steady_clock())
 

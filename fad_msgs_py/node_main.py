@@ -11,7 +11,15 @@ from rclpy.node import Node
 
 from fad_msgs_py.params import ParamError
 
-__all__ = ["NodeFailure", "make_executor", "run_nodes"]
+__all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent"]
+
+
+def die_with_parent() -> None:
+    """In a child process: SIGTERM when the parent dies, even by SIGKILL (Linux prctl)."""
+    import ctypes
+    import signal
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 class NodeFailure(Exception):

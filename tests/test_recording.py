@@ -5,8 +5,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
-
 import pytest
 import yaml
 
@@ -140,11 +138,9 @@ def test_live_margins_follow_a_parameter_change():
     try:
         first = probe("diagnostics.py", "KA", "125.0", "20", env=env)
         assert first["level"] in (0, 1) and "ray_margin" in first["values"]
-        probe("set_param.py", "fad_controller", "KA", "150", env=env)
-        changed = time.monotonic()
-        second = probe("diagnostics.py", "KA", "150.0", "20", env=env)
-        assert second["received_at"] - changed < 3.0  # includes the probe's own start-up
-        assert second["values"]["KA"] == "150.0"
+        retune = probe("retune_latency.py", "fad_controller", "KA", "150", env=env)
+        assert retune["accepted"] and retune["before"]["KA"] == "125.0"
+        assert retune["latency_s"] is not None and retune["latency_s"] < 1.0
     finally:
         runner.send_signal(signal.SIGINT)
         runner.communicate(timeout=30)
