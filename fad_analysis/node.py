@@ -76,11 +76,13 @@ class AnalysisNode(Node):
         self.pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"),
                                         initializer=die_with_parent)
         self.recompute()
+        self.last_message = time.monotonic()
         self.create_timer(1.0, self.on_second, clock=steady_clock())
 
     # --- recording -----------------------------------------------------------------------
     def _on_message(self, topic: str):
         def record(blob: bytes) -> None:  # one argument: safe on the EventsExecutor
+            self.last_message = time.monotonic()
             if self.recorder is not None:
                 self.recorder.put(topic, time.time_ns(), blob)
             self.counts[topic] += 1
@@ -134,7 +136,20 @@ class AnalysisNode(Node):
         self.publish_diagnostics()
 
     def on_second(self) -> None:
-        """Identify the dominant mode of the recent force data, then report."""
+        """Identify the dominant mode of the recent force data, then report.
+
+        In lockstep, a graph that has gone silent before every tick arrived means lost
+        messages: the bag is closed and the node fails loudly instead of waiting forever.
+        """
+        silent = time.monotonic() - self.last_message
+        if self.lockstep and self.counts[TICK_TOPICS[0]] and silent > self.params[
+                "lockstep_timeout"]:
+            lost = {t: self.ticks - self.counts[t] for t in TICK_TOPICS
+                    if self.counts[t] < self.ticks}
+            self.finish()
+            self.exit_code = 1
+            self.get_logger().error(f"error: the graph went silent with messages missing: {lost}")
+            return
         if self._pending_mode is None and len(self.recent_force) >= self.recent_force.maxlen // 2:
             h = period_ns(self.params["rate"]) * 1e-9
             self._pending_mode = self.pool.submit(live_mode, list(self.recent_force), h)

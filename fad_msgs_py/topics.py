@@ -32,8 +32,9 @@ TOPICS = {HUMAN_STATE: JointState, PLANT_STATE: JointState, FORCE_SENSOR: Wrench
 TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE, CLOCK)
 
 # Reliable, so that lockstep never loses a tick; a deep history, so that a slow observer
-# (recorder, echo) has a second of slack at 1 kHz before the writer overwrites its samples.
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+# (recorder, echo) has five seconds of slack at 1 kHz before the writer overwrites its
+# samples, without ever making the graph wait for it.
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
