@@ -26,7 +26,7 @@ from pathlib import Path
 
 import yaml
 
-from fad_msgs_py.params import ParamError, SCHEMA, parse_assignments, resolve, validate
+from fad_msgs_py.params import ParamError, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
 from fad_msgs_py.lockstep import STARTUP_LIMIT
 from fad_msgs_py.node_main import die_with_parent
@@ -249,8 +249,6 @@ def main(argv=None) -> int:
             raise ParamError(f"launch_fad.py: unrecognized arguments: {' '.join(rest)}")
         if args.bag and Path(args.bag).exists():
             raise ParamError(f"launch_fad.py: --bag {args.bag} exists already; pick a new path")
-        for item in args.set:  # the rate is settable too; everything else by its symbol
-            parse_assignments([item])
         params = resolve_params(args)
     except ParamError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -25,7 +25,6 @@ def simulated_growth(p, seconds):
     steps = int(seconds * p["rate"])
     window = 400
     trace = np.zeros((window, 4))
-    scale = 0.0
     for k in range(steps):
         loop.tick()
         if k >= steps - window:
