@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -34,11 +35,13 @@ class HumanNode(Node):
         self.announced = False  # our first state is out (lockstep) or our loop runs
         self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
                                                               self.on_realtime_tick)
+        self.stepping = threading.Lock()
         self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
-        self.params = params
-        self.arm.retune(params)
+        with self.stepping:  # realtime: never retune in the middle of the loop's tick
+            self.params = params
+            self.arm.retune(params)
 
     def publish(self, state: ArmState, stamp) -> None:
         self.publisher.publish(human_state_msg(
@@ -72,7 +75,8 @@ class HumanNode(Node):
             self.watchdog.progress()
 
     def on_realtime_tick(self) -> None:
-        state = self.arm.step(self.latest_force)
+        with self.stepping:
+            state = self.arm.step(self.latest_force)
         self.publish(state, self.get_clock().now().to_msg())
 
 

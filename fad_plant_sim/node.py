@@ -6,6 +6,7 @@ Motor force and hand position in; carriage state, force sensor and (lockstep) /c
 from __future__ import annotations
 
 import sys
+import threading
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -45,11 +46,13 @@ class PlantNode(Node):
             if self.lockstep else None
         self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
                                                               self.on_realtime_tick)
+        self.stepping = threading.Lock()
         self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
-        self.params = params
-        self.plant.retune(params)
+        with self.stepping:  # realtime: never retune in the middle of the loop's tick
+            self.params = params
+            self.plant.retune(params)
 
     def publish(self, stamp) -> None:
         state = self.plant.state()
@@ -114,7 +117,8 @@ class PlantNode(Node):
             self.watchdog.progress()
 
     def on_realtime_tick(self) -> None:
-        self.plant.step(self.latest_motor, self.plant.y_h)
+        with self.stepping:
+            self.plant.step(self.latest_motor, self.plant.y_h)
         self.publish(self.get_clock().now().to_msg())
 
 
