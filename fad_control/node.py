@@ -8,40 +8,32 @@ from __future__ import annotations
 import sys
 
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from fad_control.controller import AugmentingController
 from fad_msgs_py.conversions import (MOTOR_FRAME, force_msg, force_of, plant_state_of,
                                      stamp_of_tick, tick_of_stamp)
-from fad_msgs_py.lockstep import Watchdog, finish, steady_clock, tick_count
+from fad_msgs_py.graph_node import GraphNode
+from fad_msgs_py.lockstep import finish, steady_clock
 from fad_msgs_py.node_main import run_nodes
-from fad_msgs_py.ros_params import declare_all, watch
-from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, MOTOR_FORCE, NODE_NAMES, PLANT_STATE
+from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE
 
 
-class ControllerNode(Node):
+class ControllerNode(GraphNode):
     def __init__(self):
-        super().__init__(NODE_NAMES["controller"])
-        self.finished, self.exit_code = False, 0
-        self.params = declare_all(self)
+        super().__init__("controller")
         self.controller = AugmentingController.from_params(self.params)
         self.publisher = self.create_publisher(WrenchStamped, MOTOR_FORCE, DATA_QOS)
         self.create_subscription(WrenchStamped, FORCE_SENSOR, self.on_force, DATA_QOS)
         self.create_subscription(JointState, PLANT_STATE, self.on_state, DATA_QOS)
-        watch(self, lambda: self.params, self.retune)
-        self.lockstep = self.params["mode"] == "lockstep"
-        self.ticks = tick_count(self.params)
         self.next_tick = 0
         self.forces: dict[int, float] = {}
         self.states: dict[int, tuple[float, float]] = {}
         self.latest_state = None  # realtime mode: the newest (y_e, y_e')
-        self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
         if self.lockstep:
             self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
-        self.params = params
         self.controller.retune(params)
 
     def on_watch(self) -> None:

@@ -3,45 +3,34 @@
 from __future__ import annotations
 
 import sys
-import threading
 
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from fad_human_model.arm import ArmModel, ArmState
 from fad_msgs_py.conversions import (force_of, human_state_msg, stamp_of_tick, tick_of_stamp)
-from fad_msgs_py.lockstep import Watchdog, finish, steady_clock, tick_count
+from fad_msgs_py.graph_node import GraphNode
+from fad_msgs_py.lockstep import finish, steady_clock
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.realtime import FixedRateLoop
-from fad_msgs_py.ros_params import declare_all, watch
-from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE, NODE_NAMES
+from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE
 
 
-class HumanNode(Node):
+class HumanNode(GraphNode):
     def __init__(self):
-        super().__init__(NODE_NAMES["human"])
-        self.finished, self.exit_code = False, 0
-        self.params = declare_all(self)
+        super().__init__("human")
         self.arm = ArmModel(self.params)
         self.publisher = self.create_publisher(JointState, HUMAN_STATE, DATA_QOS)
         self.create_subscription(WrenchStamped, FORCE_SENSOR, self.on_force, DATA_QOS)
-        watch(self, lambda: self.params, self.retune)
-        self.lockstep = self.params["mode"] == "lockstep"
-        self.ticks = tick_count(self.params)
         self.forces: dict[int, float] = {}
         self.latest_force = self.arm.force
-        self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
         self.announced = False  # our first state is out (lockstep) or our loop runs
         self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
                                                               self.on_realtime_tick)
-        self.stepping = threading.Lock()
         self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
-        with self.stepping:  # realtime: never retune in the middle of the loop's tick
-            self.params = params
-            self.arm.retune(params)
+        self.arm.retune(params)
 
     def publish(self, state: ArmState, stamp) -> None:
         self.publisher.publish(human_state_msg(

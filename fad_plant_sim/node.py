@@ -6,53 +6,42 @@ Motor force and hand position in; carriage state, force sensor and (lockstep) /c
 from __future__ import annotations
 
 import sys
-import threading
 
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from fad_msgs_py.conversions import (FORCE_SENSOR_FRAME, clock_msg, force_msg, force_of,
                                      human_state_of, plant_state_msg, stamp_of_tick,
                                      tick_of_stamp)
-from fad_msgs_py.lockstep import Watchdog, finish, steady_clock, tick_count
+from fad_msgs_py.graph_node import GraphNode
+from fad_msgs_py.lockstep import finish, steady_clock
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.realtime import FixedRateLoop
-from fad_msgs_py.ros_params import declare_all, watch
 from fad_msgs_py.topics import (CLOCK, DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE,
-                                NODE_NAMES, PLANT_STATE)
+                                PLANT_STATE)
 from fad_plant_sim.plant import PlantModel
 
 
-class PlantNode(Node):
+class PlantNode(GraphNode):
     def __init__(self):
-        super().__init__(NODE_NAMES["plant"])
-        self.finished, self.exit_code = False, 0
-        self.params = declare_all(self)
+        super().__init__("plant")
         self.plant = PlantModel(self.params)
         self.state_publisher = self.create_publisher(JointState, PLANT_STATE, DATA_QOS)
         self.force_publisher = self.create_publisher(WrenchStamped, FORCE_SENSOR, DATA_QOS)
         self.create_subscription(WrenchStamped, MOTOR_FORCE, self.on_motor, DATA_QOS)
         self.create_subscription(JointState, HUMAN_STATE, self.on_human, DATA_QOS)
-        watch(self, lambda: self.params, self.retune)
-        self.lockstep = self.params["mode"] == "lockstep"
-        self.ticks = tick_count(self.params)
         self.motor: dict[int, float] = {}
         self.hand: dict[int, float] = {}
         self.latest_motor = self.plant.applied
-        self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
         self.clock_publisher = self.create_publisher(Clock, CLOCK, DATA_QOS) \
             if self.lockstep else None
         self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
                                                               self.on_realtime_tick)
-        self.stepping = threading.Lock()
         self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
-        with self.stepping:  # realtime: never retune in the middle of the loop's tick
-            self.params = params
-            self.plant.retune(params)
+        self.plant.retune(params)
 
     def publish(self, stamp) -> None:
         state = self.plant.state()
