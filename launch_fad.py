@@ -25,12 +25,14 @@ import time
 from pathlib import Path
 
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_msgs_py.params import ParamError, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
 from fad_msgs_py.lockstep import STARTUP_LIMIT
+from fad_msgs_py.health import faults_in
 from fad_msgs_py.node_main import die_with_parent
-from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE
+from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS, NODE_NAMES, PLANT_STATE
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
@@ -140,9 +142,9 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
     children = {}
     for role, command in plan.items():
         log = open(logs / f"{role}.log", "wb")
-        children[role] = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
-                                          env=env, start_new_session=True,
-                                          preexec_fn=die_with_parent)
+        children[role] = subprocess.Popen(
+            command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+            preexec_fn=die_with_parent)
     return children
 
 
@@ -153,6 +155,10 @@ def last_error_line(logs: Path, role: str) -> str:
 
 
 def stop(children: dict[str, subprocess.Popen]) -> None:
+    """SIGCONT (a stalled node must hear the rest), then SIGINT, SIGTERM, SIGKILL."""
+    for child in children.values():
+        if child.poll() is None:
+            child.send_signal(signal.SIGCONT)
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
         alive = [c for c in children.values() if c.poll() is None]
         if not alive:
@@ -168,27 +174,50 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
 
 
 def supervise(params, children, observer, executor, logs) -> tuple[int, str, float]:
-    """Spin the observer until the run ends; (exit code, message, wall seconds)."""
+    """Spin the observer until the run ends; (exit code, message, wall seconds).
+
+    A failure (a node exits non-zero, or reports ERROR health: its safe state) ends the run
+    after `fault_linger` more seconds, so that the recording shows the safe state take over.
+    """
     lockstep = params["mode"] == "lockstep"
     start = time.monotonic()
+    failure, failed_at = "", 0.0
+    faults: list[tuple[str, str]] = []
+    observer.create_subscription(DiagnosticArray, DIAGNOSTICS,
+                                 lambda msg: faults.extend(faults_in(msg)), DIAGNOSTICS_QOS)
     while True:
         executor.spin_once(timeout_sec=0.05)
+        now = time.monotonic()
+        if failure:
+            if now - failed_at >= fault_linger(params):
+                return 1, failure, now - start
+            continue
         for role, child in children.items():
             code = child.poll()
             if code not in (None, 0):
                 name = NODE_NAMES.get(role, role)
-                return 1, f"{name} exited with code {code}: {last_error_line(logs, role)}", \
-                    time.monotonic() - start
+                failure = f"{name} exited with code {code}: {last_error_line(logs, role)}"
+        if not failure and faults:
+            name, message = faults[0]
+            failure = f"{name} reported a fault: {message}"
+        if failure:
+            failed_at = now
+            continue
         if lockstep and all(c.poll() == 0 for c in children.values()):
             # drain what is still in flight to the observer
             for _ in range(40):
                 executor.spin_once(timeout_sec=0.01)
-            return 0, "", time.monotonic() - start
+            return 0, "", now - start
         first = observer.arrivals[PLANT_STATE][:1]
         if not lockstep and first and time.time_ns() - first[0] >= params["duration"] * 1e9:
-            return 0, "", time.monotonic() - start
-        if not lockstep and not first and time.monotonic() - start > STARTUP_LIMIT:
-            return 1, "no plant sample arrived: the graph did not start", time.monotonic() - start
+            return 0, "", now - start
+        if not lockstep and not first and now - start > STARTUP_LIMIT:
+            return 1, "no plant sample arrived: the graph did not start", now - start
+
+
+def fault_linger(params: dict) -> float:
+    """Seconds the graph runs on after a fault: the safe state's ramp, and some hold."""
+    return params["safe_ramp"] + 0.3
 
 
 def summarise(params, series, wall: float, active: float) -> dict:

@@ -19,8 +19,9 @@ from fad_analysis.recorder import PARAMS_FILE
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate
 
 __all__ = ["BagError", "BagData", "read_bag", "analyse", "markdown_report"]
-FORCE, PLANT, MOTOR, HUMAN = ("/fad/plant/force_sensor", "/fad/plant/joint_states",
-                              "/fad/controller/motor_force", "/fad/human/joint_states")
+from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
+                               HUMAN_STATE as HUMAN, MOTOR_FORCE as MOTOR,
+                               PARAMETER_EVENTS, PLANT_STATE as PLANT)
 
 
 class BagError(Exception):
@@ -36,6 +37,7 @@ class BagData:
     types: dict[str, str] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     params: dict[str, Any] = field(default_factory=dict)
+    health: dict[str, dict[str, Any]] = field(default_factory=dict)  # per graph node
 
 
 def _mcap_file(path: Path) -> Path:
@@ -123,7 +125,9 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> N
         data.problems.append(f"undecodable message on {topic}")
         return
     data.counts[topic] = data.counts.get(topic, 0) + 1
-    if topic == "/parameter_events":
+    if topic == DIAGNOSTICS:
+        _health(data, msg)
+    if topic == PARAMETER_EVENTS:
         for p in list(msg.new_parameters) + list(msg.changed_parameters):
             value = _parameter_value(p.value)
             if p.name in SCHEMA and value is not None:
@@ -138,6 +142,25 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> N
         data.values.setdefault(topic, []).append(msg.wrench.force.z)
     elif topic in (PLANT, HUMAN):
         data.values.setdefault(topic, []).append(list(msg.position) + list(msg.velocity))
+
+
+LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+
+
+def _health(data: BagData, msg) -> None:
+    """Keep each node's worst health, its first ERROR and its last report."""
+    for status in msg.status:
+        if not status.name.endswith(HEALTH_SUFFIX):
+            continue
+        level = int(status.level[0] if isinstance(status.level, bytes) else status.level)
+        node = data.health.setdefault(status.name[:-len(HEALTH_SUFFIX)],
+                                      {"worst": "OK", "first_error": None})
+        if level > {v: k for k, v in LEVEL_NAMES.items()}[node["worst"]]:
+            node["worst"] = LEVEL_NAMES.get(level, str(level))
+        if level >= 2 and node["first_error"] is None:
+            node["first_error"] = status.message
+        node["last"] = status.message
+        node["values"] = {kv.key: kv.value for kv in status.values}
 
 
 def _parameter_value(value) -> Any:
@@ -184,7 +207,8 @@ def analyse(path: str | Path) -> dict[str, Any]:
                               "types": data.types, "problems": data.problems,
                               "params": {k: p[k] for k in ("KA", "Kd", "Kp", "zoh_lead", "d1",
                                                            "d2", "Gp", "Gv", "rate", "mode")},
-                              "parameter_changes": [list(c) for c in data.parameter_changes]}
+                              "parameter_changes": [list(c) for c in data.parameter_changes],
+                              "health": data.health}
     # In lockstep a stamp is a tick index, so a gap is a lost message; in realtime stamps
     # are wall-clock times and a gap is a late tick (the next ones catch up).
     report["gaps"] = {topic: _gaps(np.array(s, dtype=np.int64), period)
@@ -229,6 +253,10 @@ def analyse(path: str | Path) -> dict[str, Any]:
         report["predicted"]["sampled"]["min_stable_rate_hz"] = min_stable_rate(
             p, p["d1"], p["d2"], highest=2e6, tolerance=0.05)
     report["verdict"] = _verdict(report)
+    faults = _fault_notes(report)
+    if faults:
+        report["verdict"]["faults"] = faults
+        report["verdict"]["summary"] = "; ".join(faults + [report["verdict"]["summary"]])
     return report
 
 
@@ -264,6 +292,11 @@ def _verdict(report: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _fault_notes(report: dict[str, Any]) -> list[str]:
+    return [f"FAULT {node}: {h['first_error']}" for node, h in report["health"].items()
+            if h["first_error"]]
+
+
 def markdown_report(report: dict[str, Any]) -> str:
     """A short Markdown report of `analyse`'s result."""
     lines = [f"# Run report: {report['bag']}", "", "## Verdict", "", report["verdict"]["summary"],
@@ -291,6 +324,11 @@ def markdown_report(report: dict[str, Any]) -> str:
               f"{pred['sampled']['growth_rate']} | {pred['sampled']['frequency_hz']} |",
               f"| predicted, continuous | {pred['continuous']['growth_rate']} | "
               f"{pred['continuous']['frequency_hz']} |"]
+    if report["health"]:
+        lines += ["", "## Node health", "", "| node | worst | first error | last report |",
+                  "|---|---|---|---|"]
+        lines += [f"| {node} | {h['worst']} | {h['first_error'] or ''} | {h.get('last', '')} |"
+                  for node, h in sorted(report["health"].items())]
     if report["problems"]:
         lines += ["", "## Problems", ""] + [f"- {p}" for p in report["problems"]]
     return "\n".join(lines) + "\n"

@@ -14,6 +14,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 
 from fad_analysis.independent import crossing_curves, stability_chart  # noqa: E402
 from fad_analysis.paper import FIG4_POINTS  # noqa: E402
+from fad_msgs_py.names import FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE  # noqa: E402
 
 __all__ = ["plot_sweep", "plot_crossing_curves", "plot_chart", "plot_boundaries_vs_gain",
            "plot_time_series", "plot_bag"]
@@ -118,9 +119,9 @@ def plot_bag(data, folder: str | Path) -> list[Path]:
     folder = Path(folder)
     paths = []
     for topic, label, name, column in (
-            ("/fad/plant/joint_states", "$y_e$ (m)", "carriage.png", 0),
-            ("/fad/plant/force_sensor", "$F_e$ (N)", "human_force.png", None),
-            ("/fad/controller/motor_force", "$F_A$ (N)", "motor_force.png", None)):
+            (PLANT_STATE, "$y_e$ (m)", "carriage.png", 0),
+            (FORCE_SENSOR, "$F_e$ (N)", "human_force.png", None),
+            (MOTOR_FORCE, "$F_A$ (N)", "motor_force.png", None)):
         if topic not in data.values:
             continue
         stamps = np.array(data.stamps[topic], dtype=np.int64)

@@ -65,9 +65,6 @@ class AnalysisNode(Node):
         window = int(self.params["identify_window"] * 1e9 / period_ns(self.params["rate"]))
         self.recent_force: deque[bytes] = deque(maxlen=window)
         self.counts = {t: 0 for t in TOPICS}
-        for topic, msg_type in TOPICS.items():
-            self.create_subscription(msg_type, topic, self._on_message(topic), _qos_of(topic),
-                                     raw=True)
         self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.margins: dict | None = None
         self.mode = None
@@ -75,7 +72,12 @@ class AnalysisNode(Node):
         # spawn, not fork: a forked child would inherit the DDS threads of this process
         self.pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"),
                                         initializer=die_with_parent)
-        self.recompute()
+        # The worker's start-up (imports, first margins) is a CPU burst of about a second:
+        # it is over before we subscribe, so it never falls on the first ticks of the run.
+        self.margins = self.pool.submit(live_margins, dict(self.in_force)).result()
+        for topic, msg_type in TOPICS.items():
+            self.create_subscription(msg_type, topic, self._on_message(topic), _qos_of(topic),
+                                     raw=True)
         self.last_message = time.monotonic()
         self.create_timer(1.0, self.on_second, clock=steady_clock())
 

@@ -1,18 +1,21 @@
 """`fad-controller-node`: eq. 8 on the graph. Force sensor and carriage state in, motor force out.
 
 It does not know whether the plant is simulated: point it at a real device's topics.
+Realtime mode: when the force sensor or the carriage state goes stale (`stale_timeout`), the
+controller stops augmenting and commands the safe state of `fad_control.fail_safe`.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from fad_control.controller import AugmentingController
-from fad_msgs_py.conversions import (MOTOR_FRAME, force_msg, force_of, plant_state_of,
-                                     stamp_of_tick, tick_of_stamp)
+from fad_control.fail_safe import FailSafe
+from fad_msgs_py.conversions import MOTOR_FRAME, force_msg, stamp_of_tick, tick_of_stamp
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish, steady_clock
 from fad_msgs_py.node_main import run_nodes
@@ -23,35 +26,53 @@ class ControllerNode(GraphNode):
     def __init__(self):
         super().__init__("controller")
         self.controller = AugmentingController.from_params(self.params)
+        self.fail_safe = FailSafe(self.params)
         self.publisher = self.create_publisher(WrenchStamped, MOTOR_FORCE, DATA_QOS)
         self.create_subscription(WrenchStamped, FORCE_SENSOR, self.on_force, DATA_QOS)
         self.create_subscription(JointState, PLANT_STATE, self.on_state, DATA_QOS)
         self.next_tick = 0
         self.forces: dict[int, float] = {}
         self.states: dict[int, tuple[float, float]] = {}
-        self.latest_state = None  # realtime mode: the newest (y_e, y_e')
-        if self.lockstep:
-            self.create_timer(0.01, self.on_watch, clock=steady_clock())
+        self.latest_force = 0.0
+        self.latest_state = None  # the newest good (y_e, y_e')
+        self.last_command = 0.0
+        self.last_publish = 0.0
+        if not self.lockstep:
+            period = min(0.005, max(0.001, self.params["stale_timeout"] / 10))
+            self.create_timer(period, self.on_stale_check, clock=steady_clock())
 
     def retune(self, params) -> None:
         self.controller.retune(params)
 
     def on_watch(self) -> None:
-        self.advance()
-        self.watchdog.check(f"force sensor and carriage state for tick {self.next_tick}")
+        if self.lockstep:
+            self.advance()
+            self.watchdog.check(f"force sensor and carriage state for tick {self.next_tick}",
+                                (FORCE_SENSOR, PLANT_STATE))
 
     def on_force(self, msg: WrenchStamped) -> None:
+        force = self.inputs.force(FORCE_SENSOR, msg)
+        if force is None:
+            self.rejected()
+            force = self.latest_force
+        self.latest_force = force
         if not self.lockstep:
-            self.on_realtime_sample(msg)
+            self.arrived(FORCE_SENSOR)
+            self.on_realtime_sample(msg.header.stamp)
             return
-        self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force_of(msg)
+        self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force
         self.advance()
 
     def on_state(self, msg: JointState) -> None:
+        state = self.inputs.plant_state(PLANT_STATE, msg)
+        if state is None:
+            self.rejected()
+            state = self.latest_state or (0.0, 0.0)
+        self.latest_state = state
         if not self.lockstep:
-            self.latest_state = plant_state_of(msg)
+            self.arrived(PLANT_STATE)
             return
-        self.states[tick_of_stamp(msg.header.stamp, self.params["rate"])] = plant_state_of(msg)
+        self.states[tick_of_stamp(msg.header.stamp, self.params["rate"])] = state
         self.advance()
 
     def advance(self) -> None:
@@ -70,7 +91,7 @@ class ControllerNode(GraphNode):
             if self.next_tick == self.ticks:
                 finish(self, [self.publisher])
 
-    def on_realtime_sample(self, msg: WrenchStamped) -> None:
+    def on_realtime_sample(self, stamp) -> None:
         """Realtime: each force-sensor sample triggers one command, stamped like the sample.
 
         Driven by the sensor rather than by a timer of its own, the command reaches the
@@ -80,8 +101,29 @@ class ControllerNode(GraphNode):
         if self.latest_state is None:
             return  # no carriage state yet: command nothing
         y_e, v_e = self.latest_state
-        motor = self.controller.motor_force(force_of(msg), y_e, v_e)
-        self.publisher.publish(force_msg(msg.header.stamp, motor, MOTOR_FRAME))
+        if self.fail_safe.tripped:
+            self.publish_safe(stamp)
+            return
+        motor = self.controller.motor_force(self.latest_force, y_e, v_e)
+        self.publish_command(stamp, motor)
+
+    def on_stale_check(self) -> None:
+        """Realtime: stale inputs trip the safe state; while they stay stale, keep holding."""
+        now = time.monotonic()
+        stale = self.stale.stale(now)
+        if stale and self.latest_state is not None:
+            self.enter_safe_state(self.stale.describe(stale), self.last_command, now)
+            if now - self.last_publish >= 1.0 / self.params["rate"]:
+                self.publish_safe(self.get_clock().now().to_msg())
+
+    def publish_safe(self, stamp) -> None:
+        _, v_e = self.latest_state
+        self.publish_command(stamp, self.fail_safe.command(time.monotonic(), v_e))
+
+    def publish_command(self, stamp, motor: float) -> None:
+        self.publisher.publish(force_msg(stamp, motor, MOTOR_FRAME))
+        self.last_command = motor
+        self.last_publish = time.monotonic()
 
 
 def main(args=None) -> None:

@@ -8,9 +8,9 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from fad_human_model.arm import ArmModel, ArmState
-from fad_msgs_py.conversions import (force_of, human_state_msg, stamp_of_tick, tick_of_stamp)
+from fad_msgs_py.conversions import human_state_msg, stamp_of_tick, tick_of_stamp
 from fad_msgs_py.graph_node import GraphNode
-from fad_msgs_py.lockstep import finish, steady_clock
+from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.realtime import FixedRateLoop
 from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE
@@ -25,9 +25,9 @@ class HumanNode(GraphNode):
         self.forces: dict[int, float] = {}
         self.latest_force = self.arm.force
         self.announced = False  # our first state is out (lockstep) or our loop runs
+        self.force_seen = False
         self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
                                                               self.on_realtime_tick)
-        self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
         self.arm.retune(params)
@@ -39,7 +39,12 @@ class HumanNode(GraphNode):
 
     def on_watch(self) -> None:
         if not self.announced:
-            if self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
+            # realtime: the arm's clock (its lift trajectory) starts with the plant's, at its
+            # first force sample; started earlier, the hand would lift alone and then meet
+            # the carriage with a step in F_e
+            plant_running = self.lockstep or self.force_seen
+            if plant_running and \
+                    self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
                 self.announced = True
                 if self.lockstep:  # the plant needs y_h at tick 0 before its first tick
                     self.publish(self.arm.state(), stamp_of_tick(0, self.params["rate"]))
@@ -47,13 +52,18 @@ class HumanNode(GraphNode):
                     self.loop.start()
             return
         if self.lockstep:
-            self.watchdog.check(f"force sensor sample for tick {self.arm.k}")
+            self.watchdog.check(f"force sensor sample for tick {self.arm.k}", (FORCE_SENSOR,))
 
     def on_force(self, msg: WrenchStamped) -> None:
+        force = self.inputs.force(FORCE_SENSOR, msg)
+        if force is None:
+            self.rejected()
+            force = self.latest_force
+        self.latest_force = force
+        self.force_seen = True
         if not self.lockstep:
-            self.latest_force = force_of(msg)
             return
-        self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force_of(msg)
+        self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force
         while self.arm.k in self.forces and not self.finished:
             force = self.forces.pop(self.arm.k)
             if self.arm.k == self.ticks - 1:

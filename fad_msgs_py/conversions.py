@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
@@ -9,13 +11,22 @@ from sensor_msgs.msg import JointState
 
 from fad_msgs_py.tick import period_ns
 
-__all__ = ["stamp_of_tick", "tick_of_stamp", "stamp_ns", "clock_msg", "force_msg", "force_of",
+__all__ = ["NonFiniteValue", "stamp_of_tick", "tick_of_stamp", "stamp_ns", "clock_msg", "force_msg", "force_of",
            "human_state_msg", "human_state_of", "plant_state_msg", "plant_state_of"]
 
 FORCE_SENSOR_FRAME = "fad_force_sensor"
 MOTOR_FRAME = "fad_carriage"
 ARM_JOINTS = ["arm", "hand"]
 CARRIAGE_JOINTS = ["carriage"]
+
+
+class NonFiniteValue(ValueError):
+    """A node tried to publish NaN or inf: the last line of defence, no topic ever carries one."""
+
+
+def _finite(what: str, *values: float) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise NonFiniteValue(f"refused to publish a non-finite {what} {values}")
 
 
 def stamp_of_tick(k: int, rate: float) -> Time:
@@ -36,6 +47,7 @@ def clock_msg(stamp: Time) -> Clock:
 
 
 def force_msg(stamp: Time, force: float, frame: str) -> WrenchStamped:
+    _finite(frame, force)
     msg = WrenchStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = frame
@@ -49,6 +61,7 @@ def force_of(msg: WrenchStamped) -> float:
 
 def human_state_msg(stamp: Time, theta: float, omega: float, torque: float, y_h: float,
                     la: float, force: float) -> JointState:
+    _finite("arm state", theta, omega, torque, y_h, force)
     msg = JointState(name=ARM_JOINTS, position=[theta, y_h], velocity=[omega, la * omega],
                      effort=[torque, force])
     msg.header.stamp = stamp
@@ -61,6 +74,7 @@ def human_state_of(msg: JointState) -> float:
 
 
 def plant_state_msg(stamp: Time, y_e: float, v_e: float, total_force: float) -> JointState:
+    _finite("carriage state", y_e, v_e, total_force)
     msg = JointState(name=CARRIAGE_JOINTS, position=[y_e], velocity=[v_e], effort=[total_force])
     msg.header.stamp = stamp
     return msg

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 
-from fad_msgs_py.lockstep import Watchdog, tick_count
+from fad_msgs_py.health import ERROR, OK, WARN, Health
+from fad_msgs_py.inputs import InputCheck, StaleInputs
+from fad_msgs_py.node_main import NodeFailure
+from fad_msgs_py.lockstep import Watchdog, publisher_names, steady_clock, tick_count
 from fad_msgs_py.ros_params import declare_all, watch
 from fad_msgs_py.topics import NODE_NAMES
 
@@ -16,8 +21,13 @@ __all__ = ["GraphNode"]
 
 class GraphNode(Node):
     """Declares the parameter table, reads mode and run length, keeps the lockstep watchdog,
-    and applies runtime parameter changes through `retune`, never in the middle of a
-    realtime tick (subclasses step their model under `self.stepping`)."""
+    checks every input (`self.inputs`), reports its health on /diagnostics, and applies
+    runtime parameter changes through `retune`, never in the middle of a realtime tick
+    (subclasses step their model under `self.stepping`).
+
+    Subclasses implement `retune` and `on_watch` (called every 10 ms of wall time); the
+    plant and the controller set `self.fail_safe` and enter it with `enter_safe_state`.
+    """
 
     def __init__(self, role: str):
         super().__init__(NODE_NAMES[role])
@@ -28,13 +38,86 @@ class GraphNode(Node):
         self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
         self.stepping = threading.Lock()
         self.loop = None  # realtime mode's FixedRateLoop, where the node has one
+        self.inputs = InputCheck(self.params)
+        self.stale = StaleInputs(self.params["stale_timeout"])  # realtime mode
+        self.fail_safe = None  # the plant's and the controller's FailSafe
+        self.fault = ""  # why the node failed, once it has
+        self._warned: set[str] = set()
+        self.health = Health(self, self.health_report)
         watch(self, lambda: self.params, self._apply)
+        self.create_timer(0.01, self._watch, clock=steady_clock())
+        # also warms up rcutils logging: a node's first log line costs 15-90 ms here, which
+        # must not fall on the first fault report
+        self.get_logger().info(
+            f"{self.params['mode']} at {self.params['rate']:g} Hz; inputs beyond "
+            f"|y| {self.params['max_position']:g} m, |v| {self.params['max_velocity']:g} m/s, "
+            f"|F| {self.params['max_force']:g} N are refused"
+            + ("" if self.lockstep else f"; stale after {self.params['stale_timeout']:g} s"))
 
     def _apply(self, params: dict[str, Any]) -> None:
         with self.stepping:
             self.params = params
+            self.inputs.retune(params)
+            self.stale.timeout = params["stale_timeout"]
+            if self.fail_safe is not None:
+                self.fail_safe.retune(params)
             self.retune(params)
+
+    def _watch(self) -> None:
+        if self.loop is not None and self.loop.failure is not None:
+            self.fail(str(self.loop.failure))
+        self.on_watch()
 
     def retune(self, params: dict[str, Any]) -> None:
         """Hand accepted parameters to the model."""
         raise NotImplementedError
+
+    def on_watch(self) -> None:
+        """Start-up and lockstep watchdog checks."""
+        raise NotImplementedError
+
+    def arrived(self, topic: str) -> None:
+        """Realtime: an input came in now (the first time, note who publishes it)."""
+        if topic not in self.stale.last:
+            self.stale.sources[topic] = publisher_names(self, (topic,))
+        self.stale.arrived(topic, time.monotonic())
+
+    def rejected(self) -> None:
+        """An input was refused by `self.inputs`: warn once per reason, report it."""
+        reason = self.inputs.last_reason
+        kind = reason.split(" on ")[0]
+        if kind not in self._warned:
+            self._warned.add(kind)
+            self.get_logger().warning(f"{reason}; keeping the last good value (every "
+                                      "rejection is counted on /diagnostics)")
+        self.health.changed()
+
+    def enter_safe_state(self, reason: str, last_command: float, now: float) -> None:
+        if self.fail_safe.trip(reason, last_command, now):
+            self.get_logger().error(
+                f"SAFE STATE: {reason}; holding the load (gravity compensation and damping, "
+                f"ramped over {self.params['safe_ramp']:g} s; latched until restart)")
+            self.health.publish()
+
+    def fail(self, reason: str) -> None:
+        """Report the failure on /diagnostics, then end the node with exit code 1."""
+        self.fault = reason
+        self.health.publish()
+        self.health.publisher.wait_for_all_acked(Duration(seconds=1.0))
+        raise NodeFailure(f"{self.get_name()}: {reason}")
+
+    def health_report(self):
+        rejected = self.inputs.rejected
+        values = {f"rejected {topic}": str(n) for topic, n in rejected.items()}
+        level, message = OK, "running"
+        if rejected:
+            level = WARN
+            message = f"{sum(rejected.values())} input(s) rejected, last: " \
+                      f"{self.inputs.last_reason}"
+        if self.fail_safe is not None:
+            values["safe_state"] = str(self.fail_safe.tripped).lower()
+            if self.fail_safe.tripped:
+                level, message = ERROR, f"safe state: {self.fail_safe.reason}"
+        if self.fault:
+            level, message = ERROR, self.fault
+        return level, message, values

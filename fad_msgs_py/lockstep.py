@@ -12,7 +12,7 @@ from rclpy.node import Node
 from fad_msgs_py.node_main import NodeFailure
 from fad_msgs_py.tick import period_ns
 
-__all__ = ["steady_clock", "tick_count", "Watchdog", "finish"]
+__all__ = ["steady_clock", "tick_count", "Watchdog", "finish", "publisher_names"]
 
 # How long a node may wait for its peers to appear at start-up (DDS discovery).
 STARTUP_LIMIT = 20.0
@@ -42,14 +42,23 @@ class Watchdog:
         self.started = True
         self.last = time.monotonic()
 
-    def check(self, waiting_for: str) -> None:
+    def check(self, waiting_for: str, topics: tuple[str, ...] = ()) -> None:
+        """`topics`: where the awaited inputs come from, to name their publishers."""
         now = time.monotonic()
         if self.started and now - self.last > self.timeout:
             raise NodeFailure(f"{self.node.get_name()}: no {waiting_for} within "
-                              f"{self.timeout:g} s (a peer node stopped or stalled)")
+                              f"{self.timeout:g} s ({publisher_names(self.node, topics)} "
+                              "stopped or stalled)")
         if not self.started and now - self.created > max(STARTUP_LIMIT, self.timeout):
             raise NodeFailure(f"{self.node.get_name()}: peers never appeared "
                               f"(waiting for {waiting_for})")
+
+
+def publisher_names(node: Node, topics) -> str:
+    """'publisher fad_plant' for the nodes publishing on `topics`, as the graph knows them."""
+    names = sorted({info.node_name for topic in topics
+                    for info in node.get_publishers_info_by_topic(topic)})
+    return "publisher " + ", ".join(names) if names else "a peer node"
 
 
 def finish(node: Node, publishers) -> None:

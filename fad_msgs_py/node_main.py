@@ -9,6 +9,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.params import ParamError
 
 __all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent"]
@@ -56,7 +57,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     except ParamError as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
-    except NodeFailure as exc:
+    except (NodeFailure, NonFiniteValue) as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 1
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -3,7 +3,8 @@
 rcl timers skip a period whenever a callback runs late, so under load a 1 kHz timer
 delivers less than 1 kHz. This loop keeps absolute deadlines t0 + k h instead: a late tick
 is followed by on-time ones and the average rate stays exact; only a stall of more than
-`MAX_BEHIND` ticks drops ticks (and counts them).
+`MAX_BEHIND` ticks drops ticks (and counts them). An exception in a tick ends the loop
+and is kept in `failure` for the node to raise on its executor thread.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ class FixedRateLoop:
         self.tick = tick
         self.ticks = 0
         self.dropped = 0
+        self.failure: Exception | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True, name="fad-realtime")
 
@@ -41,7 +43,11 @@ class FixedRateLoop:
             wait = deadline - time.monotonic_ns()
             if wait > 0:
                 time.sleep(wait * 1e-9)
-            self.tick()
+            try:
+                self.tick()
+            except Exception as exc:  # noqa: BLE001 - handed to the node, never lost
+                self.failure = exc
+                return
             self.ticks += 1
             deadline += self.period
             behind = (time.monotonic_ns() - deadline) // self.period

@@ -17,13 +17,8 @@ __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK",
            "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "EVENTS_QOS",
            "DIAGNOSTICS_QOS", "NODE_NAMES", "ros_type_name"]
 
-HUMAN_STATE = "/fad/human/joint_states"  # JointState: arm [th_h, th_h', tau_h], hand [y_h, y_h', F_e]
-PLANT_STATE = "/fad/plant/joint_states"  # JointState: carriage [y_e, y_e', F]
-FORCE_SENSOR = "/fad/plant/force_sensor"  # WrenchStamped: F_e in force.z
-MOTOR_FORCE = "/fad/controller/motor_force"  # WrenchStamped: F_A in force.z
-CLOCK = "/clock"  # rosgraph_msgs/Clock, lockstep mode only
-DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: the analysis node's margins
-PARAMETER_EVENTS = "/parameter_events"  # rcl_interfaces/ParameterEvent, every node's changes
+from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, HUMAN_STATE,  # noqa: F401
+                               MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE)
 
 TOPICS = {HUMAN_STATE: JointState, PLANT_STATE: JointState, FORCE_SENSOR: WrenchStamped,
           MOTOR_FORCE: WrenchStamped, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
@@ -43,9 +38,6 @@ EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE)
-
-NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller",
-              "analysis": "fad_analysis"}
 
 
 def ros_type_name(msg_type) -> str:

@@ -1,44 +1,58 @@
 """`fad-plant-node`: the ball-screw carriage on the graph, and the lockstep master clock.
 
 Motor force and hand position in; carriage state, force sensor and (lockstep) /clock out.
+The plant is the device, so it also plays the drive's part in a fault: it takes motor
+commands only from the one controller it started with, and it holds the load (the safe
+state of `fad_control.fail_safe`) when its command is refused, or, in realtime mode, when
+the command or the hand position goes stale.
 """
 
 from __future__ import annotations
 
 import sys
+import threading
+import time
 
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from fad_msgs_py.conversions import (FORCE_SENSOR_FRAME, clock_msg, force_msg, force_of,
-                                     human_state_of, plant_state_msg, stamp_of_tick,
-                                     tick_of_stamp)
+from fad_control.fail_safe import FailSafe
+from fad_msgs_py.conversions import (FORCE_SENSOR_FRAME, clock_msg, force_msg,
+                                     plant_state_msg, stamp_of_tick, tick_of_stamp)
 from fad_msgs_py.graph_node import GraphNode
-from fad_msgs_py.lockstep import finish, steady_clock
+from fad_msgs_py.health import WARN
+from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.realtime import FixedRateLoop
 from fad_msgs_py.topics import (CLOCK, DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE,
-                                PLANT_STATE)
-from fad_plant_sim.plant import PlantModel
+                                NODE_NAMES, PLANT_STATE)
+from fad_plant_sim.command_source import CommandSource
+from fad_plant_sim.plant import Diverged, PlantModel
 
 
 class PlantNode(GraphNode):
     def __init__(self):
         super().__init__("plant")
         self.plant = PlantModel(self.params)
+        self.fail_safe = FailSafe(self.params)
         self.state_publisher = self.create_publisher(JointState, PLANT_STATE, DATA_QOS)
         self.force_publisher = self.create_publisher(WrenchStamped, FORCE_SENSOR, DATA_QOS)
-        self.create_subscription(WrenchStamped, MOTOR_FORCE, self.on_motor, DATA_QOS)
+        self.motor_subscription = self.create_subscription(WrenchStamped, MOTOR_FORCE,
+                                                           self.on_motor, DATA_QOS)
         self.create_subscription(JointState, HUMAN_STATE, self.on_human, DATA_QOS)
+        self.source = CommandSource(NODE_NAMES["controller"], MOTOR_FORCE)
         self.motor: dict[int, float] = {}
         self.hand: dict[int, float] = {}
         self.latest_motor = self.plant.applied
+        # realtime: the command answering our last published state, and how often it was late
+        self.answered = threading.Event()
+        self.published_stamp = None
+        self.late_commands = 0
         self.clock_publisher = self.create_publisher(Clock, CLOCK, DATA_QOS) \
             if self.lockstep else None
         self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
                                                               self.on_realtime_tick)
-        self.create_timer(0.01, self.on_watch, clock=steady_clock())
 
     def retune(self, params) -> None:
         self.plant.retune(params)
@@ -59,6 +73,8 @@ class PlantNode(GraphNode):
                 and (0 in self.hand or not self.lockstep))
 
     def on_watch(self) -> None:
+        if self.motor_subscription.get_publisher_count() > 1 or self.source.trusted is None:
+            self.check_command_source()  # the graph query only when the count says so
         if not self.watchdog.started:
             if self.peers_ready():
                 self.watchdog.progress()
@@ -71,25 +87,58 @@ class PlantNode(GraphNode):
         if not self.lockstep:
             return
         k = self.plant.k
-        missing = [name for name, inbox, tick in (
-            ("motor force", self.motor, k), ("hand position", self.hand, k + 1))
-            if tick not in inbox]
-        self.watchdog.check(f"{' and '.join(missing)} for tick {k}")
+        missing = [(name, topic) for name, topic, inbox, tick in (
+            ("motor force", MOTOR_FORCE, self.motor, k),
+            ("hand position", HUMAN_STATE, self.hand, k + 1)) if tick not in inbox]
+        self.watchdog.check(f"{' and '.join(n for n, _ in missing)} for tick {k}",
+                            tuple(t for _, t in missing))
+
+    def check_command_source(self) -> None:
+        """Refuse every motor command once anyone but our controller publishes them."""
+        intruder = self.source.check(self.get_publishers_info_by_topic(MOTOR_FORCE))
+        if intruder:
+            self.enter_safe_state(intruder, self.plant.applied, self.now())
+
+    def now(self) -> float:
+        """The fail-safe's time base (s): simulated in lockstep, monotonic in realtime."""
+        return self.plant.k * self.plant.h if self.lockstep else time.monotonic()
 
     def on_motor(self, msg: WrenchStamped) -> None:
+        if self.motor_subscription.get_publisher_count() > 1:
+            self.check_command_source()  # a second writer is matched: this may be its sample
+        motor = self.inputs.force(MOTOR_FORCE, msg)
+        if motor is None:
+            self.rejected()
+            self.enter_safe_state(f"motor command refused: {self.inputs.last_reason}",
+                                  self.plant.applied, self.now())
+            motor = self.plant.applied
         if not self.lockstep:
-            self.latest_motor = force_of(msg)
+            self.latest_motor = motor
+            self.arrived(MOTOR_FORCE)
+            if msg.header.stamp == self.published_stamp:
+                self.answered.set()
             return
-        self.motor[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force_of(msg)
+        self.motor[tick_of_stamp(msg.header.stamp, self.params["rate"])] = motor
         self.advance()
 
     def on_human(self, msg: JointState) -> None:
+        y_h = self.inputs.hand_position(HUMAN_STATE, msg)
+        if y_h is None:
+            self.rejected()
+            y_h = self.plant.y_h
         if not self.lockstep:
-            self.plant.y_h = human_state_of(msg)
+            self.plant.y_h = y_h
+            self.arrived(HUMAN_STATE)
             return
-        self.hand[tick_of_stamp(msg.header.stamp, self.params["rate"])] = human_state_of(msg)
+        self.hand[tick_of_stamp(msg.header.stamp, self.params["rate"])] = y_h
         if self.watchdog.started:
             self.advance()
+
+    def drive(self, commanded: float) -> float:
+        """The motor force the drive applies: the command, or the safe state's."""
+        if self.fail_safe.tripped:
+            return self.fail_safe.command(self.now(), float(self.plant.x[1]))
+        return commanded
 
     def advance(self) -> None:
         """Step while the inputs of the current tick are in."""
@@ -101,14 +150,37 @@ class PlantNode(GraphNode):
                 return
             if k + 1 not in self.hand:
                 return
-            self.plant.step(self.motor.pop(k), self.hand.pop(k + 1))
+            try:
+                self.plant.step(self.drive(self.motor.pop(k)), self.hand.pop(k + 1))
+            except Diverged as exc:
+                self.fail(str(exc))
             self.publish(stamp_of_tick(k + 1, self.params["rate"]))
             self.watchdog.progress()
 
     def on_realtime_tick(self) -> None:
+        stale = self.stale.stale(time.monotonic())
+        if stale:  # enter_safe_state keeps the first reason
+            self.enter_safe_state(self.stale.describe(stale), self.plant.applied, self.now())
+        # The command computed from our last state is applied over the tick that ends now,
+        # as in lockstep; a late one adds a tick of delay to the stiff K_A E loop (counted).
+        if not self.answered.is_set():
+            self.late_commands += 1
         with self.stepping:
-            self.plant.step(self.latest_motor, self.plant.y_h)
-        self.publish(self.get_clock().now().to_msg())
+            self.plant.step(self.drive(self.latest_motor), self.plant.y_h)
+        stamp = self.get_clock().now().to_msg()
+        self.answered.clear()
+        self.published_stamp = stamp
+        self.publish(stamp)
+
+    def health_report(self):
+        level, message, values = super().health_report()
+        contacts = self.plant.end_stop_contacts
+        values["end_stop_contacts"] = str(contacts)
+        if not self.lockstep:
+            values["late_commands"] = str(self.late_commands)
+        if contacts and level < WARN:
+            level, message = WARN, f"the carriage hit an end-stop ({contacts} ticks)"
+        return level, message, values
 
 
 def main(args=None) -> None:

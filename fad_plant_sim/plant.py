@@ -6,6 +6,8 @@ One tick goes from t_k to t_k + h: the motor force F_A_k is held (the drive's ze
 hold), the hand position ramps linearly from y_h(t_k) to y_h(t_k + h) (both are known in
 lockstep), and the carriage with the flesh spring is integrated exactly.
 Options (off by default): motor force saturation, travel end-stops, a disturbance pulse.
+The divergence guard (always on) raises `Diverged` rather than let the state grow past the
+`max_*` limits: a run that goes unstable ends with a clear report, never with NaN or inf.
 """
 
 from __future__ import annotations
@@ -18,7 +20,11 @@ import numpy as np
 from fad_human_model.trajectory import equilibrium_angles
 from fad_msgs_py.tick import HoldDiscretization, period_ns
 
-__all__ = ["PlantState", "PlantModel", "plant_dynamics"]
+__all__ = ["PlantState", "PlantModel", "plant_dynamics", "Diverged"]
+
+
+class Diverged(ArithmeticError):
+    """The carriage state left the physical limits: the message says where and when."""
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,7 @@ class PlantModel:
         theta_h, _ = equilibrium_angles(params, 0.0)
         self.y_h = params["la"] * theta_h if y_h is None else y_h
         self.applied = 0.0
+        self.end_stop_contacts = 0  # ticks that ended on an end-stop
         self.retune(params)
         self.applied = self.params["M"] * self.params["g"] - self.force_sensor()
 
@@ -86,7 +93,21 @@ class PlantModel:
         self.k += 1
         if self.params["end_stops"]:
             self._clamp_to_travel()
-        return self.state()
+        state = self.state()
+        self._guard(state)
+        return state
+
+    def _guard(self, state: PlantState) -> None:
+        p = self.params
+        for what, value, limit, unit in (
+                ("|y_e|", state.y_e, p["max_position"], "m"),
+                ("|y_e'|", state.v_e, p["max_velocity"], "m/s"),
+                ("|F_e|", state.force_sensor, p["max_force"], "N"),
+                ("|F|", state.total_force, p["max_force"], "N")):
+            if not abs(value) <= limit:  # also catches NaN
+                raise Diverged(f"diverged at t = {self.k * self.h:.3f} s: {what} = "
+                               f"{abs(value):.4g} {unit} > {limit:g} {unit} (the run is "
+                               "unstable; end_stops or a lower K_A would bound it)")
 
     def _clamp_to_travel(self) -> None:
         """An end-stop absorbs the impact: position clamped, velocity into the stop zeroed."""
@@ -95,3 +116,6 @@ class PlantModel:
             self.x = np.array([low, max(self.x[1], 0.0)])
         elif self.x[0] > high:
             self.x = np.array([high, min(self.x[1], 0.0)])
+        else:
+            return
+        self.end_stop_contacts += 1

@@ -62,3 +62,19 @@ def assert_error(result: subprocess.CompletedProcess, words, code: int = 2) -> N
     line = one_clean_line(result.stderr)
     for word in words:
         assert word in line, (word, line)
+
+
+def child_pid(runner: subprocess.Popen, module: str, limit: float = 30.0) -> int:
+    """The pid of the runner's child that runs `python -m module`."""
+    import time
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        for pid in Path(f"/proc/{runner.pid}/task/{runner.pid}/children").read_text().split():
+            try:
+                cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            except FileNotFoundError:
+                continue
+            if module.encode() in cmdline:
+                return int(pid)
+        time.sleep(0.1)
+    raise AssertionError(f"{module} never started")

@@ -1,14 +1,21 @@
-"""The graph on the wall clock, and retuning a running node with ros2-param-set semantics."""
+"""The graph on the wall clock, and retuning a running node with ros2-param-set semantics.
+
+These tests are about rates and retuning, not faults: a relaxed `stale_timeout` keeps a
+scheduling hiccup of this 2-core machine from tripping the safe state (tests/test_faults.py
+trips it on purpose).
+"""
 
 import signal
 import time
 
 from graph_support import isolated_env, probe, start
 
+RELAXED = ("--set", "stale_timeout=0.5")
+
 
 def test_force_sensor_arrives_at_1khz_in_another_process():
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", env=env)
+    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", *RELAXED, env=env)
     try:
         seen = probe("topic_rate.py", "/fad/plant/force_sensor", "2.0", "4.0", env=env)
     finally:
@@ -20,7 +27,7 @@ def test_force_sensor_arrives_at_1khz_in_another_process():
 
 def test_interrupt_stops_every_node_and_exits_130():
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "30", "--no-analysis", env=env)
+    runner = start("--mode", "realtime", "--duration", "30", "--no-analysis", *RELAXED, env=env)
     probe("topic_rate.py", "/fad/plant/force_sensor", "0.2", "0.5", env=env)
     runner.send_signal(signal.SIGINT)
     _, err = runner.communicate(timeout=30)
@@ -30,7 +37,7 @@ def test_interrupt_stops_every_node_and_exits_130():
 
 def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "12", "--no-analysis", env=env)
+    runner = start("--mode", "realtime", "--duration", "12", "--no-analysis", *RELAXED, env=env)
     try:
         refused = probe("set_param.py", "fad_controller", "KA", "-5", env=env)
         assert not refused["successful"]

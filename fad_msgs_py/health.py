@@ -1,0 +1,55 @@
+"""Each graph node's own health on /diagnostics: rejected inputs, safe state, faults.
+
+One DiagnosticStatus named "<node>: health" (hardware_id "fad"), published once a second
+and at once whenever its level or message changes. ERROR means the node is in its safe state
+or has failed; the runner stops the run on it and names the node. `faults_in` reads them back.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from fad_msgs_py.lockstep import steady_clock
+from fad_msgs_py.names import HEALTH_SUFFIX
+from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS
+
+__all__ = ["Health", "HEALTH_SUFFIX", "faults_in", "OK", "WARN", "ERROR"]
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+HARDWARE_ID = "fad"
+
+Report = tuple[bytes, str, dict[str, str]]  # level, message, values
+
+
+class Health:
+    def __init__(self, node: Node, report: Callable[[], Report]):
+        self.node = node
+        self.report = report
+        self.publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.last: tuple[bytes, str] | None = None
+        node.create_timer(1.0, self.publish, clock=steady_clock())
+
+    def changed(self) -> None:
+        """Publish now if the level or the message differs from the last report."""
+        level, message, _ = self.report()
+        if (level, message) != self.last:
+            self.publish()
+
+    def publish(self) -> None:
+        level, message, values = self.report()
+        self.last = (level, message)
+        status = DiagnosticStatus(level=level, name=self.node.get_name() + HEALTH_SUFFIX,
+                                  message=message, hardware_id=HARDWARE_ID,
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(array)
+
+
+def faults_in(array: DiagnosticArray) -> list[tuple[str, str]]:
+    """[(node name, message)] of the ERROR health statuses in a /diagnostics message."""
+    return [(s.name[:-len(HEALTH_SUFFIX)], s.message) for s in array.status
+            if s.name.endswith(HEALTH_SUFFIX) and s.level == ERROR]

@@ -1,0 +1,84 @@
+"""What a node accepts from a topic: decoded, finite and within the physical limits, or nothing.
+
+A NaN force, an absurd position or a malformed message (a JointState without the joint it
+should carry) is never integrated or passed on: `InputCheck` returns None for it, counts it
+per topic and keeps the reason, and the node keeps its last good value (or goes to the safe
+state). In realtime mode `StaleInputs` says which inputs stopped arriving.
+Pure Python on the message objects: no rclpy, testable without a graph.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from typing import Any, Mapping
+
+from fad_msgs_py.conversions import force_of, human_state_of, plant_state_of
+
+__all__ = ["InputCheck", "StaleInputs"]
+
+
+class InputCheck:
+    def __init__(self, params: Mapping[str, Any]):
+        self.limits: dict[str, float] = {}
+        self.rejected: Counter[str] = Counter()
+        self.last_reason = ""
+        self.retune(params)
+
+    def retune(self, params: Mapping[str, Any]) -> None:
+        self.limits = {"position": params["max_position"], "velocity": params["max_velocity"],
+                       "force": params["max_force"]}
+
+    def force(self, topic: str, msg) -> float | None:
+        """F (N) of a WrenchStamped, or None."""
+        return self._checked(topic, msg, lambda m: (force_of(m),), ("force",))
+
+    def plant_state(self, topic: str, msg) -> tuple[float, float] | None:
+        """(y_e, y_e') of the carriage's JointState, or None."""
+        return self._checked(topic, msg, plant_state_of, ("position", "velocity"))
+
+    def hand_position(self, topic: str, msg) -> float | None:
+        """y_h (m) of the arm's JointState, or None."""
+        return self._checked(topic, msg, lambda m: (human_state_of(m),), ("position",))
+
+    def _checked(self, topic, msg, decode, kinds):
+        try:
+            values = tuple(float(v) for v in decode(msg))
+        except (IndexError, TypeError, ValueError, AttributeError):
+            return self._reject(topic, "a malformed message")
+        for value, kind in zip(values, kinds):
+            if not math.isfinite(value):
+                return self._reject(topic, f"a non-finite {kind} ({value})")
+            if abs(value) > self.limits[kind]:
+                return self._reject(topic, f"an out-of-range {kind} ({value:.6g}, limit "
+                                           f"{self.limits[kind]:g})")
+        return values if len(values) > 1 else values[0]
+
+    def _reject(self, topic: str, what: str) -> None:
+        self.rejected[topic] += 1
+        self.last_reason = f"rejected {what} on {topic}"
+        return None
+
+
+class StaleInputs:
+    """When each input topic last delivered, and which are older than `stale_timeout`.
+
+    A topic is watched from its first arrival on (a slow start-up is the start-up
+    watchdog's business); `sources` names who published it then, for the report."""
+
+    def __init__(self, timeout: float):
+        self.timeout = timeout
+        self.last: dict[str, float] = {}
+        self.sources: dict[str, str] = {}
+
+    def arrived(self, topic: str, now: float) -> None:
+        self.last[topic] = now
+
+    def stale(self, now: float) -> list[tuple[str, float]]:
+        """[(topic, age in s)] of the inputs older than the timeout."""
+        return [(topic, now - t) for topic, t in self.last.items() if now - t > self.timeout]
+
+    def describe(self, stale: list[tuple[str, float]]) -> str:
+        return "; ".join(f"nothing on {topic} for {1e3 * age:.0f} ms (from "
+                         f"{self.sources.get(topic, 'its publisher')}: stopped or stalled)"
+                         for topic, age in stale)

@@ -1,0 +1,19 @@
+"""The graph's names, free of rclpy: topics, node names, the health status suffix.
+
+`fad_msgs_py.topics` adds their message types and QoS; code that only reads bags (the
+post-hoc report, the figures) imports the names from here.
+"""
+
+HUMAN_STATE = "/fad/human/joint_states"  # JointState: arm [th_h, th_h', tau_h], hand [y_h, y_h', F_e]
+PLANT_STATE = "/fad/plant/joint_states"  # JointState: carriage [y_e, y_e', F]
+FORCE_SENSOR = "/fad/plant/force_sensor"  # WrenchStamped: F_e in force.z
+MOTOR_FORCE = "/fad/controller/motor_force"  # WrenchStamped: F_A in force.z
+CLOCK = "/clock"  # rosgraph_msgs/Clock, lockstep mode only
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: margins and node health
+PARAMETER_EVENTS = "/parameter_events"  # rcl_interfaces/ParameterEvent, every node's changes
+
+NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller",
+              "analysis": "fad_analysis"}
+
+#: Each graph node reports "<node>: health" on /diagnostics (`fad_msgs_py.health`).
+HEALTH_SUFFIX = ": health"

@@ -1,0 +1,59 @@
+"""Who may command the device: the one controller the plant started with, nobody else.
+
+This Fast DDS build has no DDS Security, so any process on the domain can publish motor
+commands, and rclpy does not say which writer a sample came from. What the graph does say
+is who publishes on the topic (node name and endpoint GID). So the plant trusts the first
+publisher of the controller's name that it sees alone on the topic, and treats any other
+publisher (a stray `ros2 topic pub`, a second or restarted controller) as an intrusion: it
+then refuses every motor command, since it cannot tell the samples apart, and holds the load.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, Protocol
+
+__all__ = ["CommandSource"]
+
+UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"  # what the graph says before a node's name is known
+
+
+class Endpoint(Protocol):  # rclpy.topic_endpoint_info.TopicEndpointInfo
+    node_name: str
+    node_namespace: str
+    endpoint_gid: list[int]
+
+
+def _gid(endpoint: Endpoint) -> str:
+    return ".".join(f"{b:02x}" for b in endpoint.endpoint_gid)
+
+
+def _who(endpoint: Endpoint) -> str:
+    namespace = endpoint.node_namespace.rstrip("/")
+    return f"node {namespace}/{endpoint.node_name} (gid {_gid(endpoint)})"
+
+
+class CommandSource:
+    def __init__(self, controller_name: str, topic: str):
+        self.controller_name = controller_name
+        self.topic = topic
+        self.trusted: str | None = None  # GID of the controller
+
+    def check(self, publishers: Iterable[Endpoint]) -> str:
+        """'' while only our controller publishes; else why the commands are refused."""
+        publishers = list(publishers)
+        if self.trusted is None:
+            if not publishers or any(p.node_name == UNKNOWN_NAME for p in publishers):
+                return ""  # nothing yet, or discovery has not named every node yet
+            ours = [p for p in publishers if p.node_name == self.controller_name]
+            if len(ours) != 1:
+                return self._refuse(publishers, f"{len(ours)} of them are named "
+                                                f"{self.controller_name}")
+            self.trusted = _gid(ours[0])
+        strangers = [p for p in publishers if _gid(p) != self.trusted]
+        return self._refuse(strangers, "") if strangers else ""
+
+    def _refuse(self, strangers: list[Endpoint], note: str) -> str:
+        names = ", ".join(_who(p) for p in strangers)
+        return (f"motor commands refused: {self.topic} is also published by {names}"
+                f"{'; ' + note if note else ''} (only the controller the plant started "
+                "with may command it)")

@@ -1,0 +1,84 @@
+"""Inject faults into a running graph from a process of its own; print what was sent.
+
+    inject.py bad-inputs      NaN, absurd and malformed samples on the hand and sensor topics
+    inject.py rogue SECONDS   a second publisher ("intruder") on the motor-force topic, 5 kN
+"""
+
+import json
+import sys
+import time
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+
+from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE
+
+
+def wait_matched(node, publisher, count, limit=20.0):
+    deadline = time.monotonic() + limit
+    while publisher.get_subscription_count() < count and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    assert publisher.get_subscription_count() >= count, "the graph never subscribed"
+
+
+def hand(y_h) -> JointState:
+    return JointState(name=["arm", "hand"], position=[0.0, y_h], velocity=[0.0, 0.0],
+                      effort=[0.0, 0.0])
+
+
+def bad_inputs(node) -> dict:
+    hand_pub = node.create_publisher(JointState, HUMAN_STATE, DATA_QOS)
+    force_pub = node.create_publisher(WrenchStamped, FORCE_SENSOR, DATA_QOS)
+    wait_matched(node, hand_pub, 1)  # the plant
+    wait_matched(node, force_pub, 2)  # the human and the controller
+    hands = [hand(float("nan"))] * 3 + [hand(1e6)] * 2 + [JointState(name=["arm"])] * 2
+    forces = []
+    for value in (float("nan"), float("inf"), -3e7):
+        msg = WrenchStamped()
+        msg.wrench.force.z = value
+        forces.append(msg)
+    for msg in hands:
+        msg.header.stamp = node.get_clock().now().to_msg()
+        hand_pub.publish(msg)
+        time.sleep(0.01)
+    for msg in forces:
+        msg.header.stamp = node.get_clock().now().to_msg()
+        force_pub.publish(msg)
+        time.sleep(0.01)
+    for publisher in (hand_pub, force_pub):
+        publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+    return {HUMAN_STATE: len(hands), FORCE_SENSOR: len(forces)}
+
+
+def rogue(node, seconds: float) -> dict:
+    publisher = node.create_publisher(WrenchStamped, MOTOR_FORCE, DATA_QOS)
+    wait_matched(node, publisher, 1)
+    sent, start = 0, time.monotonic()
+    while time.monotonic() - start < seconds:
+        msg = WrenchStamped()
+        msg.header.stamp = node.get_clock().now().to_msg()
+        msg.header.frame_id = "fad_carriage"  # it even looks like the controller's
+        msg.wrench.force.z = 5000.0
+        publisher.publish(msg)
+        sent += 1
+        time.sleep(0.001)
+    return {"sent": sent, "started_ns": time.time_ns() - int((time.monotonic() - start) * 1e9)}
+
+
+def main() -> None:
+    rclpy.init()
+    node = rclpy.create_node("intruder")
+    try:
+        if sys.argv[1] == "bad-inputs":
+            result = bad_inputs(node)
+        else:
+            result = rogue(node, float(sys.argv[2]))
+        print(json.dumps(result))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
