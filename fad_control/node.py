@@ -17,7 +17,7 @@ from fad_control.controller import AugmentingController
 from fad_control.fail_safe import FailSafe
 from fad_msgs_py.conversions import MOTOR_FRAME, force_msg, stamp_of_tick, tick_of_stamp
 from fad_msgs_py.graph_node import GraphNode
-from fad_msgs_py.lockstep import finish, steady_clock
+from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE
 
@@ -37,9 +37,6 @@ class ControllerNode(GraphNode):
         self.latest_state = None  # the newest good (y_e, y_e')
         self.last_command = 0.0
         self.last_publish = 0.0
-        if not self.lockstep:
-            period = min(0.005, max(0.001, self.params["stale_timeout"] / 10))
-            self.create_timer(period, self.on_stale_check, clock=steady_clock())
 
     def retune(self, params) -> None:
         self.controller.retune(params)
@@ -107,17 +104,18 @@ class ControllerNode(GraphNode):
         motor = self.controller.motor_force(self.latest_force, y_e, v_e)
         self.publish_command(stamp, motor)
 
-    def on_stale_check(self) -> None:
-        """Realtime: stale inputs trip the safe state; while they stay stale, keep holding."""
-        now = time.monotonic()
-        stale = self.stale.stale(now)
-        if stale and self.latest_state is not None:
-            self.enter_safe_state(self.stale.describe(stale), self.last_command, now)
-            if now - self.last_publish >= 1.0 / self.params["rate"]:
-                self.publish_safe(self.get_clock().now().to_msg())
+    def on_stale(self, stale, now: float) -> None:
+        """Stale inputs trip the safe state; while they stay stale, keep holding."""
+        if self.latest_state is None:
+            return
+        self.enter_safe_state(self.stale.describe(stale), self.last_command, now)
+        if now - self.last_publish >= 1.0 / self.params["rate"]:
+            # a stale carriage state gives no velocity to damp: gravity compensation alone
+            fresh = PLANT_STATE not in dict(stale)
+            self.publish_safe(self.get_clock().now().to_msg(), fresh)
 
-    def publish_safe(self, stamp) -> None:
-        _, v_e = self.latest_state
+    def publish_safe(self, stamp, fresh: bool = True) -> None:
+        v_e = self.latest_state[1] if fresh else 0.0
         self.publish_command(stamp, self.fail_safe.command(time.monotonic(), v_e))
 
     def publish_command(self, stamp, motor: float) -> None:

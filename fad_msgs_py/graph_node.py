@@ -46,6 +46,12 @@ class GraphNode(Node):
         self.health = Health(self, self.health_report)
         watch(self, lambda: self.params, self._apply)
         self.create_timer(0.01, self._watch, clock=steady_clock())
+        if not self.lockstep:
+            # Checked on the executor thread, where arrivals are noted: a message that came
+            # in while this process was starved is handled before this timer's late call,
+            # so our own starvation never reads as a peer's silence.
+            period = min(0.005, max(0.001, self.params["stale_timeout"] / 10))
+            self.create_timer(period, self._check_stale, clock=steady_clock())
         # also warms up rcutils logging: a node's first log line costs 15-90 ms here, which
         # must not fall on the first fault report
         self.get_logger().info(
@@ -67,6 +73,15 @@ class GraphNode(Node):
         if self.loop is not None and self.loop.failure is not None:
             self.fail(str(self.loop.failure))
         self.on_watch()
+
+    def _check_stale(self) -> None:
+        now = time.monotonic()
+        stale = self.stale.stale(now)
+        if stale:
+            self.on_stale(stale, now)
+
+    def on_stale(self, stale: list[tuple[str, float]], now: float) -> None:
+        """Realtime: inputs older than `stale_timeout` (the plant and controller go safe)."""
 
     def retune(self, params: dict[str, Any]) -> None:
         """Hand accepted parameters to the model."""

@@ -134,6 +134,9 @@ class PlantNode(GraphNode):
         if self.watchdog.started:
             self.advance()
 
+    def on_stale(self, stale, now: float) -> None:
+        self.enter_safe_state(self.stale.describe(stale), self.plant.applied, now)
+
     def drive(self, commanded: float) -> float:
         """The motor force the drive applies: the command, or the safe state's."""
         if self.fail_safe.tripped:
@@ -158,9 +161,6 @@ class PlantNode(GraphNode):
             self.watchdog.progress()
 
     def on_realtime_tick(self) -> None:
-        stale = self.stale.stale(time.monotonic())
-        if stale:  # enter_safe_state keeps the first reason
-            self.enter_safe_state(self.stale.describe(stale), self.plant.applied, self.now())
         # The command computed from our last state is applied over the tick that ends now,
         # as in lockstep; a late one adds a tick of delay to the stiff K_A E loop (counted).
         if not self.answered.is_set():

@@ -11,6 +11,9 @@ import time
 from graph_support import isolated_env, probe, start
 
 RELAXED = ("--set", "stale_timeout=0.5")
+# K_A = 20 leaves the realtime loop a wide margin (it needs 287 Hz, not 1 kHz), so that
+# the retuning test does not depend on how late this machine's commands come in
+WIDE_MARGIN = ("--set", "KA=20")
 
 
 def test_force_sensor_arrives_at_1khz_in_another_process():
@@ -37,14 +40,15 @@ def test_interrupt_stops_every_node_and_exits_130():
 
 def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "12", "--no-analysis", *RELAXED, env=env)
+    runner = start("--mode", "realtime", "--duration", "12", "--no-analysis", *RELAXED,
+                   *WIDE_MARGIN, env=env)
     try:
         refused = probe("set_param.py", "fad_controller", "KA", "-5", env=env)
         assert not refused["successful"]
         assert "KA" in refused["reason"] and "> 0" in refused["reason"]
-        assert refused["value"] == 125.0
-        accepted = probe("set_param.py", "fad_controller", "KA", "150", env=env)
-        assert accepted["successful"] and accepted["value"] == 150.0
+        assert refused["value"] == 20.0
+        accepted = probe("set_param.py", "fad_controller", "KA", "30", env=env)
+        assert accepted["successful"] and accepted["value"] == 30.0
         seen = probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "1.0", env=env)
         assert seen["rate_hz"] > 900  # still commanding the motor at its rate
         assert runner.poll() is None

@@ -1,0 +1,112 @@
+"""The fault-handling models, without a graph: input checks, the safe hold, the command
+source, the divergence guard, and the message builders that refuse NaN."""
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+
+from fad_control.fail_safe import FailSafe
+from fad_human_model.arm import ArmModel
+from fad_msgs_py.conversions import NonFiniteValue, force_msg, plant_state_msg
+from fad_msgs_py.inputs import InputCheck, StaleInputs
+from fad_msgs_py.params import defaults
+from fad_plant_sim.command_source import CommandSource
+from fad_plant_sim.plant import Diverged, PlantModel
+
+P = defaults()
+W = P["M"] * P["g"]
+
+
+def wrench(value):
+    msg = WrenchStamped()
+    msg.wrench.force.z = value
+    return msg
+
+
+def test_input_check_refuses_nan_absurd_and_malformed_and_counts_them():
+    check = InputCheck(P)
+    assert check.force("/f", wrench(2.0)) == 2.0
+    for bad in (math.nan, math.inf, -2e5):
+        assert check.force("/f", wrench(bad)) is None
+    assert check.hand_position("/h", JointState(position=[0.0])) is None  # no hand joint
+    assert check.plant_state("/p", JointState(position=[0.1], velocity=[1e3])) is None
+    assert check.plant_state("/p", JointState(position=[0.1], velocity=[0.2])) == (0.1, 0.2)
+    assert dict(check.rejected) == {"/f": 3, "/h": 1, "/p": 1}
+    assert "velocity" in check.last_reason and "/p" in check.last_reason
+
+
+def test_safe_hold_ramps_without_a_step_to_gravity_compensation_plus_damping():
+    safe = FailSafe(P)
+    safe.trip("test", last_command=100.0, now=10.0)
+    t = np.linspace(10.0, 10.0 + 2 * P["safe_ramp"], 2001)
+    command = np.array([safe.command(x, 0.1) for x in t])
+    assert command[0] == pytest.approx(100.0)  # continuous at the trip
+    assert command[-1] == pytest.approx(W - P["safe_damping"] * 0.1)
+    slope = np.diff(command) / np.diff(t)
+    assert abs(slope[0]) < 0.01 * abs(slope).max() and abs(slope[-1]) < 1e-9  # smoothstep
+    # the steepest slope of a smoothstep is 1.5 x the straight ramp's
+    assert abs(slope).max() == pytest.approx(1.5 * abs(command[-1] - 100.0) / P["safe_ramp"],
+                                             rel=1e-3)
+    assert not safe.trip("second", 0.0, 11.0) and safe.reason == "test"  # latched
+
+
+def test_safe_hold_brings_the_carriage_to_rest_with_the_arm_on_it():
+    """Plant and arm models coupled tick by tick, with the drive in the safe state from a
+    moving start: an independent check that the hold is stable and carries the load."""
+    plant, arm = PlantModel(P), ArmModel(P)
+    plant.x = np.array([0.1, 0.3])  # mid-lift, moving up
+    safe = FailSafe(P)
+    safe.trip("test", last_command=plant.applied, now=0.0)
+    speeds = []
+    for k in range(10000):  # 10 s
+        hand = arm.step(plant.force_sensor())
+        plant.step(safe.command(k * plant.h, float(plant.x[1])), hand.y_h)
+        speeds.append(abs(plant.x[1]))
+    assert np.all(np.isfinite(plant.x))
+    assert max(speeds[-1000:]) < 0.1 * 0.3  # at rest to within a tenth of the start speed
+    assert abs(plant.state().total_force) < 0.02 * W
+
+
+def test_stale_inputs_are_named_with_their_age():
+    stale = StaleInputs(0.02)
+    stale.arrived("/a", 1.0)
+    stale.sources["/a"] = "publisher x"
+    assert stale.stale(1.01) == []
+    (topic, age), = stale.stale(1.05)
+    assert topic == "/a" and age == pytest.approx(0.05)
+    assert "50 ms" in stale.describe(stale.stale(1.05)) and "publisher x" in stale.describe(
+        stale.stale(1.05))
+
+
+class Endpoint:
+    def __init__(self, name, gid):
+        self.node_name, self.node_namespace, self.endpoint_gid = name, "/", [gid] * 16
+
+
+def test_command_source_trusts_the_first_controller_and_refuses_anyone_else():
+    source = CommandSource("fad_controller", "/cmd")
+    assert source.check([]) == ""
+    assert source.check([Endpoint("_NODE_NAME_UNKNOWN_", 1)]) == ""  # not named yet: wait
+    assert source.check([Endpoint("fad_controller", 1)]) == ""
+    refused = source.check([Endpoint("fad_controller", 1), Endpoint("intruder", 2)])
+    assert "/intruder" in refused and "02.02" in refused
+    # a restarted controller is a different writer: refused too
+    assert "gid 03" in source.check([Endpoint("fad_controller", 3)])
+
+
+def test_divergence_guard_stops_an_unstable_plant_before_any_nan():
+    plant = PlantModel({**P, "max_position": 5.0})
+    with pytest.raises(Diverged, match="diverged at t ="):
+        for _ in range(100000):
+            state = plant.step(1e6, plant.y_h)  # a runaway motor
+            assert all(math.isfinite(v) for v in (state.y_e, state.v_e, state.total_force))
+
+
+def test_message_builders_refuse_non_finite_values():
+    with pytest.raises(NonFiniteValue):
+        force_msg(None, math.nan, "f")
+    with pytest.raises(NonFiniteValue):
+        plant_state_msg(None, 0.0, math.inf, 0.0)

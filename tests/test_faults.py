@@ -1,0 +1,72 @@
+"""Faults injected into a real running graph: stalls, kills, bad samples, an intruder,
+an unstable run, and two graphs side by side. Each must end in a named, bounded, safe way."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from graph_support import ROOT, child_pid, isolated_env, launch, probe, start
+
+# Realtime runs use K_A = 20, which leaves the loop a wide margin on this 2-core machine,
+# so that the fault under test is the one injected.
+WIDE_MARGIN = ("--set", "KA=20")
+# A 100 ms input timeout (the default is 20 ms): a scheduling hiccup of this loaded 2-core
+# machine can silence an input for 20 ms, and the test must see the fault it injected.
+TIMEOUT = ("--set", "stale_timeout=0.1")
+W = 23.4 * 9.81  # the load's weight (N)
+
+
+def test_unstable_run_ends_with_a_report_and_never_publishes_nan(tmp_path):
+    series = tmp_path / "run.npz"
+    result = launch("--duration", "3", "--no-analysis", "--set", "KA=100000",
+                    "--series", str(series))
+    assert result.returncode == 1, result.stderr
+    assert "fad_plant" in result.stderr and ("diverged" in result.stderr
+                                             or "out-of-range" in result.stderr)
+    z = np.load(series)
+    for key in z.files:
+        assert np.all(np.isfinite(z[key])), key
+
+
+def test_a_second_motor_command_publisher_is_refused(tmp_path):
+    series = tmp_path / "run.npz"
+    env = isolated_env()
+    runner = start("--duration", "30", "--no-analysis", "--series", str(series), env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/force_sensor", "1.0", "0.5", env=env)
+        rogue = probe("inject.py", "rogue", "0.5", env=env)
+        _, err = runner.communicate(timeout=60)
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+            runner.communicate()
+    assert runner.returncode == 1, err
+    # the intruder is named by its GID at once; its node name once discovery has it
+    assert "fad_plant reported a fault" in err and "also published by" in err, err
+    assert "gid" in err, err
+    z = np.load(series)
+    # lockstep stamps are simulated time: the intrusion shows as the plant's safe state,
+    # and the 5 kN that would throw the 23.4 kg carriage metres never moves it much
+    y_e = z["fad_plant_joint_states"][:, 0]
+    assert rogue["sent"] > 10
+    assert np.max(np.abs(y_e)) < 0.3
+
+
+def test_graphs_in_two_domains_do_not_see_each_other():
+    envs = [isolated_env(), isolated_env()]
+    assert envs[0]["ROS_DOMAIN_ID"] != envs[1]["ROS_DOMAIN_ID"]
+    runs = [subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), "--duration", "2",
+                              "--no-analysis", "--json"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+            for env in envs]
+    for run in runs:
+        out, err = run.communicate(timeout=120)
+        assert run.returncode == 0, err
+        counts = json.loads(out.strip().splitlines()[-1])["messages"]
+        # one graph's messages in the other's lockstep would break its exact count
+        assert set(counts.values()) == {2000}, counts
