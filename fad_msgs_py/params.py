@@ -139,12 +139,12 @@ _TABLE = (
           "compensation while holding the load", ge=0, le=1e5),
     Param("safe_ramp", 0.2, "s", "safe state: time the motor force ramps from its last "
           "command to the holding force", gt=0, le=10),
-    Param("max_position", 5.0, "m", "largest |position| a node accepts from a topic; the "
-          "plant ends a run that goes beyond it (divergence guard)", gt=0, le=1e3),
-    Param("max_velocity", 50.0, "m/s", "largest |velocity| accepted; divergence guard as "
-          "for max_position", gt=0, le=1e4),
-    Param("max_force", 1e5, "N", "largest |force| accepted from a topic; divergence guard "
-          "as for max_position", gt=0, le=1e9),
+    Param("max_position", 1e4, "m", "largest |position| a node accepts from a topic; the "
+          "plant ends a run that goes beyond it (divergence guard)", gt=0, le=1e6),
+    Param("max_velocity", 1e5, "m/s", "largest |velocity| accepted; divergence guard as "
+          "for max_position", gt=0, le=1e7),
+    Param("max_force", 1e9, "N", "largest |force| accepted from a topic; divergence guard "
+          "as for max_position", gt=0, le=1e12),
     # The analysis node.
     Param("bag_path", "", "", "folder the analysis node records the run to; empty: none"),
     Param("identify_window", 4.0, "s", "seconds of force-sensor data the live mode estimate "

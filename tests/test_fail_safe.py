@@ -29,10 +29,10 @@ def wrench(value):
 def test_input_check_refuses_nan_absurd_and_malformed_and_counts_them():
     check = InputCheck(P)
     assert check.force("/f", wrench(2.0)) == 2.0
-    for bad in (math.nan, math.inf, -2e5):
+    for bad in (math.nan, math.inf, -2e9):
         assert check.force("/f", wrench(bad)) is None
     assert check.hand_position("/h", JointState(position=[0.0])) is None  # no hand joint
-    assert check.plant_state("/p", JointState(position=[0.1], velocity=[1e3])) is None
+    assert check.plant_state("/p", JointState(position=[0.1], velocity=[1e6])) is None
     assert check.plant_state("/p", JointState(position=[0.1], velocity=[0.2])) == (0.1, 0.2)
     assert dict(check.rejected) == {"/f": 3, "/h": 1, "/p": 1}
     assert "velocity" in check.last_reason and "/p" in check.last_reason

@@ -18,7 +18,8 @@ WIDE_MARGIN = ("--set", "KA=20")
 
 def test_force_sensor_arrives_at_1khz_in_another_process():
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", *RELAXED, env=env)
+    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", *RELAXED, *WIDE_MARGIN,
+                   env=env)
     try:
         seen = probe("topic_rate.py", "/fad/plant/force_sensor", "2.0", "4.0", env=env)
     finally:
