@@ -145,6 +145,7 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> N
 
 
 LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+LEVEL_OF_NAME = {name: level for level, name in LEVEL_NAMES.items()}
 
 
 def _health(data: BagData, msg) -> None:
@@ -155,7 +156,7 @@ def _health(data: BagData, msg) -> None:
         level = int(status.level[0] if isinstance(status.level, bytes) else status.level)
         node = data.health.setdefault(status.name[:-len(HEALTH_SUFFIX)],
                                       {"worst": "OK", "first_error": None})
-        if level > {v: k for k, v in LEVEL_NAMES.items()}[node["worst"]]:
+        if level > LEVEL_OF_NAME[node["worst"]]:
             node["worst"] = LEVEL_NAMES.get(level, str(level))
         if level >= 2 and node["first_error"] is None:
             node["first_error"] = status.message

@@ -48,10 +48,7 @@ class ControllerNode(GraphNode):
                                 (FORCE_SENSOR, PLANT_STATE))
 
     def on_force(self, msg: WrenchStamped) -> None:
-        force = self.inputs.force(FORCE_SENSOR, msg)
-        if force is None:
-            self.rejected()
-            force = self.latest_force
+        force = self.checked(self.inputs.force(FORCE_SENSOR, msg), self.latest_force)
         self.latest_force = force
         if not self.lockstep:
             self.arrived(FORCE_SENSOR)
@@ -61,10 +58,8 @@ class ControllerNode(GraphNode):
         self.advance()
 
     def on_state(self, msg: JointState) -> None:
-        state = self.inputs.plant_state(PLANT_STATE, msg)
-        if state is None:
-            self.rejected()
-            state = self.latest_state or (0.0, 0.0)
+        state = self.checked(self.inputs.plant_state(PLANT_STATE, msg),
+                             self.latest_state or (0.0, 0.0))
         self.latest_state = state
         if not self.lockstep:
             self.arrived(PLANT_STATE)

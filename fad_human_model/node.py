@@ -55,10 +55,7 @@ class HumanNode(GraphNode):
             self.watchdog.check(f"force sensor sample for tick {self.arm.k}", (FORCE_SENSOR,))
 
     def on_force(self, msg: WrenchStamped) -> None:
-        force = self.inputs.force(FORCE_SENSOR, msg)
-        if force is None:
-            self.rejected()
-            force = self.latest_force
+        force = self.checked(self.inputs.force(FORCE_SENSOR, msg), self.latest_force)
         self.latest_force = force
         self.force_seen = True
         if not self.lockstep:

@@ -97,6 +97,13 @@ class GraphNode(Node):
             self.stale.sources[topic] = publisher_names(self, (topic,))
         self.stale.arrived(topic, time.monotonic())
 
+    def checked(self, value, fallback):
+        """An input as `self.inputs` passed it, or, when it refused it, `fallback`."""
+        if value is None:
+            self.rejected()
+            return fallback
+        return value
+
     def rejected(self) -> None:
         """An input was refused by `self.inputs`: warn once per reason, report it."""
         reason = self.inputs.last_reason

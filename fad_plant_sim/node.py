@@ -122,10 +122,7 @@ class PlantNode(GraphNode):
         self.advance()
 
     def on_human(self, msg: JointState) -> None:
-        y_h = self.inputs.hand_position(HUMAN_STATE, msg)
-        if y_h is None:
-            self.rejected()
-            y_h = self.plant.y_h
+        y_h = self.checked(self.inputs.hand_position(HUMAN_STATE, msg), self.plant.y_h)
         if not self.lockstep:
             self.plant.y_h = y_h
             self.arrived(HUMAN_STATE)
