@@ -15,6 +15,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise. Exit codes: 0 done, 1 a node faile
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -60,6 +61,8 @@ def parse_args(argv):
     parser.add_argument("--single-threaded-executor", action="store_true",
                         help="spin with SingleThreadedExecutor instead of the EventsExecutor")
     parser.add_argument("--series", metavar="FILE.npz", help="save every recorded sample")
+    parser.add_argument("--logs", metavar="DIR", help="keep each node's log as DIR/ROLE.log "
+                        "(by default they go to a temporary folder, removed at the end)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--no-analysis", action="store_true",
                         help="skip the stability prediction printed before the run")
@@ -78,6 +81,23 @@ def resolve_params(args) -> dict:
     if args.bag:
         params["bag_path"] = str(Path(args.bag).resolve())
     return {**params, **validate(params)}
+
+
+def make_folder(path: str) -> None:
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParamError(f"launch_fad.py: --logs {path}: {exc.strerror or exc}") from None
+
+
+@contextlib.contextmanager
+def log_folder(kept: str | None):
+    """The folder of the nodes' logs and parameter file: `kept`, or a temporary one."""
+    if kept:
+        yield Path(kept)
+        return
+    with tempfile.TemporaryDirectory(prefix="fad_run_") as folder:
+        yield Path(folder)
 
 
 def write_ros_params(params: dict, folder: Path) -> Path:
@@ -278,6 +298,8 @@ def main(argv=None) -> int:
             raise ParamError(f"launch_fad.py: unrecognized arguments: {' '.join(rest)}")
         if args.bag and Path(args.bag).exists():
             raise ParamError(f"launch_fad.py: --bag {args.bag} exists already; pick a new path")
+        if args.logs:
+            make_folder(args.logs)
         params = resolve_params(args)
     except ParamError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -292,12 +314,12 @@ def main(argv=None) -> int:
         say(describe_prediction(params, pred))
 
     import rclpy
+    from rclpy.executors import ExternalShutdownException
     from fad_analysis.observer import Observer
     from fad_msgs_py.node_main import make_executor
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    with tempfile.TemporaryDirectory(prefix="fad_run_") as folder:
-        folder = Path(folder)
+    with log_folder(args.logs) as folder:
         params_file = write_ros_params(params, folder)
         rclpy.init(args=[])
         observer = Observer()
@@ -307,7 +329,7 @@ def main(argv=None) -> int:
         code, message = 0, ""
         try:
             code, message, wall = supervise(params, children, observer, executor, folder)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, ExternalShutdownException):  # rclpy's SIGINT handler
             code, message, wall = 130, "interrupted: nodes stopped", 0.0
         finally:
             stop(children)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import faulthandler
+import signal
 import sys
 from typing import Callable
 
@@ -18,7 +20,6 @@ __all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent"]
 def die_with_parent() -> None:
     """In a child process: SIGTERM when the parent dies, even by SIGKILL (Linux prctl)."""
     import ctypes
-    import signal
     PR_SET_PDEATHSIG = 1
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
@@ -41,6 +42,9 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     bench/); `--single-threaded-executor` (before `--ros-args`) picks SingleThreadedExecutor.
     """
     argv = sys.argv if args is None else args
+    # `kill -USR1 <pid>` writes every thread's Python stack to the node's log: where a
+    # stalled node is stuck
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     executor_kind = "single" if "--single-threaded-executor" in argv else "events"
     rclpy.init(args=argv)
     nodes: list[Node] = []

@@ -49,6 +49,7 @@ class PlantNode(GraphNode):
         self.answered = threading.Event()
         self.published_stamp = None
         self.late_commands = 0
+        self.watch_calls = 0
         self.clock_publisher = self.create_publisher(Clock, CLOCK, DATA_QOS) \
             if self.lockstep else None
         self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
@@ -73,8 +74,12 @@ class PlantNode(GraphNode):
                 and (0 in self.hand or not self.lockstep))
 
     def on_watch(self) -> None:
-        if self.motor_subscription.get_publisher_count() > 1 or self.source.trusted is None:
-            self.check_command_source()  # the graph query only when the count says so
+        self.watch_calls += 1
+        # the matched count changes at once; the graph cache can know a publisher before it
+        # matches (and after a flicker), so it is also asked every 100 ms
+        if (self.motor_subscription.get_publisher_count() > 1 or self.source.trusted is None
+                or self.watch_calls % 10 == 0):
+            self.check_command_source()
         if not self.watchdog.started:
             if self.peers_ready():
                 self.watchdog.progress()

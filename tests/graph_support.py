@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -38,6 +39,26 @@ def start(*args: str, env) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT, env=env)
+
+
+def stop(runner: subprocess.Popen) -> str:
+    """Interrupt the runner if it still runs (kill it if that does not end it); its stderr."""
+    if runner.poll() is None:
+        runner.send_signal(signal.SIGINT)
+    try:
+        return runner.communicate(timeout=30)[1]
+    except subprocess.TimeoutExpired:
+        runner.kill()
+        return runner.communicate()[1]
+
+
+def ended(runner: subprocess.Popen, timeout: float) -> str:
+    """The stderr of a runner that must end by itself within `timeout` s; if it does not,
+    stop it and fail the test with what it printed."""
+    try:
+        return runner.communicate(timeout=timeout)[1]
+    except subprocess.TimeoutExpired:
+        raise AssertionError(f"the runner still ran after {timeout:g} s:\n{stop(runner)}")
 
 
 def probe(script: str, *args: str, env, timeout: float = 60.0) -> dict:

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from graph_support import ROOT, child_pid, isolated_env, launch, probe, start
+from graph_support import ROOT, child_pid, ended, isolated_env, launch, probe, start, stop
 
 # Realtime runs use K_A = 20, which leaves the loop a wide margin on this 2-core machine,
 # so that the fault under test is the one injected.
@@ -36,15 +36,21 @@ def test_unstable_run_ends_with_a_report_and_never_publishes_nan(tmp_path):
 def test_a_second_motor_command_publisher_is_refused(tmp_path):
     series = tmp_path / "run.npz"
     env = isolated_env()
-    runner = start("--duration", "30", "--no-analysis", "--series", str(series), env=env)
+    # a run far longer than the test: only the intrusion can end it, however late the
+    # intruder's process gets going on a loaded machine
+    logs = tmp_path / "logs"
+    runner = start("--duration", "600", "--no-analysis", "--series", str(series),
+                   "--logs", str(logs), env=env)
     try:
         probe("topic_rate.py", "/fad/plant/force_sensor", "1.0", "0.5", env=env)
-        rogue = probe("inject.py", "rogue", "0.5", env=env)
-        _, err = runner.communicate(timeout=60)
+        rogue = probe("inject.py", "rogue", "20", env=env)
+        if rogue["noticed_after_s"] is None:  # it published until told, or 20 s
+            os.kill(child_pid(runner, "fad_plant_sim.node"), signal.SIGUSR1)
+            time.sleep(1.0)
+            raise AssertionError(f"{rogue}\n{(logs / 'plant.log').read_text()}")
+        err = ended(runner, 30)
     finally:
-        if runner.poll() is None:
-            runner.kill()
-            runner.communicate()
+        stop(runner)
     assert runner.returncode == 1, err
     # the intruder is named by its GID at once; its node name once discovery has it
     assert "fad_plant reported a fault" in err and "also published by" in err, err
@@ -53,7 +59,7 @@ def test_a_second_motor_command_publisher_is_refused(tmp_path):
     # lockstep stamps are simulated time: the intrusion shows as the plant's safe state,
     # and the 5 kN that would throw the 23.4 kg carriage metres never moves it much
     y_e = z["fad_plant_joint_states"][:, 0]
-    assert rogue["sent"] > 10
+    assert [name for name, _ in rogue["faults"]] == ["fad_plant"], rogue
     assert np.max(np.abs(y_e)) < 0.3
 
 

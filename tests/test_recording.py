@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from fad_analysis.bag_report import analyse
-from graph_support import ROOT, isolated_env, launch, launch_json, probe, start
+from graph_support import ROOT, child_pid, ended, isolated_env, launch, launch_json, probe, start, stop
 
 DURATION = 8.0
 
@@ -91,18 +91,14 @@ def test_fig4_as_a_node_graph_experiment(point, tmp_path):
 def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
     env = isolated_env()
     path = tmp_path / "killed"
-    runner = start("--mode", "realtime", "--duration", "30", "--no-analysis", "--bag", str(path),
-                   env=env)
+    # lockstep, and a run far longer than the test: only the kill ends it
+    runner = start("--duration", "600", "--no-analysis", "--bag", str(path), env=env)
     try:
         probe("topic_rate.py", "/fad/plant/force_sensor", "3.0", "2.0", env=env)
-        pid = int(subprocess.run(["pgrep", "-f", "-P", str(runner.pid), "fad_analysis.node"],
-                                 capture_output=True, text=True).stdout.split()[0])
-        os.kill(pid, signal.SIGKILL)
-        _, err = runner.communicate(timeout=30)
+        os.kill(child_pid(runner, "fad_analysis.node"), signal.SIGKILL)
+        err = ended(runner, 30)
     finally:
-        if runner.poll() is None:
-            runner.send_signal(signal.SIGINT)
-            runner.communicate(timeout=30)
+        stop(runner)
     assert runner.returncode == 1 and "fad_analysis" in err
     report = analyse(path)
     assert report["topics"]["/fad/plant/force_sensor"] > 1000  # the chunks written survive

@@ -1,7 +1,8 @@
 """Inject faults into a running graph from a process of its own; print what was sent.
 
     inject.py bad-inputs      NaN, absurd and malformed samples on the hand and sensor topics
-    inject.py rogue SECONDS   a second publisher ("intruder") on the motor-force topic, 5 kN
+    inject.py rogue SECONDS   a second publisher ("intruder") on the motor-force topic, 5 kN,
+                              until a fault is reported or SECONDS pass
 """
 
 import json
@@ -9,10 +10,13 @@ import sys
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE
+from fad_msgs_py.health import faults_in
+from fad_msgs_py.topics import (DATA_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR,
+                                HUMAN_STATE, MOTOR_FORCE)
 
 
 def wait_matched(node, publisher, count, limit=20.0):
@@ -52,18 +56,24 @@ def bad_inputs(node) -> dict:
 
 
 def rogue(node, seconds: float) -> dict:
+    """Publish 5 kN at about 1 kHz, as a stray `ros2 topic pub` would, until a node reports
+    a fault on /diagnostics or `seconds` pass; how long the graph took to notice."""
+    faults = []
+    node.create_subscription(DiagnosticArray, DIAGNOSTICS,
+                             lambda array: faults.extend(faults_in(array)), DIAGNOSTICS_QOS)
     publisher = node.create_publisher(WrenchStamped, MOTOR_FORCE, DATA_QOS)
     wait_matched(node, publisher, 1)
     sent, start = 0, time.monotonic()
-    while time.monotonic() - start < seconds:
+    while not faults and time.monotonic() - start < seconds:
         msg = WrenchStamped()
         msg.header.stamp = node.get_clock().now().to_msg()
         msg.header.frame_id = "fad_carriage"  # it even looks like the controller's
         msg.wrench.force.z = 5000.0
         publisher.publish(msg)
         sent += 1
-        time.sleep(0.001)
-    return {"sent": sent, "started_ns": time.time_ns() - int((time.monotonic() - start) * 1e9)}
+        rclpy.spin_once(node, timeout_sec=0.001)
+    return {"sent": sent, "faults": faults,
+            "noticed_after_s": time.monotonic() - start if faults else None}
 
 
 def main() -> None:

@@ -10,11 +10,15 @@ from fad_analysis.observer import record_for
 
 topic, settle, window = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
 rclpy.init()
-series = record_for(topic, settle + window, "fad_rate_probe")
+# gives up well inside the test's 60 s, so a silent graph fails the test with a reason
+series = record_for(topic, settle + window, "fad_rate_probe", give_up=40.0)
 rclpy.try_shutdown()
+if series.arrivals[topic].size < 2:
+    sys.exit(f"{topic}: {series.arrivals[topic].size} sample(s) in 40 s")
 arrived, stamps = series.arrivals[topic] * 1e-9, series.stamps[topic] * 1e-9
 by_arrival = (arrived >= arrived[0] + settle) & (arrived < arrived[0] + settle + window)
 by_stamp = (stamps >= stamps[0] + settle) & (stamps < stamps[0] + settle + window)
 print(json.dumps({"count": int(by_arrival.sum()), "rate_hz": float(by_arrival.sum() / window),
                   "rate_by_stamp_hz": float(by_stamp.sum() / window),
-                  "p99_gap_ms": float(np.percentile(np.diff(arrived[by_arrival]), 99) * 1e3)}))
+                  "p99_gap_ms": float(np.percentile(np.diff(arrived[by_arrival]), 99) * 1e3)
+                  if by_arrival.sum() > 1 else None}))
