@@ -26,6 +26,7 @@ from fad_analysis.live import live_margins, live_mode
 from fad_analysis.recorder import BagRecorder, qos_profile
 from fad_msgs_py.lockstep import steady_clock, tick_count
 from fad_msgs_py.node_main import die_with_parent, run_nodes
+from fad_msgs_py.names import MARGINS_STATUS
 from fad_msgs_py.params import SCHEMA, ParamError, validate
 from fad_msgs_py.ros_params import declare_all
 from fad_msgs_py.topics import (DATA_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, FORCE_SENSOR,
@@ -185,7 +186,7 @@ class AnalysisNode(Node):
             if mode.growth_rate > AGREEMENT[1]:
                 message += f"; oscillation at {mode.frequency_hz:.2f} Hz grows"
                 level = "ERROR" if level == "ERROR" else "WARN"
-        status = DiagnosticStatus(level=LEVELS[level], name="fad: stability margins",
+        status = DiagnosticStatus(level=LEVELS[level], name=MARGINS_STATUS,
                                   message=message, hardware_id="fad",
                                   values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
         array = DiagnosticArray(status=[status])

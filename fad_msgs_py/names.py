@@ -1,4 +1,4 @@
-"""The graph's names, free of rclpy: topics, node names, the health status suffix.
+"""The graph's names, free of rclpy: topics, node names, the /diagnostics status names.
 
 `fad_msgs_py.topics` adds their message types and QoS; code that only reads bags (the
 post-hoc report, the figures) imports the names from here.
@@ -17,3 +17,5 @@ NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_con
 
 #: Each graph node reports "<node>: health" on /diagnostics (`fad_msgs_py.health`).
 HEALTH_SUFFIX = ": health"
+#: The analysis node's live stability margins on /diagnostics.
+MARGINS_STATUS = "fad: stability margins"

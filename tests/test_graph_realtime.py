@@ -5,10 +5,11 @@ scheduling hiccup of this 2-core machine from tripping the safe state (tests/tes
 trips it on purpose).
 """
 
+import os
 import signal
 import time
 
-from graph_support import isolated_env, probe, start
+from graph_support import child_pid, ended, isolated_env, probe, start, stop
 
 RELAXED = ("--set", "stale_timeout=0.5")
 # K_A = 20 leaves the realtime loop a wide margin (it needs 287 Hz, not 1 kHz), so that
@@ -23,9 +24,8 @@ def test_force_sensor_arrives_at_1khz_in_another_process():
     try:
         seen = probe("topic_rate.py", "/fad/plant/force_sensor", "2.0", "4.0", env=env)
     finally:
-        runner.send_signal(signal.SIGINT)
-        runner.communicate(timeout=30)
-    assert abs(seen["rate_hz"] - 1000.0) <= 10.0, seen
+        err = stop(runner)
+    assert abs(seen["rate_hz"] - 1000.0) <= 10.0, (seen, err)
     assert abs(seen["rate_by_stamp_hz"] - 1000.0) <= 10.0, seen
 
 
@@ -64,18 +64,12 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
 def test_runner_names_the_node_that_died():
     env = isolated_env()
     runner = start("--duration", "60", "--no-analysis", "--set", "lockstep_timeout=1", env=env)
-    deadline = time.monotonic() + 30
-    import subprocess
-    victim = None
-    while time.monotonic() < deadline and victim is None:
-        found = subprocess.run(["pgrep", "-f", "-P", str(runner.pid), "fad_human_model.node"],
-                               capture_output=True, text=True).stdout.split()
-        victim = int(found[0]) if found else None
-        time.sleep(0.2)
-    assert victim, "human node not started"
-    time.sleep(3.0)
-    import os
-    os.kill(victim, signal.SIGKILL)
-    _, err = runner.communicate(timeout=30)
+    try:
+        victim = child_pid(runner, "fad_human_model.node")
+        time.sleep(3.0)
+        os.kill(victim, signal.SIGKILL)
+        err = ended(runner, 30)
+    finally:
+        stop(runner)
     assert runner.returncode == 1
     assert "fad_human" in err and "-9" in err

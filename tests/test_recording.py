@@ -127,10 +127,12 @@ def test_existing_bag_path_is_refused(tmp_path):
     assert result.returncode == 2 and "exists already" in result.stderr
 
 
-def test_live_margins_follow_a_parameter_change():
+def test_live_margins_follow_a_parameter_change(tmp_path):
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "25", "--no-analysis", "--bag",
-                   str(ROOT / "bags" / f"_test_live_{os.getpid()}"), env=env)
+    # lockstep: the margins follow the parameters in force, whatever the clock; a run far
+    # longer than the test, which stops it
+    runner = start("--duration", "600", "--no-analysis", "--bag", str(tmp_path / "live"),
+                   env=env)
     try:
         first = probe("diagnostics.py", "KA", "125.0", "20", env=env)
         assert first["level"] in (0, 1) and "ray_margin" in first["values"]
@@ -138,10 +140,7 @@ def test_live_margins_follow_a_parameter_change():
         assert retune["accepted"] and retune["before"]["KA"] == "125.0"
         assert retune["latency_s"] is not None and retune["latency_s"] < 1.0
     finally:
-        runner.send_signal(signal.SIGINT)
-        runner.communicate(timeout=30)
-        import shutil
-        shutil.rmtree(ROOT / "bags" / f"_test_live_{os.getpid()}", ignore_errors=True)
+        stop(runner)
 
 
 def test_fig5_in_the_graph_diverges_and_the_report_says_why(tmp_path):
