@@ -8,6 +8,7 @@ CDR payloads are decoded with rosbags' Jazzy type store. No rclpy.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -73,9 +74,24 @@ def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
     return params
 
 
+class _Bounded:
+    """A file whose reads never ask for more than is left: a damaged length field in a
+    record would otherwise make the MCAP reader allocate gigabytes."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.size = os.fstat(stream.fileno()).st_size
+
+    def read(self, n: int = -1) -> bytes:
+        left = self.size - self.stream.tell()
+        return self.stream.read(left if n is None or n < 0 else min(n, left))
+
+    def __getattr__(self, name):  # seek, tell, ... of the file
+        return getattr(self.stream, name)
+
+
 def read_bag(path: str | Path) -> BagData:
     """Every decodable message of the bag; problems are listed, not raised, where possible."""
-    from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
     from rosbags.typesys import Stores, get_typestore
@@ -94,7 +110,7 @@ def read_bag(path: str | Path) -> BagData:
                              "MCAP records written before the recorder stopped)")
     try:
         with open(mcap_path, "rb") as stream:
-            for record in StreamReader(stream, validate_crcs=True).records:
+            for record in StreamReader(_Bounded(stream), validate_crcs=True).records:
                 if isinstance(record, Schema):
                     schemas[record.id] = record.name
                 elif isinstance(record, Channel):
@@ -102,7 +118,8 @@ def read_bag(path: str | Path) -> BagData:
                     data.types[record.topic] = schemas.get(record.schema_id, "")
                 elif isinstance(record, Message) and record.channel_id in channels:
                     _decode(store, data, *channels[record.channel_id], record.data)
-    except (McapError, EOFError, ValueError, OSError, AssertionError, KeyError) as exc:
+    except Exception as exc:  # noqa: BLE001 - any parser error on damaged bytes is reported
+        # (seen when fuzzing: McapError, EOFError, struct.error, zstd errors, MemoryError)
         what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         data.problems.append(f"bag ends early or is damaged ({what}); "
                              f"kept {sum(data.counts.values())} messages read before it")

@@ -86,7 +86,7 @@ class Param:
                 raise self._error(value)
         try:
             number = float(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an int beyond 1e308
             raise self._error(value) from None
         if not math.isfinite(number):
             raise self._error(value)
@@ -178,7 +178,7 @@ def defaults() -> dict[str, Any]:
 def validate_one(name: str, value: Any) -> Any:
     """`value` checked and coerced for parameter `name`, or ParamError."""
     if name not in SCHEMA:
-        raise ParamError(f"unknown parameter '{name}' (known: {', '.join(SCHEMA)})")
+        raise ParamError(f"unknown parameter {name!r} (known: {', '.join(SCHEMA)})")
     return SCHEMA[name].check(value)
 
 
@@ -200,8 +200,19 @@ def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
         name, sep, text = item.partition("=")
         if not sep or not name:
             raise ParamError(f"--set expects KEY=VALUE (got {item!r})")
-        values[name.strip()] = validate_one(name.strip(), yaml.safe_load(text) if text else text)
+        values[name.strip()] = validate_one(name.strip(), _scalar(name.strip(), text))
     return validate(values)
+
+
+def _scalar(name: str, text: str) -> Any:
+    """The value of `--set name=text`, read as YAML (so 150, 1e-3, true, ~ mean what they say)."""
+    if name not in SCHEMA:
+        validate_one(name, None)  # says it is unknown
+    try:
+        return yaml.safe_load(text) if text else text
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise ParamError(f"parameter '{name}': cannot read {text!r} ({problem})") from None
 
 
 def load_file(path: str | Path) -> dict[str, Any]:
@@ -211,6 +222,8 @@ def load_file(path: str | Path) -> dict[str, Any]:
         data = yaml.safe_load(path.read_text())
     except OSError as exc:
         raise ParamError(f"cannot read parameter file {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ParamError(f"parameter file {path} is not UTF-8 text (byte {exc.start})") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
