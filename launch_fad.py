@@ -30,10 +30,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_msgs_py.params import ParamError, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
-from fad_msgs_py.lockstep import STARTUP_LIMIT
+from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role
 from fad_msgs_py.health import faults_in
 from fad_msgs_py.node_main import die_with_parent
-from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS, NODE_NAMES, PLANT_STATE
+from fad_msgs_py.tick import period_ns
+from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE, MOTOR_FORCE,
+                                NODE_NAMES, PLANT_STATE)
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
@@ -202,6 +204,7 @@ def supervise(params, children, observer, executor, logs) -> tuple[int, str, flo
     lockstep = params["mode"] == "lockstep"
     start = time.monotonic()
     failure, failed_at = "", 0.0
+    exited = ""  # the role whose exit is the failure
     faults: list[tuple[str, str]] = []
     observer.create_subscription(DiagnosticArray, DIAGNOSTICS,
                                  lambda msg: faults.extend(faults_in(msg)), DIAGNOSTICS_QOS)
@@ -210,6 +213,8 @@ def supervise(params, children, observer, executor, logs) -> tuple[int, str, flo
         now = time.monotonic()
         if failure:
             if now - failed_at >= fault_linger(params):
+                if lockstep and exited:
+                    failure = blame_stall(params, observer, children, exited) + failure
                 return 1, failure, now - start
             continue
         for role, child in children.items():
@@ -217,6 +222,7 @@ def supervise(params, children, observer, executor, logs) -> tuple[int, str, flo
             if code not in (None, 0):
                 name = NODE_NAMES.get(role, role)
                 failure = f"{name} exited with code {code}: {last_error_line(logs, role)}"
+                exited = role
         if not failure and faults:
             name, message = faults[0]
             failure = f"{name} reported a fault: {message}"
@@ -233,6 +239,21 @@ def supervise(params, children, observer, executor, logs) -> tuple[int, str, flo
             return 0, "", now - start
         if not lockstep and not first and now - start > STARTUP_LIMIT:
             return 1, "no plant sample arrived: the graph did not start", now - start
+
+
+def blame_stall(params, observer, children, exited: str) -> str:
+    """'fad_human stalled at ...; ' when a lockstep node that is still running (stalled,
+    stopped) held the run up and `exited` only timed out waiting for it; else ''."""
+    last = {topic: observer.last_stamp_ns(topic) for topic in (PLANT_STATE, HUMAN_STATE,
+                                                                MOTOR_FORCE)}
+    ticks = {t: None if ns is None else round(ns / period_ns(params["rate"]))
+             for t, ns in last.items()}
+    blamed = stalled_role(ticks)
+    if blamed is None or blamed[0] == exited or blamed[0] not in children \
+            or children[blamed[0]].poll() is not None:
+        return ""
+    role, missing = blamed
+    return f"{NODE_NAMES[role]} stalled: it never sent its {missing}; "
 
 
 def fault_linger(params: dict) -> float:

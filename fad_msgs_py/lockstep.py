@@ -9,10 +9,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 
+from fad_msgs_py.names import HUMAN_STATE, MOTOR_FORCE, PLANT_STATE
 from fad_msgs_py.node_main import NodeFailure
 from fad_msgs_py.tick import period_ns
 
-__all__ = ["steady_clock", "tick_count", "Watchdog", "finish", "publisher_names"]
+__all__ = ["steady_clock", "tick_count", "Watchdog", "finish", "publisher_names",
+           "stalled_role"]
 
 # How long a node may wait for its peers to appear at start-up (DDS discovery).
 STARTUP_LIMIT = 20.0
@@ -66,3 +68,20 @@ def finish(node: Node, publishers) -> None:
     for publisher in publishers:
         publisher.wait_for_all_acked(Duration(seconds=2.0))
     node.finished = True
+
+
+def stalled_role(last_tick: dict[str, int | None]) -> tuple[str, str] | None:
+    """Which node holds a lockstep run up, from the last tick seen on each topic: (role,
+    what it never sent). After the plant's state for tick k, the human owes its hand
+    position for tick k + 1 and the controller its motor force for tick k; with both in,
+    the plant owes state k + 1. The nodes that wait on the stalled one time out as well,
+    so the first to report is often not the one to blame."""
+    k = last_tick.get(PLANT_STATE)
+    if k is None:
+        return None  # the run never started: nothing to reason from
+    hand, motor = last_tick.get(HUMAN_STATE), last_tick.get(MOTOR_FORCE)
+    if hand is None or hand < k + 1:
+        return "human", f"hand position for tick {k + 1}"
+    if motor is None or motor < k:
+        return "controller", f"motor force for tick {k}"
+    return "plant", f"state for tick {k + 1}"

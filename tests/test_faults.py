@@ -15,10 +15,6 @@ from graph_support import ROOT, child_pid, ended, isolated_env, launch, probe, s
 # Realtime runs use K_A = 20, which leaves the loop a wide margin on this 2-core machine,
 # so that the fault under test is the one injected.
 WIDE_MARGIN = ("--set", "KA=20")
-# A 100 ms input timeout (the default is 20 ms): a scheduling hiccup of this loaded 2-core
-# machine can silence an input for 20 ms, and the test must see the fault it injected.
-TIMEOUT = ("--set", "stale_timeout=0.1")
-W = 23.4 * 9.81  # the load's weight (N)
 
 
 def test_unstable_run_ends_with_a_report_and_never_publishes_nan(tmp_path):
@@ -76,3 +72,53 @@ def test_graphs_in_two_domains_do_not_see_each_other():
         counts = json.loads(out.strip().splitlines()[-1])["messages"]
         # one graph's messages in the other's lockstep would break its exact count
         assert set(counts.values()) == {2000}, counts
+
+
+def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
+    env = isolated_env()
+    bag = tmp_path / "stalled"
+    runner = start("--duration", "600", "--no-analysis", "--bag", str(bag),
+                   "--set", "lockstep_timeout=1", env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/joint_states", "1.0", "0.5", env=env)  # running
+        os.kill(child_pid(runner, "fad_human_model.node"), signal.SIGSTOP)
+        stopped_at = time.monotonic()
+        err = ended(runner, 30)
+        took = time.monotonic() - stopped_at
+    finally:
+        stop(runner)  # SIGCONT first: a stopped node hears SIGINT
+    assert runner.returncode == 1, err
+    # the nodes waiting on it time out too; the runner names the one that held the run up
+    assert "fad_human stalled: it never sent its hand position for tick" in err, err
+    assert took < 1.0 + 10.0, took  # the watchdog's timeout, then linger and stop
+    from fad_analysis.bag_report import analyse
+    report = analyse(bag)
+    stalled_tick = int(err.split("for tick ")[1].split(";")[0])
+    # every tick up to the stall is in the bag, the human's up to its last
+    assert report["topics"]["/fad/plant/joint_states"] == stalled_tick, report["topics"]
+    assert report["topics"]["/fad/human/joint_states"] == stalled_tick, report["topics"]
+
+
+def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_path):
+    env = isolated_env()
+    bag = tmp_path / "safe"
+    # 250 ms: in 1 of 3 runs at 100 ms a scheduling gap of the human's (not injected) was
+    # the first input to go stale; the fault under test must be the one injected
+    runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", "--bag",
+                   str(bag), *WIDE_MARGIN, "--set", "stale_timeout=0.25", env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/joint_states", "3.0", "0.5", env=env)  # lifted
+        os.kill(child_pid(runner, "fad_control.node"), signal.SIGSTOP)
+        err = ended(runner, 30)
+    finally:
+        stop(runner)
+    assert runner.returncode == 1, err
+    assert "fad_plant reported a fault: safe state: nothing on /fad/controller/motor_force" \
+        in err and "fad_controller" in err, err
+    from fad_analysis.bag_report import read_bag
+    data = read_bag(bag)
+    assert data.health["fad_plant"]["values"]["safe_state"] == "true"
+    assert np.all(np.isfinite(np.array(data.values["/fad/plant/joint_states"])))
+    # Not asserted, because it does not hold yet (README, known limits): that the carriage
+    # stays put. Gravity compensation plus damping lets the simulated human, still pushing,
+    # move it 0.15-0.2 m, and in 1 of 3 runs here their coupling oscillated and diverged.
