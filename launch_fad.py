@@ -195,7 +195,26 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
             time.sleep(0.02)
 
 
-def supervise(params, children, observer, executor, logs) -> tuple[int, str, float]:
+class PeakMemory:
+    """Each node's peak resident memory (VmHWM, MiB), read while it runs."""
+
+    def __init__(self, children: dict[str, subprocess.Popen]):
+        self.children = children
+        self.mib: dict[str, float] = {}
+
+    def sample(self) -> None:
+        for role, child in self.children.items():
+            try:
+                status = Path(f"/proc/{child.pid}/status").read_text()
+            except OSError:
+                continue  # gone: its last reading stands
+            for line in status.splitlines():
+                if line.startswith("VmHWM:"):
+                    self.mib[NODE_NAMES.get(role, role)] = round(int(line.split()[1]) / 1024, 1)
+
+
+def supervise(params, children, observer, executor, logs,
+              memory: PeakMemory) -> tuple[int, str, float]:
     """Spin the observer until the run ends; (exit code, message, wall seconds).
 
     A failure (a node exits non-zero, or reports ERROR health: its safe state) ends the run
@@ -210,6 +229,7 @@ def supervise(params, children, observer, executor, logs) -> tuple[int, str, flo
                                  lambda msg: faults.extend(faults_in(msg)), DIAGNOSTICS_QOS)
     while True:
         executor.spin_once(timeout_sec=0.05)
+        memory.sample()
         now = time.monotonic()
         if failure:
             if now - failed_at >= fault_linger(params):
@@ -298,6 +318,9 @@ def print_summary(doc: dict) -> None:
     if "real_time_factor" in doc:
         print(f"real-time factor {doc['real_time_factor']} (simulated time / wall time from the "
               f"first to the last tick; {doc['wall_seconds']} s wall in all)")
+    if doc.get("peak_rss_mib"):
+        print("peak memory (MiB): " + ", ".join(f"{name} {mib:g}" for name, mib
+                                                in doc["peak_rss_mib"].items()))
 
 
 def run_composed(ros_args: list[str], single_threaded: bool) -> int:
@@ -348,8 +371,10 @@ def main(argv=None) -> int:
         executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)
         code, message = 0, ""
+        memory = PeakMemory(children)
         try:
-            code, message, wall = supervise(params, children, observer, executor, folder)
+            code, message, wall = supervise(params, children, observer, executor, folder,
+                                            memory)
         except (KeyboardInterrupt, ExternalShutdownException):  # rclpy's SIGINT handler
             code, message, wall = 130, "interrupted: nodes stopped", 0.0
         finally:
@@ -360,6 +385,7 @@ def main(argv=None) -> int:
         rclpy.try_shutdown()
 
     doc = summarise(params, series, wall, active)
+    doc["peak_rss_mib"] = memory.mib
     if pred:
         doc["prediction"] = pred
     if args.series:

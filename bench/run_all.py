@@ -93,8 +93,11 @@ def bench_recording(repeats: int, duration: float, realtime_seconds: float) -> d
                    ["real_time_factor"] for r in range(repeats)]
         out["lockstep real-time factor with --bag (separate processes)"] = \
             statistics.median(factors)
-        _launch(["--mode", "realtime", "--duration", str(realtime_seconds), "--bag",
-                 f"{folder}/rt"], 60)
+        try:
+            _launch(["--mode", "realtime", "--duration", str(realtime_seconds), "--bag",
+                     f"{folder}/rt"], 60)
+        except RuntimeError as exc:  # a safe-state trip or divergence: its bag still tells
+            out["realtime run with --bag ended early"] = str(exc).strip().splitlines()[-1]
         report = analyse(f"{folder}/rt")
         for topic, count in report["topics"].items():
             if topic in report["gaps"]:
@@ -102,6 +105,13 @@ def bench_recording(repeats: int, duration: float, realtime_seconds: float) -> d
                     f"(expected about {1000 * realtime_seconds:.0f}), late ticks"] = \
                     f"{count}, {report['gaps'][topic]['late_ticks']}"
     return out
+
+
+def bench_memory(duration: float) -> dict:
+    """Peak resident memory of each node (the runner reads VmHWM while they run)."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as folder:
+        return _launch(["--duration", str(duration), "--bag", f"{folder}/m"], 70)["peak_rss_mib"]
 
 
 def bench_reference(duration: float) -> float:
@@ -135,6 +145,7 @@ def main() -> None:
     reference = bench_reference(duration)
     realtime = bench_realtime(5.0 if args.quick else 20.0)
     recording = bench_recording(repeats, duration, 10.0 if args.quick else 60.0)
+    memory = bench_memory(duration)
     best = max(lockstep.values())
     lines = [
         "# Benchmarks", "",
@@ -157,6 +168,9 @@ def main() -> None:
         *[f"| {k} | {v} |" for k, v in realtime.items()], "",
         "## Recording (the analysis node, `--bag`)", "", "| metric | value |", "|---|---|",
         *[f"| {k} | {v} |" for k, v in recording.items()], "",
+        f"## Memory: peak resident set per node (lockstep, {duration:g} s, `--bag`)", "",
+        "| node | peak RSS (MiB) |", "|---|---|",
+        *[f"| {k} | {v:g} |" for k, v in memory.items()], "",
     ]
     (ROOT / "BENCHMARKS.md").write_text("\n".join(lines))
     print("\n".join(lines))

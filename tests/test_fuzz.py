@@ -52,6 +52,16 @@ def time_limit(seconds: int):
         signal.signal(signal.SIGALRM, previous)
 
 
+def values_or_one_line_error(read) -> None:
+    """`read()` returns parameters the schema accepts, or raises a one-line ParamError."""
+    try:
+        values = read()
+    except ParamError as exc:
+        assert str(exc) and "\n" not in str(exc)
+        return
+    assert_accepted_values_are_valid(values)
+
+
 def assert_accepted_values_are_valid(values: dict) -> None:
     for name, value in values.items():
         assert SCHEMA[name].check(value) == value  # idempotent: what passed is in the schema
@@ -62,12 +72,7 @@ def assert_accepted_values_are_valid(values: dict) -> None:
 @settings(max_examples=300, deadline=None)
 @given(st.one_of(st.sampled_from(NAMES), st.text(max_size=12)), st.text(max_size=24))
 def test_set_values_give_a_result_or_a_param_error(name, text):
-    try:
-        values = parse_assignments([f"{name}={text}"])
-    except ParamError as exc:
-        assert str(exc) and "\n" not in str(exc)
-        return
-    assert_accepted_values_are_valid(values)
+    values_or_one_line_error(lambda: parse_assignments([f"{name}={text}"]))
 
 
 @settings(max_examples=200, deadline=None,
@@ -81,12 +86,7 @@ def test_set_values_give_a_result_or_a_param_error(name, text):
 def test_parameter_files_give_a_result_or_a_param_error(tmp_path, document):
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(document))
-    try:
-        values = load_file(path)
-    except ParamError as exc:
-        assert str(exc) and "\n" not in str(exc)
-        return
-    assert_accepted_values_are_valid(values)
+    values_or_one_line_error(lambda: load_file(path))
 
 
 @settings(max_examples=100, deadline=None,
@@ -95,10 +95,7 @@ def test_parameter_files_give_a_result_or_a_param_error(tmp_path, document):
 def test_raw_bytes_as_a_parameter_file_give_a_result_or_a_param_error(tmp_path, blob):
     path = tmp_path / "params.yaml"
     path.write_bytes(blob)
-    try:
-        load_file(path)
-    except ParamError as exc:
-        assert str(exc) and "\n" not in str(exc)
+    values_or_one_line_error(lambda: load_file(path))
 
 
 @pytest.mark.parametrize("text", ["KA=nan", "KA=-1", "rate=abc", "nonsense=1", "KA",
