@@ -201,8 +201,14 @@ class PeakMemory:
     def __init__(self, children: dict[str, subprocess.Popen]):
         self.children = children
         self.mib: dict[str, float] = {}
+        self.next_at = 0.0
 
     def sample(self) -> None:
+        """At most twice a second: the runner's loop must keep up with 4 kHz of samples."""
+        now = time.monotonic()
+        if now < self.next_at:
+            return
+        self.next_at = now + 0.5
         for role, child in self.children.items():
             try:
                 status = Path(f"/proc/{child.pid}/status").read_text()
