@@ -33,7 +33,7 @@ from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
 from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role
 from fad_msgs_py.health import faults_in
 from fad_msgs_py.node_main import die_with_parent
-from fad_msgs_py.tick import period_ns
+from fad_msgs_py.conversions import tick_of_stamp
 from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE, MOTOR_FORCE,
                                 NODE_NAMES, PLANT_STATE)
 
@@ -163,10 +163,10 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
         plan["analysis"] = node_command("fad_analysis.node", params_file, args, lockstep)
     children = {}
     for role, command in plan.items():
-        log = open(logs / f"{role}.log", "wb")
-        children[role] = subprocess.Popen(
-            command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
-            preexec_fn=die_with_parent)
+        with open(logs / f"{role}.log", "wb") as log:  # the child keeps its own copy
+            children[role] = subprocess.Popen(
+                command, stdout=log, stderr=subprocess.STDOUT, env=env,
+                start_new_session=True, preexec_fn=die_with_parent)
     return children
 
 
@@ -270,10 +270,10 @@ def supervise(params, children, observer, executor, logs,
 def blame_stall(params, observer, children, exited: str) -> str:
     """'fad_human stalled at ...; ' when a lockstep node that is still running (stalled,
     stopped) held the run up and `exited` only timed out waiting for it; else ''."""
-    last = {topic: observer.last_stamp_ns(topic) for topic in (PLANT_STATE, HUMAN_STATE,
-                                                                MOTOR_FORCE)}
-    ticks = {t: None if ns is None else round(ns / period_ns(params["rate"]))
-             for t, ns in last.items()}
+    stamps = {topic: observer.last_stamp(topic) for topic in (PLANT_STATE, HUMAN_STATE,
+                                                               MOTOR_FORCE)}
+    ticks = {topic: None if stamp is None else tick_of_stamp(stamp, params["rate"])
+             for topic, stamp in stamps.items()}
     blamed = stalled_role(ticks)
     if blamed is None or blamed[0] == exited or blamed[0] not in children \
             or children[blamed[0]].poll() is not None:

@@ -57,10 +57,10 @@ class Observer(Node):
     def count(self, topic: str) -> int:
         return len(self.raw[topic])
 
-    def last_stamp_ns(self, topic: str) -> int | None:
+    def last_stamp(self, topic: str):
+        """The header stamp of the newest sample of `topic`, or None."""
         blobs = self.raw[topic]
-        return stamp_ns(deserialize_message(blobs[-1], TOPICS[topic]).header.stamp) \
-            if blobs else None
+        return deserialize_message(blobs[-1], TOPICS[topic]).header.stamp if blobs else None
 
     def active_seconds(self, topic: str = PLANT_STATE) -> float:
         """Wall time from the first to the last sample of `topic` (the run proper)."""

@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,7 +88,6 @@ def assert_error(result: subprocess.CompletedProcess, words, code: int = 2) -> N
 
 def child_pid(runner: subprocess.Popen, module: str, limit: float = 30.0) -> int:
     """The pid of the runner's child that runs `python -m module`."""
-    import time
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline:
         for pid in Path(f"/proc/{runner.pid}/task/{runner.pid}/children").read_text().split():

@@ -53,11 +53,9 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
         seen = probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "1.0", env=env)
         assert seen["rate_hz"] > 900  # still commanding the motor at its rate
         assert runner.poll() is None
-        _, err = runner.communicate(timeout=60)  # it ends by itself, after its duration
+        err = ended(runner, 60)  # it ends by itself, after its duration
     finally:
-        if runner.poll() is None:
-            runner.send_signal(signal.SIGINT)
-            runner.communicate(timeout=30)
+        stop(runner)
     assert runner.returncode == 0, err
 
 
