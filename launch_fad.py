@@ -163,10 +163,10 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
         plan["analysis"] = node_command("fad_analysis.node", params_file, args, lockstep)
     children = {}
     for role, command in plan.items():
-        with open(logs / f"{role}.log", "wb") as log:  # the child keeps its own copy
-            children[role] = subprocess.Popen(
-                command, stdout=log, stderr=subprocess.STDOUT, env=env,
-                start_new_session=True, preexec_fn=die_with_parent)
+        log = open(logs / f"{role}.log", "wb")
+        children[role] = subprocess.Popen(
+            command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+            preexec_fn=die_with_parent)
     return children
 
 
