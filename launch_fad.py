@@ -400,6 +400,7 @@ def main(argv=None) -> int:
         for topic, stamps in series.stamps.items():
             key = topic.strip("/").replace("/", "_")
             arrays[f"{key}_stamp_ns"] = stamps
+            arrays[f"{key}_arrival_ns"] = series.arrivals[topic]  # at the runner, wall clock
             arrays[key] = series.values[topic]
         np.savez(args.series, **arrays)
         doc["series"] = args.series

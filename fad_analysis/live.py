@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from typing import Any, Mapping
 
 import numpy as np
@@ -9,7 +12,29 @@ import numpy as np
 from fad_analysis.identify import Mode, dominant_mode
 from fad_analysis.margins import margins
 
-__all__ = ["live_margins", "live_mode"]
+__all__ = ["background_pool", "live_margins", "live_mode"]
+
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def background_pool() -> ProcessPoolExecutor:
+    """One worker process that runs only on CPU time the graph leaves idle.
+
+    Its bursts (a live mode fit: 38 ms wall, 74 ms CPU on two BLAS threads) used to starve
+    the realtime nodes on this 2-core VM for 34-43 ms, past their 20 ms stale timeout. So
+    the worker gets one BLAS thread (read from the environment when the spawned child
+    loads numpy; the parent's BLAS is loaded already and keeps its threads) and SCHED_IDLE.
+    Spawn, not fork: a forked child would inherit the DDS threads of this process.
+    """
+    os.environ.update({name: "1" for name in BLAS_THREADS})
+    return ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"),
+                               initializer=_in_background)
+
+
+def _in_background() -> None:
+    from fad_msgs_py.node_main import die_with_parent
+    die_with_parent()
+    os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
 
 
 def live_margins(params: Mapping[str, Any]) -> dict[str, Any]:

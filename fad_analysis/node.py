@@ -14,18 +14,16 @@ import json
 import sys
 import time
 from collections import deque
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.serialization import deserialize_message
 
-from fad_analysis.live import live_margins, live_mode
+from fad_analysis.live import background_pool, live_margins, live_mode
 from fad_analysis.recorder import BagRecorder, qos_profile
 from fad_msgs_py.lockstep import steady_clock, tick_count
-from fad_msgs_py.node_main import die_with_parent, run_nodes
+from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.names import MARGINS_STATUS
 from fad_msgs_py.params import SCHEMA, ParamError, validate
 from fad_msgs_py.ros_params import declare_all
@@ -70,9 +68,7 @@ class AnalysisNode(Node):
         self.margins: dict | None = None
         self.mode = None
         self._pending_mode = None
-        # spawn, not fork: a forked child would inherit the DDS threads of this process
-        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"),
-                                        initializer=die_with_parent)
+        self.pool = background_pool()
         # The worker's start-up (imports, first margins) is a CPU burst of about a second:
         # it is over before we subscribe, so it never falls on the first ticks of the run.
         self.margins = self.pool.submit(live_margins, dict(self.in_force)).result()

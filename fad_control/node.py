@@ -15,7 +15,8 @@ from sensor_msgs.msg import JointState
 
 from fad_control.controller import AugmentingController
 from fad_control.fail_safe import FailSafe
-from fad_msgs_py.conversions import MOTOR_FRAME, force_msg, stamp_of_tick, tick_of_stamp
+from fad_msgs_py.conversions import (MOTOR_FRAME, force_msg, stamp_ns, stamp_of_ns,
+                                     stamp_of_tick, tick_of_stamp)
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
@@ -52,9 +53,7 @@ class ControllerNode(GraphNode):
         self.latest_force = force
         if not self.lockstep:
             self.arrived(FORCE_SENSOR)
-            self.on_realtime_sample(msg.header.stamp)
-            return
-        self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force
+        self.forces[self.key(msg.header.stamp)] = force
         self.advance()
 
     def on_state(self, msg: JointState) -> None:
@@ -63,11 +62,17 @@ class ControllerNode(GraphNode):
         self.latest_state = state
         if not self.lockstep:
             self.arrived(PLANT_STATE)
-            return
-        self.states[tick_of_stamp(msg.header.stamp, self.params["rate"])] = state
+        self.states[self.key(msg.header.stamp)] = state
         self.advance()
 
+    def key(self, stamp) -> int:
+        """Samples pair by stamp: the tick in lockstep, the wall-clock ns in realtime."""
+        return tick_of_stamp(stamp, self.params["rate"]) if self.lockstep else stamp_ns(stamp)
+
     def advance(self) -> None:
+        if not self.lockstep:
+            self.answer_newest()
+            return
         if self.publisher.get_subscription_count() < 1 + self.params["observers"]:
             # the plant (and the recorders) cannot hear us yet
             return
@@ -83,35 +88,42 @@ class ControllerNode(GraphNode):
             if self.next_tick == self.ticks:
                 finish(self, [self.publisher])
 
-    def on_realtime_sample(self, stamp) -> None:
-        """Realtime: each force-sensor sample triggers one command, stamped like the sample.
+    def answer_newest(self) -> None:
+        """Realtime: once the force sample and the carriage state of a tick are both in, one
+        command, stamped like them; older unpaired samples are dropped.
 
-        Driven by the sensor rather than by a timer of its own, the command reaches the
-        plant before its next tick, as a hardware control loop would; a free-running timer
-        would add up to a tick of lag that the stiff K_A E loop does not tolerate.
+        Driven by the plant's samples rather than by a timer of its own, the command reaches
+        the plant before its next tick, as a hardware control loop would; a free-running
+        timer would add up to a tick of lag that the stiff K_A E loop does not tolerate.
         """
-        if self.latest_state is None:
-            return  # no carriage state yet: command nothing
-        y_e, v_e = self.latest_state
+        paired = self.forces.keys() & self.states.keys()
+        if not paired:
+            return
+        key = max(paired)
+        force, (y_e, v_e) = self.forces[key], self.states[key]
+        for inbox in (self.forces, self.states):
+            for old in [k for k in inbox if k <= key]:
+                del inbox[old]
+        stamp = stamp_of_ns(key)
         if self.fail_safe.tripped:
             self.publish_safe(stamp)
             return
-        motor = self.controller.motor_force(self.latest_force, y_e, v_e)
-        self.publish_command(stamp, motor)
+        self.publish_command(stamp, self.controller.motor_force(force, y_e, v_e))
 
     def on_stale(self, stale, now: float) -> None:
         """Stale inputs trip the safe state; while they stay stale, keep holding."""
         if self.latest_state is None:
             return
-        self.enter_safe_state(self.stale.describe(stale), self.last_command, now)
+        self.enter_safe_state(self.stale.describe(stale), self.last_command, now,
+                              self.latest_state[0])
         if now - self.last_publish >= 1.0 / self.params["rate"]:
-            # a stale carriage state gives no velocity to damp: gravity compensation alone
+            # a stale carriage state gives nothing to hold or damp: gravity compensation alone
             fresh = PLANT_STATE not in dict(stale)
             self.publish_safe(self.get_clock().now().to_msg(), fresh)
 
     def publish_safe(self, stamp, fresh: bool = True) -> None:
-        v_e = self.latest_state[1] if fresh else 0.0
-        self.publish_command(stamp, self.fail_safe.command(time.monotonic(), v_e))
+        y_e, v_e = self.latest_state if fresh else (self.fail_safe.held_position, 0.0)
+        self.publish_command(stamp, self.fail_safe.command(time.monotonic(), y_e, v_e))
 
     def publish_command(self, stamp, motor: float) -> None:
         self.publisher.publish(force_msg(stamp, motor, MOTOR_FRAME))

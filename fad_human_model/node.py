@@ -1,4 +1,10 @@
-"""`fad-human-node`: the arm model on the graph. Force sensor in, arm and hand state out."""
+"""`fad-human-node`: the arm model on the graph. Force sensor in, arm and hand state out.
+
+The arm steps once per force-sensor sample, in both modes: its clock is the device's
+ticks, so that realtime mode, when every answer is on time, is the lockstep run paced by
+the wall clock. Each state is stamped one tick after the sample it answers: it is the hand
+position at the end of that tick.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +14,10 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from fad_human_model.arm import ArmModel, ArmState
-from fad_msgs_py.conversions import human_state_msg, stamp_of_tick, tick_of_stamp
+from fad_msgs_py.conversions import human_state_msg, stamp_after, stamp_of_tick, tick_of_stamp
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
-from fad_msgs_py.realtime import FixedRateLoop
 from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE
 
 
@@ -24,10 +29,7 @@ class HumanNode(GraphNode):
         self.create_subscription(WrenchStamped, FORCE_SENSOR, self.on_force, DATA_QOS)
         self.forces: dict[int, float] = {}
         self.latest_force = self.arm.force
-        self.announced = False  # our first state is out (lockstep) or our loop runs
-        self.force_seen = False
-        self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
-                                                              self.on_realtime_tick)
+        self.announced = not self.lockstep  # lockstep: our first state is out
 
     def retune(self, params) -> None:
         self.arm.retune(params)
@@ -39,17 +41,9 @@ class HumanNode(GraphNode):
 
     def on_watch(self) -> None:
         if not self.announced:
-            # realtime: the arm's clock (its lift trajectory) starts with the plant's, at its
-            # first force sample; started earlier, the hand would lift alone and then meet
-            # the carriage with a step in F_e
-            plant_running = self.lockstep or self.force_seen
-            if plant_running and \
-                    self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
-                self.announced = True
-                if self.lockstep:  # the plant needs y_h at tick 0 before its first tick
-                    self.publish(self.arm.state(), stamp_of_tick(0, self.params["rate"]))
-                else:
-                    self.loop.start()
+            if self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
+                self.announced = True  # the plant needs y_h at tick 0 before its first tick
+                self.publish(self.arm.state(), stamp_of_tick(0, self.params["rate"]))
             return
         if self.lockstep:
             self.watchdog.check(f"force sensor sample for tick {self.arm.k}", (FORCE_SENSOR,))
@@ -57,8 +51,10 @@ class HumanNode(GraphNode):
     def on_force(self, msg: WrenchStamped) -> None:
         force = self.checked(self.inputs.force(FORCE_SENSOR, msg), self.latest_force)
         self.latest_force = force
-        self.force_seen = True
         if not self.lockstep:
+            with self.stepping:
+                state = self.arm.step(force)
+            self.publish(state, stamp_after(msg.header.stamp, self.params["rate"]))
             return
         self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force
         while self.arm.k in self.forces and not self.finished:
@@ -69,11 +65,6 @@ class HumanNode(GraphNode):
             state = self.arm.step(force)
             self.publish(state, stamp_of_tick(state.k, self.params["rate"]))
             self.watchdog.progress()
-
-    def on_realtime_tick(self) -> None:
-        with self.stepping:
-            state = self.arm.step(self.latest_force)
-        self.publish(state, self.get_clock().now().to_msg())
 
 
 def main(args=None) -> None:

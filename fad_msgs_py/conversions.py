@@ -11,8 +11,9 @@ from sensor_msgs.msg import JointState
 
 from fad_msgs_py.tick import period_ns
 
-__all__ = ["NonFiniteValue", "stamp_of_tick", "tick_of_stamp", "stamp_ns", "clock_msg", "force_msg", "force_of",
-           "human_state_msg", "human_state_of", "plant_state_msg", "plant_state_of"]
+__all__ = ["NonFiniteValue", "stamp_of_tick", "tick_of_stamp", "stamp_ns", "stamp_of_ns",
+           "stamp_after", "clock_msg", "force_msg", "force_of", "human_state_msg", "human_state_of",
+           "plant_state_msg", "plant_state_of"]
 
 FORCE_SENSOR_FRAME = "fad_force_sensor"
 MOTOR_FRAME = "fad_carriage"
@@ -29,13 +30,21 @@ def _finite(what: str, *values: float) -> None:
         raise NonFiniteValue(f"refused to publish a non-finite {what} {values}")
 
 
-def stamp_of_tick(k: int, rate: float) -> Time:
-    ns = k * period_ns(rate)
+def stamp_of_ns(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_of_tick(k: int, rate: float) -> Time:
+    return stamp_of_ns(k * period_ns(rate))
 
 
 def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def stamp_after(stamp: Time, rate: float) -> Time:
+    """The stamp one tick after `stamp`: what an answer to a realtime sample is stamped."""
+    return stamp_of_ns(stamp_ns(stamp) + period_ns(rate))
 
 
 def tick_of_stamp(stamp: Time, rate: float) -> int:

@@ -114,11 +114,14 @@ class GraphNode(Node):
                                       "rejection is counted on /diagnostics)")
         self.health.changed()
 
-    def enter_safe_state(self, reason: str, last_command: float, now: float) -> None:
-        if self.fail_safe.trip(reason, last_command, now):
+    def enter_safe_state(self, reason: str, last_command: float, now: float,
+                         position: float) -> None:
+        """Trip the fail-safe: hold the carriage at `position` (m), from `last_command` (N)."""
+        if self.fail_safe.trip(reason, last_command, now, position):
             self.get_logger().error(
-                f"SAFE STATE: {reason}; holding the load (gravity compensation and damping, "
-                f"ramped over {self.params['safe_ramp']:g} s; latched until restart)")
+                f"SAFE STATE: {reason}; holding the load at y_e = {position:.4f} m (gravity "
+                f"compensation, damping and stiffness, ramped over "
+                f"{self.params['safe_ramp']:g} s; latched until restart)")
             self.health.publish()
 
     def fail(self, reason: str) -> None:
@@ -140,6 +143,7 @@ class GraphNode(Node):
             values["safe_state"] = str(self.fail_safe.tripped).lower()
             if self.fail_safe.tripped:
                 level, message = ERROR, f"safe state: {self.fail_safe.reason}"
+                values["held_position"] = f"{self.fail_safe.held_position:.6g}"
         if self.fault:
             level, message = ERROR, self.fault
         return level, message, values

@@ -135,8 +135,13 @@ _TABLE = (
     # Faults: what a node accepts from a topic, and the safe state it falls back to.
     Param("stale_timeout", 0.02, "s", "realtime: an input older than this is stale and puts "
           "the controller or the plant's drive in the safe state", gt=0, le=10),
+    Param("answer_wait", 0.004, "s", "realtime: how long past its tick the plant waits for "
+          "the motor command and hand position answering its last state before it holds the "
+          "previous ones (late, counted); 0 = never wait", ge=0, le=0.1),
     Param("safe_damping", 200.0, "N s/m", "safe state: damping added to gravity "
           "compensation while holding the load", ge=0, le=1e5),
+    Param("safe_stiffness", 2000.0, "N/m", "safe state: stiffness holding the carriage at "
+          "its position at the trip, against the human's push", ge=0, le=1e6),
     Param("safe_ramp", 0.2, "s", "safe state: time the motor force ramps from its last "
           "command to the holding force", gt=0, le=10),
     Param("max_position", 1e4, "m", "largest |position| a node accepts from a topic; the "

@@ -19,7 +19,8 @@ from sensor_msgs.msg import JointState
 
 from fad_control.fail_safe import FailSafe
 from fad_msgs_py.conversions import (FORCE_SENSOR_FRAME, clock_msg, force_msg,
-                                     plant_state_msg, stamp_of_tick, tick_of_stamp)
+                                     plant_state_msg, stamp_after, stamp_of_tick,
+                                     tick_of_stamp)
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.health import WARN
 from fad_msgs_py.lockstep import finish
@@ -40,15 +41,21 @@ class PlantNode(GraphNode):
         self.force_publisher = self.create_publisher(WrenchStamped, FORCE_SENSOR, DATA_QOS)
         self.motor_subscription = self.create_subscription(WrenchStamped, MOTOR_FORCE,
                                                            self.on_motor, DATA_QOS)
-        self.create_subscription(JointState, HUMAN_STATE, self.on_human, DATA_QOS)
+        self.hand_subscription = self.create_subscription(JointState, HUMAN_STATE,
+                                                          self.on_human, DATA_QOS)
         self.source = CommandSource(NODE_NAMES["controller"], MOTOR_FORCE)
         self.motor: dict[int, float] = {}
         self.hand: dict[int, float] = {}
+        # realtime: the newest inputs, the answers to our last published state, and how
+        # often a tick had to wait for them or, after `answer_wait`, went on without them
         self.latest_motor = self.plant.applied
-        # realtime: the command answering our last published state, and how often it was late
-        self.answered = threading.Event()
+        self.latest_hand = self.plant.y_h
+        self.command_answered = threading.Event()
+        self.hand_answered = threading.Event()
         self.published_stamp = None
-        self.late_commands = 0
+        self.hand_stamp = None  # the stamp of the hand position that answers it
+        self.waited_ticks = 0
+        self.late = {MOTOR_FORCE: 0, HUMAN_STATE: 0}
         self.watch_calls = 0
         self.clock_publisher = self.create_publisher(Clock, CLOCK, DATA_QOS) \
             if self.lockstep else None
@@ -67,11 +74,14 @@ class PlantNode(GraphNode):
         self.force_publisher.publish(force_msg(stamp, state.force_sensor, FORCE_SENSOR_FRAME))
 
     def peers_ready(self) -> bool:
-        """Human, controller and recorders hear us, and the human's first state is in."""
+        """Human, controller and recorders hear us, and we hear them (lockstep: the human's
+        first state is in)."""
         observers = self.params["observers"]
+        heard = 0 in self.hand if self.lockstep else (
+            self.motor_subscription.get_publisher_count() >= 1
+            and self.hand_subscription.get_publisher_count() >= 1)
         return (self.force_publisher.get_subscription_count() >= 2 + observers
-                and self.state_publisher.get_subscription_count() >= 1 + observers
-                and (0 in self.hand or not self.lockstep))
+                and self.state_publisher.get_subscription_count() >= 1 + observers and heard)
 
     def on_watch(self) -> None:
         self.watch_calls += 1
@@ -102,11 +112,14 @@ class PlantNode(GraphNode):
         """Refuse every motor command once anyone but our controller publishes them."""
         intruder = self.source.check(self.get_publishers_info_by_topic(MOTOR_FORCE))
         if intruder:
-            self.enter_safe_state(intruder, self.plant.applied, self.now())
+            self.enter_safe_state(intruder, self.plant.applied, self.now(), self.position())
 
     def now(self) -> float:
         """The fail-safe's time base (s): simulated in lockstep, monotonic in realtime."""
         return self.plant.k * self.plant.h if self.lockstep else time.monotonic()
+
+    def position(self) -> float:
+        return float(self.plant.x[0])
 
     def on_motor(self, msg: WrenchStamped) -> None:
         if self.motor_subscription.get_publisher_count() > 1:
@@ -115,13 +128,13 @@ class PlantNode(GraphNode):
         if motor is None:
             self.rejected()
             self.enter_safe_state(f"motor command refused: {self.inputs.last_reason}",
-                                  self.plant.applied, self.now())
+                                  self.plant.applied, self.now(), self.position())
             motor = self.plant.applied
         if not self.lockstep:
             self.latest_motor = motor
             self.arrived(MOTOR_FORCE)
             if msg.header.stamp == self.published_stamp:
-                self.answered.set()
+                self.command_answered.set()
             return
         self.motor[tick_of_stamp(msg.header.stamp, self.params["rate"])] = motor
         self.advance()
@@ -129,20 +142,23 @@ class PlantNode(GraphNode):
     def on_human(self, msg: JointState) -> None:
         y_h = self.checked(self.inputs.hand_position(HUMAN_STATE, msg), self.plant.y_h)
         if not self.lockstep:
-            self.plant.y_h = y_h
+            self.latest_hand = y_h
             self.arrived(HUMAN_STATE)
+            if msg.header.stamp == self.hand_stamp:
+                self.hand_answered.set()
             return
         self.hand[tick_of_stamp(msg.header.stamp, self.params["rate"])] = y_h
         if self.watchdog.started:
             self.advance()
 
     def on_stale(self, stale, now: float) -> None:
-        self.enter_safe_state(self.stale.describe(stale), self.plant.applied, now)
+        self.enter_safe_state(self.stale.describe(stale), self.plant.applied, now,
+                              self.position())
 
     def drive(self, commanded: float) -> float:
         """The motor force the drive applies: the command, or the safe state's."""
         if self.fail_safe.tripped:
-            return self.fail_safe.command(self.now(), float(self.plant.x[1]))
+            return self.fail_safe.command(self.now(), self.position(), float(self.plant.x[1]))
         return commanded
 
     def advance(self) -> None:
@@ -163,23 +179,47 @@ class PlantNode(GraphNode):
             self.watchdog.progress()
 
     def on_realtime_tick(self) -> None:
-        # The command computed from our last state is applied over the tick that ends now,
-        # as in lockstep; a late one adds a tick of delay to the stiff K_A E loop (counted).
-        if not self.answered.is_set():
-            self.late_commands += 1
-        with self.stepping:
-            self.plant.step(self.drive(self.latest_motor), self.plant.y_h)
+        """Realtime: step over the tick that ends now with the motor command and the hand
+        position that answer our last state, as in lockstep; then publish the new state.
+
+        An answer not in yet is waited for, up to `answer_wait` past the tick: on this VM
+        the scheduler, not the peer, is nearly always why it is late, and a simulated device
+        must not be destabilised by its simulator's lateness (a held command adds a tick of
+        delay to the stiff K_A E loop). One later still is held and counted; an answer
+        missing for `stale_timeout` trips the safe state (on the executor thread).
+        """
+        if self.published_stamp is not None:
+            self.wait_for_answers()
+            with self.stepping:
+                self.plant.step(self.drive(self.latest_motor), self.latest_hand)
         stamp = self.get_clock().now().to_msg()
-        self.answered.clear()
-        self.published_stamp = stamp
+        # the stamps first: an answer to the last state arriving now must not count
+        self.published_stamp, self.hand_stamp = stamp, stamp_after(stamp, self.params["rate"])
+        self.command_answered.clear()
+        self.hand_answered.clear()
         self.publish(stamp)
+
+    def wait_for_answers(self) -> None:
+        # the fail-safe's holding force needs no command
+        needed = [(topic, answer) for topic, answer in (
+            (MOTOR_FORCE, self.command_answered), (HUMAN_STATE, self.hand_answered))
+            if not answer.is_set() and not (topic == MOTOR_FORCE and self.fail_safe.tripped)]
+        if not needed:
+            return
+        self.waited_ticks += 1
+        until = time.monotonic() + self.params["answer_wait"]
+        for topic, answer in needed:
+            if not answer.wait(max(0.0, until - time.monotonic())):
+                self.late[topic] += 1
 
     def health_report(self):
         level, message, values = super().health_report()
         contacts = self.plant.end_stop_contacts
         values["end_stop_contacts"] = str(contacts)
         if not self.lockstep:
-            values["late_commands"] = str(self.late_commands)
+            values["waited_ticks"] = str(self.waited_ticks)
+            values["late_commands"] = str(self.late[MOTOR_FORCE])
+            values["late_hand_positions"] = str(self.late[HUMAN_STATE])
         if contacts and level < WARN:
             level, message = WARN, f"the carriage hit an end-stop ({contacts} ticks)"
         return level, message, values

@@ -38,36 +38,66 @@ def test_input_check_refuses_nan_absurd_and_malformed_and_counts_them():
     assert "velocity" in check.last_reason and "/p" in check.last_reason
 
 
-def test_safe_hold_ramps_without_a_step_to_gravity_compensation_plus_damping():
+def test_safe_hold_ramps_without_a_step_to_gravity_compensation_damping_and_stiffness():
     safe = FailSafe(P)
-    safe.trip("test", last_command=100.0, now=10.0)
+    safe.trip("test", last_command=100.0, now=10.0, position=0.2)
     t = np.linspace(10.0, 10.0 + 2 * P["safe_ramp"], 2001)
-    command = np.array([safe.command(x, 0.1) for x in t])
+    command = np.array([safe.command(x, 0.21, 0.1) for x in t])
     assert command[0] == pytest.approx(100.0)  # continuous at the trip
-    assert command[-1] == pytest.approx(W - P["safe_damping"] * 0.1)
+    hold = W - P["safe_damping"] * 0.1 - P["safe_stiffness"] * 0.01
+    assert command[-1] == pytest.approx(hold)
     slope = np.diff(command) / np.diff(t)
     assert abs(slope[0]) < 0.01 * abs(slope).max() and abs(slope[-1]) < 1e-9  # smoothstep
     # the steepest slope of a smoothstep is 1.5 x the straight ramp's
-    assert abs(slope).max() == pytest.approx(1.5 * abs(command[-1] - 100.0) / P["safe_ramp"],
+    assert abs(slope).max() == pytest.approx(1.5 * abs(hold - 100.0) / P["safe_ramp"],
                                              rel=1e-3)
-    assert not safe.trip("second", 0.0, 11.0) and safe.reason == "test"  # latched
+    assert not safe.trip("second", 0.0, 11.0, 0.5) and safe.reason == "test"  # latched
+    assert safe.held_position == 0.2
 
 
-def test_safe_hold_brings_the_carriage_to_rest_with_the_arm_on_it():
-    """Plant and arm models coupled tick by tick, with the drive in the safe state from a
-    moving start: an independent check that the hold is stable and carries the load."""
-    plant, arm = PlantModel(P), ArmModel(P)
-    plant.x = np.array([0.1, 0.3])  # mid-lift, moving up
-    safe = FailSafe(P)
-    safe.trip("test", last_command=plant.applied, now=0.0)
-    speeds = []
-    for k in range(10000):  # 10 s
+def held_run(params, start_position=0.1, start_speed=0.3, seconds=10.0):
+    """Plant and arm models coupled tick by tick, the drive in the safe state from a moving
+    start (mid-lift, moving up); the series of (y_e, y_e', F_e) after each tick."""
+    plant, arm = PlantModel(params), ArmModel(params)
+    plant.x = np.array([start_position, start_speed])
+    safe = FailSafe(params)
+    safe.trip("test", last_command=plant.applied, now=0.0, position=start_position)
+    series = []
+    for k in range(int(seconds / plant.h)):
         hand = arm.step(plant.force_sensor())
-        plant.step(safe.command(k * plant.h, float(plant.x[1])), hand.y_h)
-        speeds.append(abs(plant.x[1]))
-    assert np.all(np.isfinite(plant.x))
-    assert max(speeds[-1000:]) < 0.1 * 0.3  # at rest to within a tenth of the start speed
+        state = plant.step(safe.command(k * plant.h, *plant.x), hand.y_h)
+        series.append((state.y_e, state.v_e, state.force_sensor))
+    return plant, np.array(series)
+
+
+def test_safe_hold_keeps_the_carriage_where_it_was_with_the_arm_pushing_on_it():
+    plant, series = held_run(P)
+    assert np.all(np.isfinite(series))
+    assert np.abs(series[-1000:, 1]).max() < 0.01 * 0.3  # at rest, to 1 % of the start speed
     assert abs(plant.state().total_force) < 0.02 * W
+    # held at the trip point, give or take the arm's push over the hold's stiffness
+    push = np.abs(series[-1000:, 2]).max()
+    assert np.abs(series[-1000:, 0] - 0.1).max() <= 1.01 * push / P["safe_stiffness"]
+    # without the stiffness the same push drifts the carriage (the defect it mends)
+    _, drifting = held_run({**P, "safe_stiffness": 0.0})
+    assert abs(drifting[-1, 0] - 0.1) > 10 * abs(series[-1, 0] - 0.1)
+
+
+def test_safe_hold_decays_at_the_rate_the_analysis_gives_for_its_equivalent_gains():
+    """The hold is eq. 8 with K_A = 1, Kd = B_s, Kp = K_s: the models' own run (one method)
+    decays at the growth rate the sampled-loop analysis gives for those gains (another)."""
+    from fad_analysis.identify import dominant_mode
+    from fad_analysis.sampled import sampled_stability
+    from fad_control.fail_safe import hold_loop_params
+
+    predicted = sampled_stability(hold_loop_params(P), P["rate"], P["d1"], P["d2"])
+    assert predicted.stable
+    still = {**P, "lift_start": 100.0}  # the brain's command constant: a free response
+    _, series = held_run(still, seconds=4.0)
+    after_ramp = int(2 * P["safe_ramp"] * P["rate"])  # the hold is time-invariant from here
+    mode = dominant_mode(series[after_ramp:, 2], 1.0 / P["rate"])
+    assert mode.growth_rate == pytest.approx(predicted.growth_rate, rel=1e-4)
+    assert mode.frequency_hz == pytest.approx(predicted.dominant_frequency_hz, rel=1e-4)
 
 
 def test_stale_inputs_are_named_with_their_age():

@@ -117,8 +117,13 @@ def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_p
         in err and "fad_controller" in err, err
     from fad_analysis.bag_report import read_bag
     data = read_bag(bag)
-    assert data.health["fad_plant"]["values"]["safe_state"] == "true"
-    assert np.all(np.isfinite(np.array(data.values["/fad/plant/joint_states"])))
-    # Not asserted, because it does not hold yet (README, known limits): that the carriage
-    # stays put. Gravity compensation plus damping lets the simulated human, still pushing,
-    # move it 0.15-0.2 m, and in 1 of 3 runs here their coupling oscillated and diverged.
+    plant_health = data.health["fad_plant"]["values"]
+    assert plant_health["safe_state"] == "true"
+    carriage = np.array(data.values["/fad/plant/joint_states"])
+    assert np.all(np.isfinite(carriage))
+    # the hold keeps the carriage where it was at the trip, with the human still pushing
+    # (about 12 N over safe_stiffness: 6 mm); without its stiffness it rose 0.15-0.2 m
+    held = float(plant_health["held_position"])
+    stamps = np.array(data.stamps["/fad/plant/joint_states"]) * 1e-9
+    after_ramp = stamps > stamps[-1] - 0.2
+    assert np.abs(carriage[after_ramp, 0] - held).max() < 0.02, (held, carriage[-1])

@@ -54,7 +54,8 @@ def test_two_runs_separate_and_composed_are_bit_identical(runs):
     (_, first), (_, second) = runs["separate"], runs["composed"]
     assert first.keys() == second.keys()
     for key in first:
-        assert np.array_equal(first[key], second[key]), key
+        if not key.endswith("_arrival_ns"):  # when the runner received them: wall clock
+            assert np.array_equal(first[key], second[key]), key
 
 
 def test_graph_equals_the_single_process_scheme_exactly(runs, paper_params):

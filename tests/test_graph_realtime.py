@@ -9,17 +9,26 @@ import os
 import signal
 import time
 
-from graph_support import child_pid, ended, isolated_env, probe, start, stop
+import numpy as np
+
+from fad_analysis.scheme import run_scheme
+from fad_msgs_py.params import defaults
+from fad_msgs_py.scenarios import load_scenario
+from graph_support import child_pid, ended, isolated_env, launch_json, probe, start, stop
 
 RELAXED = ("--set", "stale_timeout=0.5")
 # K_A = 20 leaves the realtime loop a wide margin (it needs 287 Hz, not 1 kHz), so that
 # the retuning test does not depend on how late this machine's commands come in
 WIDE_MARGIN = ("--set", "KA=20")
+# The rate tests are about the plant's fixed-rate loop, so it does not wait for answers
+# (the default pacing slows the run to the round trip when the machine is busy: its own
+# test is in test_graph_lockstep.py); K_A = 20 keeps the unpaced loop stable.
+UNPACED = ("--set", "answer_wait=0", *WIDE_MARGIN)
 
 
 def test_force_sensor_arrives_at_1khz_in_another_process():
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", *RELAXED, *WIDE_MARGIN,
+    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", *RELAXED, *UNPACED,
                    env=env)
     try:
         seen = probe("topic_rate.py", "/fad/plant/force_sensor", "2.0", "4.0", env=env)
@@ -27,6 +36,25 @@ def test_force_sensor_arrives_at_1khz_in_another_process():
         err = stop(runner)
     assert abs(seen["rate_hz"] - 1000.0) <= 10.0, (seen, err)
     assert abs(seen["rate_by_stamp_hz"] - 1000.0) <= 10.0, seen
+
+
+def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
+    """The plant waits for the answers to each state (here up to 100 ms, so that none is
+    late): then every tick is computed as in lockstep, whatever this machine's scheduling,
+    and the plant's series equals the single-process scheme's bit for bit. K_A = 125 with
+    the half-tick lead: the paper lift, which held commands destabilise."""
+    path = tmp_path / "paced.npz"
+    summary = launch_json("--scenario", "paper", "--mode", "realtime", "--duration", "3",
+                          "--no-analysis", "--set", "answer_wait=0.1", *RELAXED,
+                          "--series", str(path))
+    series = np.load(path)
+    # the run is cut at its duration between the plant's two publications of a tick
+    n = min(summary["messages"][t] for t in ("/fad/plant/force_sensor", "/fad/plant/joint_states"))
+    assert n > 2000, summary  # 3 s at 1 kHz, less what a busy machine slowed it by
+    scheme = run_scheme({**defaults(), **load_scenario("paper")}, duration=n * 1e-3)
+    assert np.array_equal(series["fad_plant_force_sensor"][:n], scheme.force_sensor[:n])
+    assert np.array_equal(series["fad_plant_joint_states"][:n, 0], scheme.y_e[:n])
+    assert np.array_equal(series["fad_plant_joint_states"][:n, 1], scheme.v_e[:n])
 
 
 def test_interrupt_stops_every_node_and_exits_130():
@@ -41,8 +69,10 @@ def test_interrupt_stops_every_node_and_exits_130():
 
 def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "12", "--no-analysis", *RELAXED,
-                   *WIDE_MARGIN, env=env)
+    # a long run, ended by the test: each probe is a process of its own whose start-up and
+    # discovery took up to 10 s on a busy machine, and a 12 s run once ended before the last
+    runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *RELAXED,
+                   *UNPACED, env=env)
     try:
         refused = probe("set_param.py", "fad_controller", "KA", "-5", env=env)
         assert not refused["successful"]
@@ -53,10 +83,9 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
         seen = probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "1.0", env=env)
         assert seen["rate_hz"] > 900  # still commanding the motor at its rate
         assert runner.poll() is None
-        err = ended(runner, 60)  # it ends by itself, after its duration
     finally:
-        stop(runner)
-    assert runner.returncode == 0, err
+        err = stop(runner)
+    assert runner.returncode == 130 and "interrupted" in err, err  # stopped by us, no fault
 
 
 def test_runner_names_the_node_that_died():
