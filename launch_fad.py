@@ -65,6 +65,10 @@ def parse_args(argv):
     parser.add_argument("--series", metavar="FILE.npz", help="save every recorded sample")
     parser.add_argument("--logs", metavar="DIR", help="keep each node's log as DIR/ROLE.log "
                         "(by default they go to a temporary folder, removed at the end)")
+    parser.add_argument("--external", action="append", default=[], choices=tuple(NODE_MODULES),
+                        metavar="ROLE", help="do not start this node (human, plant or "
+                        "controller): it runs on another host, started there with the "
+                        "parameter file this run writes to the --logs folder")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--no-analysis", action="store_true",
                         help="skip the stability prediction printed before the run")
@@ -158,7 +162,7 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
                 plan["composed"] += ["-p", f"{NODE_NAMES[role]}:use_sim_time:=true"]
     else:
         plan = {role: node_command(module, params_file, args, lockstep and role != "plant")
-                for role, module in NODE_MODULES.items()}
+                for role, module in NODE_MODULES.items() if role not in args.external}
     if args.bag:  # the recorder always runs in a process of its own
         plan["analysis"] = node_command("fad_analysis.node", params_file, args, lockstep)
     children = {}
@@ -348,6 +352,9 @@ def main(argv=None) -> int:
             raise ParamError(f"launch_fad.py: unrecognized arguments: {' '.join(rest)}")
         if args.bag and Path(args.bag).exists():
             raise ParamError(f"launch_fad.py: --bag {args.bag} exists already; pick a new path")
+        if args.external and (args.compose or not args.logs):
+            raise ParamError("launch_fad.py: --external needs --logs DIR (where the other "
+                             "host reads the parameter file) and no --compose")
         if args.logs:
             make_folder(args.logs)
         params = resolve_params(args)
@@ -376,6 +383,11 @@ def main(argv=None) -> int:
         executor = make_executor("single" if args.single_threaded_executor else "events")
         executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)
+        for role in args.external:
+            command = node_command(NODE_MODULES[role], params_file, args,
+                                   params["mode"] == "lockstep" and role != "plant")
+            say(f"waiting for {NODE_NAMES[role]}, to be started elsewhere with: "
+                f"{' '.join(command)}")
         code, message = 0, ""
         memory = PeakMemory(children)
         try:
