@@ -18,8 +18,12 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
-bench: $(STAMP)
-	$(BIN)/python bench/run_all.py
+$(VENV)/.bench: $(STAMP)
+	$(BIN)/pip install --quiet -e ".[test,bench]"
+	touch $(VENV)/.bench
+
+bench: $(VENV)/.bench
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python bench/run_all.py
 
 figures: $(STAMP)
 	$(BIN)/fad-analysis figures --out figures

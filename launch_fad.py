@@ -31,7 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from fad_msgs_py.params import ParamError, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
 from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role
-from fad_msgs_py.health import faults_in
+from fad_msgs_py.health import faults_in, health_values_in
 from fad_msgs_py.node_main import die_with_parent
 from fad_msgs_py.conversions import tick_of_stamp
 from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE, MOTOR_FORCE,
@@ -223,9 +223,10 @@ class PeakMemory:
                     self.mib[NODE_NAMES.get(role, role)] = round(int(line.split()[1]) / 1024, 1)
 
 
-def supervise(params, children, observer, executor, logs,
-              memory: PeakMemory) -> tuple[int, str, float]:
-    """Spin the observer until the run ends; (exit code, message, wall seconds).
+def supervise(params, children, observer, executor, logs, memory: PeakMemory,
+              health: dict[str, dict[str, str]]) -> tuple[int, str, float]:
+    """Spin the observer until the run ends; (exit code, message, wall seconds). `health`
+    gets each node's newest health values.
 
     A failure (a node exits non-zero, or reports ERROR health: its safe state) ends the run
     after `fault_linger` more seconds, so that the recording shows the safe state take over.
@@ -235,8 +236,11 @@ def supervise(params, children, observer, executor, logs,
     failure, failed_at = "", 0.0
     exited = ""  # the role whose exit is the failure
     faults: list[tuple[str, str]] = []
-    observer.create_subscription(DiagnosticArray, DIAGNOSTICS,
-                                 lambda msg: faults.extend(faults_in(msg)), DIAGNOSTICS_QOS)
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        faults.extend(faults_in(msg))
+        health.update(health_values_in(msg))
+
+    observer.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diagnostics, DIAGNOSTICS_QOS)
     while True:
         executor.spin_once(timeout_sec=0.05)
         memory.sample()
@@ -328,6 +332,11 @@ def print_summary(doc: dict) -> None:
     if "real_time_factor" in doc:
         print(f"real-time factor {doc['real_time_factor']} (simulated time / wall time from the "
               f"first to the last tick; {doc['wall_seconds']} s wall in all)")
+    pacing = doc.get("health", {}).get(NODE_NAMES["plant"], {})
+    if "waited_ticks" in pacing:
+        print(f"realtime pacing (the plant's last report): {pacing['waited_ticks']} ticks "
+              f"waited for their answers, {pacing['late_commands']} motor commands and "
+              f"{pacing['late_hand_positions']} hand positions came too late and were held")
     if doc.get("peak_rss_mib"):
         print("peak memory (MiB): " + ", ".join(f"{name} {mib:g}" for name, mib
                                                 in doc["peak_rss_mib"].items()))
@@ -390,9 +399,10 @@ def main(argv=None) -> int:
                 f"{' '.join(command)}")
         code, message = 0, ""
         memory = PeakMemory(children)
+        health: dict[str, dict[str, str]] = {}
         try:
             code, message, wall = supervise(params, children, observer, executor, folder,
-                                            memory)
+                                            memory, health)
         except (KeyboardInterrupt, ExternalShutdownException):  # rclpy's SIGINT handler
             code, message, wall = 130, "interrupted: nodes stopped", 0.0
         finally:
@@ -404,6 +414,7 @@ def main(argv=None) -> int:
 
     doc = summarise(params, series, wall, active)
     doc["peak_rss_mib"] = memory.mib
+    doc["health"] = health
     if pred:
         doc["prediction"] = pred
     if args.series:

@@ -119,10 +119,11 @@ def bench_reference(duration: float) -> float:
     return median_time(lambda: run_scheme({**defaults(), "duration": duration}), 3)
 
 
-def bench_realtime(seconds: float) -> dict:
-    env = _env(77)
+def bench_realtime(seconds: float, extra: list[str], offset: int) -> dict:
+    """Rate, period jitter and latency of the force sensor seen by a separate process."""
+    env = _env(offset)
     runner = subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), "--mode", "realtime",
-                               "--duration", str(seconds + 6), "--no-analysis"],
+                               "--duration", str(seconds + 6), "--no-analysis", *extra],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT,
                               env=env)
     try:
@@ -134,6 +135,102 @@ def bench_realtime(seconds: float) -> dict:
         runner.wait(timeout=seconds + 60)
 
 
+def _realtime_series(seconds: float, folder: str, offset: int, host=None, external=()):
+    """A realtime run's summary and --series arrays; `host`: run it in that namespace."""
+    import numpy as np
+    path = f"{folder}/series.npz"
+    command = [sys.executable, str(ROOT / "launch_fad.py"), "--json", "--no-analysis",
+               "--mode", "realtime", "--duration", str(seconds), "--series", path,
+               "--logs", f"{folder}/logs", *[a for role in external for a in ("--external", role)]]
+    env = _env(offset)
+    if host is not None:
+        command, env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = host.command(*command), "SUBNET"
+    runner = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, cwd=ROOT, env=env)
+    return runner, env, path, lambda: (json.loads(runner.communicate(timeout=seconds + 120)[0]
+                                                  .strip().splitlines()[-1]),
+                                       dict(np.load(path)))
+
+
+def bench_hops(seconds: float) -> dict:
+    """Per-hop latency in realtime: all nodes on this host, then the human on another."""
+    import tempfile
+    from hops import hop_latencies
+    sys.path.insert(0, str(ROOT / "tests"))
+    import netns
+    out = {}
+    with tempfile.TemporaryDirectory() as folder:
+        runner, _, _, result = _realtime_series(seconds, folder, 80)
+        summary, series = result()
+        out["one host"] = (hop_latencies(series), summary.get("health", {}).get("fad_plant"))
+    if netns.available():
+        out["two hosts"] = f"not measured: {netns.available()}"
+        return out
+    with tempfile.TemporaryDirectory() as folder, netns.VethPair() as link:
+        runner, env, _, result = _realtime_series(seconds, folder, 81, link.b, ["human"])
+        params = Path(folder) / "logs" / "fad_params.yaml"
+        deadline = time.monotonic() + 60
+        while not params.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        human = subprocess.Popen(link.a.command(sys.executable, "-m", "fad_human_model.node",
+                                                "--ros-args", "--params-file", str(params)),
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 cwd=ROOT, env=env)
+        try:
+            summary, series = result()
+        finally:
+            human.send_signal(2)
+            human.wait(timeout=30)
+        out["two hosts (human across a veth link)"] = (hop_latencies(series),
+                                                      summary.get("health", {}).get("fad_plant"))
+    return out
+
+
+def bench_profile(seconds: float) -> dict:
+    """py-spy samples of the plant and the human in a lockstep run: where the time goes."""
+    import shutil
+    import tempfile
+    from pyspy_profile import record, top
+    sys.path.insert(0, str(ROOT / "tests"))
+    from graph_support import child_pid
+    if shutil.which("py-spy") is None:
+        return {"not measured": "py-spy is not installed (make bench installs it)"}
+    out = {}
+    env = _env(90)
+    runner = subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), "--no-analysis",
+                               "--duration", "600"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, cwd=ROOT, env=env)
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            for role, module in (("plant", "fad_plant_sim.node"),
+                                 ("human", "fad_human_model.node")):
+                pid = child_pid(runner, module)
+                time.sleep(2.0)  # past start-up
+                out[role] = top(record(pid, seconds, Path(folder) / f"{role}.raw"), 8)
+    finally:
+        runner.send_signal(2)
+        runner.wait(timeout=60)
+    return out
+
+
+def _hop_rows(hops: dict) -> list[str]:
+    rows = ["| where | hop | p50 (us) | p99 (us) | max (us) |", "|---|---|---|---|---|"]
+    pacing = []
+    for where, value in hops.items():
+        if isinstance(value, str):
+            rows.append(f"| {where} | {value} | | | |")
+            continue
+        latencies, health = value
+        for hop, stats in latencies.items():
+            rows.append(f"| {where} | {hop} | {stats['p50_us']} | {stats['p99_us']} | "
+                        f"{stats['max_us']} |")
+        if health:
+            pacing.append(f"{where}: the plant waited at {health.get('waited_ticks')} ticks; "
+                          f"late: {health.get('late_commands')} commands, "
+                          f"{health.get('late_hand_positions')} hand positions.")
+    return rows + [""] + pacing
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true", help="fewer, shorter runs")
@@ -143,8 +240,13 @@ def main() -> None:
     analysis = bench_analysis(repeats)
     lockstep = bench_lockstep(repeats, duration)
     reference = bench_reference(duration)
-    realtime = bench_realtime(5.0 if args.quick else 20.0)
-    recording = bench_recording(repeats, duration, 10.0 if args.quick else 60.0)
+    realtime_seconds = 10.0 if args.quick else 60.0
+    realtime = {"paced (default answer_wait)": bench_realtime(realtime_seconds, [], 77),
+                "unpaced (answer_wait=0)": bench_realtime(realtime_seconds,
+                                                          ["--set", "answer_wait=0"], 78)}
+    hops = bench_hops(5.0 if args.quick else 20.0)
+    profile = bench_profile(3.0 if args.quick else 8.0)
+    recording = bench_recording(repeats, duration, realtime_seconds)
     memory = bench_memory(duration)
     best = max(lockstep.values())
     lines = [
@@ -163,9 +265,18 @@ def main() -> None:
         f"{duration:g} s simulated in {reference:.3f} s, real-time factor "
         f"{duration / reference:.1f}; the fastest graph is "
         f"{(duration / reference) / best:.1f}x slower (the cost of distribution).", "",
-        "## Realtime mode (rate and period jitter seen by a separate subscriber process)", "",
-        "| metric | value |", "|---|---|",
-        *[f"| {k} | {v} |" for k, v in realtime.items()], "",
+        f"## Realtime mode, {realtime_seconds:g} s (the force sensor seen by a separate "
+        "subscriber process; paced and unpaced side by side in one run)", "",
+        "| metric | " + " | ".join(realtime) + " |", "|---|" + "---|" * len(realtime),
+        *[f"| {k} | " + " | ".join(str(r.get(k)) for r in realtime.values()) + " |"
+          for k in next(iter(realtime.values()))], "",
+        "## Per-hop latency in realtime (stamp at the plant's tick to receipt by the runner, "
+        "same clock)", "", *_hop_rows(hops), "",
+        "## Profile (py-spy, lockstep run, on-CPU samples per function)", "",
+        "| node | function | self | inclusive |", "|---|---|---|---|",
+        *[f"| {role} | {name} | {own:.1%} | {incl:.1%} |" for role, rows in profile.items()
+          if isinstance(rows, list) for name, own, incl in rows],
+        *[f"{role}: {rows}" for role, rows in profile.items() if isinstance(rows, str)], "",
         "## Recording (the analysis node, `--bag`)", "", "| metric | value |", "|---|---|",
         *[f"| {k} | {v} |" for k, v in recording.items()], "",
         f"## Memory: peak resident set per node (lockstep, {duration:g} s, `--bag`)", "",

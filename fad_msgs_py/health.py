@@ -16,7 +16,7 @@ from fad_msgs_py.lockstep import steady_clock
 from fad_msgs_py.names import HEALTH_SUFFIX
 from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS
 
-__all__ = ["Health", "HEALTH_SUFFIX", "faults_in", "OK", "WARN", "ERROR"]
+__all__ = ["Health", "HEALTH_SUFFIX", "faults_in", "health_values_in", "OK", "WARN", "ERROR"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 HARDWARE_ID = "fad"
@@ -53,3 +53,9 @@ def faults_in(array: DiagnosticArray) -> list[tuple[str, str]]:
     """[(node name, message)] of the ERROR health statuses in a /diagnostics message."""
     return [(s.name[:-len(HEALTH_SUFFIX)], s.message) for s in array.status
             if s.name.endswith(HEALTH_SUFFIX) and s.level == ERROR]
+
+
+def health_values_in(array: DiagnosticArray) -> dict[str, dict[str, str]]:
+    """{node name: {key: value}} of the health statuses in a /diagnostics message."""
+    return {s.name[:-len(HEALTH_SUFFIX)]: {kv.key: kv.value for kv in s.values}
+            for s in array.status if s.name.endswith(HEALTH_SUFFIX)}

@@ -1,0 +1,53 @@
+"""Where a node's CPU time goes: py-spy samples of a running node, summed per function.
+
+py-spy's raw output is one line per distinct stack, `frame;frame;...;leaf count`, idle
+threads left out. A function's share is the fraction of samples in which it is on the
+stack (inclusive) or at its top (self).
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from collections import Counter
+from pathlib import Path
+
+_FRAME = re.compile(r"^(?P<function>.*?) \((?P<file>[^:()]+)(?::\d+)?\)$")
+
+
+def record(pid: int, seconds: float, out: Path, rate: int = 250) -> Path:
+    subprocess.run(["py-spy", "record", "--pid", str(pid), "--duration", str(int(seconds)),
+                    "--rate", str(rate), "--format", "raw", "--output", str(out),
+                    "--nonblocking"], check=True, capture_output=True, timeout=seconds + 60)
+    return out
+
+
+def _name(frame: str) -> str:
+    match = _FRAME.match(frame.strip())
+    if not match:
+        return frame.strip()
+    return f"{match['function']} ({Path(match['file']).name})"
+
+
+def shares(raw: Path) -> tuple[int, Counter, Counter]:
+    """(samples, inclusive counts, self counts) per function."""
+    total, inclusive, own = 0, Counter(), Counter()
+    for line in raw.read_text().splitlines():
+        stack, _, count = line.rpartition(" ")
+        if not stack or not count.isdigit():
+            continue
+        n = int(count)
+        frames = [_name(f) for f in stack.split(";")]
+        total += n
+        own[frames[-1]] += n
+        for name in set(frames):
+            inclusive[name] += n
+    return total, inclusive, own
+
+
+def top(raw: Path, count: int = 8) -> list[tuple[str, float, float]]:
+    """[(function, self share, inclusive share)], the largest self shares first."""
+    total, inclusive, own = shares(raw)
+    if not total:
+        return []
+    return [(name, n / total, inclusive[name] / total) for name, n in own.most_common(count)]
