@@ -113,13 +113,16 @@ def write_ros_params(params: dict, folder: Path) -> Path:
 
 
 def prediction(params: dict) -> dict:
+    from fad_analysis.margins import safe_hold
     from fad_analysis.sampled import sampled_stability
     from fad_analysis.spectrum import rightmost_roots
     continuous = rightmost_roots(params, params["d1"], params["d2"])
     sampled = sampled_stability(params, params["rate"], params["d1"], params["d2"])
+    hold = safe_hold(params)
     return {"continuous_abscissa": continuous.spectral_abscissa,
             "continuous_stable": continuous.stable, "sampled_stable": sampled.stable,
-            "sampled_growth_rate": sampled.growth_rate}
+            "sampled_growth_rate": sampled.growth_rate,
+            "safe_hold_stable": hold.stable, "safe_hold_growth_rate": hold.growth_rate}
 
 
 def describe_prediction(params: dict, pred: dict) -> str:
@@ -136,6 +139,11 @@ def describe_prediction(params: dict, pred: dict) -> str:
             + (f"{doubling:.2f} s" if doubling >= 0.1 else f"{1e3 * doubling:.2f} ms"))
         lines.append(f"WARNING: sampled loop at {rate:g} Hz is UNSTABLE{detail}. "
                      "See `fad-analysis sampled` for the rate it needs.")
+    hold = pred["safe_hold_growth_rate"]
+    lines.append(f"safe state's hold with this human: stable (growth {hold:+.3f} 1/s)"
+                 if pred["safe_hold_stable"] else
+                 f"WARNING: the safe state's hold is UNSTABLE with these reflex delays "
+                 f"(growth {hold:+.3f} 1/s): a fault would not bring the carriage to rest")
     return "\n".join(lines)
 
 

@@ -10,8 +10,9 @@ from fad_analysis.equal_delay import critical_delays, equal_delay
 from fad_analysis.independent import crossing_curves
 from fad_analysis.sampled import sampled_stability
 from fad_analysis.spectrum import rightmost_roots
+from fad_control.fail_safe import hold_loop_params
 
-__all__ = ["ray_margin", "margins", "verdict"]
+__all__ = ["ray_margin", "margins", "safe_hold", "verdict"]
 
 #: Below this delay margin along the current ray the verdict is WARN.
 WARN_MARGIN = 1.2
@@ -63,6 +64,11 @@ def verdict(continuous_stable: bool, sampled_stable: bool, margin: float | None)
     return "OK"
 
 
+def safe_hold(p: Mapping[str, float]):
+    """The sampled loop the safe state's hold closes with the human (eq. 8, K_A = 1)."""
+    return sampled_stability(hold_loop_params(p), p["rate"], p["d1"], p["d2"])
+
+
 def margins(p: Mapping[str, float]) -> dict[str, Any]:
     """Everything the live report needs, for the parameters and delays in force."""
     d1, d2, rate = p["d1"], p["d2"], p["rate"]
@@ -70,6 +76,7 @@ def margins(p: Mapping[str, float]) -> dict[str, Any]:
     sampled = sampled_stability(p, rate, d1, d2)
     margin = ray_margin(p, d1, d2)
     top = continuous.roots[0]
+    hold = safe_hold(p)
     return {
         "d1": d1, "d2": d2, "KA": p["KA"], "rate": rate,
         "d_c_equal": equal_delay(p).sweep.critical_delay,
@@ -80,5 +87,6 @@ def margins(p: Mapping[str, float]) -> dict[str, Any]:
         "sampled_growth_rate": sampled.growth_rate,
         "sampled_frequency_hz": sampled.dominant_frequency_hz,
         "continuous_stable": continuous.stable, "sampled_stable": sampled.stable,
+        "safe_hold_growth_rate": hold.growth_rate, "safe_hold_stable": hold.stable,
         "verdict": verdict(continuous.stable, sampled.stable, margin),
     }

@@ -170,7 +170,10 @@ class AnalysisNode(Node):
                    f"{'stable' if m['continuous_stable'] else 'UNSTABLE'}")
         values = {k: m[k] for k in ("d1", "d2", "KA", "d_c_equal", "ray_margin",
                                     "spectral_abscissa", "sampled_spectral_radius",
-                                    "sampled_growth_rate", "verdict")}
+                                    "sampled_growth_rate", "safe_hold_growth_rate", "verdict")}
+        if not m["safe_hold_stable"]:
+            message += "; the safe state's hold is UNSTABLE with these delays"
+            level = "ERROR" if level == "ERROR" else "WARN"
         if mode is not None:
             values.update(identified_frequency_hz=mode.frequency_hz,
                           identified_growth_rate=mode.growth_rate)

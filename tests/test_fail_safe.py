@@ -83,16 +83,20 @@ def test_safe_hold_keeps_the_carriage_where_it_was_with_the_arm_pushing_on_it():
     assert abs(drifting[-1, 0] - 0.1) > 10 * abs(series[-1, 0] - 0.1)
 
 
-def test_safe_hold_decays_at_the_rate_the_analysis_gives_for_its_equivalent_gains():
+@pytest.mark.parametrize("delay", [0.04, 0.06])
+def test_safe_hold_moves_at_the_rate_the_analysis_gives_for_its_equivalent_gains(delay):
     """The hold is eq. 8 with K_A = 1, Kd = B_s, Kp = K_s: the models' own run (one method)
-    decays at the growth rate the sampled-loop analysis gives for those gains (another)."""
+    decays, or grows, at the rate the sampled-loop analysis gives for those gains (another).
+    The paper's 40 ms reflexes are held (-2.947 1/s); at 60 ms the human's reflex loop
+    against the held load is itself unstable (+0.454 1/s), and the margins say so."""
     from fad_analysis.identify import dominant_mode
-    from fad_analysis.sampled import sampled_stability
-    from fad_control.fail_safe import hold_loop_params
+    from fad_analysis.margins import margins, safe_hold
 
-    predicted = sampled_stability(hold_loop_params(P), P["rate"], P["d1"], P["d2"])
-    assert predicted.stable
-    still = {**P, "lift_start": 100.0}  # the brain's command constant: a free response
+    params = {**P, "d1": delay, "d2": delay}
+    predicted = safe_hold(params)
+    assert predicted.stable == (delay < 0.05)
+    assert margins(params)["safe_hold_stable"] == predicted.stable
+    still = {**params, "lift_start": 100.0}  # the brain's command constant: a free response
     _, series = held_run(still, seconds=4.0)
     after_ramp = int(2 * P["safe_ramp"] * P["rate"])  # the hold is time-invariant from here
     mode = dominant_mode(series[after_ramp:, 2], 1.0 / P["rate"])
