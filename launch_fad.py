@@ -30,7 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_msgs_py.params import ParamError, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
-from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role
+from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role, tick_count
 from fad_msgs_py.health import faults_in, health_values_in
 from fad_msgs_py.node_main import die_with_parent
 from fad_msgs_py.conversions import tick_of_stamp
@@ -40,6 +40,12 @@ from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE, MOTOR
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
 STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
+# Seconds a lockstep node may take to exit once every tick is in. Fast DDS 2.14.5 (the
+# only one these wheels offer) can livelock destroying a participant while others leave
+# at the same moment: the node spins at 85 % CPU in rmw destroy_participant ->
+# DomainParticipant::set_listener while its discovery threads wait on the same mutex
+# (gdb, seen in 1 of about 200 runs here). It is stopped rather than waited for forever.
+EXIT_GRACE = 10.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -176,9 +182,13 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
     children = {}
     for role, command in plan.items():
         log = open(logs / f"{role}.log", "wb")
+        # Orphaned, the recorder closes its bag (SIGTERM); a loop node has nothing to save
+        # and must not linger: one caught in the teardown livelock (EXIT_GRACE) ignores
+        # SIGTERM, and one left spinning at 85 % CPU starved the runs after it.
+        orphaned = signal.SIGTERM if role == "analysis" else signal.SIGKILL
         children[role] = subprocess.Popen(
             command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
-            preexec_fn=die_with_parent)
+            preexec_fn=lambda sig=orphaned: die_with_parent(sig))
     return children
 
 
@@ -243,6 +253,7 @@ def supervise(params, children, observer, executor, logs, memory: PeakMemory,
     start = time.monotonic()
     failure, failed_at = "", 0.0
     exited = ""  # the role whose exit is the failure
+    completed_at = None  # lockstep: when the observer had every tick
     faults: list[tuple[str, str]] = []
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
@@ -275,6 +286,16 @@ def supervise(params, children, observer, executor, logs, memory: PeakMemory,
             # drain what is still in flight to the observer
             for _ in range(40):
                 executor.spin_once(timeout_sec=0.01)
+            return 0, "", now - start
+        if lockstep and completed_at is None and all(
+                observer.count(t) >= tick_count(params) for t in observer.raw):
+            completed_at = now
+        if completed_at is not None and now - completed_at > EXIT_GRACE:
+            stuck = [NODE_NAMES.get(r, r) for r, c in children.items() if c.poll() is None]
+            stop(children)
+            print(f"warning: {', '.join(stuck)} did not exit within {EXIT_GRACE:g} s of the "
+                  "last tick and was stopped (a Fast DDS teardown livelock; the run's data "
+                  "are complete)", file=sys.stderr)
             return 0, "", now - start
         first = observer.arrivals[PLANT_STATE][:1]
         if not lockstep and first and time.time_ns() - first[0] >= params["duration"] * 1e9:

@@ -135,39 +135,44 @@ def bench_realtime(seconds: float, extra: list[str], offset: int) -> dict:
         runner.wait(timeout=seconds + 60)
 
 
-def _realtime_series(seconds: float, folder: str, offset: int, host=None, external=()):
-    """A realtime run's summary and --series arrays; `host`: run it in that namespace."""
-    import numpy as np
-    path = f"{folder}/series.npz"
+def _start_realtime_series(seconds: float, folder: str, offset: int, host=None,
+                           external=()) -> tuple[subprocess.Popen, dict]:
+    """A realtime run that saves --series to FOLDER/series.npz; `host`: in that namespace."""
     command = [sys.executable, str(ROOT / "launch_fad.py"), "--json", "--no-analysis",
-               "--mode", "realtime", "--duration", str(seconds), "--series", path,
-               "--logs", f"{folder}/logs", *[a for role in external for a in ("--external", role)]]
+               "--mode", "realtime", "--duration", str(seconds),
+               "--series", f"{folder}/series.npz", "--logs", f"{folder}/logs",
+               *[arg for role in external for arg in ("--external", role)]]
     env = _env(offset)
     if host is not None:
         command, env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = host.command(*command), "SUBNET"
-    runner = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, cwd=ROOT, env=env)
-    return runner, env, path, lambda: (json.loads(runner.communicate(timeout=seconds + 120)[0]
-                                                  .strip().splitlines()[-1]),
-                                       dict(np.load(path)))
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=ROOT, env=env), env
+
+
+def _finish_realtime_series(runner: subprocess.Popen, folder: str, seconds: float):
+    """(hop latencies, the plant's last health values) of a run started as above."""
+    import numpy as np
+    from hops import hop_latencies
+    out = runner.communicate(timeout=seconds + 120)[0]
+    summary = json.loads(out.strip().splitlines()[-1])
+    series = dict(np.load(f"{folder}/series.npz"))
+    return hop_latencies(series), summary.get("health", {}).get("fad_plant")
 
 
 def bench_hops(seconds: float) -> dict:
     """Per-hop latency in realtime: all nodes on this host, then the human on another."""
     import tempfile
-    from hops import hop_latencies
     sys.path.insert(0, str(ROOT / "tests"))
     import netns
     out = {}
     with tempfile.TemporaryDirectory() as folder:
-        runner, _, _, result = _realtime_series(seconds, folder, 80)
-        summary, series = result()
-        out["one host"] = (hop_latencies(series), summary.get("health", {}).get("fad_plant"))
+        runner, _ = _start_realtime_series(seconds, folder, 80)
+        out["one host"] = _finish_realtime_series(runner, folder, seconds)
     if netns.available():
         out["two hosts"] = f"not measured: {netns.available()}"
         return out
     with tempfile.TemporaryDirectory() as folder, netns.VethPair() as link:
-        runner, env, _, result = _realtime_series(seconds, folder, 81, link.b, ["human"])
+        runner, env = _start_realtime_series(seconds, folder, 81, link.b, ["human"])
         params = Path(folder) / "logs" / "fad_params.yaml"
         deadline = time.monotonic() + 60
         while not params.exists() and time.monotonic() < deadline:
@@ -177,12 +182,11 @@ def bench_hops(seconds: float) -> dict:
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                  cwd=ROOT, env=env)
         try:
-            summary, series = result()
+            out["two hosts (human across a veth link)"] = _finish_realtime_series(
+                runner, folder, seconds)
         finally:
             human.send_signal(2)
             human.wait(timeout=30)
-        out["two hosts (human across a veth link)"] = (hop_latencies(series),
-                                                      summary.get("health", {}).get("fad_plant"))
     return out
 
 

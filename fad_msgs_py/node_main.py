@@ -17,11 +17,11 @@ from fad_msgs_py.params import ParamError
 __all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent"]
 
 
-def die_with_parent() -> None:
-    """In a child process: SIGTERM when the parent dies, even by SIGKILL (Linux prctl)."""
+def die_with_parent(sig: int = signal.SIGTERM) -> None:
+    """In a child process: `sig` when the parent dies, even by SIGKILL (Linux prctl)."""
     import ctypes
     PR_SET_PDEATHSIG = 1
-    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, sig)
 
 
 class NodeFailure(Exception):

@@ -1,6 +1,33 @@
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from fad_msgs_py.params import defaults
+
+
+def _clean_zombie_shared_memory() -> None:
+    """Remove Fast DDS shared-memory segments and ports whose owner is gone.
+
+    The graph tests SIGKILL and SIGSTOP nodes on purpose, and each killed participant leaves
+    its segments behind in /dev/shm (about 500 here after a day of runs); `fastdds shm
+    clean` removes only those no live process holds a lock on, so other programs' DDS on
+    this machine are left alone.
+    """
+    tool = Path(sys.executable).with_name("fastdds")
+    tool = str(tool) if tool.exists() else shutil.which("fastdds")
+    if tool and os.path.isdir("/dev/shm"):
+        subprocess.run([tool, "shm", "clean"], capture_output=True, timeout=60)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def clean_shared_memory():
+    _clean_zombie_shared_memory()
+    yield
+    _clean_zombie_shared_memory()
 
 
 @pytest.fixture

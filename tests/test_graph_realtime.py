@@ -50,7 +50,9 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     series = np.load(path)
     # the run is cut at its duration between the plant's two publications of a tick
     n = min(summary["messages"][t] for t in ("/fad/plant/force_sensor", "/fad/plant/joint_states"))
-    assert n > 2000, summary  # 3 s at 1 kHz, less what a busy machine slowed it by
+    # 3 s at 1 kHz, less what a busy machine slowed it by (a starved run got 1670 ticks):
+    # at least a second of the lift, which starts at 0.5 s
+    assert n > 1500, summary
     scheme = run_scheme({**defaults(), **load_scenario("paper")}, duration=n * 1e-3)
     assert np.array_equal(series["fad_plant_force_sensor"][:n], scheme.force_sensor[:n])
     assert np.array_equal(series["fad_plant_joint_states"][:n, 0], scheme.y_e[:n])
