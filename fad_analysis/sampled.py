@@ -123,17 +123,21 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
     core, layout = _core_rows(p, rate, d1, d2)
     history = layout.taps1 + layout.taps2
     samples = max(4096, 16 * history)
+    used = set(np.flatnonzero(np.any(core != 0.0, axis=0)).tolist())  # the queue taps read
     taps = [(column, back, core[:, index(back)])
             for taps_, index, column in ((layout.taps1, layout.theta, 2),
                                          (layout.taps2, layout.omega, 3))
-            for back in range(1, taps_ + 1) if np.any(core[:, index(back)])]
+            for back in range(1, taps_ + 1) if index(back) in used]
+    # lambda_k^-back = exp(-2 pi i k back / samples), looked up by the exact integer phase
+    # (k back mod samples): a complex power per sample cost 70 % of the time at 720 kHz
+    unit = np.exp(2j * np.pi * np.arange(samples) / samples)
     turned, previous = 0.0, None  # total change of arg f, summed increment by increment
     for start in range(0, samples + 1, _WINDING_CHUNK):  # chunks bound the memory
         k = np.arange(start, min(start + _WINDING_CHUNK, samples + 1))
-        lam = np.exp(2j * np.pi * k / samples)
+        lam = unit[k % samples]
         folded = np.broadcast_to(core[:, :5].astype(complex), (k.size, 5, 5)).copy()
         for column, back, weights in taps:
-            folded[:, :, column] += weights[None, :] * lam[:, None] ** (-back)
+            folded[:, :, column] += weights[None, :] * unit[(-k * back) % samples][:, None]
         f = np.linalg.det(lam[:, None, None] * np.eye(5)[None] - folded)
         chain = f if previous is None else np.concatenate([[previous], f])
         turned += float(np.sum(np.angle(chain[1:] / chain[:-1])))

@@ -94,9 +94,12 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     from fad_analysis.bag_report import analyse
     report = analyse(bag)
     stalled_tick = int(err.split("for tick ")[1].split(";")[0])
-    # every tick up to the stall is in the bag, the human's up to its last
+    # every tick up to the stall is in the bag, the human's up to its last: that one may be
+    # missing, when SIGSTOP froze the human inside it (a publish hands the sample to one
+    # reader after the other: the plant had it, the recorder not; seen once in ~30 runs)
     assert report["topics"]["/fad/plant/joint_states"] == stalled_tick, report["topics"]
-    assert report["topics"]["/fad/human/joint_states"] == stalled_tick, report["topics"]
+    assert report["topics"]["/fad/human/joint_states"] in (stalled_tick - 1, stalled_tick), \
+        report["topics"]
 
 
 def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_path):

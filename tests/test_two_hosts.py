@@ -1,5 +1,8 @@
 """DDS is the distributed engine: the human on one host, plant, controller and recorder on
-another, joined by a network link; the lockstep bag is the single-host one, bit for bit."""
+another, joined by a network link; the lockstep bag is the single-host one, bit for bit.
+
+The single-host graph equals the single-process scheme bit for bit (test_graph_lockstep),
+so the bag is compared with the scheme: the same check, one graph run fewer."""
 
 import subprocess
 import sys
@@ -10,7 +13,10 @@ import pytest
 
 import netns
 from fad_analysis.bag_report import read_bag
-from graph_support import ROOT, isolated_env, launch, stop
+from fad_analysis.scheme import run_scheme
+from fad_msgs_py.params import defaults
+from fad_msgs_py.scenarios import load_scenario
+from graph_support import ROOT, isolated_env, stop
 
 pytestmark = pytest.mark.skipif(bool(netns.available()), reason=netns.available())
 
@@ -25,10 +31,6 @@ def wait_for(path, timeout: float) -> None:
 
 
 def test_human_on_another_host_gives_the_single_host_bag(tmp_path):
-    single = tmp_path / "single"
-    result = launch("--duration", DURATION, "--no-analysis", "--bag", str(single))
-    assert result.returncode == 0, result.stderr
-
     env = {**isolated_env(), "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
     logs, split = tmp_path / "logs", tmp_path / "split"
     with netns.VethPair() as link:
@@ -58,12 +60,18 @@ def test_human_on_another_host_gives_the_single_host_bag(tmp_path):
     assert human.returncode == 0, human_log
     assert "waiting for fad_human, to be started elsewhere" in out
 
-    one, two = read_bag(single), read_bag(split)
+    bag = read_bag(split)
     ticks = int(float(DURATION) * 1000)
-    for topic in ("/fad/plant/joint_states", "/fad/plant/force_sensor",
-                  "/fad/controller/motor_force", "/fad/human/joint_states"):
-        assert one.counts[topic] == two.counts[topic] == ticks, topic
-        assert one.stamps[topic] == two.stamps[topic], topic
-        assert np.array_equal(np.array(one.values[topic]), np.array(two.values[topic])), topic
+    scheme = run_scheme({**defaults(), **load_scenario("paper"), "duration": float(DURATION)})
+    expected = {"/fad/plant/joint_states": np.c_[scheme.y_e, scheme.v_e],
+                "/fad/plant/force_sensor": scheme.force_sensor,
+                "/fad/controller/motor_force": scheme.motor_force,
+                "/fad/human/joint_states": scheme.theta_h}
+    for topic, values in expected.items():
+        assert bag.counts[topic] == ticks, topic
+        assert bag.stamps[topic] == [k * 1_000_000 for k in range(ticks)], topic
+        recorded = np.array(bag.values[topic])
+        recorded = recorded[:, 0] if topic == "/fad/human/joint_states" else recorded
+        assert np.array_equal(recorded, values[:ticks]), topic
     # the human's inputs really came over the link: every force sample, 1 kHz for 3 s
     assert crossed > ticks * 100, crossed
