@@ -255,6 +255,7 @@ def supervise(params, children, observer, executor, logs, memory: PeakMemory,
     exited = ""  # the role whose exit is the failure
     completed_at = None  # lockstep: when the observer had every tick
     faults: list[tuple[str, str]] = []
+
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
         health.update(health_values_in(msg))

@@ -95,13 +95,14 @@ def bench_recording(repeats: int, duration: float, realtime_seconds: float) -> d
             statistics.median(factors)
         try:
             _launch(["--mode", "realtime", "--duration", str(realtime_seconds), "--bag",
-                     f"{folder}/rt"], 60)
+                     f"{folder}/rt", "--set", "stale_timeout=0.5"], 60)
         except RuntimeError as exc:  # a safe-state trip or divergence: its bag still tells
             out["realtime run with --bag ended early"] = str(exc).strip().splitlines()[-1]
         report = analyse(f"{folder}/rt")
         for topic, count in report["topics"].items():
             if topic in report["gaps"]:
-                out[f"realtime {realtime_seconds:g} s recorded: {topic} messages "
+                out[f"realtime {realtime_seconds:g} s (stale_timeout 0.5 s) recorded: {topic} "
+                    f"messages "
                     f"(expected about {1000 * realtime_seconds:.0f}), late ticks"] = \
                     f"{count}, {report['gaps'][topic]['late_ticks']}"
     return out
@@ -120,19 +121,26 @@ def bench_reference(duration: float) -> float:
 
 
 def bench_realtime(seconds: float, extra: list[str], offset: int) -> dict:
-    """Rate, period jitter and latency of the force sensor seen by a separate process."""
+    """Rate, period jitter and latency of the force sensor seen by a separate process, and
+    how the run ended (a stale input trips the safe state and ends it early)."""
     env = _env(offset)
     runner = subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), "--mode", "realtime",
-                               "--duration", str(seconds + 6), "--no-analysis", *extra],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT,
-                              env=env)
+                               "--duration", str(seconds + 6), "--no-analysis", "--json",
+                               *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, cwd=ROOT, env=env)
     try:
         probe = subprocess.run([sys.executable, str(ROOT / "bench" / "jitter_probe.py"),
                                 str(seconds)], capture_output=True, text=True,
                                timeout=seconds + 90, cwd=ROOT, env=env)
-        return json.loads(probe.stdout.strip().splitlines()[-1])
+        result = json.loads(probe.stdout.strip().splitlines()[-1])
     finally:
-        runner.wait(timeout=seconds + 60)
+        out, _ = runner.communicate(timeout=seconds + 60)
+    summary = json.loads(out.strip().splitlines()[-1])
+    plant = summary.get("health", {}).get("fad_plant", {})
+    result["run"] = summary.get("error", "completed")
+    result["late commands, hand positions"] = \
+        f"{plant.get('late_commands')}, {plant.get('late_hand_positions')}"
+    return result
 
 
 def _start_realtime_series(seconds: float, folder: str, offset: int, host=None,
@@ -141,6 +149,7 @@ def _start_realtime_series(seconds: float, folder: str, offset: int, host=None,
     command = [sys.executable, str(ROOT / "launch_fad.py"), "--json", "--no-analysis",
                "--mode", "realtime", "--duration", str(seconds),
                "--series", f"{folder}/series.npz", "--logs", f"{folder}/logs",
+               "--set", "stale_timeout=0.5",
                *[arg for role in external for arg in ("--external", role)]]
     env = _env(offset)
     if host is not None:
@@ -245,9 +254,12 @@ def main() -> None:
     lockstep = bench_lockstep(repeats, duration)
     reference = bench_reference(duration)
     realtime_seconds = 10.0 if args.quick else 60.0
-    realtime = {"paced (default answer_wait)": bench_realtime(realtime_seconds, [], 77),
-                "unpaced (answer_wait=0)": bench_realtime(realtime_seconds,
-                                                          ["--set", "answer_wait=0"], 78)}
+    relaxed = ["--set", "stale_timeout=0.5"]  # a scheduling gap here is not a fault
+    realtime = {
+        "paced, stale_timeout 0.5 s": bench_realtime(realtime_seconds, relaxed, 77),
+        "unpaced (answer_wait=0), stale_timeout 0.5 s":
+            bench_realtime(realtime_seconds, [*relaxed, "--set", "answer_wait=0"], 78),
+        "paced, default stale_timeout 20 ms": bench_realtime(realtime_seconds, [], 79)}
     hops = bench_hops(5.0 if args.quick else 20.0)
     profile = bench_profile(3.0 if args.quick else 8.0)
     recording = bench_recording(repeats, duration, realtime_seconds)

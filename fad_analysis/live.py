@@ -20,10 +20,11 @@ BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 def background_pool() -> ProcessPoolExecutor:
     """One worker process that runs only on CPU time the graph leaves idle.
 
-    Its bursts (a live mode fit: 38 ms wall, 74 ms CPU on two BLAS threads) used to starve
-    the realtime nodes on this 2-core VM for 34-43 ms, past their 20 ms stale timeout. So
-    the worker gets one BLAS thread (read from the environment when the spawned child
-    loads numpy; the parent's BLAS is loaded already and keeps its threads) and SCHED_IDLE.
+    Its bursts (a live mode fit: 38 ms wall, 74 ms CPU on two BLAS threads) take both
+    cores of this 2-core VM, long enough to push a realtime node past its 20 ms stale
+    timeout. So the worker gets one BLAS thread (read from the environment when the spawned
+    child loads numpy; the parent's BLAS is loaded already and keeps its threads) and
+    SCHED_IDLE. (Stalls of 22-23 ms still tripped 2 of 3 realtime --bag runs after this.)
     Spawn, not fork: a forked child would inherit the DDS threads of this process.
     """
     os.environ.update({name: "1" for name in BLAS_THREADS})
