@@ -1,0 +1,72 @@
+"""The runner's end of a lockstep run: a node that will not exit (Fast DDS's teardown
+livelock ignores SIGINT and SIGTERM) is stopped once every tick is in, never waited for."""
+
+import importlib.util
+import signal
+import subprocess
+import sys
+
+from fad_msgs_py.params import defaults
+from graph_support import ROOT
+
+STUCK = ("import signal, time\n"
+         "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+         "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+         "time.sleep(600)\n")
+
+
+def load_runner():
+    spec = importlib.util.spec_from_file_location("launch_fad", ROOT / "launch_fad.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class CompleteObserver:
+    """Every tick of a 0.01 s run is in on each recorded topic."""
+
+    def __init__(self, ticks: int):
+        self.raw = {t: [b""] * ticks for t in ("/a", "/b")}
+        self.arrivals = {"/fad/plant/joint_states": [0]}
+
+    def count(self, topic):
+        return len(self.raw[topic])
+
+    def create_subscription(self, *args, **kwargs):
+        pass
+
+
+class Idle:
+    def spin_once(self, timeout_sec):
+        pass
+
+    def sample(self):
+        pass
+
+
+def test_a_node_stuck_after_the_last_tick_is_stopped_and_the_run_succeeds(monkeypatch, capsys):
+    runner = load_runner()
+    monkeypatch.setattr(runner, "EXIT_GRACE", 0.5)
+    monkeypatch.setattr(runner, "STOP_GRACE", 0.2)
+    params = {**defaults(), "duration": 0.01}
+    stuck = subprocess.Popen([sys.executable, "-c", STUCK])
+    done = subprocess.Popen([sys.executable, "-c", "pass"])
+    done.wait()
+    def waited_forever(*_):
+        raise AssertionError("the runner still waited for the stuck node after 30 s")
+
+    signal.signal(signal.SIGALRM, waited_forever)
+    signal.alarm(30)
+    try:
+        code, message, wall = runner.supervise(params, {"plant": stuck, "human": done},
+                                               CompleteObserver(10), Idle(), None, Idle(), {})
+    finally:
+        signal.alarm(0)
+        if stuck.poll() is None:
+            stuck.kill()
+        stuck.wait()
+    assert (code, message) == (0, "")
+    assert stuck.returncode == -9  # SIGINT and SIGTERM ignored: SIGKILL ended it
+    assert 0.5 <= wall < 10.0
+    warning = capsys.readouterr().err
+    assert "fad_plant did not exit within 0.5 s of the last tick" in warning
