@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import platform
+import signal
 import statistics
 import subprocess
 import sys
@@ -194,7 +195,7 @@ def bench_hops(seconds: float) -> dict:
             out["two hosts (human across a veth link)"] = _finish_realtime_series(
                 runner, folder, seconds)
         finally:
-            human.send_signal(2)
+            human.send_signal(signal.SIGINT)
             human.wait(timeout=30)
     return out
 
@@ -221,7 +222,7 @@ def bench_profile(seconds: float) -> dict:
                 time.sleep(2.0)  # past start-up
                 out[role] = top(record(pid, seconds, Path(folder) / f"{role}.raw"), 8)
     finally:
-        runner.send_signal(2)
+        runner.send_signal(signal.SIGINT)
         runner.wait(timeout=60)
     return out
 
