@@ -16,6 +16,12 @@ from fad_msgs_py.params import ParamError
 
 __all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent"]
 
+# Seconds the DDS teardown may take before the process ends itself (exit 1, every thread's
+# stack on stderr). Fast DDS 2.14.5 can livelock destroying a participant while others
+# leave (README, Faults) with the GIL held, so only faulthandler's own C thread can end it.
+# Longer than the runner's EXIT_GRACE, which stops such a node first when it runs one.
+TEARDOWN_LIMIT = 15.0
+
 
 def die_with_parent(sig: int = signal.SIGTERM) -> None:
     """In a child process: `sig` when the parent dies, even by SIGKILL (Linux prctl)."""
@@ -67,6 +73,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
+        faulthandler.dump_traceback_later(TEARDOWN_LIMIT, exit=True)
         for node in nodes:
             loop = getattr(node, "loop", None)  # realtime mode's fixed-rate thread
             if loop is not None:
@@ -76,4 +83,5 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return code

@@ -70,3 +70,31 @@ def test_a_node_stuck_after_the_last_tick_is_stopped_and_the_run_succeeds(monkey
     assert 0.5 <= wall < 10.0
     warning = capsys.readouterr().err
     assert "fad_plant did not exit within 0.5 s of the last tick" in warning
+
+
+STUCK_NODE = """
+import sys, time
+from rclpy.node import Node
+from fad_msgs_py import node_main
+
+class StuckInTeardown(Node):
+    finished = True  # its work is done at once
+
+    def __init__(self):
+        super().__init__("fad_stuck_teardown")
+
+    def destroy_node(self):
+        time.sleep(600)  # as the Fast DDS teardown livelock does
+
+node_main.TEARDOWN_LIMIT = 1.0
+sys.exit(node_main.run_nodes([StuckInTeardown], []))
+"""
+
+
+def test_a_node_stuck_in_its_own_teardown_ends_itself_with_its_stacks():
+    """Started without the runner (by hand, by another launcher), the node ends itself."""
+    from graph_support import isolated_env
+    result = subprocess.run([sys.executable, "-c", STUCK_NODE], capture_output=True,
+                            text=True, timeout=60, cwd=ROOT, env=isolated_env())
+    assert result.returncode == 1
+    assert "Timeout (0:00:01)!" in result.stderr and "destroy_node" in result.stderr
