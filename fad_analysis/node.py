@@ -98,9 +98,13 @@ class AnalysisNode(Node):
             self.recorder.close()
         self.finished = True
 
-    def destroy_node(self) -> None:
+    def close_outputs(self) -> None:
+        """SIGINT / SIGTERM / end of run: the bag is closed properly, before DDS teardown."""
         if self.recorder is not None:
-            self.recorder.close()  # SIGINT / SIGTERM / end of run: the bag is closed properly
+            self.recorder.close()
+
+    def destroy_node(self) -> None:
+        self.close_outputs()
         self.pool.shutdown(wait=False, cancel_futures=True)
         super().destroy_node()
 

@@ -73,6 +73,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
+        for node in nodes:  # files first (the recorder's bag): never cut short by the limit
+            getattr(node, "close_outputs", lambda: None)()
         faulthandler.dump_traceback_later(TEARDOWN_LIMIT, exit=True)
         for node in nodes:
             loop = getattr(node, "loop", None)  # realtime mode's fixed-rate thread
