@@ -366,7 +366,8 @@ def print_summary(doc: dict) -> None:
     if "waited_ticks" in pacing:
         print(f"realtime pacing (the plant's last report): {pacing['waited_ticks']} ticks "
               f"waited for their answers, {pacing['late_commands']} motor commands and "
-              f"{pacing['late_hand_positions']} hand positions came too late and were held")
+              f"{pacing['late_hand_positions']} hand positions came too late and were held, "
+              f"{pacing['skipped_ticks']} ticks skipped to catch up with the wall clock")
     if doc.get("peak_rss_mib"):
         print("peak memory (MiB): " + ", ".join(f"{name} {mib:g}" for name, mib
                                                 in doc["peak_rss_mib"].items()))

@@ -218,6 +218,7 @@ class PlantNode(GraphNode):
         values["end_stop_contacts"] = str(contacts)
         if not self.lockstep:
             values["waited_ticks"] = str(self.waited_ticks)
+            values["skipped_ticks"] = str(self.loop.dropped)  # more than 50 behind
             values["late_commands"] = str(self.late[MOTOR_FORCE])
             values["late_hand_positions"] = str(self.late[HUMAN_STATE])
         if contacts and level < WARN:
