@@ -45,7 +45,7 @@ STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a 
 # at the same moment: the node spins at 85 % CPU in rmw destroy_participant ->
 # DomainParticipant::set_listener while its discovery threads wait on the same mutex
 # (gdb, seen in 1 of about 200 runs here). It is stopped rather than waited for forever.
-EXIT_GRACE = 10.0
+EXIT_GRACE = 5.0  # a normal exit takes 1-2 s here
 
 
 class _Parser(argparse.ArgumentParser):

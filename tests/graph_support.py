@@ -90,6 +90,9 @@ def child_pid(runner: subprocess.Popen, module: str, limit: float = 30.0) -> int
     """The pid of the runner's child that runs `python -m module`."""
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline:
+        if runner.poll() is not None:
+            raise AssertionError(f"the runner ended (code {runner.returncode}) before "
+                                 f"{module} was found:\n{stop(runner)}")
         for pid in Path(f"/proc/{runner.pid}/task/{runner.pid}/children").read_text().split():
             try:
                 cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")

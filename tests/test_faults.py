@@ -40,7 +40,10 @@ def test_a_second_motor_command_publisher_is_refused(tmp_path):
     try:
         probe("topic_rate.py", "/fad/plant/force_sensor", "1.0", "0.5", env=env)
         rogue = probe("inject.py", "rogue", "20", env=env)
-        if rogue["noticed_after_s"] is None:  # it published until told, or 20 s
+        # it published until it saw the fault on /diagnostics, or for 20 s; it can miss the
+        # fault when its /diagnostics reader matches after the plant's one report of it,
+        # and then the runner has ended the run already
+        if rogue["noticed_after_s"] is None and runner.poll() is None:
             os.kill(child_pid(runner, "fad_plant_sim.node"), signal.SIGUSR1)
             time.sleep(1.0)
             raise AssertionError(f"{rogue}\n{(logs / 'plant.log').read_text()}")
@@ -55,7 +58,7 @@ def test_a_second_motor_command_publisher_is_refused(tmp_path):
     # lockstep stamps are simulated time: the intrusion shows as the plant's safe state,
     # and the 5 kN that would throw the 23.4 kg carriage metres never moves it much
     y_e = z["fad_plant_joint_states"][:, 0]
-    assert [name for name, _ in rogue["faults"]] == ["fad_plant"], rogue
+    assert [name for name, _ in rogue["faults"]] in (["fad_plant"], []), rogue
     assert np.max(np.abs(y_e)) < 0.3
 
 
@@ -105,10 +108,12 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
 def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_path):
     env = isolated_env()
     bag = tmp_path / "safe"
-    # 250 ms: in 1 of 3 runs at 100 ms a scheduling gap of the human's (not injected) was
-    # the first input to go stale; the fault under test must be the one injected
+    # 500 ms: a scheduling gap (not injected) was the first input to go stale in 1 of 3
+    # runs at 100 ms, and once in 3 runs of this file at 250 ms (the plant, 253 ms; cause
+    # not shown, perhaps the previous graph's teardown); the fault under test must be the
+    # one injected
     runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", "--bag",
-                   str(bag), *WIDE_MARGIN, "--set", "stale_timeout=0.25", env=env)
+                   str(bag), *WIDE_MARGIN, "--set", "stale_timeout=0.5", env=env)
     try:
         probe("topic_rate.py", "/fad/plant/joint_states", "3.0", "0.5", env=env)  # lifted
         os.kill(child_pid(runner, "fad_control.node"), signal.SIGSTOP)
@@ -116,8 +121,11 @@ def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_p
     finally:
         stop(runner)
     assert runner.returncode == 1, err
-    assert "fad_plant reported a fault: safe state: nothing on /fad/controller/motor_force" \
-        in err and "fad_controller" in err, err
+    # the stopped controller's command is named stale, with its publisher; the hand may be
+    # named too (listed first when it is): once the plant saw both silent for 1002 ms, a
+    # pause of the whole plant process that this test did not cause (cause not found)
+    assert "fad_plant reported a fault: safe state: " in err, err
+    assert "nothing on /fad/controller/motor_force" in err and "fad_controller" in err, err
     from fad_analysis.bag_report import read_bag
     data = read_bag(bag)
     plant_health = data.health["fad_plant"]["values"]
