@@ -163,6 +163,13 @@ def node_command(module: str, params_file: Path, args, use_sim_time: bool) -> li
     return command
 
 
+def loop_node_command(role: str, params: dict, params_file: Path, args) -> list[str]:
+    """How to start the human, plant or controller: in lockstep all but the plant, the
+    clock's source, follow /clock."""
+    lockstep = params["mode"] == "lockstep"
+    return node_command(NODE_MODULES[role], params_file, args, lockstep and role != "plant")
+
+
 def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, subprocess.Popen]:
     lockstep = params["mode"] == "lockstep"
     env = dict(os.environ)
@@ -175,8 +182,8 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
             for role in ("human", "controller"):
                 plan["composed"] += ["-p", f"{NODE_NAMES[role]}:use_sim_time:=true"]
     else:
-        plan = {role: node_command(module, params_file, args, lockstep and role != "plant")
-                for role, module in NODE_MODULES.items() if role not in args.external}
+        plan = {role: loop_node_command(role, params, params_file, args)
+                for role in NODE_MODULES if role not in args.external}
     if args.bag:  # the recorder always runs in a process of its own
         plan["analysis"] = node_command("fad_analysis.node", params_file, args, lockstep)
     children = {}
@@ -254,6 +261,7 @@ def supervise(params, children, observer, executor, logs, memory: PeakMemory,
     failure, failed_at = "", 0.0
     exited = ""  # the role whose exit is the failure
     completed_at = None  # lockstep: when the observer had every tick
+    ticks = tick_count(params)
     faults: list[tuple[str, str]] = []
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
@@ -289,7 +297,7 @@ def supervise(params, children, observer, executor, logs, memory: PeakMemory,
                 executor.spin_once(timeout_sec=0.01)
             return 0, "", now - start
         if lockstep and completed_at is None and all(
-                observer.count(t) >= tick_count(params) for t in observer.raw):
+                observer.count(t) >= ticks for t in observer.raw):
             completed_at = now
         if completed_at is not None and now - completed_at > EXIT_GRACE:
             stuck = [NODE_NAMES.get(r, r) for r, c in children.items() if c.poll() is None]
@@ -424,8 +432,7 @@ def main(argv=None) -> int:
         executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)
         for role in args.external:
-            command = node_command(NODE_MODULES[role], params_file, args,
-                                   params["mode"] == "lockstep" and role != "plant")
+            command = loop_node_command(role, params, params_file, args)
             say(f"waiting for {NODE_NAMES[role]}, to be started elsewhere with: "
                 f"{' '.join(command)}")
         code, message = 0, ""

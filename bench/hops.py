@@ -15,8 +15,10 @@ import numpy as np
 PERIOD_NS = 1_000_000  # 1 kHz
 
 
-def _percentiles(delays_ns) -> dict[str, float]:
+def _percentiles(delays_ns) -> dict[str, float | None]:
     us = np.asarray(delays_ns, dtype=float) * 1e-3
+    if not us.size:  # nothing answered (a run too short for a late-starting node)
+        return {"p50_us": None, "p99_us": None, "max_us": None}
     return {"p50_us": round(float(np.percentile(us, 50))),
             "p99_us": round(float(np.percentile(us, 99))), "max_us": round(float(us.max()))}
 

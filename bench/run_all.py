@@ -183,14 +183,10 @@ def bench_hops(seconds: float) -> dict:
         return out
     with tempfile.TemporaryDirectory() as folder, netns.VethPair() as link:
         runner, env = _start_realtime_series(seconds, folder, 81, link.b, ["human"])
-        params = Path(folder) / "logs" / "fad_params.yaml"
-        deadline = time.monotonic() + 60
-        while not params.exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        human = subprocess.Popen(link.a.command(sys.executable, "-m", "fad_human_model.node",
-                                                "--ros-args", "--params-file", str(params)),
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                 cwd=ROOT, env=env)
+        human = link.a.start_node("fad_human_model.node",
+                                  Path(folder) / "logs" / "fad_params.yaml",
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  cwd=ROOT, env=env)
         try:
             out["two hosts (human across a veth link)"] = _finish_realtime_series(
                 runner, folder, seconds)

@@ -9,7 +9,10 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sys
+import time
 from dataclasses import dataclass
+from pathlib import Path
 
 
 def available() -> str:
@@ -30,6 +33,19 @@ class Host:
     def command(self, *argv: str) -> list[str]:
         """`argv` run inside this host's namespace."""
         return ["ip", "netns", "exec", self.namespace, *argv]
+
+    def start_node(self, module: str, params_file: Path, *ros_args: str, timeout: float = 60.0,
+                   **popen) -> subprocess.Popen:
+        """`python -m module` here, with the parameter file a runner on the other host
+        writes (`--external`): started once the file is there."""
+        deadline = time.monotonic() + timeout
+        while not params_file.exists():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{params_file} did not appear in {timeout:g} s")
+            time.sleep(0.05)
+        return subprocess.Popen(self.command(sys.executable, "-m", module, "--ros-args",
+                                             "--params-file", str(params_file), *ros_args),
+                                **popen)
 
     def received_bytes(self) -> int:
         path = f"/sys/class/net/{self.device}/statistics/rx_bytes"

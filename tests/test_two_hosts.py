@@ -6,7 +6,6 @@ so the bag is compared with the scheme: the same check, one graph run fewer."""
 
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -23,13 +22,6 @@ pytestmark = pytest.mark.skipif(bool(netns.available()), reason=netns.available(
 DURATION = "3"
 
 
-def wait_for(path, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while not path.exists():
-        assert time.monotonic() < deadline, f"{path} did not appear in {timeout:g} s"
-        time.sleep(0.05)
-
-
 def test_human_on_another_host_gives_the_single_host_bag(tmp_path):
     env = {**isolated_env(), "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
     logs, split = tmp_path / "logs", tmp_path / "split"
@@ -42,11 +34,8 @@ def test_human_on_another_host_gives_the_single_host_bag(tmp_path):
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
         human = None
         try:
-            wait_for(logs / "fad_params.yaml", 60)
-            human = subprocess.Popen(
-                link.a.command(sys.executable, "-m", "fad_human_model.node", "--ros-args",
-                               "--params-file", str(logs / "fad_params.yaml"),
-                               "-p", "use_sim_time:=true"),
+            human = link.a.start_node(
+                "fad_human_model.node", logs / "fad_params.yaml", "-p", "use_sim_time:=true",
                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env)
             out, err = runner.communicate(timeout=120)
             human_log = human.communicate(timeout=30)[0]
