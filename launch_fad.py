@@ -320,7 +320,7 @@ def blame_stall(params, observer, children, exited: str) -> str:
                                                                MOTOR_FORCE)}
     ticks = {topic: None if stamp is None else tick_of_stamp(stamp, params["rate"])
              for topic, stamp in stamps.items()}
-    blamed = stalled_role(ticks)
+    blamed = stalled_role(ticks, params["pipeline"])
     if blamed is None or blamed[0] == exited or blamed[0] not in children \
             or children[blamed[0]].poll() is not None:
         return ""

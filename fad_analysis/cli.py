@@ -143,11 +143,13 @@ def cmd_sampled(p, args):
     d1 = p["d1"] if args.d1 is None else args.d1
     d2 = p["d2"] if args.d2 is None else args.d2
     result = sampled.sampled_stability(p, rate, d1, d2)
+    late = sampled.sampled_stability(p, rate, d1, d2, latency=p["pipeline"] + 1)
     continuous = rightmost_roots(p, d1, d2)
     doc: dict[str, Any] = {
-        "rate": rate, "d1": d1, "d2": d2, "stable": result.stable,
+        "rate": rate, "d1": d1, "d2": d2, "pipeline": p["pipeline"], "stable": result.stable,
         "spectral_radius": result.spectral_radius, "growth_rate": result.growth_rate,
         "dominant_frequency_hz": _number(result.dominant_frequency_hz),
+        "one_tick_late": {"stable": late.stable, "growth_rate": late.growth_rate},
         "min_stable_rate_hz": sampled.min_stable_rate(p, d1, d2, highest=args.max_rate),
         "continuous": {"stable": continuous.stable,
                        "spectral_abscissa": continuous.spectral_abscissa},
@@ -156,11 +158,15 @@ def cmd_sampled(p, args):
         doc["max_stable_KA"] = sampled.max_stable_gain(p, rate, d1, d2)
     if args.critical_delay:
         doc["sampled_critical_delay"] = sampled.sampled_critical_delay(p, rate)
-    lines = [f"Sampled loop at {rate:g} Hz, d1 = {d1:g} s, d2 = {d2:g} s: "
+    scheme = "pipelined" if p["pipeline"] else "same-tick"
+    lines = [f"Sampled loop ({scheme}) at {rate:g} Hz, d1 = {d1:g} s, d2 = {d2:g} s: "
              f"{'STABLE' if result.stable else 'UNSTABLE'}"]
     if result.spectral_radius is not None:
         lines.append(f"  spectral radius {result.spectral_radius:.9f}, growth "
                      f"{result.growth_rate:+.4f} 1/s at {result.dominant_frequency_hz:.3f} Hz")
+    lines.append("  with every answer a tick later, for good: "
+                 + ("STABLE" if late.stable else "UNSTABLE")
+                 + ("" if late.growth_rate is None else f" ({late.growth_rate:+.4f} 1/s)"))
     lines.append(f"  continuous loop: spectral abscissa {continuous.spectral_abscissa:+.4f} 1/s"
                  f" ({'stable' if continuous.stable else 'unstable'})")
     lowest = doc["min_stable_rate_hz"]

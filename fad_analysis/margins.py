@@ -12,7 +12,7 @@ from fad_analysis.sampled import sampled_stability
 from fad_analysis.spectrum import rightmost_roots
 from fad_control.fail_safe import hold_loop_params
 
-__all__ = ["ray_margin", "margins", "safe_hold", "verdict"]
+__all__ = ["ray_margin", "margins", "safe_hold", "one_tick_late", "verdict"]
 
 #: Below this delay margin along the current ray the verdict is WARN.
 WARN_MARGIN = 1.2
@@ -65,8 +65,17 @@ def verdict(continuous_stable: bool, sampled_stable: bool, margin: float | None)
 
 
 def safe_hold(p: Mapping[str, float]):
-    """The sampled loop the safe state's hold closes with the human (eq. 8, K_A = 1)."""
-    return sampled_stability(hold_loop_params(p), p["rate"], p["d1"], p["d2"])
+    """The sampled loop the safe state's hold closes with the human (eq. 8, K_A = 1).
+
+    The plant's drive computes the hold from its own state, so the command has no latency;
+    the hand position still reaches the plant `pipeline` ticks late."""
+    return sampled_stability(hold_loop_params(p), p["rate"], p["d1"], p["d2"], latency=0,
+                             hand_latency=p["pipeline"])
+
+
+def one_tick_late(p: Mapping[str, float]):
+    """The loop if every answer came a tick later than the scheme has it, for good."""
+    return sampled_stability(p, p["rate"], p["d1"], p["d2"], latency=p["pipeline"] + 1)
 
 
 def margins(p: Mapping[str, float]) -> dict[str, Any]:
@@ -77,6 +86,7 @@ def margins(p: Mapping[str, float]) -> dict[str, Any]:
     margin = ray_margin(p, d1, d2)
     top = continuous.roots[0]
     hold = safe_hold(p)
+    late = one_tick_late(p)
     return {
         "d1": d1, "d2": d2, "KA": p["KA"], "rate": rate,
         "d_c_equal": equal_delay(p).sweep.critical_delay,
@@ -86,6 +96,7 @@ def margins(p: Mapping[str, float]) -> dict[str, Any]:
         "sampled_spectral_radius": sampled.spectral_radius,
         "sampled_growth_rate": sampled.growth_rate,
         "sampled_frequency_hz": sampled.dominant_frequency_hz,
+        "one_tick_late_growth_rate": late.growth_rate, "one_tick_late_stable": late.stable,
         "continuous_stable": continuous.stable, "sampled_stable": sampled.stable,
         "safe_hold_growth_rate": hold.growth_rate, "safe_hold_stable": hold.stable,
         "verdict": verdict(continuous.stable, sampled.stable, margin),

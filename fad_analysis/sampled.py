@@ -6,11 +6,13 @@ The per-tick scheme (README, "Per-tick data flow"), for tick k -> k+1 with h = 1
     of the tick (linear interpolation between ticks, never newer than its newest sample),
     ramps them across the tick, integrates exactly and publishes y_h at t_{k+1};
   * the controller computes F_A_k from the t_k samples (eq. 8, optionally leading F_e by
-    `zoh_lead` ticks); the plant holds F_A_k, ramps y_h from t_k to t_{k+1}, integrates
-    exactly.
-Linear in the state z_k = [y_e, y_e', th, th', F_e_{k-1}, th_{k-1..k-L1}, th'_{k-1..k-L2}],
-so z_{k+1} = Phi z_k; inputs (W, th_vd) do not affect stability. Saturation and end-stops
-are left out (they are not linear).
+    `zoh_lead` ticks);
+  * the plant holds the motor command answering its state k - L (`pipeline` L = 0: F_A_k,
+    the same tick; 1: F_A_{k-1}), ramps y_h between the hand positions answering its
+    states k - L - 1 and k - L, and integrates exactly.
+Linear in the state z_k = [y_e, y_e', th, th', F_e_{k-1}, (F_A_{k-1}), th_{k-1..k-L1},
+th'_{k-1..k-L2}, (F_A_{k-2..k-L})], so z_{k+1} = Phi z_k; inputs (W, th_vd) do not affect
+stability. Saturation and end-stops are left out (they are not linear).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from fad_human_model.arm import arm_dynamics
-from fad_human_model.delay_queue import _WHOLE_TICK_TOLERANCE
+from fad_human_model.delay_queue import WHOLE_TICK_TOLERANCE
 from fad_plant_sim.plant import plant_dynamics
 from fad_msgs_py.tick import HoldDiscretization, period_ns
 
@@ -37,22 +39,69 @@ _EIG_VERDICT_LIMIT = 800  # states up to which a verdict uses eigenvalues
 
 @dataclass(frozen=True)
 class _Layout:
+    """Where each quantity sits in z.
+
+    The core is [y_e, y_e', th, th', F_e_{k-1}] and, with latency L >= 1, F_A_{k-1}; each
+    history chain holds one core quantity 1, 2, ... ticks back: th and th' (the reflex
+    queues, and with L >= 1 the hand position the plant still ramps from), and F_A
+    2 .. L ticks back (commands still in flight).
+    """
+
     taps1: int  # history length of th
     taps2: int  # history length of th'
+    latency: int  # ticks from a state to the plant applying the motor command answering it
+    hand_latency: int  # ... and the hand position answering it
+
+    @property
+    def core(self) -> int:
+        return 5 + (self.latency >= 1)
+
+    @property
+    def chains(self) -> tuple[tuple[int, int, int], ...]:
+        """(core column, first index, length) of each history chain."""
+        start = self.core
+        chains = []
+        for column, length in ((2, self.taps1), (3, self.taps2), (5, self.latency - 1)):
+            if length > 0:
+                chains.append((column, start, length))
+                start += length
+        return tuple(chains)
 
     @property
     def size(self) -> int:
-        return 5 + self.taps1 + self.taps2
+        return self.core + self.taps1 + self.taps2 + max(0, self.latency - 1)
+
+    def _index(self, column: int, back: int) -> int:
+        if back == 0:
+            return column
+        for chain_column, start, _ in self.chains:
+            if chain_column == column:
+                return start + back - 1
+        raise IndexError(column)
 
     def theta(self, back: int) -> int:
-        return 2 if back == 0 else 4 + back
+        return self._index(2, back)
 
     def omega(self, back: int) -> int:
-        return 3 if back == 0 else 4 + self.taps1 + back
+        return self._index(3, back)
+
+    def motor(self, back: int) -> int:
+        """F_A_{k-back}, back >= 1."""
+        return self._index(5, back - 1)
 
 
 def _taps(delay: float, h: float) -> int:
-    return int(math.ceil(delay / h - _WHOLE_TICK_TOLERANCE)) + 1
+    return int(math.ceil(delay / h - WHOLE_TICK_TOLERANCE)) + 1
+
+
+def _layout(p: Mapping[str, float], rate: float, d1: float, d2: float,
+            latency: int | None, hand_latency: int | None = None) -> _Layout:
+    h = period_ns(rate) * 1e-9
+    latency = int(p["pipeline"] if latency is None else latency)
+    hand_latency = latency if hand_latency is None else int(hand_latency)
+    if min(latency, hand_latency) < 0:
+        raise ValueError(f"latencies must be >= 0 ticks (got {latency}, {hand_latency})")
+    return _Layout(max(_taps(d1, h), hand_latency), _taps(d2, h), latency, hand_latency)
 
 
 def _delay_row(lag_ticks: float, index: Callable[[int], int], n: int) -> np.ndarray:
@@ -62,7 +111,7 @@ def _delay_row(lag_ticks: float, index: Callable[[int], int], n: int) -> np.ndar
         row[index(0)] = 1.0
         return row
     whole = round(lag_ticks)
-    if abs(lag_ticks - whole) < _WHOLE_TICK_TOLERANCE:
+    if abs(lag_ticks - whole) < WHOLE_TICK_TOLERANCE:
         row[index(whole)] = 1.0
         return row
     i = math.floor(lag_ticks)
@@ -72,15 +121,22 @@ def _delay_row(lag_ticks: float, index: Callable[[int], int], n: int) -> np.ndar
     return row
 
 
-def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float
+def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float,
+               latency: int | None = None, hand_latency: int | None = None
                ) -> tuple[np.ndarray, _Layout]:
-    """Rows of Phi for [y_e, y_e', th, th', F_e_prev]; the rest of z only shifts."""
+    """Rows of Phi for the core of z (`_Layout`); the history chains only shift.
+
+    With latency L (hand latency H) the plant, stepping from t_k to t_{k+1}, applies
+    F_A_{k-L} and ramps the hand from la th_{k-H} to la th_{k+1-H}: the answers to its
+    states k - L and k - H. Its force sensor reads F_e_k = E (la th_{k-H} - y_e_k).
+    """
     h = period_ns(rate) * 1e-9
-    layout = _Layout(_taps(d1, h), _taps(d2, h))
-    n = layout.size
-    z = np.eye(5, n)
-    y_e, v_e, theta, omega, force_prev = z
-    force = p["E"] * (p["la"] * theta - y_e)
+    layout = _layout(p, rate, d1, d2, latency, hand_latency)
+    L, H, n = layout.latency, layout.hand_latency, layout.size
+    z = np.eye(n)
+    y_e, v_e, theta, omega, force_prev = z[:5]
+    hand = p["la"] * z[layout.theta(H)]
+    force = p["E"] * (hand - y_e)
 
     arm = HoldDiscretization.of(*arm_dynamics(p), h)
     start = [_delay_row(d1 / h, layout.theta, n), _delay_row(d2 / h, layout.omega, n),
@@ -92,58 +148,71 @@ def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float
 
     predicted = force + p["zoh_lead"] * (force - force_prev)
     motor = (p["KA"] - 1.0) * predicted - p["Kd"] * v_e - p["Kp"] * y_e
+    applied = motor if L == 0 else z[layout.motor(L)]
+    hand_next = p["la"] * (arm_next[0] if H == 0 else z[layout.theta(H - 1)])
     plant = HoldDiscretization.of(*plant_dynamics(p), h)
     plant_next = plant.Ad @ np.vstack([y_e, v_e]) + \
-        plant.G0 @ np.vstack([p["la"] * theta, motor]) + \
-        plant.G1 @ np.vstack([p["la"] * arm_next[0], motor])
-    return np.vstack([plant_next, arm_next, force]), layout
+        plant.G0 @ np.vstack([hand, applied]) + plant.G1 @ np.vstack([hand_next, applied])
+    rows = [plant_next, arm_next, force[None]] + ([motor[None]] if L >= 1 else [])
+    return np.vstack(rows), layout
 
 
-def transition_matrix(p: Mapping[str, float], rate: float, d1: float, d2: float) -> np.ndarray:
-    """Phi of the graph's per-tick loop at `rate` Hz with reflex delays d1, d2 (s)."""
-    core, layout = _core_rows(p, rate, d1, d2)
-    n = layout.size
-    phi = np.zeros((n, n))
-    phi[:5] = core
-    for taps, index in ((layout.taps1, layout.theta), (layout.taps2, layout.omega)):
-        for back in range(taps, 0, -1):
-            phi[index(back), index(back - 1)] = 1.0
+def transition_matrix(p: Mapping[str, float], rate: float, d1: float, d2: float,
+                      latency: int | None = None, hand_latency: int | None = None
+                      ) -> np.ndarray:
+    """Phi of the graph's per-tick loop at `rate` Hz with reflex delays d1, d2 (s).
+
+    `latency`: ticks from a state to the plant applying the answers to it; default the
+    `pipeline` parameter (0 = same tick, 1 = pipelined); one more shows what a sustained
+    tick of lateness would do. `hand_latency`, the hand position's alone, defaults to it
+    (0 with a motor latency of 0 is the safe state's hold computed inside the plant).
+    """
+    core, layout = _core_rows(p, rate, d1, d2, latency, hand_latency)
+    phi = np.zeros((layout.size, layout.size))
+    phi[:layout.core] = core
+    for column, start, length in layout.chains:
+        previous = column
+        for j in range(length):
+            phi[start + j, previous] = 1.0
+            previous = start + j
     return phi
 
 
-def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: float) -> int:
+def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: float,
+                           latency: int | None = None, hand_latency: int | None = None
+                           ) -> int:
     """Eigenvalues of Phi outside the unit circle, by the argument principle; no eig needed.
 
-    The history entries of an eigenvector are powers of 1 / lambda times th and th', so
-    det(lambda I - Phi) = lambda^L f(lambda) with f = det(lambda I_5 - M(lambda)), M the
-    5 x 5 core with each history column folded in as lambda^-back. The number of
-    eigenvalues outside the unit circle is 5 minus the winding number of f around 0 on
+    The history entries of an eigenvector are powers of 1 / lambda times their core
+    quantity, so det(lambda I - Phi) = lambda^L f(lambda) with f = det(lambda I_c - M(lambda)),
+    M the c x c core with each history column folded in as lambda^-back. The number of
+    eigenvalues outside the unit circle is c minus the winding number of f around 0 on
     |lambda| = 1. Cost grows with the history length L, not L^3: it serves any rate.
     """
-    core, layout = _core_rows(p, rate, d1, d2)
-    history = layout.taps1 + layout.taps2
+    core, layout = _core_rows(p, rate, d1, d2, latency, hand_latency)
+    c = layout.core
+    history = layout.size - c
     samples = max(4096, 16 * history)
-    used = set(np.flatnonzero(np.any(core != 0.0, axis=0)).tolist())  # the queue taps read
-    taps = [(column, back, core[:, index(back)])
-            for taps_, index, column in ((layout.taps1, layout.theta, 2),
-                                         (layout.taps2, layout.omega, 3))
-            for back in range(1, taps_ + 1) if index(back) in used]
+    used = set(np.flatnonzero(np.any(core != 0.0, axis=0)).tolist())  # the taps read
+    taps = [(column, back, core[:, start + back - 1])
+            for column, start, length in layout.chains
+            for back in range(1, length + 1) if start + back - 1 in used]
     # lambda_k^-back = exp(-2 pi i k back / samples), looked up by the exact integer phase
-    # (k back mod samples): a complex power per sample cost 70 % of the time at 720 kHz
+    # (k back mod samples): a complex power per sample is far slower at high rates
     unit = np.exp(2j * np.pi * np.arange(samples) / samples)
     turned, previous = 0.0, None  # total change of arg f, summed increment by increment
-    for start in range(0, samples + 1, _WINDING_CHUNK):  # chunks bound the memory
-        k = np.arange(start, min(start + _WINDING_CHUNK, samples + 1))
+    for begin in range(0, samples + 1, _WINDING_CHUNK):  # chunks bound the memory
+        k = np.arange(begin, min(begin + _WINDING_CHUNK, samples + 1))
         lam = unit[k % samples]
-        folded = np.broadcast_to(core[:, :5].astype(complex), (k.size, 5, 5)).copy()
+        folded = np.broadcast_to(core[:, :c].astype(complex), (k.size, c, c)).copy()
         for column, back, weights in taps:
             folded[:, :, column] += weights[None, :] * unit[(-k * back) % samples][:, None]
-        f = np.linalg.det(lam[:, None, None] * np.eye(5)[None] - folded)
+        f = np.linalg.det(lam[:, None, None] * np.eye(c)[None] - folded)
         chain = f if previous is None else np.concatenate([[previous], f])
         turned += float(np.sum(np.angle(chain[1:] / chain[:-1])))
         previous = f[-1]
     winding = int(round(turned / (2 * np.pi)))
-    return 5 - winding
+    return c - winding
 
 
 @dataclass(frozen=True)
@@ -156,15 +225,18 @@ class SampledResult:
     states: int
 
 
-def sampled_stability(p: Mapping[str, float], rate: float, d1: float, d2: float
+def sampled_stability(p: Mapping[str, float], rate: float, d1: float, d2: float,
+                      latency: int | None = None, hand_latency: int | None = None
                       ) -> SampledResult:
-    """Verdict, spectral radius and dominant mode of the graph's loop at `rate` Hz."""
+    """Verdict, spectral radius and dominant mode of the graph's loop at `rate` Hz.
+
+    Latencies as for `transition_matrix` (default: the `pipeline` parameter)."""
     h = period_ns(rate) * 1e-9
-    n = 5 + _taps(d1, h) + _taps(d2, h)
+    n = _layout(p, rate, d1, d2, latency, hand_latency).size
     if n > _DENSE_LIMIT:
-        stable = unstable_count_winding(p, rate, d1, d2) == 0
+        stable = unstable_count_winding(p, rate, d1, d2, latency, hand_latency) == 0
         return SampledResult(rate, None, None, None, stable, n)
-    phi = transition_matrix(p, rate, d1, d2)
+    phi = transition_matrix(p, rate, d1, d2, latency, hand_latency)
     eig = np.linalg.eigvals(phi)
     top = eig[np.argmax(np.abs(eig))]
     radius = float(np.abs(top))
@@ -172,16 +244,16 @@ def sampled_stability(p: Mapping[str, float], rate: float, d1: float, d2: float
                          radius < 1.0, n)
 
 
-def growth_rate(p: Mapping[str, float], rate: float, d1: float, d2: float) -> float:
+def growth_rate(p: Mapping[str, float], rate: float, d1: float, d2: float,
+                latency: int | None = None, hand_latency: int | None = None) -> float:
     """rate * ln(spectral radius) (1/s): the sampled loop's counterpart of Re s."""
-    return sampled_stability(p, rate, d1, d2).growth_rate
+    return sampled_stability(p, rate, d1, d2, latency, hand_latency).growth_rate
 
 
 def _stable(p: Mapping[str, float], rate: float, d1: float, d2: float) -> bool:
     """The verdict alone: eigenvalues for short queues (exact even next to the unit circle),
     the winding count, far cheaper, for long ones."""
-    h = period_ns(rate) * 1e-9
-    if 5 + _taps(d1, h) + _taps(d2, h) <= _EIG_VERDICT_LIMIT:
+    if _layout(p, rate, d1, d2, None).size <= _EIG_VERDICT_LIMIT:
         return bool(np.max(np.abs(np.linalg.eigvals(transition_matrix(p, rate, d1, d2)))) < 1.0)
     return unstable_count_winding(p, rate, d1, d2) == 0
 

@@ -1,13 +1,16 @@
 """The node graph's per-tick scheme in one process: the three models, called as the nodes call them.
 
-Tick k (lockstep): the plant publishes y_e, y_e', F_e at t_k; the human steps with F_e_k and
-publishes y_h at t_{k+1}; the controller turns the t_k samples into F_A_k; the plant steps
-with F_A_k held and y_h ramping to its t_{k+1} value. This is the reference the graph must
-match bit for bit, and the oracle of the sampled-data analysis.
+Tick k: the plant publishes y_e, y_e', F_e at t_k; the human steps with F_e_k and publishes
+y_h at t_{k+1}; the controller turns the t_k samples into F_A_k. With `pipeline` L the plant
+then steps from t_k to t_{k+1} with the answers to its state k - L: F_A_{k-L} held, y_h
+ramping from the hand position answering state k-L-1 to the one answering k-L (before the
+first answers: the values at rest). This is the reference the graph must match bit for
+bit, and the oracle of the sampled-data analysis.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -41,13 +44,16 @@ class Loop:
         self.arm = ArmModel(params)
         self.plant = PlantModel(params, y_h=self.arm.state().y_h)
         self.controller = AugmentingController.from_params(params)
+        # answers in flight, oldest first: (F_A, y_h) answering states k-L .. k-1
+        self.in_flight = deque([(self.plant.applied, self.plant.y_h)] * int(params["pipeline"]))
 
     def tick(self) -> tuple[float, float]:
         """One tick; returns (F_e_k, F_A_k)."""
         sample = self.plant.state()
         arm_next = self.arm.step(sample.force_sensor)
         motor = self.controller.motor_force(sample.force_sensor, sample.y_e, sample.v_e)
-        self.plant.step(motor, arm_next.y_h)
+        self.in_flight.append((motor, arm_next.y_h))
+        self.plant.step(*self.in_flight.popleft())
         return sample.force_sensor, motor
 
 

@@ -10,7 +10,7 @@ __all__ = ["DelayQueue"]
 
 # Delays within this many ticks of a whole number are read as whole, so that a delay of
 # 0.04 s at 1 kHz is exactly 40 ticks and not 39.999999 (which would blend two samples).
-_WHOLE_TICK_TOLERANCE = 1e-9
+WHOLE_TICK_TOLERANCE = 1e-9
 
 
 class DelayQueue:
@@ -61,7 +61,7 @@ class DelayQueue:
         if lag_ticks <= 0.0:
             return self.sample(0)
         whole = round(lag_ticks)
-        if abs(lag_ticks - whole) < _WHOLE_TICK_TOLERANCE:
+        if abs(lag_ticks - whole) < WHOLE_TICK_TOLERANCE:
             return self.sample(whole)
         i = math.floor(lag_ticks)
         frac = lag_ticks - i

@@ -70,18 +70,19 @@ def finish(node: Node, publishers) -> None:
     node.finished = True
 
 
-def stalled_role(last_tick: dict[str, int | None]) -> tuple[str, str] | None:
+def stalled_role(last_tick: dict[str, int | None], latency: int) -> tuple[str, str] | None:
     """Which node holds a lockstep run up, from the last tick seen on each topic: (role,
-    what it never sent). After the plant's state for tick k, the human owes its hand
-    position for tick k + 1 and the controller its motor force for tick k; with both in,
-    the plant owes state k + 1. The nodes that wait on the stalled one time out as well,
-    so the first to report is often not the one to blame."""
+    what it never sent). After the plant's state for tick k, its next step needs the
+    answers to state k - `latency` (the `pipeline` parameter): the human's hand position
+    stamped k + 1 - latency and the controller's motor force stamped k - latency; with both
+    in, the plant owes state k + 1. The nodes that wait on the stalled one time out as
+    well, so the first to report is often not the one to blame."""
     k = last_tick.get(PLANT_STATE)
     if k is None:
         return None  # the run never started: nothing to reason from
     hand, motor = last_tick.get(HUMAN_STATE), last_tick.get(MOTOR_FORCE)
-    if hand is None or hand < k + 1:
-        return "human", f"hand position for tick {k + 1}"
-    if motor is None or motor < k:
-        return "controller", f"motor force for tick {k}"
+    if hand is None or hand < k + 1 - latency:
+        return "human", f"hand position for tick {k + 1 - latency}"
+    if motor is None or motor < k - latency:
+        return "controller", f"motor force for tick {k - latency}"
     return "plant", f"state for tick {k + 1}"

@@ -117,8 +117,12 @@ _TABLE = (
     Param("KA", 125.0, "1", "force augmenting factor of eq. 8", gt=0),
     Param("Kd", 65.0, "N s/m", "controller derivative gain", ge=0),
     Param("Kp", 45.0, "N/m", "controller proportional gain", ge=0),
-    Param("zoh_lead", 0.0, "tick", "ticks the controller extrapolates F_e by, to offset the "
-          "half-tick lag of the motor's zero-order hold; 0 = eq. 8 sampled as written",
+    Param("zoh_lead", 2.0, "tick", "ticks the controller extrapolates F_e by, to offset the "
+          "lag of the motor's zero-order hold (half a tick) and of the pipeline (a tick); "
+          "0 = eq. 8 sampled as written", ge=0, le=3),
+    Param("pipeline", 1, "tick", "ticks from a plant state to the plant applying the motor "
+          "command and hand position that answer it: 0 = the same tick (every tick a round "
+          "trip), 1 = the next (pipelined, as a digital drive; every answer has a period)",
           ge=0, le=1),
     Param("d1", 0.04, "s", "position-reflex delay", ge=0, le=5.0),
     Param("d2", 0.04, "s", "velocity-reflex delay", ge=0, le=5.0),

@@ -19,17 +19,21 @@ from sensor_msgs.msg import JointState
 
 from fad_control.fail_safe import FailSafe
 from fad_msgs_py.conversions import (FORCE_SENSOR_FRAME, clock_msg, force_msg,
-                                     plant_state_msg, stamp_after, stamp_of_tick,
-                                     tick_of_stamp)
+                                     plant_state_msg, stamp_ns, stamp_of_tick)
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.health import WARN
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.realtime import FixedRateLoop
+from fad_msgs_py.tick import period_ns
 from fad_msgs_py.topics import (CLOCK, DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE,
                                 NODE_NAMES, PLANT_STATE)
+from fad_plant_sim.answers import Answers
 from fad_plant_sim.command_source import CommandSource
 from fad_plant_sim.plant import Diverged, PlantModel
+
+# Realtime: how many of our newest states an answer may refer to (older answers are late).
+RECENT_STATES = 64
 
 
 class PlantNode(GraphNode):
@@ -44,16 +48,17 @@ class PlantNode(GraphNode):
         self.hand_subscription = self.create_subscription(JointState, HUMAN_STATE,
                                                           self.on_human, DATA_QOS)
         self.source = CommandSource(NODE_NAMES["controller"], MOTOR_FORCE)
-        self.motor: dict[int, float] = {}
-        self.hand: dict[int, float] = {}
-        # realtime: the newest inputs, the answers to our last published state, and how
-        # often a tick had to wait for them or, after `answer_wait`, went on without them
+        self.answers = Answers(self.params["pipeline"], self.plant.applied, self.plant.y_h)
+        self.period = period_ns(self.params["rate"])
+        # realtime: the newest inputs (held when an answer is late), the tick of each
+        # recent state by its wall-clock stamp, and how often a tick waited for its
+        # answers or, after `answer_wait`, went on without them
         self.latest_motor = self.plant.applied
         self.latest_hand = self.plant.y_h
-        self.command_answered = threading.Event()
-        self.hand_answered = threading.Event()
-        self.published_stamp = None
-        self.hand_stamp = None  # the stamp of the hand position that answers it
+        self.answer_arrived = threading.Condition()
+        self.recent_states: dict[int, int] = {}  # stamp (ns) -> tick
+        self.published_any = False
+        self.hand_heard = False  # lockstep: the human's first state is in
         self.waited_ticks = 0
         self.late = {MOTOR_FORCE: 0, HUMAN_STATE: 0}
         self.watch_calls = 0
@@ -77,7 +82,7 @@ class PlantNode(GraphNode):
         """Human, controller and recorders hear us, and we hear them (lockstep: the human's
         first state is in)."""
         observers = self.params["observers"]
-        heard = 0 in self.hand if self.lockstep else (
+        heard = self.hand_heard if self.lockstep else (
             self.motor_subscription.get_publisher_count() >= 1
             and self.hand_subscription.get_publisher_count() >= 1)
         return (self.force_publisher.get_subscription_count() >= 2 + observers
@@ -94,19 +99,21 @@ class PlantNode(GraphNode):
             if self.peers_ready():
                 self.watchdog.progress()
                 if self.lockstep:
-                    self.plant.y_h = self.hand.pop(0)
+                    # the human's first state, stamped 0, answers "state -1": where the hand is
+                    self.plant.y_h = self.answers.hand[-1]
                     self.publish(stamp_of_tick(0, self.params["rate"]))
+                    self.advance()
                 else:
                     self.loop.start()
             return
-        if not self.lockstep:
+        if not self.lockstep or self.finished:
             return
         k = self.plant.k
-        missing = [(name, topic) for name, topic, inbox, tick in (
-            ("motor force", MOTOR_FORCE, self.motor, k),
-            ("hand position", HUMAN_STATE, self.hand, k + 1)) if tick not in inbox]
-        self.watchdog.check(f"{' and '.join(n for n, _ in missing)} for tick {k}",
-                            tuple(t for _, t in missing))
+        missing = self.answers.missing(k)
+        topics = tuple(t for name, t in (("motor force", MOTOR_FORCE),
+                                         ("hand position", HUMAN_STATE)) if name in missing)
+        self.watchdog.check(f"{' and '.join(missing)} answering state "
+                            f"{self.answers.answered(k)}", topics)
 
     def check_command_source(self) -> None:
         """Refuse every motor command once anyone but our controller publishes them."""
@@ -121,6 +128,12 @@ class PlantNode(GraphNode):
     def position(self) -> float:
         return float(self.plant.x[0])
 
+    def state_of(self, stamp_ns_: int) -> int | None:
+        """The tick of our state stamped `stamp_ns_` (None: not one of ours, or too old)."""
+        if self.lockstep:
+            return round(stamp_ns_ / self.period)
+        return self.recent_states.get(stamp_ns_)
+
     def on_motor(self, msg: WrenchStamped) -> None:
         if self.motor_subscription.get_publisher_count() > 1:
             self.check_command_source()  # a second writer is matched: this may be its sample
@@ -130,26 +143,32 @@ class PlantNode(GraphNode):
             self.enter_safe_state(f"motor command refused: {self.inputs.last_reason}",
                                   self.plant.applied, self.now(), self.position())
             motor = self.plant.applied
-        if not self.lockstep:
-            self.latest_motor = motor
-            self.arrived(MOTOR_FORCE)
-            if msg.header.stamp == self.published_stamp:
-                self.command_answered.set()
-            return
-        self.motor[tick_of_stamp(msg.header.stamp, self.params["rate"])] = motor
-        self.advance()
+        self.answer(MOTOR_FORCE, self.answers.motor, stamp_ns(msg.header.stamp), motor)
 
     def on_human(self, msg: JointState) -> None:
         y_h = self.checked(self.inputs.hand_position(HUMAN_STATE, msg), self.plant.y_h)
-        if not self.lockstep:
-            self.latest_hand = y_h
-            self.arrived(HUMAN_STATE)
-            if msg.header.stamp == self.hand_stamp:
-                self.hand_answered.set()
+        self.hand_heard = True
+        # stamped one tick after the state it answers
+        self.answer(HUMAN_STATE, self.answers.hand, stamp_ns(msg.header.stamp) - self.period,
+                    y_h)
+
+    def answer(self, topic: str, inbox: dict[int, float], answered_ns: int, value: float
+               ) -> None:
+        k = self.state_of(answered_ns)
+        if self.lockstep:
+            inbox[k] = value
+            if self.watchdog.started:
+                self.advance()
             return
-        self.hand[tick_of_stamp(msg.header.stamp, self.params["rate"])] = y_h
-        if self.watchdog.started:
-            self.advance()
+        with self.answer_arrived:
+            if topic == MOTOR_FORCE:
+                self.latest_motor = value
+            else:
+                self.latest_hand = value
+            if k is not None:
+                inbox[k] = value
+            self.answer_arrived.notify()
+        self.arrived(topic)
 
     def on_stale(self, stale, now: float) -> None:
         self.enter_safe_state(self.stale.describe(stale), self.plant.applied, now,
@@ -161,56 +180,68 @@ class PlantNode(GraphNode):
             return self.fail_safe.command(self.now(), self.position(), float(self.plant.x[1]))
         return commanded
 
+    def step(self, held_motor: float, held_hand: float) -> None:
+        """One tick with the answers the scheme gives it (`held_*` for any not in)."""
+        motor, hand = self.answers.take(self.plant.k, held_motor, held_hand)
+        self.plant.step(self.drive(motor), hand)
+
     def advance(self) -> None:
-        """Step while the inputs of the current tick are in."""
-        while not self.finished and self.plant.k in self.motor:
+        """Lockstep: step and publish while the answers each step needs are in."""
+        while not self.finished:
             k = self.plant.k
             if k == self.ticks - 1:
-                self.motor.pop(k)
                 finish(self, [self.state_publisher, self.force_publisher, self.clock_publisher])
                 return
-            if k + 1 not in self.hand:
+            if self.answers.missing(k):
                 return
             try:
-                self.plant.step(self.drive(self.motor.pop(k)), self.hand.pop(k + 1))
+                self.step(self.plant.applied, self.plant.y_h)
             except Diverged as exc:
                 self.fail(str(exc))
             self.publish(stamp_of_tick(k + 1, self.params["rate"]))
             self.watchdog.progress()
 
     def on_realtime_tick(self) -> None:
-        """Realtime: step over the tick that ends now with the motor command and the hand
-        position that answer our last state, as in lockstep; then publish the new state.
+        """Realtime: step over the tick that ends now with the answers the scheme gives it
+        (`pipeline`), as in lockstep; then publish the new state.
 
         An answer not in yet is waited for, up to `answer_wait` past the tick: on this VM
         the scheduler, not the peer, is nearly always why it is late, and a simulated device
         must not be destabilised by its simulator's lateness (a held command adds a tick of
-        delay to the stiff K_A E loop). One later still is held and counted; an answer
-        missing for `stale_timeout` trips the safe state (on the executor thread).
+        delay to the stiff K_A E loop). One later still is replaced by the newest value
+        received, and counted; an input missing for `stale_timeout` trips the safe state
+        (on the executor thread).
         """
-        if self.published_stamp is not None:
+        if self.published_any:
             self.wait_for_answers()
-            with self.stepping:
-                self.plant.step(self.drive(self.latest_motor), self.latest_hand)
+            with self.stepping, self.answer_arrived:
+                self.step(self.latest_motor, self.latest_hand)
         stamp = self.get_clock().now().to_msg()
-        # the stamps first: an answer to the last state arriving now must not count
-        self.published_stamp, self.hand_stamp = stamp, stamp_after(stamp, self.params["rate"])
-        self.command_answered.clear()
-        self.hand_answered.clear()
+        with self.answer_arrived:  # before publishing: an answer may come back at once
+            self.recent_states[stamp_ns(stamp)] = self.plant.k
+            if len(self.recent_states) > RECENT_STATES:
+                del self.recent_states[next(iter(self.recent_states))]
+        self.published_any = True
         self.publish(stamp)
 
     def wait_for_answers(self) -> None:
-        # the fail-safe's holding force needs no command
-        needed = [(topic, answer) for topic, answer in (
-            (MOTOR_FORCE, self.command_answered), (HUMAN_STATE, self.hand_answered))
-            if not answer.is_set() and not (topic == MOTOR_FORCE and self.fail_safe.tripped)]
-        if not needed:
-            return
-        self.waited_ticks += 1
-        until = time.monotonic() + self.params["answer_wait"]
-        for topic, answer in needed:
-            if not answer.wait(max(0.0, until - time.monotonic())):
-                self.late[topic] += 1
+        deadline = None
+        with self.answer_arrived:
+            while True:
+                # the fail-safe's holding force needs no command
+                missing = [name for name in self.answers.missing(self.plant.k)
+                           if not (name == "motor force" and self.fail_safe.tripped)]
+                if not missing:
+                    return
+                now = time.monotonic()
+                if deadline is None:
+                    self.waited_ticks += 1
+                    deadline = now + self.params["answer_wait"]
+                if now >= deadline:
+                    for name in missing:
+                        self.late[MOTOR_FORCE if name == "motor force" else HUMAN_STATE] += 1
+                    return
+                self.answer_arrived.wait(deadline - now)
 
     def health_report(self):
         level, message, values = super().health_report()

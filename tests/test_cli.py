@@ -45,11 +45,17 @@ def test_roots_and_sampled():
     roots = cli_json("roots", "--d1", "0.6", "--d2", "0.15")
     assert roots["stable"] is False and roots["spectral_abscissa"] > 0
     assert {"re", "im"} <= set(roots["rightmost"][0])
-    sampled = cli_json("sampled", "--rate", "1000", "--d1", "0.04", "--d2", "0.04")
+    same_tick = ("--set", "pipeline=0")
+    sampled = cli_json("sampled", *same_tick, "--set", "zoh_lead=0", "--rate", "1000",
+                       "--d1", "0.04", "--d2", "0.04")
     assert sampled["stable"] is False and sampled["spectral_radius"] > 1
     assert 1500 < sampled["min_stable_rate_hz"] < 2200
-    lead = cli_json("sampled", "--set", "zoh_lead=0.5", "--d1", "0.04", "--d2", "0.04")
-    assert lead["stable"] is True
+    lead = cli_json("sampled", *same_tick, "--set", "zoh_lead=0.5", "--d1", "0.04",
+                    "--d2", "0.04")
+    assert lead["stable"] is True and lead["one_tick_late"]["stable"] is False
+    pipelined = cli_json("sampled", "--d1", "0.04", "--d2", "0.04")  # the defaults
+    assert pipelined["pipeline"] == 1 and pipelined["stable"] is True
+    assert pipelined["growth_rate"] <= lead["growth_rate"]
 
 
 def test_sweep_and_chart_with_plots(tmp_path):

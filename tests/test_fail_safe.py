@@ -2,6 +2,7 @@
 source, the divergence guard, and the message builders that refuse NaN."""
 
 import math
+from collections import deque
 
 import numpy as np
 import pytest
@@ -63,9 +64,10 @@ def held_run(params, start_position=0.1, start_speed=0.3, seconds=10.0):
     safe = FailSafe(params)
     safe.trip("test", last_command=plant.applied, now=0.0, position=start_position)
     series = []
+    hands = deque([plant.y_h] * params["pipeline"])  # the pipeline's hand positions in flight
     for k in range(int(seconds / plant.h)):
-        hand = arm.step(plant.force_sensor())
-        state = plant.step(safe.command(k * plant.h, *plant.x), hand.y_h)
+        hands.append(arm.step(plant.force_sensor()).y_h)
+        state = plant.step(safe.command(k * plant.h, *plant.x), hands.popleft())
         series.append((state.y_e, state.v_e, state.force_sensor))
     return plant, np.array(series)
 

@@ -4,3 +4,5 @@ Gv: 1.11
 d1: 0.04
 d2: 0.04
 end_stops: true
+zoh_lead: 0.0
+pipeline: 0

@@ -3,3 +3,4 @@ KA: 125.0
 d1: 0.04
 d2: 0.04
 zoh_lead: 0.0
+pipeline: 0
