@@ -164,10 +164,9 @@ def node_command(module: str, params_file: Path, args, use_sim_time: bool) -> li
 
 
 def loop_node_command(role: str, params: dict, params_file: Path, args) -> list[str]:
-    """How to start the human, plant or controller: in lockstep all but the plant, the
-    clock's source, follow /clock."""
-    lockstep = params["mode"] == "lockstep"
-    return node_command(NODE_MODULES[role], params_file, args, lockstep and role != "plant")
+    """How to start the human, plant or controller. None follows /clock: each counts the
+    plant's ticks by stamp, and a /clock subscription would cost each a message a tick."""
+    return node_command(NODE_MODULES[role], params_file, args, False)
 
 
 def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, subprocess.Popen]:
@@ -178,9 +177,6 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
         plan = {"composed": [sys.executable, str(Path(__file__).resolve()), "--composed-child",
                              *(["--single-threaded-executor"] if args.single_threaded_executor else []),
                              "--ros-args", "--params-file", str(params_file)]}
-        if lockstep:
-            for role in ("human", "controller"):
-                plan["composed"] += ["-p", f"{NODE_NAMES[role]}:use_sim_time:=true"]
     else:
         plan = {role: loop_node_command(role, params, params_file, args)
                 for role in NODE_MODULES if role not in args.external}
@@ -292,9 +288,7 @@ def supervise(params, children, observer, executor, logs, memory: PeakMemory,
             failed_at = now
             continue
         if lockstep and all(c.poll() == 0 for c in children.values()):
-            # drain what is still in flight to the observer
-            for _ in range(40):
-                executor.spin_once(timeout_sec=0.01)
+            drain(observer, executor, ticks)
             return 0, "", now - start
         if lockstep and completed_at is None and all(
                 observer.count(t) >= ticks for t in observer.raw):
@@ -311,6 +305,20 @@ def supervise(params, children, observer, executor, logs, memory: PeakMemory,
             return 0, "", now - start
         if not lockstep and not first and now - start > STARTUP_LIMIT:
             return 1, "no plant sample arrived: the graph did not start", now - start
+
+
+def drain(observer, executor, ticks: int, quiet: float = 2.0) -> None:
+    """Take what the observer's readers still hold: until each topic has its `ticks`
+    samples, or nothing came for `quiet` seconds. The nodes have gone once every reader
+    acknowledged their samples, but the observer may lag thousands of samples behind."""
+    last, seen = time.monotonic(), -1
+    while any(observer.count(t) < ticks for t in observer.raw):
+        executor.spin_once(timeout_sec=0.05)
+        total = sum(observer.count(t) for t in observer.raw)
+        if total != seen:
+            last, seen = time.monotonic(), total
+        elif time.monotonic() - last > quiet:
+            return
 
 
 def blame_stall(params, observer, children, exited: str) -> str:
@@ -340,6 +348,11 @@ def summarise(params, series, wall: float, active: float) -> dict:
     counts = series.counts()
     doc = {"scenario_params": {k: params[k] for k in ("KA", "d1", "d2", "rate", "mode")},
            "messages": counts, "wall_seconds": round(wall, 3)}
+    if params["mode"] == "lockstep":
+        ticks = tick_count(params)
+        short = {topic: ticks - n for topic, n in counts.items() if n < ticks}
+        if short:
+            doc["observer_missed"] = short  # of a run that ended early, or samples lost
     y = series.values[PLANT_STATE][:, 0] if counts[PLANT_STATE] else np.array([])
     force = series.values[FORCE_SENSOR]
     if y.size:
@@ -361,6 +374,10 @@ def summarise(params, series, wall: float, active: float) -> dict:
 def print_summary(doc: dict) -> None:
     counts = ", ".join(f"{t}: {n}" for t, n in doc["messages"].items())
     print(f"messages: {counts}")
+    if doc.get("observer_missed") and "error" not in doc:
+        missed = ", ".join(f"{t}: {n}" for t, n in doc["observer_missed"].items())
+        print(f"warning: the runner's observer missed samples of a complete run ({missed})",
+              file=sys.stderr)
     if "final_y_e" in doc:
         print(f"carriage: final y_e = {doc['final_y_e']:.4f} m (target {doc['target_y_e']} m), "
               f"max |y_e| = {doc['max_abs_y_e']:.4f} m")

@@ -133,9 +133,14 @@ def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float,
     h = period_ns(rate) * 1e-9
     layout = _layout(p, rate, d1, d2, latency, hand_latency)
     L, H, n = layout.latency, layout.hand_latency, layout.size
-    z = np.eye(n)
-    y_e, v_e, theta, omega, force_prev = z[:5]
-    hand = p["la"] * z[layout.theta(H)]
+
+    def unit(index: int) -> np.ndarray:  # the row reading z[index]; never all of eye(n)
+        row = np.zeros(n)
+        row[index] = 1.0
+        return row
+
+    y_e, v_e, theta, omega, force_prev = np.eye(5, n)
+    hand = p["la"] * unit(layout.theta(H))
     force = p["E"] * (hand - y_e)
 
     arm = HoldDiscretization.of(*arm_dynamics(p), h)
@@ -148,8 +153,8 @@ def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float,
 
     predicted = force + p["zoh_lead"] * (force - force_prev)
     motor = (p["KA"] - 1.0) * predicted - p["Kd"] * v_e - p["Kp"] * y_e
-    applied = motor if L == 0 else z[layout.motor(L)]
-    hand_next = p["la"] * (arm_next[0] if H == 0 else z[layout.theta(H - 1)])
+    applied = motor if L == 0 else unit(layout.motor(L))
+    hand_next = p["la"] * (arm_next[0] if H == 0 else unit(layout.theta(H - 1)))
     plant = HoldDiscretization.of(*plant_dynamics(p), h)
     plant_next = plant.Ad @ np.vstack([y_e, v_e]) + \
         plant.G0 @ np.vstack([hand, applied]) + plant.G1 @ np.vstack([hand_next, applied])

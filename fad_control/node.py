@@ -10,17 +10,16 @@ from __future__ import annotations
 import sys
 import time
 
-from geometry_msgs.msg import WrenchStamped
-from sensor_msgs.msg import JointState
 
 from fad_control.controller import AugmentingController
 from fad_control.fail_safe import FailSafe
-from fad_msgs_py.conversions import (MOTOR_FRAME, force_msg, stamp_ns, stamp_of_ns,
-                                     stamp_of_tick, tick_of_stamp)
+from fad_msgs_py.codec import encode_force
+from fad_msgs_py.conversions import MOTOR_FRAME
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
-from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE
+from fad_msgs_py.tick import period_ns
+from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE, TOPICS
 
 
 class ControllerNode(GraphNode):
@@ -28,9 +27,11 @@ class ControllerNode(GraphNode):
         super().__init__("controller")
         self.controller = AugmentingController.from_params(self.params)
         self.fail_safe = FailSafe(self.params)
-        self.publisher = self.create_publisher(WrenchStamped, MOTOR_FORCE, DATA_QOS)
-        self.create_subscription(WrenchStamped, FORCE_SENSOR, self.on_force, DATA_QOS)
-        self.create_subscription(JointState, PLANT_STATE, self.on_state, DATA_QOS)
+        self.publisher = self.create_publisher(TOPICS[MOTOR_FORCE], MOTOR_FORCE, DATA_QOS)
+        self.create_subscription(TOPICS[FORCE_SENSOR], FORCE_SENSOR, self.on_force, DATA_QOS,
+                                 raw=True)
+        self.create_subscription(TOPICS[PLANT_STATE], PLANT_STATE, self.on_state, DATA_QOS, raw=True)
+        self.period = period_ns(self.params["rate"])
         self.next_tick = 0
         self.forces: dict[int, float] = {}
         self.states: dict[int, tuple[float, float]] = {}
@@ -48,26 +49,31 @@ class ControllerNode(GraphNode):
             self.watchdog.check(f"force sensor and carriage state for tick {self.next_tick}",
                                 (FORCE_SENSOR, PLANT_STATE))
 
-    def on_force(self, msg: WrenchStamped) -> None:
-        force = self.checked(self.inputs.force(FORCE_SENSOR, msg), self.latest_force)
+    def on_force(self, blob: bytes) -> None:
+        stamp, force = self.inputs.force(FORCE_SENSOR, blob)
+        force = self.checked(force, self.latest_force)
+        if stamp is None:
+            return  # not a force sample at all
         self.latest_force = force
         if not self.lockstep:
             self.arrived(FORCE_SENSOR)
-        self.forces[self.key(msg.header.stamp)] = force
+        self.forces[self.key(stamp)] = force
         self.advance()
 
-    def on_state(self, msg: JointState) -> None:
-        state = self.checked(self.inputs.plant_state(PLANT_STATE, msg),
-                             self.latest_state or (0.0, 0.0))
+    def on_state(self, blob: bytes) -> None:
+        stamp, state = self.inputs.plant_state(PLANT_STATE, blob)
+        state = self.checked(state, self.latest_state or (0.0, 0.0))
+        if stamp is None:
+            return  # not a carriage state at all
         self.latest_state = state
         if not self.lockstep:
             self.arrived(PLANT_STATE)
-        self.states[self.key(msg.header.stamp)] = state
+        self.states[self.key(stamp)] = state
         self.advance()
 
-    def key(self, stamp) -> int:
-        """Samples pair by stamp: the tick in lockstep, the wall-clock ns in realtime."""
-        return tick_of_stamp(stamp, self.params["rate"]) if self.lockstep else stamp_ns(stamp)
+    def key(self, stamp: int) -> int:
+        """Samples pair by stamp (ns): by tick in lockstep, as stamped in realtime."""
+        return round(stamp / self.period) if self.lockstep else stamp
 
     def advance(self) -> None:
         if not self.lockstep:
@@ -81,8 +87,7 @@ class ControllerNode(GraphNode):
             k = self.next_tick
             y_e, v_e = self.states.pop(k)
             motor = self.controller.motor_force(self.forces.pop(k), y_e, v_e)
-            self.publisher.publish(force_msg(stamp_of_tick(k, self.params["rate"]), motor,
-                                             MOTOR_FRAME))
+            self.publisher.publish(encode_force(k * self.period, motor, MOTOR_FRAME))
             self.watchdog.progress()
             self.next_tick += 1
             if self.next_tick == self.ticks:
@@ -104,11 +109,10 @@ class ControllerNode(GraphNode):
         for inbox in (self.forces, self.states):
             for old in [k for k in inbox if k <= key]:
                 del inbox[old]
-        stamp = stamp_of_ns(key)
         if self.fail_safe.tripped:
-            self.publish_safe(stamp)
+            self.publish_safe(key)
             return
-        self.publish_command(stamp, self.controller.motor_force(force, y_e, v_e))
+        self.publish_command(key, self.controller.motor_force(force, y_e, v_e))
 
     def on_stale(self, stale, now: float) -> None:
         """Stale inputs trip the safe state; while they stay stale, keep holding."""
@@ -119,14 +123,14 @@ class ControllerNode(GraphNode):
         if now - self.last_publish >= 1.0 / self.params["rate"]:
             # a stale carriage state gives nothing to hold or damp: gravity compensation alone
             fresh = PLANT_STATE not in dict(stale)
-            self.publish_safe(self.get_clock().now().to_msg(), fresh)
+            self.publish_safe(self.get_clock().now().nanoseconds, fresh)
 
-    def publish_safe(self, stamp, fresh: bool = True) -> None:
+    def publish_safe(self, stamp: int, fresh: bool = True) -> None:
         y_e, v_e = self.latest_state if fresh else (self.fail_safe.held_position, 0.0)
         self.publish_command(stamp, self.fail_safe.command(time.monotonic(), y_e, v_e))
 
-    def publish_command(self, stamp, motor: float) -> None:
-        self.publisher.publish(force_msg(stamp, motor, MOTOR_FRAME))
+    def publish_command(self, stamp: int, motor: float) -> None:
+        self.publisher.publish(encode_force(stamp, motor, MOTOR_FRAME))
         self.last_command = motor
         self.last_publish = time.monotonic()
 

@@ -10,23 +10,24 @@ from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import WrenchStamped
-from sensor_msgs.msg import JointState
 
 from fad_human_model.arm import ArmModel, ArmState
-from fad_msgs_py.conversions import human_state_msg, stamp_after, stamp_of_tick, tick_of_stamp
+from fad_msgs_py.codec import encode_human_state
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
-from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE
+from fad_msgs_py.tick import period_ns
+from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE, TOPICS
 
 
 class HumanNode(GraphNode):
     def __init__(self):
         super().__init__("human")
         self.arm = ArmModel(self.params)
-        self.publisher = self.create_publisher(JointState, HUMAN_STATE, DATA_QOS)
-        self.create_subscription(WrenchStamped, FORCE_SENSOR, self.on_force, DATA_QOS)
+        self.period = period_ns(self.params["rate"])
+        self.publisher = self.create_publisher(TOPICS[HUMAN_STATE], HUMAN_STATE, DATA_QOS)
+        self.create_subscription(TOPICS[FORCE_SENSOR], FORCE_SENSOR, self.on_force, DATA_QOS,
+                                 raw=True)
         self.forces: dict[int, float] = {}
         self.latest_force = self.arm.force
         self.announced = not self.lockstep  # lockstep: our first state is out
@@ -34,8 +35,8 @@ class HumanNode(GraphNode):
     def retune(self, params) -> None:
         self.arm.retune(params)
 
-    def publish(self, state: ArmState, stamp) -> None:
-        self.publisher.publish(human_state_msg(
+    def publish(self, state: ArmState, stamp: int) -> None:
+        self.publisher.publish(encode_human_state(
             stamp, state.theta, state.omega, state.torque, state.y_h, self.params["la"],
             self.arm.force))
 
@@ -43,27 +44,30 @@ class HumanNode(GraphNode):
         if not self.announced:
             if self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
                 self.announced = True  # the plant needs y_h at tick 0 before its first tick
-                self.publish(self.arm.state(), stamp_of_tick(0, self.params["rate"]))
+                self.publish(self.arm.state(), 0)
             return
         if self.lockstep:
             self.watchdog.check(f"force sensor sample for tick {self.arm.k}", (FORCE_SENSOR,))
 
-    def on_force(self, msg: WrenchStamped) -> None:
-        force = self.checked(self.inputs.force(FORCE_SENSOR, msg), self.latest_force)
+    def on_force(self, blob: bytes) -> None:
+        stamp, force = self.inputs.force(FORCE_SENSOR, blob)
+        force = self.checked(force, self.latest_force)
+        if stamp is None:
+            return  # not a force sample at all: nothing to answer
         self.latest_force = force
         if not self.lockstep:
             with self.stepping:
                 state = self.arm.step(force)
-            self.publish(state, stamp_after(msg.header.stamp, self.params["rate"]))
+            self.publish(state, stamp + self.period)
             return
-        self.forces[tick_of_stamp(msg.header.stamp, self.params["rate"])] = force
+        self.forces[round(stamp / self.period)] = force
         while self.arm.k in self.forces and not self.finished:
             force = self.forces.pop(self.arm.k)
             if self.arm.k == self.ticks - 1:
                 finish(self, [self.publisher])
                 return
             state = self.arm.step(force)
-            self.publish(state, stamp_of_tick(state.k, self.params["rate"]))
+            self.publish(state, state.k * self.period)
             self.watchdog.progress()
 
 

@@ -4,7 +4,7 @@ A NaN force, an absurd position or a malformed message (a JointState without the
 should carry) is never integrated or passed on: `InputCheck` returns None for it, counts it
 per topic and keeps the reason, and the node keeps its last good value (or goes to the safe
 state). In realtime mode `StaleInputs` says which inputs stopped arriving.
-Pure Python on the message objects: no rclpy, testable without a graph.
+No node and no graph: testable on bytes alone.
 """
 
 from __future__ import annotations
@@ -13,12 +13,18 @@ import math
 from collections import Counter
 from typing import Any, Mapping
 
-from fad_msgs_py.conversions import force_of, human_state_of, plant_state_of
+from fad_msgs_py.codec import Malformed, decode_force, decode_hand, decode_plant_state
 
 __all__ = ["InputCheck", "StaleInputs"]
 
 
 class InputCheck:
+    """Reads the loop's raw CDR samples (`codec`) and checks their values.
+
+    Each reader returns (stamp in ns, value): the stamp is None only when the blob is not
+    the topic's message at all; the value is None when it is refused.
+    """
+
     def __init__(self, params: Mapping[str, Any]):
         self.limits: dict[str, float] = {}
         self.rejected: Counter[str] = Counter()
@@ -29,30 +35,31 @@ class InputCheck:
         self.limits = {"position": params["max_position"], "velocity": params["max_velocity"],
                        "force": params["max_force"]}
 
-    def force(self, topic: str, msg) -> float | None:
-        """F (N) of a WrenchStamped, or None."""
-        return self._checked(topic, msg, lambda m: (force_of(m),), ("force",))
+    def force(self, topic: str, blob: bytes) -> tuple[int | None, float | None]:
+        """F (N) of a WrenchStamped."""
+        return self._checked(topic, blob, decode_force, ("force",))
 
-    def plant_state(self, topic: str, msg) -> tuple[float, float] | None:
-        """(y_e, y_e') of the carriage's JointState, or None."""
-        return self._checked(topic, msg, plant_state_of, ("position", "velocity"))
+    def plant_state(self, topic: str, blob: bytes
+                    ) -> tuple[int | None, tuple[float, float] | None]:
+        """(y_e, y_e') of the carriage's JointState."""
+        return self._checked(topic, blob, decode_plant_state, ("position", "velocity"))
 
-    def hand_position(self, topic: str, msg) -> float | None:
-        """y_h (m) of the arm's JointState, or None."""
-        return self._checked(topic, msg, lambda m: (human_state_of(m),), ("position",))
+    def hand_position(self, topic: str, blob: bytes) -> tuple[int | None, float | None]:
+        """y_h (m) of the arm's JointState."""
+        return self._checked(topic, blob, decode_hand, ("position",))
 
-    def _checked(self, topic, msg, decode, kinds):
+    def _checked(self, topic, blob, decode, kinds):
         try:
-            values = tuple(float(v) for v in decode(msg))
-        except (IndexError, TypeError, ValueError, AttributeError):
-            return self._reject(topic, "a malformed message")
+            stamp, *values = decode(blob)
+        except Malformed as exc:
+            return exc.stamp, self._reject(topic, str(exc))
         for value, kind in zip(values, kinds):
             if not math.isfinite(value):
-                return self._reject(topic, f"a non-finite {kind} ({value})")
+                return stamp, self._reject(topic, f"a non-finite {kind} ({value})")
             if abs(value) > self.limits[kind]:
-                return self._reject(topic, f"an out-of-range {kind} ({value:.6g}, limit "
-                                           f"{self.limits[kind]:g})")
-        return values if len(values) > 1 else values[0]
+                return stamp, self._reject(topic, f"an out-of-range {kind} ({value:.6g}, "
+                                                  f"limit {self.limits[kind]:g})")
+        return stamp, (tuple(values) if len(values) > 1 else values[0])
 
     def _reject(self, topic: str, what: str) -> None:
         self.rejected[topic] += 1

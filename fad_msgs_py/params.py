@@ -148,12 +148,16 @@ _TABLE = (
           "its position at the trip, against the human's push", ge=0, le=1e6),
     Param("safe_ramp", 0.2, "s", "safe state: time the motor force ramps from its last "
           "command to the holding force", gt=0, le=10),
-    Param("max_position", 1e4, "m", "largest |position| a node accepts from a topic; the "
-          "plant ends a run that goes beyond it (divergence guard)", gt=0, le=1e6),
-    Param("max_velocity", 1e5, "m/s", "largest |velocity| accepted; divergence guard as "
-          "for max_position", gt=0, le=1e7),
-    Param("max_force", 1e9, "N", "largest |force| accepted from a topic; divergence guard "
-          "as for max_position", gt=0, le=1e12),
+    # The device's limits, from a ball-screw drive of this size: under 1 m of stroke,
+    # 0.35-1.5 m/s (Matara UK, "Specifying a linear actuator", 2021) and a drive force of
+    # about 9 times the load's weight.
+    Param("max_position", 1.0, "m", "largest |position| a node accepts from a topic; the "
+          "plant puts its drive in the safe state when the carriage goes beyond it (and ends "
+          "the run, diverged, 1000 times beyond)", gt=0, le=1e6),
+    Param("max_velocity", 1.5, "m/s", "largest |velocity| accepted; the plant's device "
+          "limit as for max_position", gt=0, le=1e7),
+    Param("max_force", 2000.0, "N", "largest |force| accepted from a topic; the plant's "
+          "device limit as for max_position (sensor force and total force)", gt=0, le=1e12),
     # The analysis node.
     Param("bag_path", "", "", "folder the analysis node records the run to; empty: none"),
     Param("identify_window", 4.0, "s", "seconds of force-sensor data the live mode estimate "

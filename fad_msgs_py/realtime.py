@@ -21,7 +21,10 @@ MAX_BEHIND = 50
 
 
 class FixedRateLoop:
-    def __init__(self, rate: float, tick: Callable[[], None]):
+    """Calls `tick(index)` at t0 + index * period: index counts periods since the start,
+    skipped ones included, so that a tick's nominal time is known exactly."""
+
+    def __init__(self, rate: float, tick: Callable[[int], None]):
         self.period = period_ns(rate)
         self.tick = tick
         self.ticks = 0
@@ -44,7 +47,7 @@ class FixedRateLoop:
             if wait > 0:
                 time.sleep(wait * 1e-9)
             try:
-                self.tick()
+                self.tick(self.ticks + self.dropped)
             except Exception as exc:  # noqa: BLE001 - handed to the node, never lost
                 self.failure = exc
                 return

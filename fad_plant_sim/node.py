@@ -13,13 +13,12 @@ import sys
 import threading
 import time
 
-from geometry_msgs.msg import WrenchStamped
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+import numpy as np
+
 
 from fad_control.fail_safe import FailSafe
-from fad_msgs_py.conversions import (FORCE_SENSOR_FRAME, clock_msg, force_msg,
-                                     plant_state_msg, stamp_ns, stamp_of_tick)
+from fad_msgs_py.codec import encode_clock, encode_force, encode_plant_state
+from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.health import WARN
 from fad_msgs_py.lockstep import finish
@@ -27,7 +26,7 @@ from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.realtime import FixedRateLoop
 from fad_msgs_py.tick import period_ns
 from fad_msgs_py.topics import (CLOCK, DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE,
-                                NODE_NAMES, PLANT_STATE)
+                                NODE_NAMES, PLANT_STATE, TOPICS)
 from fad_plant_sim.answers import Answers
 from fad_plant_sim.command_source import CommandSource
 from fad_plant_sim.plant import Diverged, PlantModel
@@ -41,12 +40,12 @@ class PlantNode(GraphNode):
         super().__init__("plant")
         self.plant = PlantModel(self.params)
         self.fail_safe = FailSafe(self.params)
-        self.state_publisher = self.create_publisher(JointState, PLANT_STATE, DATA_QOS)
-        self.force_publisher = self.create_publisher(WrenchStamped, FORCE_SENSOR, DATA_QOS)
-        self.motor_subscription = self.create_subscription(WrenchStamped, MOTOR_FORCE,
-                                                           self.on_motor, DATA_QOS)
-        self.hand_subscription = self.create_subscription(JointState, HUMAN_STATE,
-                                                          self.on_human, DATA_QOS)
+        self.state_publisher = self.create_publisher(TOPICS[PLANT_STATE], PLANT_STATE, DATA_QOS)
+        self.force_publisher = self.create_publisher(TOPICS[FORCE_SENSOR], FORCE_SENSOR, DATA_QOS)
+        self.motor_subscription = self.create_subscription(TOPICS[MOTOR_FORCE], MOTOR_FORCE,
+                                                           self.on_motor, DATA_QOS, raw=True)
+        self.hand_subscription = self.create_subscription(TOPICS[HUMAN_STATE], HUMAN_STATE,
+                                                          self.on_human, DATA_QOS, raw=True)
         self.source = CommandSource(NODE_NAMES["controller"], MOTOR_FORCE)
         self.answers = Answers(self.params["pipeline"], self.plant.applied, self.plant.y_h)
         self.period = period_ns(self.params["rate"])
@@ -58,11 +57,12 @@ class PlantNode(GraphNode):
         self.answer_arrived = threading.Condition()
         self.recent_states: dict[int, int] = {}  # stamp (ns) -> tick
         self.published_any = False
+        self.start_ns = None  # realtime: wall-clock time of the first tick (ns)
         self.hand_heard = False  # lockstep: the human's first state is in
         self.waited_ticks = 0
         self.late = {MOTOR_FORCE: 0, HUMAN_STATE: 0}
         self.watch_calls = 0
-        self.clock_publisher = self.create_publisher(Clock, CLOCK, DATA_QOS) \
+        self.clock_publisher = self.create_publisher(TOPICS[CLOCK], CLOCK, DATA_QOS) \
             if self.lockstep else None
         self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
                                                               self.on_realtime_tick)
@@ -70,13 +70,14 @@ class PlantNode(GraphNode):
     def retune(self, params) -> None:
         self.plant.retune(params)
 
-    def publish(self, stamp) -> None:
+    def publish(self, stamp: int) -> None:
         state = self.plant.state()
         if self.lockstep:
-            self.clock_publisher.publish(clock_msg(stamp))
-        self.state_publisher.publish(plant_state_msg(stamp, state.y_e, state.v_e,
-                                                     state.total_force))
-        self.force_publisher.publish(force_msg(stamp, state.force_sensor, FORCE_SENSOR_FRAME))
+            self.clock_publisher.publish(encode_clock(stamp))
+        self.state_publisher.publish(encode_plant_state(stamp, state.y_e, state.v_e,
+                                                        state.total_force))
+        self.force_publisher.publish(encode_force(stamp, state.force_sensor,
+                                                  FORCE_SENSOR_FRAME))
 
     def peers_ready(self) -> bool:
         """Human, controller and recorders hear us, and we hear them (lockstep: the human's
@@ -101,7 +102,7 @@ class PlantNode(GraphNode):
                 if self.lockstep:
                     # the human's first state, stamped 0, answers "state -1": where the hand is
                     self.plant.y_h = self.answers.hand[-1]
-                    self.publish(stamp_of_tick(0, self.params["rate"]))
+                    self.publish(0)
                     self.advance()
                 else:
                     self.loop.start()
@@ -128,29 +129,32 @@ class PlantNode(GraphNode):
     def position(self) -> float:
         return float(self.plant.x[0])
 
-    def state_of(self, stamp_ns_: int) -> int | None:
-        """The tick of our state stamped `stamp_ns_` (None: not one of ours, or too old)."""
+    def state_of(self, stamp: int) -> int | None:
+        """The tick of our state stamped `stamp` (ns; None: not one of ours, or too old)."""
         if self.lockstep:
-            return round(stamp_ns_ / self.period)
-        return self.recent_states.get(stamp_ns_)
+            return round(stamp / self.period)
+        return self.recent_states.get(stamp)
 
-    def on_motor(self, msg: WrenchStamped) -> None:
+    def on_motor(self, blob: bytes) -> None:
         if self.motor_subscription.get_publisher_count() > 1:
             self.check_command_source()  # a second writer is matched: this may be its sample
-        motor = self.inputs.force(MOTOR_FORCE, msg)
+        stamp, motor = self.inputs.force(MOTOR_FORCE, blob)
         if motor is None:
             self.rejected()
             self.enter_safe_state(f"motor command refused: {self.inputs.last_reason}",
                                   self.plant.applied, self.now(), self.position())
             motor = self.plant.applied
-        self.answer(MOTOR_FORCE, self.answers.motor, stamp_ns(msg.header.stamp), motor)
+        if stamp is not None:
+            self.answer(MOTOR_FORCE, self.answers.motor, stamp, motor)
 
-    def on_human(self, msg: JointState) -> None:
-        y_h = self.checked(self.inputs.hand_position(HUMAN_STATE, msg), self.plant.y_h)
+    def on_human(self, blob: bytes) -> None:
+        stamp, y_h = self.inputs.hand_position(HUMAN_STATE, blob)
+        y_h = self.checked(y_h, self.plant.y_h)
+        if stamp is None:
+            return  # not a hand position at all
         self.hand_heard = True
         # stamped one tick after the state it answers
-        self.answer(HUMAN_STATE, self.answers.hand, stamp_ns(msg.header.stamp) - self.period,
-                    y_h)
+        self.answer(HUMAN_STATE, self.answers.hand, stamp - self.period, y_h)
 
     def answer(self, topic: str, inbox: dict[int, float], answered_ns: int, value: float
                ) -> None:
@@ -184,6 +188,17 @@ class PlantNode(GraphNode):
         """One tick with the answers the scheme gives it (`held_*` for any not in)."""
         motor, hand = self.answers.take(self.plant.k, held_motor, held_hand)
         self.plant.step(self.drive(motor), hand)
+        if self.plant.past_limits and not self.fail_safe.tripped:
+            when = self.plant.k * self.plant.h
+            self.enter_safe_state(f"device limit passed at t = {when:.3f} s: "
+                                  f"{self.plant.past_limits}", self.plant.applied,
+                                  self.now(), self.held_position())
+
+    def held_position(self) -> float:
+        """Where the safe state holds the carriage: here, or at the position limit when
+        it is beyond it."""
+        p = self.params
+        return float(np.clip(self.position(), -p["max_position"], p["max_position"]))
 
     def advance(self) -> None:
         """Lockstep: step and publish while the answers each step needs are in."""
@@ -198,10 +213,10 @@ class PlantNode(GraphNode):
                 self.step(self.plant.applied, self.plant.y_h)
             except Diverged as exc:
                 self.fail(str(exc))
-            self.publish(stamp_of_tick(k + 1, self.params["rate"]))
+            self.publish((k + 1) * self.period)
             self.watchdog.progress()
 
-    def on_realtime_tick(self) -> None:
+    def on_realtime_tick(self, index: int) -> None:
         """Realtime: step over the tick that ends now with the answers the scheme gives it
         (`pipeline`), as in lockstep; then publish the new state.
 
@@ -216,9 +231,13 @@ class PlantNode(GraphNode):
             self.wait_for_answers()
             with self.stepping, self.answer_arrived:
                 self.step(self.latest_motor, self.latest_hand)
-        stamp = self.get_clock().now().to_msg()
+        if self.start_ns is None:
+            self.start_ns = self.get_clock().now().nanoseconds
+        # stamped with the tick's nominal time on the wall clock: stamps lie on the tick
+        # grid, so a subscriber sees any missing tick, and arrival - stamp is the latency
+        stamp = self.start_ns + index * self.period
         with self.answer_arrived:  # before publishing: an answer may come back at once
-            self.recent_states[stamp_ns(stamp)] = self.plant.k
+            self.recent_states[stamp] = self.plant.k
             if len(self.recent_states) > RECENT_STATES:
                 del self.recent_states[next(iter(self.recent_states))]
         self.published_any = True

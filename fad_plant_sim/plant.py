@@ -6,8 +6,11 @@ One tick goes from t_k to t_k + h: the motor force F_A_k is held (the drive's ze
 hold), the hand position ramps linearly from y_h(t_k) to y_h(t_k + h) (both are known in
 lockstep), and the carriage with the flesh spring is integrated exactly.
 Options (off by default): motor force saturation, travel end-stops, a disturbance pulse.
-The divergence guard (always on) raises `Diverged` rather than let the state grow past the
-`max_*` limits: a run that goes unstable ends with a clear report, never with NaN or inf.
+The device's limits (`max_position`, `max_velocity`, `max_force`) are checked after every
+tick: `past_limits` says which one the state went beyond (the node then puts the drive in
+its safe state). The divergence guard (always on) raises `Diverged` once the state is
+DIVERGENCE_FACTOR times past them: a run that keeps growing ends with a clear report,
+never with NaN or inf.
 """
 
 from __future__ import annotations
@@ -20,7 +23,10 @@ import numpy as np
 from fad_human_model.trajectory import equilibrium_angles
 from fad_msgs_py.tick import HoldDiscretization, period_ns
 
-__all__ = ["PlantState", "PlantModel", "plant_dynamics", "Diverged"]
+__all__ = ["PlantState", "PlantModel", "plant_dynamics", "Diverged", "DIVERGENCE_FACTOR"]
+
+#: How far past the device's limits a state is taken as numerically diverged.
+DIVERGENCE_FACTOR = 1000.0
 
 
 class Diverged(ArithmeticError):
@@ -55,6 +61,7 @@ class PlantModel:
         self.y_h = params["la"] * theta_h if y_h is None else y_h
         self.applied = 0.0
         self.end_stop_contacts = 0  # ticks that ended on an end-stop
+        self.past_limits = ""  # which device limit the last state went beyond, if any
         self.retune(params)
         self.applied = self.params["M"] * self.params["g"] - self.force_sensor()
 
@@ -94,20 +101,24 @@ class PlantModel:
         if self.params["end_stops"]:
             self._clamp_to_travel()
         state = self.state()
-        self._guard(state)
+        self.past_limits = self._beyond(state, 1.0)
+        if self.past_limits and self._beyond(state, DIVERGENCE_FACTOR):
+            raise Diverged(f"diverged at t = {self.k * self.h:.3f} s: "
+                           f"{self._beyond(state, DIVERGENCE_FACTOR)} (the run is unstable; "
+                           "end_stops or a lower K_A would bound it)")
         return state
 
-    def _guard(self, state: PlantState) -> None:
+    def _beyond(self, state: PlantState, factor: float) -> str:
+        """'' within `factor` times the device's limits; else which value went past."""
         p = self.params
         for what, value, limit, unit in (
                 ("|y_e|", state.y_e, p["max_position"], "m"),
                 ("|y_e'|", state.v_e, p["max_velocity"], "m/s"),
                 ("|F_e|", state.force_sensor, p["max_force"], "N"),
                 ("|F|", state.total_force, p["max_force"], "N")):
-            if not abs(value) <= limit:  # also catches NaN
-                raise Diverged(f"diverged at t = {self.k * self.h:.3f} s: {what} = "
-                               f"{abs(value):.4g} {unit} > {limit:g} {unit} (the run is "
-                               "unstable; end_stops or a lower K_A would bound it)")
+            if not abs(value) <= factor * limit:  # also catches NaN
+                return f"{what} = {abs(value):.4g} {unit} > {factor * limit:g} {unit}"
+        return ""
 
     def _clamp_to_travel(self) -> None:
         """An end-stop absorbs the impact: position clamped, velocity into the stop zeroed."""

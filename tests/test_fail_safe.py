@@ -7,6 +7,7 @@ from collections import deque
 import numpy as np
 import pytest
 from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from fad_control.fail_safe import FailSafe
@@ -29,12 +30,15 @@ def wrench(value):
 
 def test_input_check_refuses_nan_absurd_and_malformed_and_counts_them():
     check = InputCheck(P)
-    assert check.force("/f", wrench(2.0)) == 2.0
+    assert check.force("/f", serialize_message(wrench(2.0))) == (0, 2.0)
     for bad in (math.nan, math.inf, -2e9):
-        assert check.force("/f", wrench(bad)) is None
-    assert check.hand_position("/h", JointState(position=[0.0])) is None  # no hand joint
-    assert check.plant_state("/p", JointState(position=[0.1], velocity=[1e6])) is None
-    assert check.plant_state("/p", JointState(position=[0.1], velocity=[0.2])) == (0.1, 0.2)
+        assert check.force("/f", serialize_message(wrench(bad))) == (0, None)
+    no_hand = JointState(name=["arm"], position=[0.0])
+    assert check.hand_position("/h", serialize_message(no_hand)) == (0, None)
+    carriage = JointState(name=["carriage"], position=[0.1], velocity=[1e6])
+    assert check.plant_state("/p", serialize_message(carriage)) == (0, None)
+    carriage.velocity = [0.2]
+    assert check.plant_state("/p", serialize_message(carriage)) == (0, (0.1, 0.2))
     assert dict(check.rejected) == {"/f": 3, "/h": 1, "/p": 1}
     assert "velocity" in check.last_reason and "/p" in check.last_reason
 

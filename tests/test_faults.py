@@ -10,23 +10,36 @@ import time
 
 import numpy as np
 
-from graph_support import ROOT, child_pid, ended, isolated_env, launch, probe, start, stop
+from fad_msgs_py.params import defaults
+from graph_support import (ROOT, child_pid, ended, isolated_env, launch, one_clean_line, probe,
+                           start, stop)
 
 # Realtime runs use K_A = 20, which leaves the loop a wide margin on this 2-core machine,
 # so that the fault under test is the one injected.
 WIDE_MARGIN = ("--set", "KA=20")
 
 
-def test_unstable_run_ends_with_a_report_and_never_publishes_nan(tmp_path):
-    series = tmp_path / "run.npz"
+def test_a_growing_run_trips_the_safe_state_at_the_device_limits_and_never_publishes_nan(
+        tmp_path):
+    """K_A = 1e5 at 1 kHz grows at once. The device's limits (1 m, 1.5 m/s, 2 kN) put the
+    drive in its safe state, which holds the carriage within its travel; the run ends named,
+    with every sample finite and the bag readable to its last tick."""
+    series, bag = tmp_path / "run.npz", tmp_path / "bag"
     result = launch("--duration", "3", "--no-analysis", "--set", "KA=100000",
-                    "--series", str(series))
+                    "--series", str(series), "--bag", str(bag))
     assert result.returncode == 1, result.stderr
-    assert "fad_plant" in result.stderr and ("diverged" in result.stderr
-                                             or "out-of-range" in result.stderr)
+    line = one_clean_line(result.stderr)
+    assert "fad_plant reported a fault: safe state: " in line, line
+    assert "device limit passed" in line or "out-of-range" in line, line
     z = np.load(series)
     for key in z.files:
         assert np.all(np.isfinite(z[key])), key
+    from fad_analysis.bag_report import read_bag
+    data = read_bag(bag)
+    assert data.health["fad_plant"]["values"]["safe_state"] == "true"
+    carriage = np.array(data.values["/fad/plant/joint_states"])
+    assert np.all(np.isfinite(carriage)) and np.abs(carriage[:, 0]).max() < 1.0
+    assert np.abs(carriage[-1, 1]) < 1.5  # held: slower than the speed limit at the end
 
 
 def test_a_second_motor_command_publisher_is_refused(tmp_path):
@@ -100,7 +113,11 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     # every tick up to the stall is in the bag, the human's up to its last: that one may be
     # missing, when SIGSTOP froze the human inside it (a publish hands the sample to one
     # reader after the other: the plant had it, the recorder not; seen once in ~30 runs)
-    assert report["topics"]["/fad/plant/joint_states"] == stalled_tick, report["topics"]
+    # the plant published every state up to the one whose step needs that hand position:
+    # the missing hand position answers state stalled_tick - 1, needed pipeline ticks later
+    latency = defaults()["pipeline"]
+    assert report["topics"]["/fad/plant/joint_states"] == stalled_tick + latency, \
+        report["topics"]
     assert report["topics"]["/fad/human/joint_states"] in (stalled_tick - 1, stalled_tick), \
         report["topics"]
 

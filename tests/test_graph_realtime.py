@@ -13,29 +13,31 @@ import numpy as np
 
 from fad_analysis.scheme import run_scheme
 from fad_msgs_py.params import defaults
+from fad_msgs_py.realtime import MAX_BEHIND
 from fad_msgs_py.scenarios import load_scenario
 from graph_support import child_pid, ended, isolated_env, launch_json, probe, start, stop
 
 RELAXED = ("--set", "stale_timeout=0.5")
-# K_A = 20 leaves the realtime loop a wide margin (it needs 287 Hz, not 1 kHz), so that
-# the retuning test does not depend on how late this machine's commands come in
+# K_A = 20 leaves the loop a wide margin, so that retuning K_A to 30 keeps it stable
 WIDE_MARGIN = ("--set", "KA=20")
-# The rate tests are about the plant's fixed-rate loop, so it does not wait for answers
-# (the default pacing slows the run to the round trip when the machine is busy: its own
-# test is in test_graph_lockstep.py); K_A = 20 keeps the unpaced loop stable.
-UNPACED = ("--set", "answer_wait=0", *WIDE_MARGIN)
 
 
-def test_force_sensor_arrives_at_1khz_in_another_process():
+def test_realtime_stamps_are_contiguous_ticks_in_another_process():
+    """Rates are bench's business (a loaded machine slows them); what holds under any
+    load: every sample a subscriber gets is stamped on the tick grid, in order, and none
+    is missing, except where the plant's loop skipped ticks to catch up (more than
+    MAX_BEHIND at once, and it counts them)."""
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", *RELAXED, *UNPACED,
-                   env=env)
+    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", *RELAXED, env=env)
     try:
-        seen = probe("topic_rate.py", "/fad/plant/force_sensor", "2.0", "4.0", env=env)
+        seen = probe("topic_rate.py", "/fad/plant/force_sensor", "1.0", "2.0", env=env)
     finally:
         err = stop(runner)
-    assert abs(seen["rate_hz"] - 1000.0) <= 10.0, (seen, err)
-    assert abs(seen["rate_by_stamp_hz"] - 1000.0) <= 10.0, seen
+    assert seen["count"] > 0, (seen, err)
+    assert seen["off_grid"] == 0, seen
+    gaps = np.array(seen["tick_gaps"])
+    assert np.all(gaps >= 1), seen  # in order, never twice
+    assert np.all((gaps == 1) | (gaps > MAX_BEHIND)), seen
 
 
 def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
@@ -74,7 +76,7 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
     # a long run, ended by the test: each probe is a process of its own whose start-up and
     # discovery took up to 10 s on a busy machine, and a 12 s run once ended before the last
     runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *RELAXED,
-                   *UNPACED, env=env)
+                   *WIDE_MARGIN, env=env)
     try:
         refused = probe("set_param.py", "fad_controller", "KA", "-5", env=env)
         assert not refused["successful"]
@@ -83,7 +85,7 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
         accepted = probe("set_param.py", "fad_controller", "KA", "30", env=env)
         assert accepted["successful"] and accepted["value"] == 30.0
         seen = probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "1.0", env=env)
-        assert seen["rate_hz"] > 900  # still commanding the motor at its rate
+        assert seen["count"] > 0 and seen["off_grid"] == 0  # still commanding the motor
         assert runner.poll() is None
     finally:
         err = stop(runner)

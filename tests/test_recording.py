@@ -143,9 +143,16 @@ def test_live_margins_follow_a_parameter_change(tmp_path):
         stop(runner)
 
 
+# Fig. 5's lift grows far past the device's limits (which would trip the safe state, as
+# test_faults.py shows); these tests follow it, so they lift the limits out of its way.
+WIDE_LIMITS = ("--set", "max_position=1e4", "--set", "max_velocity=1e5", "--set",
+               "max_force=1e9")
+
+
 def test_fig5_in_the_graph_diverges_and_the_report_says_why(tmp_path):
     path = tmp_path / "fig5"
-    launch_json("--scenario", "fig5_gv03", "--duration", "3", "--bag", str(path), "--no-analysis")
+    launch_json("--scenario", "fig5_gv03", "--duration", "3", "--bag", str(path), "--no-analysis",
+                *WIDE_LIMITS)
     report = analyse(path)
     assert report["predicted"]["continuous"]["stable"]  # Fig. 5b: stable in continuous time
     assert not report["predicted"]["sampled"]["stable"]
@@ -159,5 +166,5 @@ def test_fig5_with_motor_saturation_stays_bounded(tmp_path):
     path = tmp_path / "saturated"
     summary = launch_json("--scenario", "fig5_gv03", "--duration", "3", "--bag", str(path),
                           "--set", "end_stops=false", "--set", "motor_force_limit=300",
-                          "--no-analysis")
+                          "--no-analysis", *WIDE_LIMITS)
     assert summary["max_abs_y_e"] < 0.5  # the paper's explanation of its stable prototype
