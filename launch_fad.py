@@ -119,15 +119,17 @@ def write_ros_params(params: dict, folder: Path) -> Path:
 
 
 def prediction(params: dict) -> dict:
-    from fad_analysis.margins import safe_hold
+    from fad_analysis.margins import one_tick_late, safe_hold
     from fad_analysis.sampled import sampled_stability
     from fad_analysis.spectrum import rightmost_roots
     continuous = rightmost_roots(params, params["d1"], params["d2"])
     sampled = sampled_stability(params, params["rate"], params["d1"], params["d2"])
+    late = one_tick_late(params)
     hold = safe_hold(params)
     return {"continuous_abscissa": continuous.spectral_abscissa,
             "continuous_stable": continuous.stable, "sampled_stable": sampled.stable,
             "sampled_growth_rate": sampled.growth_rate,
+            "one_tick_late_stable": late.stable, "one_tick_late_growth_rate": late.growth_rate,
             "safe_hold_stable": hold.stable, "safe_hold_growth_rate": hold.growth_rate}
 
 
@@ -145,6 +147,10 @@ def describe_prediction(params: dict, pred: dict) -> str:
             + (f"{doubling:.2f} s" if doubling >= 0.1 else f"{1e3 * doubling:.2f} ms"))
         lines.append(f"WARNING: sampled loop at {rate:g} Hz is UNSTABLE{detail}. "
                      "See `fad-analysis sampled` for the rate it needs.")
+    late = pred["one_tick_late_growth_rate"]
+    lines.append("with every answer a tick later, for good: "
+                 + ("stable" if pred["one_tick_late_stable"] else "UNSTABLE")
+                 + ("" if late is None else f" (growth {late:+.3f} 1/s)"))
     hold = pred["safe_hold_growth_rate"]
     lines.append(f"safe state's hold with this human: stable (growth {hold:+.3f} 1/s)"
                  if pred["safe_hold_stable"] else
@@ -220,13 +226,15 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
             time.sleep(0.02)
 
 
-class PeakMemory:
-    """Each node's peak resident memory (VmHWM, MiB), read while it runs."""
+class NodeUsage:
+    """Each node's peak resident memory (VmHWM, MiB) and CPU time (s), read while it runs."""
 
     def __init__(self, children: dict[str, subprocess.Popen]):
         self.children = children
         self.mib: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
         self.next_at = 0.0
+        self.clock_ticks = os.sysconf("SC_CLK_TCK")
 
     def sample(self) -> None:
         """At most twice a second: the runner's loop must keep up with 4 kHz of samples."""
@@ -235,16 +243,20 @@ class PeakMemory:
             return
         self.next_at = now + 0.5
         for role, child in self.children.items():
+            name = NODE_NAMES.get(role, role)
             try:
                 status = Path(f"/proc/{child.pid}/status").read_text()
+                stat = Path(f"/proc/{child.pid}/stat").read_text()
             except OSError:
                 continue  # gone: its last reading stands
             for line in status.splitlines():
                 if line.startswith("VmHWM:"):
-                    self.mib[NODE_NAMES.get(role, role)] = round(int(line.split()[1]) / 1024, 1)
+                    self.mib[name] = round(int(line.split()[1]) / 1024, 1)
+            fields = stat.rsplit(")", 1)[1].split()  # utime, stime are fields 14, 15
+            self.cpu[name] = round((int(fields[11]) + int(fields[12])) / self.clock_ticks, 2)
 
 
-def supervise(params, children, observer, executor, logs, memory: PeakMemory,
+def supervise(params, children, observer, executor, logs, usage: NodeUsage,
               health: dict[str, dict[str, str]]) -> tuple[int, str, float]:
     """Spin the observer until the run ends; (exit code, message, wall seconds). `health`
     gets each node's newest health values.
@@ -267,7 +279,7 @@ def supervise(params, children, observer, executor, logs, memory: PeakMemory,
     observer.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diagnostics, DIAGNOSTICS_QOS)
     while True:
         executor.spin_once(timeout_sec=0.05)
-        memory.sample()
+        usage.sample()
         now = time.monotonic()
         if failure:
             if now - failed_at >= fault_linger(params):
@@ -453,11 +465,11 @@ def main(argv=None) -> int:
             say(f"waiting for {NODE_NAMES[role]}, to be started elsewhere with: "
                 f"{' '.join(command)}")
         code, message = 0, ""
-        memory = PeakMemory(children)
+        usage = NodeUsage(children)
         health: dict[str, dict[str, str]] = {}
         try:
             code, message, wall = supervise(params, children, observer, executor, folder,
-                                            memory, health)
+                                            usage, health)
         except (KeyboardInterrupt, ExternalShutdownException):  # rclpy's SIGINT handler
             code, message, wall = 130, "interrupted: nodes stopped", 0.0
         finally:
@@ -468,7 +480,8 @@ def main(argv=None) -> int:
         rclpy.try_shutdown()
 
     doc = summarise(params, series, wall, active)
-    doc["peak_rss_mib"] = memory.mib
+    doc["peak_rss_mib"] = usage.mib
+    doc["cpu_seconds"] = usage.cpu  # start-up and run, up to the last reading
     doc["health"] = health
     if pred:
         doc["prediction"] = pred

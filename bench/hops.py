@@ -1,7 +1,7 @@
 """Per-hop latency of a realtime run, from the runner's `--series` file.
 
-Every realtime message is stamped with the plant's wall clock at its tick (the human's
-answer one tick later), and the runner's observer notes when it received each one, on the
+Every realtime message is stamped with its tick's nominal time on the wall clock (the
+human's answer one tick later), and the runner's observer notes when it received each one, on the
 same host's clock. So for each tick: stamp -> force sample received is one hop (plant ->
 runner), stamp -> motor command received two (plant -> controller -> runner), stamp ->
 hand position received two (plant -> human -> runner), each including the answering node's
@@ -33,12 +33,10 @@ def _answered(series, topic: str, stamps: np.ndarray, offset_ns: int) -> np.ndar
 def hop_latencies(series) -> dict[str, dict[str, float]]:
     stamps = series["fad_plant_force_sensor_stamp_ns"]
     sensor = series["fad_plant_force_sensor_arrival_ns"] - stamps
-    period = np.diff(series["fad_plant_joint_states_stamp_ns"])
     return {
         "plant -> runner (force sample)": _percentiles(sensor),
         "plant -> controller -> runner (motor command)":
             _percentiles(_answered(series, "fad_controller_motor_force", stamps, 0)),
         "plant -> human -> runner (hand position)":
             _percentiles(_answered(series, "fad_human_joint_states", stamps, PERIOD_NS)),
-        "plant tick period": _percentiles(period),
     }

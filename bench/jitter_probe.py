@@ -1,4 +1,6 @@
-"""Record the force sensor in realtime mode; print rate, period jitter and latency as JSON."""
+"""Record the force sensor of a realtime run in a process of its own; print as JSON the
+ticks per second by stamp (stamps are the ticks' nominal times, so a skipped tick is a
+missing stamp), how many arrived within a tick of their time, and the latency."""
 
 import json
 import sys
@@ -13,17 +15,15 @@ seconds = float(sys.argv[1])
 rclpy.init()
 series = record_for(FORCE_SENSOR, seconds + 1.0, "fad_jitter_probe")
 rclpy.try_shutdown()
-arrived = series.arrivals[FORCE_SENSOR][500:] * 1e-9  # skip the first half second
-stamps = series.stamps[FORCE_SENSOR][500:] * 1e-9
-window = stamps < stamps[0] + seconds
-jitter = np.abs(np.diff(stamps[window]) - 1e-3) * 1e6  # publish period vs 1 ms
-latency = (arrived - stamps)[window] * 1e6  # plant's wall-clock stamp to receipt, same host
+arrived = series.arrivals[FORCE_SENSOR][500:]  # skip the first half second
+stamps = series.stamps[FORCE_SENSOR][500:]
+window = stamps < stamps[0] + seconds * 1e9
+latency = (arrived - stamps)[window] * 1e-3  # nominal tick time to receipt, same host (us)
 print(json.dumps({
     "window_s": seconds, "messages": int(window.sum()),
-    "rate_hz": round(float(window.sum() / seconds), 2),
-    "period_jitter_p50_us": round(float(np.percentile(jitter, 50)), 1),
-    "period_jitter_p99_us": round(float(np.percentile(jitter, 99)), 1),
-    "period_jitter_max_us": round(float(jitter.max()), 1),
+    "ticks_per_s_by_stamp": round(float(window.sum() / seconds), 2),
+    "on_schedule_per_s": round(float(np.sum(latency <= 1000.0) / seconds), 2),
     "latency_p50_us": round(float(np.percentile(latency, 50)), 1),
     "latency_p99_us": round(float(np.percentile(latency, 99)), 1),
+    "latency_max_us": round(float(latency.max()), 1),
 }))

@@ -16,6 +16,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -49,8 +50,12 @@ def main(role: str, qos_name: str, kind: str, seconds: float = 0.0) -> None:
     executor = EventsExecutor()
     executor.add_node(node)
     try:
-        if role == "pong":
-            executor.spin()
+        if role == "pong":  # spin_once: EventsExecutor.spin() busy-waited here, unmatched
+            try:
+                while rclpy.ok():
+                    executor.spin_once(timeout_sec=0.1)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                pass
             return
         message = serialize_message(SAMPLE) if raw else SAMPLE
         deadline = time.monotonic() + 30.0

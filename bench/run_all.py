@@ -33,6 +33,42 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(samples)
 
 
+def spread(values) -> str:
+    """'median (min-max, n)' of repeated measurements."""
+    values = [v for v in values if v is not None]
+    if not values:
+        return "n/a"
+    return (f"{statistics.median(values):.4g} ({min(values):.4g}-{max(values):.4g}, "
+            f"n={len(values)})")
+
+
+PING_PONG = [("reliable5000", "typed"), ("reliable5000", "raw"), ("reliable100", "raw"),
+             ("besteffort1", "raw")]
+
+
+def bench_ping_pong(repeats: int, seconds: float = 3.0) -> dict[str, list[float]]:
+    """Round trips per second of the bare rclpy ping-pong (bench/ping_pong.py)."""
+    out = {}
+    script = str(ROOT / "bench" / "ping_pong.py")
+    for i, (qos, kind) in enumerate(PING_PONG):
+        rates = []
+        for r in range(repeats):
+            env = _env(20 + 7 * i + r)
+            pong = subprocess.Popen([sys.executable, script, "pong", qos, kind], env=env,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            try:
+                ping = subprocess.run([sys.executable, script, "ping", qos, kind,
+                                       str(seconds)], capture_output=True, text=True,
+                                      timeout=60, env=env)
+                rates.append(json.loads(ping.stdout.strip().splitlines()[-1])
+                             ["round_trips_per_s"])
+            finally:
+                pong.send_signal(signal.SIGINT)
+                pong.wait(timeout=30)
+        out[f"{qos}, {kind}"] = rates
+    return out
+
+
 def bench_analysis(repeats: int) -> dict:
     from fad_analysis.equal_delay import critical_delays, equal_delay
     from fad_analysis.independent import stability_chart
@@ -69,43 +105,36 @@ def _launch(args, offset) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def bench_lockstep(repeats: int, duration: float) -> dict:
+def bench_lockstep(repeats: int, duration: float) -> dict[str, list[dict]]:
+    """The `paper` lift in lockstep: each configuration's runner summaries."""
+    import tempfile
     configs = {
         "separate processes, EventsExecutor": [],
-        "separate processes, SingleThreadedExecutor": ["--single-threaded-executor"],
+        "separate processes, --bag": ["--bag", "BAG"],
         "--compose, EventsExecutor": ["--compose"],
-        "--compose, SingleThreadedExecutor": ["--compose", "--single-threaded-executor"],
+        "separate processes, SingleThreadedExecutor": ["--single-threaded-executor"],
     }
     results = {}
-    for i, (name, extra) in enumerate(configs.items()):
-        factors = [_launch(["--duration", str(duration), *extra], 10 * i + r)["real_time_factor"]
-                   for r in range(repeats)]
-        results[name] = statistics.median(factors)
+    with tempfile.TemporaryDirectory() as folder:
+        for i, (name, extra) in enumerate(configs.items()):
+            runs = []
+            for r in range(repeats):
+                args = [a.replace("BAG", f"{folder}/bag{i}_{r}") for a in extra]
+                runs.append(_launch(["--duration", str(duration), *args], 10 * i + r))
+            results[name] = runs
     return results
 
 
-def bench_recording(repeats: int, duration: float, realtime_seconds: float) -> dict:
-    """The analysis node's cost: lockstep speed with --bag, and drops in a realtime bag."""
-    import tempfile
-    from fad_analysis.bag_report import analyse
-    out = {}
-    with tempfile.TemporaryDirectory() as folder:
-        factors = [_launch(["--duration", str(duration), "--bag", f"{folder}/l{r}"], 50 + r)
-                   ["real_time_factor"] for r in range(repeats)]
-        out["lockstep real-time factor with --bag (separate processes)"] = \
-            statistics.median(factors)
-        try:
-            _launch(["--mode", "realtime", "--duration", str(realtime_seconds), "--bag",
-                     f"{folder}/rt", "--set", "stale_timeout=0.5"], 60)
-        except RuntimeError as exc:  # a safe-state trip or divergence: its bag still tells
-            out["realtime run with --bag ended early"] = str(exc).strip().splitlines()[-1]
-        report = analyse(f"{folder}/rt")
-        for topic, count in report["topics"].items():
-            if topic in report["gaps"]:
-                out[f"realtime {realtime_seconds:g} s (stale_timeout 0.5 s) recorded: {topic} "
-                    f"messages "
-                    f"(expected about {1000 * realtime_seconds:.0f}), late ticks"] = \
-                    f"{count}, {report['gaps'][topic]['late_ticks']}"
+def cpu_per_tick(repeats: int, short: float, long: float) -> dict[str, list[float]]:
+    """CPU us per tick of each node and the runner's observer: the CPU time of a long
+    lockstep run less a short one's (start-up and teardown cancel), over the ticks between."""
+    out: dict[str, list[float]] = {}
+    for r in range(repeats):
+        a = _launch(["--duration", str(short)], 30 + r)["cpu_seconds"]
+        b = _launch(["--duration", str(long)], 40 + r)["cpu_seconds"]
+        for name in b:
+            out.setdefault(name, []).append(
+                round((b[name] - a[name]) / ((long - short) * 1000) * 1e6, 1))
     return out
 
 
@@ -121,26 +150,47 @@ def bench_reference(duration: float) -> float:
     return median_time(lambda: run_scheme({**defaults(), "duration": duration}), 3)
 
 
-def bench_realtime(seconds: float, extra: list[str], offset: int) -> dict:
-    """Rate, period jitter and latency of the force sensor seen by a separate process, and
-    how the run ended (a stale input trips the safe state and ends it early)."""
+def bench_realtime(seconds: float, extra: list[str], offset: int, hog: bool = False) -> dict:
+    """A realtime run recorded with --bag and watched by the runner's observer and by a
+    separate subscriber (bench/jitter_probe.py); `hog`: with a busy loop on CPU 0."""
+    import tempfile
     env = _env(offset)
-    runner = subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), "--mode", "realtime",
-                               "--duration", str(seconds + 6), "--no-analysis", "--json",
-                               *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, cwd=ROOT, env=env)
+    hogger = subprocess.Popen(["taskset", "-c", "0", sys.executable, "-c", "while True: pass"]) \
+        if hog else None
     try:
-        probe = subprocess.run([sys.executable, str(ROOT / "bench" / "jitter_probe.py"),
-                                str(seconds)], capture_output=True, text=True,
-                               timeout=seconds + 90, cwd=ROOT, env=env)
-        result = json.loads(probe.stdout.strip().splitlines()[-1])
+        with tempfile.TemporaryDirectory() as folder:
+            runner = subprocess.Popen(
+                [sys.executable, str(ROOT / "launch_fad.py"), "--mode", "realtime",
+                 "--duration", str(seconds + 6), "--no-analysis", "--json", "--bag",
+                 f"{folder}/rt", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                text=True, cwd=ROOT, env=env)
+            try:
+                probe = subprocess.run([sys.executable, str(ROOT / "bench" / "jitter_probe.py"),
+                                        str(seconds)], capture_output=True, text=True,
+                                       timeout=seconds + 90, cwd=ROOT, env=env)
+                result = json.loads(probe.stdout.strip().splitlines()[-1])
+            finally:
+                out, _ = runner.communicate(timeout=seconds + 60)
+            from fad_analysis.bag_report import analyse
+            from fad_analysis.observer import RECORDED
+            counts = [n for topic, n in analyse(f"{folder}/rt")["topics"].items()
+                      if topic in RECORDED]
+            result["bag_messages_per_topic_min_max"] = f"{min(counts)}-{max(counts)}"
     finally:
-        out, _ = runner.communicate(timeout=seconds + 60)
+        if hogger is not None:
+            hogger.kill()
+            hogger.wait()
     summary = json.loads(out.strip().splitlines()[-1])
     plant = summary.get("health", {}).get("fad_plant", {})
-    result["run"] = summary.get("error", "completed")
-    result["late commands, hand positions"] = \
-        f"{plant.get('late_commands')}, {plant.get('late_hand_positions')}"
+    ticks = int(plant.get("ticks", 0)) or 1
+    late = int(plant.get("late_commands", 0)) + int(plant.get("late_hand_positions", 0))
+    result.update({
+        "run": summary.get("error", "completed"),
+        "late_answers_percent": round(100.0 * late / ticks, 3),
+        "plant_tick_lateness_p99_us": float(plant.get("tick_lateness_p99_us", "nan")),
+        "plant_tick_lateness_max_us": float(plant.get("tick_lateness_max_us", "nan")),
+        "skipped_ticks": int(plant.get("skipped_ticks", 0)),
+        "safe_state": plant.get("safe_state")})
     return result
 
 
@@ -241,57 +291,77 @@ def _hop_rows(hops: dict) -> list[str]:
     return rows + [""] + pacing
 
 
+def _realtime_rows(runs: dict[str, list[dict]]) -> list[str]:
+    names = list(runs)
+    keys = [k for k in next(iter(runs.values()))[0] if k != "window_s"]
+    rows = ["| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for key in keys:
+        cells = []
+        for name in names:
+            values = [r[key] for r in runs[name]]
+            numeric = all(isinstance(v, (int, float)) for v in values)
+            cells.append(spread(values) if numeric else "; ".join(sorted(set(map(str, values)))))
+        rows.append(f"| {key} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true", help="fewer, shorter runs")
     args = parser.parse_args()
-    repeats = 1 if args.quick else 3
+    repeats = 1 if args.quick else 5
     duration = 3.0 if args.quick else 10.0
-    analysis = bench_analysis(repeats)
-    lockstep = bench_lockstep(repeats, duration)
-    reference = bench_reference(duration)
     realtime_seconds = 10.0 if args.quick else 60.0
-    relaxed = ["--set", "stale_timeout=0.5"]  # a scheduling gap here is not a fault
-    realtime = {
-        "paced, stale_timeout 0.5 s": bench_realtime(realtime_seconds, relaxed, 77),
-        "unpaced (answer_wait=0), stale_timeout 0.5 s":
-            bench_realtime(realtime_seconds, [*relaxed, "--set", "answer_wait=0"], 78),
-        "paced, default stale_timeout 20 ms": bench_realtime(realtime_seconds, [], 79)}
+    analysis = bench_analysis(repeats)
+    ping = bench_ping_pong(repeats)
+    lockstep = bench_lockstep(repeats, duration)
+    ping_after = bench_ping_pong(repeats)  # the machine may have changed meanwhile
+    cpu = cpu_per_tick(1 if args.quick else 3, 2.0, duration)
+    reference = bench_reference(duration)
+    realtime = {"quiet machine": [bench_realtime(realtime_seconds, [], 77 + r)
+                                  for r in range(repeats)],
+                "busy loop on CPU 0": [bench_realtime(realtime_seconds, [], 83 + r, hog=True)
+                                       for r in range(repeats)]}
     hops = bench_hops(5.0 if args.quick else 20.0)
     profile = bench_profile(3.0 if args.quick else 8.0)
-    recording = bench_recording(repeats, duration, realtime_seconds)
     memory = bench_memory(duration)
-    best = max(lockstep.values())
+    typed = statistics.median(ping["reliable5000, typed"] + ping_after["reliable5000, typed"])
+    factors = {name: [run["real_time_factor"] for run in runs] for name, runs in lockstep.items()}
     lines = [
         "# Benchmarks", "",
         f"Machine: {platform.node()}, {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores, Python {platform.python_version()}; "
-        f"{time.strftime('%Y-%m-%d %H:%M')}. Made by `make bench` (bench/run_all.py): "
-        f"medians of {repeats} run(s).", "",
+        f"{time.strftime('%Y-%m-%d %H:%M')}. Made by `make bench` (bench/run_all.py). Each "
+        f"figure is the median of {repeats} run(s), with (min-max, n).", "",
+        "## Baseline: bare rclpy ping-pong, two processes, EventsExecutor (bench/ping_pong.py)",
+        "", "| QoS, messages | round trips/s before the graph runs | after |", "|---|---|---|",
+        *[f"| {k} | {spread(v)} | {spread(ping_after[k])} |" for k, v in ping.items()], "",
         "## Analysis (one process)", "", "| what | median |", "|---|---|",
         *[f"| {k} | {v:.4g} |" for k, v in analysis.items()], "",
-        f"## Lockstep graph, {duration:g} s at 1 kHz (real-time factor = simulated / wall time "
-        "from first to last tick, runner's observer recording all four data topics)", "",
-        "| configuration | real-time factor |", "|---|---|",
-        *[f"| {k} | {v:.3f} |" for k, v in lockstep.items()], "",
-        f"Single-process reference (the same models, `fad_analysis.scheme.run_scheme`): "
-        f"{duration:g} s simulated in {reference:.3f} s, real-time factor "
-        f"{duration / reference:.1f}; the fastest graph is "
-        f"{(duration / reference) / best:.1f}x slower (the cost of distribution).", "",
-        f"## Realtime mode, {realtime_seconds:g} s (the force sensor seen by a separate "
-        "subscriber process; paced and unpaced side by side in one run)", "",
-        "| metric | " + " | ".join(realtime) + " |", "|---|" + "---|" * len(realtime),
-        *[f"| {k} | " + " | ".join(str(r.get(k)) for r in realtime.values()) + " |"
-          for k in next(iter(realtime.values()))], "",
-        "## Per-hop latency in realtime (stamp at the plant's tick to receipt by the runner, "
-        "same clock)", "", *_hop_rows(hops), "",
+        f"## Lockstep, `paper` scenario, {duration:g} s at 1 kHz (real-time factor = "
+        "simulated / wall time from first to last tick, the runner's observer taking all four "
+        "data topics)", "",
+        "| configuration | real-time factor | ticks/s over typed ping-pong round trips/s |",
+        "|---|---|---|",
+        *[f"| {k} | {spread(v)} | {statistics.median(v) * 1000 / typed:.2f} |"
+          for k, v in factors.items()], "",
+        f"Typed reliable ping-pong of the same run: {typed:.0f} round trips/s (median of "
+        f"before and after). Single-process reference (the same models, "
+        f"`fad_analysis.scheme.run_scheme`): {duration:g} s simulated in {reference:.3f} s, "
+        f"real-time factor {duration / reference:.1f}.", "",
+        f"## CPU time per tick (lockstep; a {duration:g} s run less a 2 s run, over the ticks "
+        "between; from /proc)", "", "| process | us per tick |", "|---|---|",
+        *[f"| {k} | {spread(v)} |" for k, v in cpu.items()], "",
+        f"## Realtime, {realtime_seconds:g} s, `paper`, `--bag`, default `stale_timeout`, "
+        "pipelined (seen by a separate subscriber; the plant's own health)", "",
+        *_realtime_rows(realtime), "",
+        "## Per-hop latency in realtime (nominal tick time to receipt by the runner, same "
+        "clock)", "", *_hop_rows(hops), "",
         "## Profile (py-spy, lockstep run, on-CPU samples per function)", "",
         "| node | function | self | inclusive |", "|---|---|---|---|",
         *[f"| {role} | {name} | {own:.1%} | {incl:.1%} |" for role, rows in profile.items()
           if isinstance(rows, list) for name, own, incl in rows],
         *[f"{role}: {rows}" for role, rows in profile.items() if isinstance(rows, str)], "",
-        "## Recording (the analysis node, `--bag`)", "", "| metric | value |", "|---|---|",
-        *[f"| {k} | {v} |" for k, v in recording.items()], "",
         f"## Memory: peak resident set per node (lockstep, {duration:g} s, `--bag`)", "",
         "| node | peak RSS (MiB) |", "|---|---|",
         *[f"| {k} | {v:g} |" for k, v in memory.items()], "",

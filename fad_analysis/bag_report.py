@@ -56,9 +56,7 @@ def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
     for source in sources:
         if source.is_file():
             try:
-                stored = json.loads(source.read_text())
-                params.update({k: v for k, v in stored.items() if k in SCHEMA})
-                return params
+                return _recorded(params, json.loads(source.read_text()))
             except (ValueError, OSError):
                 data.problems.append(f"{source.name} unreadable; using defaults")
     metadata = folder / "metadata.yaml"
@@ -66,11 +64,17 @@ def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
         try:
             info = yaml.safe_load(metadata.read_text())["rosbag2_bagfile_information"]
             stored = json.loads((info.get("custom_data") or {}).get("fad_params", "{}"))
-            params.update({k: v for k, v in stored.items() if k in SCHEMA})
-            return params
+            return _recorded(params, stored)
         except (KeyError, TypeError, ValueError, yaml.YAMLError):
             data.problems.append("metadata.yaml unreadable")
     data.problems.append("no recorded parameters; the paper's defaults are assumed")
+    return params
+
+
+def _recorded(params: dict[str, Any], stored: dict[str, Any]) -> dict[str, Any]:
+    params.update({k: v for k, v in stored.items() if k in SCHEMA})
+    if stored and "pipeline" not in stored:
+        params["pipeline"] = 0  # recorded before the pipeline existed: the same-tick loop
     return params
 
 

@@ -97,6 +97,7 @@ class AnalysisNode(Node):
         if self.recorder is not None:
             self.recorder.close()
         self.finished = True
+        getattr(self, "on_finished", lambda: None)()  # run_nodes: all done, stop spinning
 
     def close_outputs(self) -> None:
         """SIGINT / SIGTERM / end of run: the bag is closed properly, before DDS teardown."""
@@ -174,7 +175,9 @@ class AnalysisNode(Node):
                    f"{'stable' if m['continuous_stable'] else 'UNSTABLE'}")
         values = {k: m[k] for k in ("d1", "d2", "KA", "d_c_equal", "ray_margin",
                                     "spectral_abscissa", "sampled_spectral_radius",
-                                    "sampled_growth_rate", "safe_hold_growth_rate", "verdict")}
+                                    "sampled_growth_rate", "one_tick_late_growth_rate",
+                                    "safe_hold_growth_rate", "verdict")}
+        values["pipeline"] = self.params["pipeline"]
         if not m["safe_hold_stable"]:
             message += "; the safe state's hold is UNSTABLE with these delays"
             level = "ERROR" if level == "ERROR" else "WARN"

@@ -56,6 +56,7 @@ class HumanNode(GraphNode):
             return  # not a force sample at all: nothing to answer
         self.latest_force = force
         if not self.lockstep:
+            self.arrived(FORCE_SENSOR)
             with self.stepping:
                 state = self.arm.step(force)
             self.publish(state, stamp + self.period)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from typing import Any
@@ -13,10 +14,13 @@ from fad_msgs_py.health import ERROR, OK, WARN, Health
 from fad_msgs_py.inputs import InputCheck, StaleInputs
 from fad_msgs_py.node_main import NodeFailure
 from fad_msgs_py.lockstep import Watchdog, publisher_names, steady_clock, tick_count
+from fad_msgs_py.realtime import raise_priority
 from fad_msgs_py.ros_params import declare_all, watch
 from fad_msgs_py.topics import NODE_NAMES
 
 __all__ = ["GraphNode"]
+
+GIL_SWITCH_INTERVAL = 1e-4  # s
 
 
 class GraphNode(Node):
@@ -46,7 +50,11 @@ class GraphNode(Node):
         self.health = Health(self, self.health_report)
         watch(self, lambda: self.params, self._apply)
         self.create_timer(0.01, self._watch, clock=steady_clock())
+        self.scheduling = "not raised"  # realtime: the executor thread's, see `arrived`
         if not self.lockstep:
+            # a thread waiting for the GIL gets it within this (Python's default is 5 ms,
+            # a tick in realtime is 1 ms)
+            sys.setswitchinterval(GIL_SWITCH_INTERVAL)
             # Checked on the executor thread, where arrivals are noted: a message that came
             # in while this process was starved is handled before this timer's late call,
             # so our own starvation never reads as a peer's silence.
@@ -92,9 +100,12 @@ class GraphNode(Node):
         raise NotImplementedError
 
     def arrived(self, topic: str) -> None:
-        """Realtime: an input came in now (the first time, note who publishes it)."""
+        """Realtime: an input came in now (the first time, note who publishes it, and raise
+        the executor thread's priority: DDS has started)."""
         if topic not in self.stale.last:
             self.stale.sources[topic] = publisher_names(self, (topic,))
+            if self.scheduling == "not raised":
+                self.scheduling = raise_priority(self.params["realtime_priority"])
         self.stale.arrived(topic, time.monotonic())
 
     def checked(self, value, fallback):
@@ -146,4 +157,6 @@ class GraphNode(Node):
                 values["held_position"] = f"{self.fail_safe.held_position:.6g}"
         if self.fault:
             level, message = ERROR, self.fault
+        if not self.lockstep:
+            values["scheduling"] = self.scheduling
         return level, message, values

@@ -68,6 +68,7 @@ def finish(node: Node, publishers) -> None:
     for publisher in publishers:
         publisher.wait_for_all_acked(Duration(seconds=2.0))
     node.finished = True
+    getattr(node, "on_finished", lambda: None)()  # run_nodes: all done, stop spinning
 
 
 def stalled_role(last_tick: dict[str, int | None], latency: int) -> tuple[str, str] | None:

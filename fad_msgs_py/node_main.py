@@ -8,6 +8,7 @@ import sys
 from typing import Callable
 
 import rclpy
+from rclpy.task import Future
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -59,10 +60,18 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     try:
         nodes = [factory() for factory in factories]
         executor = make_executor(executor_kind)
+        done = Future()
+
+        def on_finished() -> None:  # a node's `finish` calls it
+            if all(getattr(n, "finished", False) for n in nodes) and not done.done():
+                done.set_result(True)
+
         for node in nodes:
+            node.on_finished = on_finished
             executor.add_node(node)
-        while rclpy.ok() and not all(getattr(n, "finished", False) for n in nodes):
-            executor.spin_once(timeout_sec=0.1)
+        # one call spins many events in the executor's own loop: no Python per event
+        while rclpy.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=1.0)
         code = max((getattr(n, "exit_code", 0) for n in nodes), default=0)
     except ParamError as exc:
         print(f"error: {exc}", file=sys.stderr)

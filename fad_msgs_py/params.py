@@ -142,6 +142,10 @@ _TABLE = (
     Param("answer_wait", 0.004, "s", "realtime: how long past its tick the plant waits for "
           "the motor command and hand position answering its last state before it holds the "
           "previous ones (late, counted); 0 = never wait", ge=0, le=0.1),
+    Param("realtime_priority", 50, "", "realtime: SCHED_FIFO priority of the plant's tick "
+          "thread and of each node's executor thread once samples flow (needs root or an "
+          "rtprio limit; refused quietly, said on the health status); 0 = ordinary "
+          "scheduling", ge=0, le=99),
     Param("safe_damping", 200.0, "N s/m", "safe state: damping added to gravity "
           "compensation while holding the load", ge=0, le=1e5),
     Param("safe_stiffness", 2000.0, "N/m", "safe state: stiffness holding the carriage at "

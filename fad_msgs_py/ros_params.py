@@ -17,7 +17,8 @@ from fad_msgs_py.params import SCHEMA, ParamError, validate, validate_one
 __all__ = ["READ_ONLY", "declare_all", "watch"]
 
 #: Fixed for the life of a node: they shape its timers, queues and protocol.
-READ_ONLY = frozenset({"rate", "mode", "pipeline", "duration", "observers", "bag_path"})
+READ_ONLY = frozenset({"rate", "mode", "pipeline", "duration", "observers", "bag_path",
+                       "realtime_priority"})
 
 
 def declare_all(node: Node) -> dict[str, Any]:

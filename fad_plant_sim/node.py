@@ -64,8 +64,8 @@ class PlantNode(GraphNode):
         self.watch_calls = 0
         self.clock_publisher = self.create_publisher(TOPICS[CLOCK], CLOCK, DATA_QOS) \
             if self.lockstep else None
-        self.loop = None if self.lockstep else FixedRateLoop(self.params["rate"],
-                                                              self.on_realtime_tick)
+        self.loop = None if self.lockstep else FixedRateLoop(
+            self.params["rate"], self.on_realtime_tick, self.params["realtime_priority"])
 
     def retune(self, params) -> None:
         self.plant.retune(params)
@@ -269,6 +269,10 @@ class PlantNode(GraphNode):
         if not self.lockstep:
             values["waited_ticks"] = str(self.waited_ticks)
             values["skipped_ticks"] = str(self.loop.dropped)  # more than 50 behind
+            values["ticks"] = str(self.loop.ticks)
+            values["tick_scheduling"] = self.loop.scheduling
+            for key, value in self.loop.lateness_us().items():
+                values[f"tick_lateness_{key}_us"] = str(value)
             values["late_commands"] = str(self.late[MOTOR_FORCE])
             values["late_hand_positions"] = str(self.late[HUMAN_STATE])
         if contacts and level < WARN:

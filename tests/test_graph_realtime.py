@@ -44,18 +44,20 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     """The plant waits for the answers to each state (here up to 100 ms, so that none is
     late): then every tick is computed as in lockstep, whatever this machine's scheduling,
     and the plant's series equals the single-process scheme's bit for bit. K_A = 125 with
-    the half-tick lead: the paper lift, which held commands destabilise."""
+    the pipeline and its two-tick lead: the paper lift, which held commands destabilise."""
     path = tmp_path / "paced.npz"
+    early_lift = ("--set", "lift_start=0.1")  # the lift under way whatever the tick count
     summary = launch_json("--scenario", "paper", "--mode", "realtime", "--duration", "3",
-                          "--no-analysis", "--set", "answer_wait=0.1", *RELAXED,
+                          "--no-analysis", "--set", "answer_wait=0.1", *RELAXED, *early_lift,
                           "--series", str(path))
     series = np.load(path)
     # the run is cut at its duration between the plant's two publications of a tick
     n = min(summary["messages"][t] for t in ("/fad/plant/force_sensor", "/fad/plant/joint_states"))
-    # 3 s at 1 kHz, less what a busy machine slowed it by (a starved run got 1670 ticks):
-    # at least a second of the lift, which starts at 0.5 s
-    assert n > 1500, summary
-    scheme = run_scheme({**defaults(), **load_scenario("paper")}, duration=n * 1e-3)
+    assert n > 500, summary  # 0.4 s of the lift at least, even on a starved machine
+    plant = summary["health"]["fad_plant"]
+    assert plant["late_commands"] == plant["late_hand_positions"] == "0", plant
+    scheme = run_scheme({**defaults(), **load_scenario("paper"), "lift_start": 0.1},
+                        duration=n * 1e-3)
     assert np.array_equal(series["fad_plant_force_sensor"][:n], scheme.force_sensor[:n])
     assert np.array_equal(series["fad_plant_joint_states"][:n, 0], scheme.y_e[:n])
     assert np.array_equal(series["fad_plant_joint_states"][:n, 1], scheme.v_e[:n])
@@ -94,7 +96,9 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
 
 def test_runner_names_the_node_that_died():
     env = isolated_env()
-    runner = start("--duration", "60", "--no-analysis", "--set", "lockstep_timeout=1", env=env)
+    # the runner sees the exit at once; the default lockstep_timeout leaves a slow start-up
+    # on a busy machine the time it needs
+    runner = start("--duration", "60", "--no-analysis", env=env)
     try:
         victim = child_pid(runner, "fad_human_model.node")
         time.sleep(3.0)
