@@ -19,7 +19,8 @@ from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.tick import period_ns
-from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE, TOPICS
+from fad_msgs_py.topics import (FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE, loop_publisher,
+                                loop_subscription)
 
 
 class ControllerNode(GraphNode):
@@ -27,10 +28,9 @@ class ControllerNode(GraphNode):
         super().__init__("controller")
         self.controller = AugmentingController.from_params(self.params)
         self.fail_safe = FailSafe(self.params)
-        self.publisher = self.create_publisher(TOPICS[MOTOR_FORCE], MOTOR_FORCE, DATA_QOS)
-        self.create_subscription(TOPICS[FORCE_SENSOR], FORCE_SENSOR, self.on_force, DATA_QOS,
-                                 raw=True)
-        self.create_subscription(TOPICS[PLANT_STATE], PLANT_STATE, self.on_state, DATA_QOS, raw=True)
+        self.publisher = loop_publisher(self, MOTOR_FORCE)
+        loop_subscription(self, FORCE_SENSOR, self.on_force)
+        loop_subscription(self, PLANT_STATE, self.on_state)
         self.period = period_ns(self.params["rate"])
         self.next_tick = 0
         self.forces: dict[int, float] = {}

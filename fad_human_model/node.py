@@ -17,7 +17,7 @@ from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.tick import period_ns
-from fad_msgs_py.topics import DATA_QOS, FORCE_SENSOR, HUMAN_STATE, TOPICS
+from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, loop_publisher, loop_subscription
 
 
 class HumanNode(GraphNode):
@@ -25,9 +25,8 @@ class HumanNode(GraphNode):
         super().__init__("human")
         self.arm = ArmModel(self.params)
         self.period = period_ns(self.params["rate"])
-        self.publisher = self.create_publisher(TOPICS[HUMAN_STATE], HUMAN_STATE, DATA_QOS)
-        self.create_subscription(TOPICS[FORCE_SENSOR], FORCE_SENSOR, self.on_force, DATA_QOS,
-                                 raw=True)
+        self.publisher = loop_publisher(self, HUMAN_STATE)
+        loop_subscription(self, FORCE_SENSOR, self.on_force)
         self.forces: dict[int, float] = {}
         self.latest_force = self.arm.force
         self.announced = not self.lockstep  # lockstep: our first state is out

@@ -69,6 +69,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for node in nodes:
             node.on_finished = on_finished
             executor.add_node(node)
+        on_finished()  # a node may have nothing to do
         # one call spins many events in the executor's own loop: no Python per event
         while rclpy.ok() and not done.done():
             executor.spin_until_future_complete(done, timeout_sec=1.0)

@@ -15,7 +15,8 @@ from sensor_msgs.msg import JointState
 
 __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
            "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "EVENTS_QOS",
-           "DIAGNOSTICS_QOS", "NODE_NAMES", "ros_type_name"]
+           "DIAGNOSTICS_QOS", "NODE_NAMES", "loop_publisher", "loop_subscription",
+           "ros_type_name"]
 
 from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, HUMAN_STATE,  # noqa: F401
                                MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE)
@@ -38,6 +39,17 @@ EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE)
+
+
+def loop_publisher(node, topic: str):
+    """A publisher of one of the loop's topics, with its type and QoS; it takes the raw
+    CDR bytes of `fad_msgs_py.codec` (or a message)."""
+    return node.create_publisher(TOPICS[topic], topic, DATA_QOS)
+
+
+def loop_subscription(node, topic: str, callback):
+    """A raw subscription to one of the loop's topics: `callback(bytes)`."""
+    return node.create_subscription(TOPICS[topic], topic, callback, DATA_QOS, raw=True)
 
 
 def ros_type_name(msg_type) -> str:

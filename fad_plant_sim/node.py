@@ -15,7 +15,6 @@ import time
 
 import numpy as np
 
-
 from fad_control.fail_safe import FailSafe
 from fad_msgs_py.codec import encode_clock, encode_force, encode_plant_state
 from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
@@ -25,8 +24,8 @@ from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
 from fad_msgs_py.realtime import FixedRateLoop
 from fad_msgs_py.tick import period_ns
-from fad_msgs_py.topics import (CLOCK, DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE,
-                                NODE_NAMES, PLANT_STATE, TOPICS)
+from fad_msgs_py.topics import (CLOCK, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES,
+                                PLANT_STATE, loop_publisher, loop_subscription)
 from fad_plant_sim.answers import Answers
 from fad_plant_sim.command_source import CommandSource
 from fad_plant_sim.plant import Diverged, PlantModel
@@ -40,12 +39,10 @@ class PlantNode(GraphNode):
         super().__init__("plant")
         self.plant = PlantModel(self.params)
         self.fail_safe = FailSafe(self.params)
-        self.state_publisher = self.create_publisher(TOPICS[PLANT_STATE], PLANT_STATE, DATA_QOS)
-        self.force_publisher = self.create_publisher(TOPICS[FORCE_SENSOR], FORCE_SENSOR, DATA_QOS)
-        self.motor_subscription = self.create_subscription(TOPICS[MOTOR_FORCE], MOTOR_FORCE,
-                                                           self.on_motor, DATA_QOS, raw=True)
-        self.hand_subscription = self.create_subscription(TOPICS[HUMAN_STATE], HUMAN_STATE,
-                                                          self.on_human, DATA_QOS, raw=True)
+        self.state_publisher = loop_publisher(self, PLANT_STATE)
+        self.force_publisher = loop_publisher(self, FORCE_SENSOR)
+        self.motor_subscription = loop_subscription(self, MOTOR_FORCE, self.on_motor)
+        self.hand_subscription = loop_subscription(self, HUMAN_STATE, self.on_human)
         self.source = CommandSource(NODE_NAMES["controller"], MOTOR_FORCE)
         self.answers = Answers(self.params["pipeline"], self.plant.applied, self.plant.y_h)
         self.period = period_ns(self.params["rate"])
@@ -62,8 +59,7 @@ class PlantNode(GraphNode):
         self.waited_ticks = 0
         self.late = {MOTOR_FORCE: 0, HUMAN_STATE: 0}
         self.watch_calls = 0
-        self.clock_publisher = self.create_publisher(TOPICS[CLOCK], CLOCK, DATA_QOS) \
-            if self.lockstep else None
+        self.clock_publisher = loop_publisher(self, CLOCK) if self.lockstep else None
         self.loop = None if self.lockstep else FixedRateLoop(
             self.params["rate"], self.on_realtime_tick, self.params["realtime_priority"])
 

@@ -23,7 +23,8 @@ def simulated_growth(p, seconds):
     the deviation obeys x_{k+2} = alpha x_{k+1} + beta x_k, fitted by least squares.
     """
     p = {**p, "lift_height": 0.0, "pulse_force": 50.0, "pulse_start": 0.0,
-         "pulse_duration": 0.005}
+         "pulse_duration": 0.005,  # and limits out of the way of a growing loop
+         "max_position": 1e6, "max_velocity": 1e7, "max_force": 1e12}
     loop = Loop(p)
     rest = (loop.plant.state().y_e, loop.plant.state().v_e, loop.arm.state().theta,
             loop.arm.state().omega)
