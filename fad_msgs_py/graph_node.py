@@ -105,7 +105,8 @@ class GraphNode(Node):
         if topic not in self.stale.last:
             self.stale.sources[topic] = publisher_names(self, (topic,))
             if self.scheduling == "not raised":
-                self.scheduling = raise_priority(self.params["realtime_priority"])
+                self.scheduling = raise_priority(self.params["realtime_priority"],
+                                                 whole_process=True)
         self.stale.arrived(topic, time.monotonic())
 
     def checked(self, value, fallback):

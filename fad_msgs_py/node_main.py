@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import faulthandler
+import gc
 import signal
 import sys
 from typing import Callable
@@ -70,6 +71,11 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             node.on_finished = on_finished
             executor.add_node(node)
         on_finished()  # a node may have nothing to do
+        # Everything built so far (rclpy, numpy, scipy: some 70 000 objects) lives as long
+        # as the process: out of the collector's sight, a full collection no longer holds
+        # the GIL for 12-18 ms in the middle of a run.
+        gc.collect()
+        gc.freeze()
         # one call spins many events in the executor's own loop: no Python per event
         while rclpy.ok() and not done.done():
             executor.spin_until_future_complete(done, timeout_sec=1.0)

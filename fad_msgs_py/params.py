@@ -140,8 +140,8 @@ _TABLE = (
     Param("stale_timeout", 0.02, "s", "realtime: an input older than this is stale and puts "
           "the controller or the plant's drive in the safe state", gt=0, le=10),
     Param("answer_wait", 0.004, "s", "realtime: how long past its tick the plant waits for "
-          "the motor command and hand position answering its last state before it holds the "
-          "previous ones (late, counted); 0 = never wait", ge=0, le=0.1),
+          "the motor command and hand position its step needs (see pipeline) before it goes "
+          "on with the newest ones it has (late, counted); 0 = never wait", ge=0, le=0.1),
     Param("realtime_priority", 50, "", "realtime: SCHED_FIFO priority of the plant's tick "
           "thread and of each node's executor thread once samples flow (needs root or an "
           "rtprio limit; refused quietly, said on the health status); 0 = ordinary "

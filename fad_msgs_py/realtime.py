@@ -24,19 +24,22 @@ MAX_BEHIND = 50
 LATENESS_BIN_NS, LATENESS_BINS = 10_000, 10_000  # 10 us bins up to 100 ms
 
 
-def raise_priority(priority: int) -> str:
-    """Put the calling thread in SCHED_FIFO at `priority` (1-99; 0: leave it); say how it
-    went. A FIFO thread preempts every ordinary one the moment it wakes, so a tick or an
-    answer is not held up by the recorder, a probe or another graph's work. Only for
-    threads that sleep between short bursts, and only once DDS has started: its discovery
-    threads busy-wait on each other, and a FIFO thread among them starved the machine."""
+def raise_priority(priority: int, whole_process: bool = False) -> str:
+    """Put the calling thread (or every thread of this process: the executor's and DDS's
+    own) in SCHED_FIFO at `priority` (1-99; 0: leave it); say how it went. A FIFO thread
+    preempts every ordinary one the moment it wakes, so a tick or an answer is not held up
+    by the recorder, a probe or another graph's work. Only for threads that sleep between
+    short bursts, and only once DDS has started: its discovery threads busy-wait on each
+    other at start-up, and FIFO threads among them starved the machine."""
     if priority <= 0:
         return "off"
+    threads = [int(t) for t in os.listdir("/proc/self/task")] if whole_process else [0]
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        for thread in threads:
+            os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(priority))
     except (PermissionError, OSError) as exc:  # no CAP_SYS_NICE or rtprio limit
         return f"not granted ({exc.strerror or exc})"
-    return f"SCHED_FIFO {priority}"
+    return f"SCHED_FIFO {priority}" + (f", {len(threads)} threads" if whole_process else "")
 
 
 class FixedRateLoop:
