@@ -143,9 +143,9 @@ _TABLE = (
           "the motor command and hand position its step needs (see pipeline) before it goes "
           "on with the newest ones it has (late, counted); 0 = never wait", ge=0, le=0.1),
     Param("realtime_priority", 50, "", "realtime: SCHED_FIFO priority of the plant's tick "
-          "thread and of each node's executor thread once samples flow (needs root or an "
-          "rtprio limit; refused quietly, said on the health status); 0 = ordinary "
-          "scheduling", ge=0, le=99),
+          "thread and of every thread of each node once samples flow (needs root or an "
+          "rtprio limit; if refused, the node runs on and its health status says so); "
+          "0 = ordinary scheduling", ge=0, le=99),
     Param("safe_damping", 200.0, "N s/m", "safe state: damping added to gravity "
           "compensation while holding the load", ge=0, le=1e5),
     Param("safe_stiffness", 2000.0, "N/m", "safe state: stiffness holding the carriage at "
