@@ -50,7 +50,7 @@ class GraphNode(Node):
         self.health = Health(self, self.health_report)
         watch(self, lambda: self.params, self._apply)
         self.create_timer(0.01, self._watch, clock=steady_clock())
-        self.scheduling = "not raised"  # realtime: the executor thread's, see `arrived`
+        self.scheduling = "not raised"  # realtime: this node's threads', see `arrived`
         if not self.lockstep:
             # a thread waiting for the GIL gets it within this (Python's default is 5 ms,
             # a tick in realtime is 1 ms)
@@ -101,7 +101,7 @@ class GraphNode(Node):
 
     def arrived(self, topic: str) -> None:
         """Realtime: an input came in now (the first time, note who publishes it, and raise
-        the executor thread's priority: DDS has started)."""
+        the priority of this node's threads: DDS has started)."""
         if topic not in self.stale.last:
             self.stale.sources[topic] = publisher_names(self, (topic,))
             if self.scheduling == "not raised":
