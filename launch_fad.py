@@ -319,7 +319,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             return 1, "no plant sample arrived: the graph did not start", now - start
 
 
-def drain(observer, executor, ticks: int, quiet: float = 2.0) -> None:
+def drain(observer, executor, ticks: int, quiet: float = 5.0) -> None:
     """Take what the observer's readers still hold: until each topic has its `ticks`
     samples, or nothing came for `quiet` seconds. The nodes have gone once every reader
     acknowledged their samples, but the observer may lag thousands of samples behind."""

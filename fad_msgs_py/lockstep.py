@@ -18,6 +18,13 @@ __all__ = ["steady_clock", "tick_count", "Watchdog", "finish", "publisher_names"
 
 # How long a node may wait for its peers to appear at start-up (DDS discovery).
 STARTUP_LIMIT = 20.0
+# Steps a node takes before `lockstep_timeout` applies: until the first answers have gone
+# round, a peer still matching its readers (discovery) is start-up, not a stall.
+STARTUP_STEPS = 3
+# How long a finished node waits for every reader to acknowledge its samples: a reader
+# starved by a busy machine (a second graph beside it) took more than 2 s, and samples a
+# writer takes with it when it exits are lost.
+ACK_WAIT = 10.0
 
 
 def steady_clock() -> Clock:
@@ -36,12 +43,17 @@ class Watchdog:
     def __init__(self, node: Node, timeout: float):
         self.node = node
         self.timeout = timeout
-        self.started = False
+        self.steps = 0
         self.last = time.monotonic()
         self.created = self.last
 
+    @property
+    def started(self) -> bool:
+        """Past start-up: `lockstep_timeout` applies from here on."""
+        return self.steps >= STARTUP_STEPS
+
     def progress(self) -> None:
-        self.started = True
+        self.steps += 1
         self.last = time.monotonic()
 
     def check(self, waiting_for: str, topics: tuple[str, ...] = ()) -> None:
@@ -66,7 +78,7 @@ def publisher_names(node: Node, topics) -> str:
 def finish(node: Node, publishers) -> None:
     """Let reliable samples reach their readers before the node goes away."""
     for publisher in publishers:
-        publisher.wait_for_all_acked(Duration(seconds=2.0))
+        publisher.wait_for_all_acked(Duration(seconds=ACK_WAIT))
     node.finished = True
     getattr(node, "on_finished", lambda: None)()  # run_nodes: all done, stop spinning
 

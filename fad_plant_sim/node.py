@@ -56,6 +56,7 @@ class PlantNode(GraphNode):
         self.published_any = False
         self.start_ns = None  # realtime: wall-clock time of the first tick (ns)
         self.hand_heard = False  # lockstep: the human's first state is in
+        self.running = False  # our peers were ready and the first state is out
         self.waited_ticks = 0
         self.late = {MOTOR_FORCE: 0, HUMAN_STATE: 0}
         self.watch_calls = 0
@@ -92,8 +93,9 @@ class PlantNode(GraphNode):
         if (self.motor_subscription.get_publisher_count() > 1 or self.source.trusted is None
                 or self.watch_calls % 10 == 0):
             self.check_command_source()
-        if not self.watchdog.started:
+        if not self.running:
             if self.peers_ready():
+                self.running = True
                 self.watchdog.progress()
                 if self.lockstep:
                     # the human's first state, stamped 0, answers "state -1": where the hand is
@@ -157,7 +159,7 @@ class PlantNode(GraphNode):
         k = self.state_of(answered_ns)
         if self.lockstep:
             inbox[k] = value
-            if self.watchdog.started:
+            if self.running:
                 self.advance()
             return
         with self.answer_arrived:
