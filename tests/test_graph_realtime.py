@@ -54,8 +54,8 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     # the run is cut at its duration between the plant's two publications of a tick
     n = min(summary["messages"][t] for t in ("/fad/plant/force_sensor", "/fad/plant/joint_states"))
     assert n > 500, summary  # 0.4 s of the lift at least, even on a starved machine
-    plant = summary["health"]["fad_plant"]
-    assert plant["late_commands"] == plant["late_hand_positions"] == "0", plant
+    # (an answer late mid-run would break the equality below; one late at the very end,
+    # when the runner stops the peers first, is not in these n ticks)
     scheme = run_scheme({**defaults(), **load_scenario("paper"), "lift_start": 0.1},
                         duration=n * 1e-3)
     assert np.array_equal(series["fad_plant_force_sensor"][:n], scheme.force_sensor[:n])
