@@ -33,8 +33,14 @@ def matrix_pencil(y: np.ndarray, h: float, order: int = 8) -> list[Mode]:
     v = vt[:rank].T
     v1, v2 = v[:-1], v[1:]
     poles = np.linalg.eigvals(np.linalg.pinv(v1) @ v2)
-    vander = poles[None, :] ** np.arange(n)[:, None]
-    amplitudes = np.linalg.lstsq(vander, y.astype(complex), rcond=None)[0]
+    with np.errstate(over="ignore", invalid="ignore"):
+        vander = poles[None, :] ** np.arange(n)[:, None]
+    # a fast-growing pole overflows late in a long window: fit on the samples it leaves
+    rows = np.all(np.isfinite(vander), axis=1)
+    try:
+        amplitudes = np.linalg.lstsq(vander[rows], y[rows].astype(complex), rcond=None)[0]
+    except np.linalg.LinAlgError:  # SVD did not converge: no trustworthy modes
+        return []
     modes = []
     for z, a in zip(poles, amplitudes):
         if z.imag < -1e-12 or abs(z) == 0:
