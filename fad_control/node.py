@@ -95,24 +95,26 @@ class ControllerNode(GraphNode):
 
     def answer_newest(self) -> None:
         """Realtime: once the force sample and the carriage state of a tick are both in, one
-        command, stamped like them; older unpaired samples are dropped.
+        command, stamped like them, for every such tick in order (a controller starved for
+        a tick answers both, so that the plant has each answer its scheme needs); older
+        unpaired samples are dropped.
 
         Driven by the plant's samples rather than by a timer of its own, the command reaches
         the plant before its next tick, as a hardware control loop would; a free-running
         timer would add up to a tick of lag that the stiff K_A E loop does not tolerate.
         """
-        paired = self.forces.keys() & self.states.keys()
+        paired = sorted(self.forces.keys() & self.states.keys())
         if not paired:
             return
-        key = max(paired)
-        force, (y_e, v_e) = self.forces[key], self.states[key]
+        for key in paired:
+            force, (y_e, v_e) = self.forces[key], self.states[key]
+            if self.fail_safe.tripped:
+                self.publish_safe(key)
+            else:
+                self.publish_command(key, self.controller.motor_force(force, y_e, v_e))
         for inbox in (self.forces, self.states):
-            for old in [k for k in inbox if k <= key]:
+            for old in [k for k in inbox if k <= paired[-1]]:
                 del inbox[old]
-        if self.fail_safe.tripped:
-            self.publish_safe(key)
-            return
-        self.publish_command(key, self.controller.motor_force(force, y_e, v_e))
 
     def on_stale(self, stale, now: float) -> None:
         """Stale inputs trip the safe state; while they stay stale, keep holding."""
