@@ -18,6 +18,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -284,7 +285,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         if failure:
             if now - failed_at >= fault_linger(params):
                 if lockstep and exited:
-                    failure = blame_stall(params, observer, children, exited) + failure
+                    failure = blame_stall(params, observer, children, exited, logs) + failure
                 return 1, failure, now - start
             continue
         for role, child in children.items():
@@ -333,14 +334,29 @@ def drain(observer, executor, ticks: int, quiet: float = 5.0) -> None:
             return
 
 
-def blame_stall(params, observer, children, exited: str) -> str:
+def blame_stall(params, observer, children, exited: str, logs: Path) -> str:
     """'fad_human stalled at ...; ' when a lockstep node that is still running (stalled,
-    stopped) held the run up and `exited` only timed out waiting for it; else ''."""
-    stamps = {topic: observer.last_stamp(topic) for topic in (PLANT_STATE, HUMAN_STATE,
-                                                               MOTOR_FORCE)}
-    ticks = {topic: None if stamp is None else tick_of_stamp(stamp, params["rate"])
-             for topic, stamp in stamps.items()}
-    blamed = stalled_role(ticks, params["pipeline"])
+    stopped) held the run up and `exited` only timed out waiting for it; else ''.
+
+    The plant's own timeout says what it waited for; without it, the observer's last
+    samples do. (A node stopped inside a publish can hand its last sample to the observer
+    and not to the plant: then only the plant knows.)"""
+    blamed = None
+    plant = children.get("plant")
+    if plant is not None and plant.poll() not in (None, 0):  # it timed out itself
+        waited = re.search(r"no (hand position|motor force) answering state (-?\d+)",
+                           last_error_line(logs, "plant"))
+        if waited:
+            state = int(waited[2])
+            blamed = ("human", f"hand position for tick {state + 1}") \
+                if waited[1] == "hand position" else \
+                ("controller", f"motor force for tick {state}")
+    if blamed is None:
+        stamps = {topic: observer.last_stamp(topic) for topic in (PLANT_STATE, HUMAN_STATE,
+                                                                   MOTOR_FORCE)}
+        ticks = {topic: None if stamp is None else tick_of_stamp(stamp, params["rate"])
+                 for topic, stamp in stamps.items()}
+        blamed = stalled_role(ticks, params["pipeline"])
     if blamed is None or blamed[0] == exited or blamed[0] not in children \
             or children[blamed[0]].poll() is not None:
         return ""
