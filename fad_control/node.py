@@ -14,7 +14,7 @@ import time
 from fad_control.controller import AugmentingController
 from fad_control.fail_safe import FailSafe
 from fad_msgs_py.codec import encode_force
-from fad_msgs_py.conversions import MOTOR_FRAME
+from fad_msgs_py.conversions import MOTOR_FRAME, tick_of_ns
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
@@ -73,7 +73,7 @@ class ControllerNode(GraphNode):
 
     def key(self, stamp: int) -> int:
         """Samples pair by stamp (ns): by tick in lockstep, as stamped in realtime."""
-        return round(stamp / self.period) if self.lockstep else stamp
+        return tick_of_ns(stamp, self.params["rate"]) if self.lockstep else stamp
 
     def advance(self) -> None:
         if not self.lockstep:

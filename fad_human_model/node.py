@@ -13,6 +13,7 @@ import sys
 
 from fad_human_model.arm import ArmModel, ArmState
 from fad_msgs_py.codec import encode_human_state
+from fad_msgs_py.conversions import tick_of_ns
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.lockstep import finish
 from fad_msgs_py.node_main import run_nodes
@@ -60,7 +61,7 @@ class HumanNode(GraphNode):
                 state = self.arm.step(force)
             self.publish(state, stamp + self.period)
             return
-        self.forces[round(stamp / self.period)] = force
+        self.forces[tick_of_ns(stamp, self.params["rate"])] = force
         while self.arm.k in self.forces and not self.finished:
             force = self.forces.pop(self.arm.k)
             if self.arm.k == self.ticks - 1:

@@ -11,9 +11,9 @@ from sensor_msgs.msg import JointState
 
 from fad_msgs_py.tick import period_ns
 
-__all__ = ["NonFiniteValue", "stamp_of_tick", "tick_of_stamp", "stamp_ns", "stamp_of_ns",
-           "stamp_after", "clock_msg", "force_msg", "force_of", "human_state_msg", "human_state_of",
-           "plant_state_msg", "plant_state_of"]
+__all__ = ["NonFiniteValue", "stamp_of_tick", "tick_of_ns", "tick_of_stamp", "stamp_ns",
+           "stamp_of_ns", "clock_msg", "force_msg", "force_of", "human_state_msg",
+           "plant_state_msg"]
 
 FORCE_SENSOR_FRAME = "fad_force_sensor"
 MOTOR_FRAME = "fad_carriage"
@@ -42,13 +42,14 @@ def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def stamp_after(stamp: Time, rate: float) -> Time:
-    """The stamp one tick after `stamp`: what an answer to a realtime sample is stamped."""
-    return stamp_of_ns(stamp_ns(stamp) + period_ns(rate))
+
+def tick_of_ns(ns: int, rate: float) -> int:
+    """The tick a stamp of `ns` nanoseconds belongs to."""
+    return round(ns / period_ns(rate))
 
 
 def tick_of_stamp(stamp: Time, rate: float) -> int:
-    return round(stamp_ns(stamp) / period_ns(rate))
+    return tick_of_ns(stamp_ns(stamp), rate)
 
 
 def clock_msg(stamp: Time) -> Clock:
@@ -77,18 +78,8 @@ def human_state_msg(stamp: Time, theta: float, omega: float, torque: float, y_h:
     return msg
 
 
-def human_state_of(msg: JointState) -> float:
-    """The hand position y_h (m)."""
-    return msg.position[1]
-
-
 def plant_state_msg(stamp: Time, y_e: float, v_e: float, total_force: float) -> JointState:
     _finite("carriage state", y_e, v_e, total_force)
     msg = JointState(name=CARRIAGE_JOINTS, position=[y_e], velocity=[v_e], effort=[total_force])
     msg.header.stamp = stamp
     return msg
-
-
-def plant_state_of(msg: JointState) -> tuple[float, float]:
-    """(y_e, y_e')."""
-    return msg.position[0], msg.velocity[0]

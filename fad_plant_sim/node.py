@@ -17,7 +17,7 @@ import numpy as np
 
 from fad_control.fail_safe import FailSafe
 from fad_msgs_py.codec import encode_clock, encode_force, encode_plant_state
-from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
+from fad_msgs_py.conversions import FORCE_SENSOR_FRAME, tick_of_ns
 from fad_msgs_py.graph_node import GraphNode
 from fad_msgs_py.health import WARN
 from fad_msgs_py.lockstep import finish
@@ -53,7 +53,6 @@ class PlantNode(GraphNode):
         self.latest_hand = self.plant.y_h
         self.answer_arrived = threading.Condition()
         self.recent_states: dict[int, int] = {}  # stamp (ns) -> tick
-        self.published_any = False
         self.start_ns = None  # realtime: wall-clock time of the first tick (ns)
         self.hand_heard = False  # lockstep: the human's first state is in
         self.running = False  # our peers were ready and the first state is out
@@ -130,7 +129,7 @@ class PlantNode(GraphNode):
     def state_of(self, stamp: int) -> int | None:
         """The tick of our state stamped `stamp` (ns; None: not one of ours, or too old)."""
         if self.lockstep:
-            return round(stamp / self.period)
+            return tick_of_ns(stamp, self.params["rate"])
         return self.recent_states.get(stamp)
 
     def on_motor(self, blob: bytes) -> None:
@@ -225,12 +224,12 @@ class PlantNode(GraphNode):
         received, and counted; an input missing for `stale_timeout` trips the safe state
         (on the executor thread).
         """
-        if self.published_any:
+        if self.start_ns is None:  # the first tick: state 0 as it starts
+            self.start_ns = self.get_clock().now().nanoseconds
+        else:
             self.wait_for_answers()
             with self.stepping, self.answer_arrived:
                 self.step(self.latest_motor, self.latest_hand)
-        if self.start_ns is None:
-            self.start_ns = self.get_clock().now().nanoseconds
         # stamped with the tick's nominal time on the wall clock: stamps lie on the tick
         # grid, so a subscriber sees any missing tick, and arrival - stamp is the latency
         stamp = self.start_ns + index * self.period
@@ -238,7 +237,6 @@ class PlantNode(GraphNode):
             self.recent_states[stamp] = self.plant.k
             if len(self.recent_states) > RECENT_STATES:
                 del self.recent_states[next(iter(self.recent_states))]
-        self.published_any = True
         self.publish(stamp)
 
     def wait_for_answers(self) -> None:
