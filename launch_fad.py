@@ -33,7 +33,7 @@ from fad_msgs_py.params import ParamError, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
 from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role, tick_count
 from fad_msgs_py.health import faults_in, health_values_in
-from fad_msgs_py.node_main import die_with_parent
+from fad_msgs_py.node_main import STOP_LIMIT, die_with_parent
 from fad_msgs_py.conversions import tick_of_stamp
 from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE, MOTOR_FORCE,
                                 NODE_NAMES, PLANT_STATE)
@@ -209,10 +209,20 @@ def last_error_line(logs: Path, role: str) -> str:
 
 
 def stop(children: dict[str, subprocess.Popen]) -> None:
-    """SIGCONT (a stalled node must hear the rest), then SIGINT, SIGTERM, SIGKILL."""
+    """The loop nodes first, then the recorder, which drains its readers before it closes
+    the bag (within node_main.STOP_LIMIT): nothing it was sent is lost. All are continued
+    first: a stalled reader would not acknowledge what the loop nodes wait to deliver."""
     for child in children.values():
         if child.poll() is None:
             child.send_signal(signal.SIGCONT)
+    loop = {r: c for r, c in children.items() if r != "analysis"}
+    signal_until_gone(loop, STOP_GRACE)
+    signal_until_gone({r: c for r, c in children.items() if r == "analysis"},
+                      STOP_LIMIT + STOP_GRACE)
+
+
+def signal_until_gone(children: dict[str, subprocess.Popen], grace: float) -> None:
+    """SIGINT, SIGTERM, SIGKILL, `grace` seconds apart."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
         alive = [c for c in children.values() if c.poll() is None]
         if not alive:
@@ -222,7 +232,7 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
                 child.send_signal(sig)
             except ProcessLookupError:
                 pass
-        deadline = time.monotonic() + STOP_GRACE
+        deadline = time.monotonic() + grace
         while time.monotonic() < deadline and any(c.poll() is None for c in alive):
             time.sleep(0.02)
 
@@ -320,12 +330,12 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             return 1, "no plant sample arrived: the graph did not start", now - start
 
 
-def drain(observer, executor, ticks: int, quiet: float = 5.0) -> None:
+def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> None:
     """Take what the observer's readers still hold: until each topic has its `ticks`
-    samples, or nothing came for `quiet` seconds. The nodes have gone once every reader
-    acknowledged their samples, but the observer may lag thousands of samples behind."""
+    samples (None: no limit), or nothing came for `quiet` seconds. The nodes have gone once
+    every reader acknowledged their samples, but the observer may lag thousands behind."""
     last, seen = time.monotonic(), -1
-    while any(observer.count(t) < ticks for t in observer.raw):
+    while ticks is None or any(observer.count(t) < ticks for t in observer.raw):
         executor.spin_once(timeout_sec=0.05)
         total = sum(observer.count(t) for t in observer.raw)
         if total != seen:
@@ -490,6 +500,8 @@ def main(argv=None) -> int:
             code, message, wall = 130, "interrupted: nodes stopped", 0.0
         finally:
             stop(children)
+        if code != 130:
+            drain(observer, executor, quiet=0.5)  # what the nodes sent as they stopped
         series = observer.series()
         active = observer.active_seconds()
         observer.destroy_node()

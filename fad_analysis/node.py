@@ -23,7 +23,7 @@ from rclpy.serialization import deserialize_message
 from fad_analysis.live import background_pool, live_margins, live_mode
 from fad_analysis.recorder import BagRecorder, qos_profile
 from fad_msgs_py.lockstep import steady_clock, tick_count
-from fad_msgs_py.node_main import run_nodes
+from fad_msgs_py.node_main import STOP_LIMIT, run_nodes
 from fad_msgs_py.names import MARGINS_STATUS
 from fad_msgs_py.params import SCHEMA, ParamError, validate
 from fad_msgs_py.ros_params import declare_all
@@ -36,6 +36,9 @@ LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
 GRAPH_NODES = {f"/{NODE_NAMES[r]}" for r in ("human", "plant", "controller")}
 # Agreement between the identified and the predicted growth rate (1/s): 10 % or 0.05.
 AGREEMENT = (0.10, 0.05)
+# Asked to stop, the recorder first takes what its readers still hold: until nothing came
+# for DRAIN_QUIET seconds, for node_main.STOP_LIMIT seconds at most.
+DRAIN_QUIET = 1.0
 
 
 def _qos_of(topic: str):
@@ -92,6 +95,17 @@ class AnalysisNode(Node):
             if self.lockstep and all(self.counts[t] >= self.ticks for t in TICK_TOPICS):
                 self.finish()
         return record
+
+    def request_stop(self) -> None:
+        """SIGINT / SIGTERM (run_nodes): drain the readers, then finish."""
+        started = time.monotonic()
+
+        def check() -> None:
+            now = time.monotonic()
+            if now - self.last_message > DRAIN_QUIET or now - started > STOP_LIMIT:
+                timer.cancel()
+                self.finish()
+        timer = self.create_timer(0.1, check, clock=steady_clock())
 
     def finish(self) -> None:
         if self.recorder is not None:

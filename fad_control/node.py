@@ -29,8 +29,7 @@ class ControllerNode(GraphNode):
         self.controller = AugmentingController.from_params(self.params)
         self.fail_safe = FailSafe(self.params)
         self.publisher = loop_publisher(self, MOTOR_FORCE)
-        loop_subscription(self, FORCE_SENSOR, self.on_force)
-        loop_subscription(self, PLANT_STATE, self.on_state)
+        self.listening = False  # see `on_watch`
         self.period = period_ns(self.params["rate"])
         self.next_tick = 0
         self.forces: dict[int, float] = {}
@@ -44,6 +43,15 @@ class ControllerNode(GraphNode):
         self.controller.retune(params)
 
     def on_watch(self) -> None:
+        if not self.listening:
+            # We subscribe once the plant and the recorders hear us: the plant starts when
+            # we (and they) hear it, so no command of the run can be missed by a recorder,
+            # in realtime too, where we answer the first tick at once.
+            if self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
+                self.listening = True
+                loop_subscription(self, FORCE_SENSOR, self.on_force)
+                loop_subscription(self, PLANT_STATE, self.on_state)
+            return
         if self.lockstep:
             self.advance()
             self.watchdog.check(f"force sensor and carriage state for tick {self.next_tick}",
@@ -78,9 +86,6 @@ class ControllerNode(GraphNode):
     def advance(self) -> None:
         if not self.lockstep:
             self.answer_newest()
-            return
-        if self.publisher.get_subscription_count() < 1 + self.params["observers"]:
-            # the plant (and the recorders) cannot hear us yet
             return
         while not self.finished and self.next_tick in self.forces and \
                 self.next_tick in self.states:

@@ -30,7 +30,7 @@ class HumanNode(GraphNode):
         loop_subscription(self, FORCE_SENSOR, self.on_force)
         self.forces: dict[int, float] = {}
         self.latest_force = self.arm.force
-        self.announced = not self.lockstep  # lockstep: our first state is out
+        self.announced = False  # our first state is out: every reader hears us
 
     def retune(self, params) -> None:
         self.arm.retune(params)

@@ -21,6 +21,9 @@ from fad_msgs_py.topics import NODE_NAMES
 __all__ = ["GraphNode"]
 
 GIL_SWITCH_INTERVAL = 1e-4  # s
+# Asked to stop, a node answers what its readers still hold, until no input came for this
+# long (s); run_nodes then lets its own readers acknowledge what it published.
+STOP_QUIET = 0.2
 
 
 class GraphNode(Node):
@@ -51,6 +54,7 @@ class GraphNode(Node):
         watch(self, lambda: self.params, self._apply)
         self.create_timer(0.01, self._watch, clock=steady_clock())
         self.scheduling = "not raised"  # realtime: this node's threads', see `arrived`
+        self.stopping = None  # (inputs read, since when) once asked to stop
         if not self.lockstep:
             # a thread waiting for the GIL gets it within this (Python's default is 5 ms,
             # a tick in realtime is 1 ms)
@@ -78,11 +82,16 @@ class GraphNode(Node):
             self.retune(params)
 
     def _watch(self) -> None:
+        if self.stopping is not None:
+            self._drain()
+            return
         if self.loop is not None and self.loop.failure is not None:
             self.fail(str(self.loop.failure))
         self.on_watch()
 
     def _check_stale(self) -> None:
+        if self.stopping is not None:
+            return  # the peers are stopping too: their silence is no fault
         now = time.monotonic()
         stale = self.stale.stale(now)
         if stale:
@@ -135,6 +144,24 @@ class GraphNode(Node):
                 f"compensation, damping and stiffness, ramped over "
                 f"{self.params['safe_ramp']:g} s; latched until restart)")
             self.health.publish()
+
+    def request_stop(self) -> None:
+        """SIGINT / SIGTERM (run_nodes): no more ticks of our own, no more watchdog or
+        stale checks; the inputs already sent are answered (`_drain`), then we finish."""
+        if self.loop is not None:
+            self.loop.stop()
+        self.stopping = (self.inputs.read, time.monotonic())
+
+    def _drain(self) -> None:
+        read, since = self.stopping
+        now = time.monotonic()
+        if self.inputs.read != read:
+            self.stopping = (self.inputs.read, now)
+            return
+        if now - since < STOP_QUIET or self.finished:
+            return
+        self.finished = True
+        getattr(self, "on_finished", lambda: None)()
 
     def fail(self, reason: str) -> None:
         """Report the failure on /diagnostics, then end the node with exit code 1."""

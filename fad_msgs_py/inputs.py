@@ -29,6 +29,7 @@ class InputCheck:
         self.limits: dict[str, float] = {}
         self.rejected: Counter[str] = Counter()
         self.last_reason = ""
+        self.read = 0  # samples read: a node asked to stop waits for this to stand still
         self.retune(params)
 
     def retune(self, params: Mapping[str, Any]) -> None:
@@ -49,6 +50,7 @@ class InputCheck:
         return self._checked(topic, blob, decode_hand, ("position",))
 
     def _checked(self, topic, blob, decode, kinds):
+        self.read += 1
         try:
             stamp, *values = decode(blob)
         except Malformed as exc:

@@ -6,23 +6,34 @@ import faulthandler
 import gc
 import signal
 import sys
+import time
 from typing import Callable
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.task import Future
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.params import ParamError
 
-__all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent"]
+__all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent", "STOP_LIMIT"]
 
 # Seconds the DDS teardown may take before the process ends itself (exit 1, every thread's
 # stack on stderr). Fast DDS 2.14.5 can livelock destroying a participant while others
 # leave (README, Faults) with the GIL held, so only faulthandler's own C thread can end it.
 # Longer than the runner's EXIT_GRACE, which stops such a node first when it runs one.
 TEARDOWN_LIMIT = 15.0
+# How long the spin loop may go without running Python (where a signal is handled), and
+# how long a node asked to stop may take to finish (`request_stop`; the runner waits that
+# long), in seconds.
+STOP_POLL = 0.1
+STOP_LIMIT = 10.0
+# However a node ends (finished, stopped, failed), its readers get this long in all to
+# acknowledge what it published (s): a reader that lagged must not lose the end of a run.
+DELIVERY_WAIT = 2.0
 
 
 def die_with_parent(sig: int = signal.SIGTERM) -> None:
@@ -43,8 +54,52 @@ def make_executor(kind: str = "single"):
     return SingleThreadedExecutor()
 
 
+class StopRequests:
+    """SIGINT and SIGTERM, caught instead of rclpy's handler, which shuts the context down
+    at once: a node asked to stop may still need the graph (the recorder takes what its
+    readers hold). The first signal asks each node to stop (`request_stop`), at once when
+    the nodes are built: a peer's silence must not read as a fault while the others are
+    still told. A second signal stops at once."""
+
+    def __init__(self):
+        self.requested = False
+        self.nodes: list[Node] = []
+        self.on_finished: Callable[[], None] = lambda: None
+        self.asked = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        self.ask()
+
+    def ask(self) -> None:
+        """A node with `request_stop` finishes in its own time (calling `finish`); any
+        other is finished now."""
+        if self.asked or not self.requested or not self.nodes:
+            return
+        self.asked = True
+        for node in self.nodes:
+            if hasattr(node, "request_stop"):
+                node.request_stop()
+            else:
+                node.finished = True
+        self.on_finished()
+
+
+def deliver(nodes: list[Node]) -> None:
+    """Wait (DELIVERY_WAIT in all) until every reader acknowledged what `nodes` published."""
+    deadline = time.monotonic() + DELIVERY_WAIT
+    for node in nodes:
+        for publisher in node.publishers:
+            left = max(0.0, deadline - time.monotonic())
+            publisher.wait_for_all_acked(Duration(seconds=left))
+
+
 def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:
-    """Build the nodes and spin them on one executor until shutdown or failure.
+    """Build the nodes and spin them on one executor until they finish, fail or are stopped.
 
     The executor is rclpy's experimental EventsExecutor (2-4x cheaper per message here, see
     bench/); `--single-threaded-executor` (before `--ros-args`) picks SingleThreadedExecutor.
@@ -54,7 +109,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     # stalled node is stuck
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     executor_kind = "single" if "--single-threaded-executor" in argv else "events"
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stops = StopRequests()
     nodes: list[Node] = []
     executor = None
     code = 0
@@ -70,6 +126,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for node in nodes:
             node.on_finished = on_finished
             executor.add_node(node)
+        stops.nodes, stops.on_finished = nodes, on_finished
+        stops.ask()  # a signal that came while they were built
         on_finished()  # a node may have nothing to do
         # Everything built so far (rclpy, numpy, scipy: some 70 000 objects) lives as long
         # as the process: out of the collector's sight, a full collection no longer holds
@@ -78,7 +136,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         gc.freeze()
         # one call spins many events in the executor's own loop: no Python per event
         while rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=1.0)
+            executor.spin_until_future_complete(done, timeout_sec=STOP_POLL)
         code = max((getattr(n, "exit_code", 0) for n in nodes), default=0)
     except ParamError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -96,6 +154,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             loop = getattr(node, "loop", None)  # realtime mode's fixed-rate thread
             if loop is not None:
                 loop.stop()
+        deliver(nodes)
         if executor is not None:
             executor.shutdown()
         for node in nodes:

@@ -54,7 +54,7 @@ class PlantNode(GraphNode):
         self.answer_arrived = threading.Condition()
         self.recent_states: dict[int, int] = {}  # stamp (ns) -> tick
         self.start_ns = None  # realtime: wall-clock time of the first tick (ns)
-        self.hand_heard = False  # lockstep: the human's first state is in
+        self.hand_heard = False  # the human's first state is in
         self.running = False  # our peers were ready and the first state is out
         self.waited_ticks = 0
         self.late = {MOTOR_FORCE: 0, HUMAN_STATE: 0}
@@ -76,14 +76,19 @@ class PlantNode(GraphNode):
                                                   FORCE_SENSOR_FRAME))
 
     def peers_ready(self) -> bool:
-        """Human, controller and recorders hear us, and we hear them (lockstep: the human's
-        first state is in)."""
-        observers = self.params["observers"]
-        heard = self.hand_heard if self.lockstep else (
-            self.motor_subscription.get_publisher_count() >= 1
-            and self.hand_subscription.get_publisher_count() >= 1)
-        return (self.force_publisher.get_subscription_count() >= 2 + observers
-                and self.state_publisher.get_subscription_count() >= 1 + observers and heard)
+        """Human, controller and recorders hear us, and every reader hears the human and
+        the controller: the human's first state is in (it publishes it once its readers
+        match), and the controller has subscribed (it does once its readers match).
+
+        Our readers are counted, and another reader (a probe, `ros2 topic echo`) counts
+        too: the graph must also show the controller's reader of our state."""
+        readers = 1 + self.params["observers"]
+        controller = NODE_NAMES["controller"]
+        return (self.force_publisher.get_subscription_count() >= 1 + readers
+                and self.state_publisher.get_subscription_count() >= readers
+                and self.hand_heard and self.motor_subscription.get_publisher_count() >= 1
+                and any(info.node_name == controller
+                        for info in self.get_subscriptions_info_by_topic(PLANT_STATE)))
 
     def on_watch(self) -> None:
         self.watch_calls += 1
@@ -169,7 +174,8 @@ class PlantNode(GraphNode):
             if k is not None:
                 inbox[k] = value
             self.answer_arrived.notify()
-        self.arrived(topic)
+        if self.running:  # the human's first state comes before our first tick
+            self.arrived(topic)
 
     def on_stale(self, stale, now: float) -> None:
         self.enter_safe_state(self.stale.describe(stale), self.plant.applied, now,
@@ -198,8 +204,9 @@ class PlantNode(GraphNode):
         return float(np.clip(self.position(), -p["max_position"], p["max_position"]))
 
     def advance(self) -> None:
-        """Lockstep: step and publish while the answers each step needs are in."""
-        while not self.finished:
+        """Lockstep: step and publish while the answers each step needs are in (and we are
+        not asked to stop: the graph would go on answering)."""
+        while not self.finished and self.stopping is None:
             k = self.plant.k
             if k == self.ticks - 1:
                 finish(self, [self.state_publisher, self.force_publisher, self.clock_publisher])

@@ -11,6 +11,7 @@ import time
 import numpy as np
 
 from fad_msgs_py.params import defaults
+from fad_msgs_py.tick import period_ns
 from graph_support import (ROOT, child_pid, ended, isolated_env, launch, one_clean_line, probe,
                            start, stop)
 
@@ -104,20 +105,22 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     assert runner.returncode == 1, err
     # the nodes waiting on it time out too; the runner names the one that held the run up
     assert "fad_human stalled: it never sent its hand position for tick" in err, err
-    from fad_analysis.bag_report import analyse
+    from fad_analysis.bag_report import analyse, read_bag
     report = analyse(bag)
     stalled_tick = int(err.split("for tick ")[1].split(";")[0])
     # the plant published every state up to the one whose step needs that hand position:
     # the missing hand position answers state stalled_tick - 1, needed pipeline ticks later
     latency = defaults()["pipeline"]
-    assert report["topics"]["/fad/plant/joint_states"] == stalled_tick + latency, \
-        report["topics"]
-    # the human's samples up to its last, stamps 0 .. stalled_tick - 1; SIGSTOP can freeze
-    # it inside a publish, which hands the sample to one reader after the other: the last
-    # one can be missing from the bag (the plant had it, the recorder not), or in the bag
-    # but not at the plant (the plant then names it as missing)
-    assert report["topics"]["/fad/human/joint_states"] - stalled_tick in (-1, 0, 1), \
-        report["topics"]
+    published = stalled_tick + latency
+    assert report["topics"]["/fad/plant/joint_states"] == published, report["topics"]
+    # The human's samples, stamps 0 (its first state) onwards, none missing: continued
+    # and asked to stop, it answers the force samples it holds (one for each state the
+    # plant published: stamps up to `published`); or its watchdog, overdue, ends it first
+    # (stamps up to stalled_tick - 1, one either way when SIGSTOP froze it in a publish).
+    human = np.array(read_bag(bag).stamps["/fad/human/joint_states"])
+    period = period_ns(defaults()["rate"])
+    assert np.array_equal(human, np.arange(human.size) * period), human
+    assert human.size - stalled_tick in (-1, 0, 1, latency + 1), report["topics"]
 
 
 def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_path):
