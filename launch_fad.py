@@ -31,9 +31,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_msgs_py.params import ParamError, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
-from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role, tick_count
+from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role
+from fad_msgs_py.tick import tick_count
 from fad_msgs_py.health import faults_in, health_values_in
-from fad_msgs_py.node_main import STOP_LIMIT, die_with_parent
+from fad_msgs_py.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
 from fad_msgs_py.conversions import tick_of_stamp
 from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE, MOTOR_FORCE,
                                 NODE_NAMES, PLANT_STATE)
@@ -216,7 +217,7 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
         if child.poll() is None:
             child.send_signal(signal.SIGCONT)
     loop = {r: c for r, c in children.items() if r != "analysis"}
-    signal_until_gone(loop, STOP_GRACE)
+    signal_until_gone(loop, DELIVERY_WAIT + STOP_GRACE)
     signal_until_gone({r: c for r, c in children.items() if r == "analysis"},
                       STOP_LIMIT + STOP_GRACE)
 

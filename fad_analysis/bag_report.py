@@ -16,8 +16,10 @@ from typing import Any
 import numpy as np
 import yaml
 
+from fad_analysis.completeness import describe_missing, expected_stamps, missing_stamps
 from fad_analysis.recorder import PARAMS_FILE
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate
+from fad_msgs_py.tick import tick_count
 
 __all__ = ["BagError", "BagData", "read_bag", "analyse", "markdown_report"]
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
@@ -200,6 +202,22 @@ def _gaps(stamps: np.ndarray, period: int) -> dict[str, Any]:
             "largest_gap_s": float(steps.max() * 1e-9)}
 
 
+def _completeness(data: BagData, p: dict[str, Any], period: int) -> list[str]:
+    """Problem lines for every tick topic that misses stamps the plant's own say it must
+    hold, and for a lockstep run that stopped before its last tick."""
+    lockstep = p["mode"] == "lockstep"
+    ticks = tick_count(p)
+    problems = []
+    expected = expected_stamps(data.stamps, period, lockstep, ticks)
+    origin = int(expected[PLANT][0]) if expected else 0
+    for topic, gone in missing_stamps(data.stamps, period, lockstep, ticks).items():
+        problems.append(describe_missing(topic, gone, expected[topic].size, period,
+                                         lockstep, origin))
+    if lockstep and expected and expected[PLANT].size < ticks:
+        problems.append(f"the run stopped at tick {expected[PLANT].size - 1} of 0..{ticks - 1}")
+    return problems
+
+
 def _rise_and_settling(t: np.ndarray, y: np.ndarray, start: float, target: float):
     if target == 0 or t.size < 10:
         return None, None
@@ -233,11 +251,15 @@ def analyse(path: str | Path) -> dict[str, Any]:
                               "health": data.health}
     # In lockstep a stamp is a tick index, so a gap is a lost message; in realtime stamps
     # are wall-clock times and a gap is a late tick (the next ones catch up).
-    report["gaps"] = {topic: _gaps(np.array(s, dtype=np.int64), period)
+    # (the human's first state, stamped 0, comes before a realtime run's first tick)
+    first = min(data.stamps.get(PLANT) or [0])
+    report["gaps"] = {topic: _gaps(np.array([t for t in s if t >= first], dtype=np.int64),
+                                   period)
                       for topic, s in data.stamps.items() if topic in (FORCE, PLANT, MOTOR, HUMAN)}
     if p["mode"] == "realtime":
         for gap in report["gaps"].values():
             gap["late_ticks"] = gap.pop("missing_ticks", 0)
+    data.problems.extend(_completeness(data, p, period))
     force = np.array(data.values.get(FORCE, []), dtype=float)
     plant = np.array(data.values.get(PLANT, []), dtype=float)
     continuous = rightmost_roots(p, p["d1"], p["d2"])

@@ -22,14 +22,14 @@ from rclpy.serialization import deserialize_message
 
 from fad_analysis.live import background_pool, live_margins, live_mode
 from fad_analysis.recorder import BagRecorder, qos_profile
-from fad_msgs_py.lockstep import steady_clock, tick_count
+from fad_msgs_py.lockstep import steady_clock
 from fad_msgs_py.node_main import STOP_LIMIT, run_nodes
 from fad_msgs_py.names import MARGINS_STATUS
 from fad_msgs_py.params import SCHEMA, ParamError, validate
 from fad_msgs_py.ros_params import declare_all
 from fad_msgs_py.topics import (DATA_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, FORCE_SENSOR,
                                 NODE_NAMES, PARAMETER_EVENTS, TICK_TOPICS, TOPICS, ros_type_name)
-from fad_msgs_py.tick import period_ns
+from fad_msgs_py.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
           "ERROR": DiagnosticStatus.ERROR}

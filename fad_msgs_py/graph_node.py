@@ -13,7 +13,8 @@ from rclpy.node import Node
 from fad_msgs_py.health import ERROR, OK, WARN, Health
 from fad_msgs_py.inputs import InputCheck, StaleInputs
 from fad_msgs_py.node_main import NodeFailure
-from fad_msgs_py.lockstep import Watchdog, publisher_names, steady_clock, tick_count
+from fad_msgs_py.lockstep import Watchdog, publisher_names, steady_clock
+from fad_msgs_py.tick import tick_count
 from fad_msgs_py.realtime import raise_priority
 from fad_msgs_py.ros_params import declare_all, watch
 from fad_msgs_py.topics import NODE_NAMES

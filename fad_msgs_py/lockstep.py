@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -11,9 +10,8 @@ from rclpy.node import Node
 
 from fad_msgs_py.names import HUMAN_STATE, MOTOR_FORCE, PLANT_STATE
 from fad_msgs_py.node_main import NodeFailure
-from fad_msgs_py.tick import period_ns
 
-__all__ = ["steady_clock", "tick_count", "Watchdog", "finish", "publisher_names",
+__all__ = ["steady_clock", "Watchdog", "finish", "publisher_names",
            "stalled_role"]
 
 # How long a node may wait for its peers to appear at start-up (DDS discovery).
@@ -30,11 +28,6 @@ ACK_WAIT = 10.0
 def steady_clock() -> Clock:
     """Wall-clock timers that keep running when /clock stops (use_sim_time)."""
     return Clock(clock_type=ClockType.STEADY_TIME)
-
-
-def tick_count(p: dict[str, Any]) -> int:
-    """Ticks in a run: 0 .. N-1, every 1 kHz topic holds exactly N messages."""
-    return max(1, int(round(p["duration"] * 1e9 / period_ns(p["rate"]))))
 
 
 class Watchdog:

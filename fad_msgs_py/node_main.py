@@ -33,7 +33,8 @@ STOP_POLL = 0.1
 STOP_LIMIT = 10.0
 # However a node ends (finished, stopped, failed), its readers get this long in all to
 # acknowledge what it published (s): a reader that lagged must not lose the end of a run.
-DELIVERY_WAIT = 2.0
+# One continued after a stall catches up by the writers' heartbeats (Fast DDS: every 3 s).
+DELIVERY_WAIT = 10.0
 
 
 def die_with_parent(sig: int = signal.SIGTERM) -> None:
@@ -90,12 +91,22 @@ class StopRequests:
 
 
 def deliver(nodes: list[Node]) -> None:
-    """Wait (DELIVERY_WAIT in all) until every reader acknowledged what `nodes` published."""
-    deadline = time.monotonic() + DELIVERY_WAIT
+    """Wait (DELIVERY_WAIT in all) until every reader acknowledged what `nodes` published;
+    say on stderr which topics it did not, and how long it took when it was slow."""
+    start = time.monotonic()
+    deadline = start + DELIVERY_WAIT
+    unacknowledged = []
     for node in nodes:
         for publisher in node.publishers:
             left = max(0.0, deadline - time.monotonic())
-            publisher.wait_for_all_acked(Duration(seconds=left))
+            if not publisher.wait_for_all_acked(Duration(seconds=left)):
+                unacknowledged.append(publisher.topic_name)
+    took = time.monotonic() - start
+    if unacknowledged:
+        print(f"warning: after {took:.1f} s a reader still had not acknowledged every sample "
+              f"on {', '.join(unacknowledged)}: it may lack the last of them", file=sys.stderr)
+    elif took > 0.5:
+        print(f"every reader acknowledged our samples after {took:.1f} s", file=sys.stderr)
 
 
 def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:

@@ -52,3 +52,8 @@ class HoldDiscretization:
 
     def step(self, x: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
         return self.Ad @ x + self.G0 @ u0 + self.G1 @ u1
+
+
+def tick_count(p) -> int:
+    """Ticks in a run: 0 .. N-1, every 1 kHz topic holds exactly N messages in lockstep."""
+    return max(1, int(round(p["duration"] * 1e9 / period_ns(p["rate"]))))

@@ -159,7 +159,7 @@ def small_bag(tmp_path_factory):
     path = tmp_path_factory.mktemp("fuzz") / "small"
     topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000)) for t in
               (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)}
-    recorder = BagRecorder(path, topics, {"fad_params": json.dumps(defaults())})
+    recorder = BagRecorder(path, topics, {"fad_params": json.dumps({**defaults(), "duration": 2.0})})
     for k in range(2000):
         stamp, y = stamp_of_tick(k, 1000.0), 0.2 * (1 - np.exp(-k / 300))
         at = k * 1_000_000

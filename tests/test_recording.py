@@ -168,3 +168,27 @@ def test_fig5_with_motor_saturation_stays_bounded(tmp_path):
                           "--set", "end_stops=false", "--set", "motor_force_limit=300",
                           "--no-analysis", *WIDE_LIMITS)
     assert summary["max_abs_y_e"] < 0.5  # the paper's explanation of its stable prototype
+
+
+def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
+    """Stopped for the last seconds of a realtime run, the recorder is continued by the
+    runner's stop and drains its readers before it closes the bag: no tick is lost, and the
+    report checks every tick topic against what the plant published."""
+    env = isolated_env()
+    bag = tmp_path / "lagging"
+    runner = start("--mode", "realtime", "--duration", "5", "--no-analysis", "--bag", str(bag),
+                   "--set", "KA=20", "--set", "stale_timeout=0.5", env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)  # running
+        os.kill(child_pid(runner, "fad_analysis.node"), signal.SIGSTOP)  # until the stop
+        err = ended(runner, 60)
+    finally:
+        stop(runner)
+    assert runner.returncode == 0, err
+    report = analyse(bag)
+    assert report["problems"] == [], report["problems"]
+    counts = report["topics"]
+    plant = counts["/fad/plant/joint_states"]
+    assert plant > 4000 and counts["/fad/plant/force_sensor"] == plant
+    assert counts["/fad/controller/motor_force"] == plant
+    assert counts["/fad/human/joint_states"] == plant + 1  # its first state, then answers

@@ -1,0 +1,76 @@
+"""Is every tick of a recorded run in the bag? The stamps each tick topic must hold.
+
+The plant publishes its state and force-sensor sample together, stamped alike: what it
+published is the union of the two (in lockstep also every tick from 0 to its last, since a
+lockstep stamp is a tick index). The controller answers each state with a command stamped
+like it; the human answers each force sample with a state stamped one tick later (its own
+first state, at tick 0, comes before the run). A lockstep run ends at the plant's tick
+N - 1, which the human does not answer. Stamps beyond these (the realtime human's first
+state, commands of the safe state stamped by the wall clock) are not checked.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from fad_msgs_py.names import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE)
+
+__all__ = ["expected_stamps", "missing_stamps", "describe_missing"]
+
+#: Runs of missing stamps a problem line names before it says how many more there are.
+SHOWN_RUNS = 3
+
+
+def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: bool,
+                    ticks: int | None = None) -> dict[str, np.ndarray]:
+    """Per tick topic, the stamps (ns) it must hold given what the plant published.
+    `ticks`: a lockstep run's length N (its last tick, N - 1, has no human answer)."""
+    published = np.union1d(np.asarray(stamps.get(PLANT_STATE, ()), dtype=np.int64),
+                           np.asarray(stamps.get(FORCE_SENSOR, ()), dtype=np.int64))
+    if not published.size:
+        return {}
+    if lockstep:
+        published = np.arange(0, published.max() + period, period, dtype=np.int64)
+    answered = published + period
+    if lockstep:
+        answered = answered[answered <= (ticks - 1) * period] if ticks else answered
+        answered = np.union1d([0], answered)
+    return {PLANT_STATE: published, FORCE_SENSOR: published, MOTOR_FORCE: published,
+            HUMAN_STATE: answered}
+
+
+def missing_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: bool,
+                   ticks: int | None = None) -> dict[str, np.ndarray]:
+    """Per tick topic with any, the expected stamps (ns) that are not in the bag."""
+    missing = {}
+    for topic, expected in expected_stamps(stamps, period, lockstep, ticks).items():
+        gone = np.setdiff1d(expected, np.asarray(stamps.get(topic, ()), dtype=np.int64))
+        if gone.size:
+            missing[topic] = gone
+    return missing
+
+
+def _runs(values: np.ndarray, period: int) -> list[tuple[int, int]]:
+    """Contiguous runs (first, last) of sorted stamps `period` apart."""
+    breaks = np.flatnonzero(np.diff(values) != period)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [values.size - 1]])
+    return [(int(values[a]), int(values[b])) for a, b in zip(starts, ends)]
+
+
+def describe_missing(topic: str, gone: np.ndarray, expected: int, period: int,
+                     lockstep: bool, origin: int = 0) -> str:
+    """One problem line: how many stamps are missing and where (ticks in lockstep, seconds
+    from the run's first state, `origin` ns, in realtime)."""
+    def at(stamp: int) -> str:
+        return str(stamp // period) if lockstep else f"{(stamp - origin) * 1e-9:.3f} s"
+
+    runs = _runs(gone, period)
+    where = ", ".join(at(a) if a == b else f"{at(a)}-{at(b)}" for a, b in runs[:SHOWN_RUNS])
+    if len(runs) > SHOWN_RUNS:
+        where += f" and {len(runs) - SHOWN_RUNS} more runs"
+    unit = "ticks" if lockstep else "at"
+    return (f"{topic}: {gone.size} of its {expected} expected samples missing ({unit} "
+            f"{where}): lost by the recorder or never sent")

@@ -1,0 +1,96 @@
+"""Is every tick in the bag? The stamps a recorded run must hold, and the report's problems."""
+
+import json
+
+import numpy as np
+from rclpy.serialization import serialize_message
+
+from fad_analysis.bag_report import analyse
+from fad_analysis.completeness import describe_missing, expected_stamps, missing_stamps
+from fad_analysis.recorder import BagRecorder, qos_profile
+from fad_msgs_py.conversions import force_msg, human_state_msg, plant_state_msg, stamp_of_tick
+from fad_msgs_py.params import defaults
+from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE, TOPICS,
+                                ros_type_name)
+
+PERIOD = 1_000_000
+TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)
+
+
+def lockstep_run(ticks: int) -> dict[str, np.ndarray]:
+    """What a complete lockstep run publishes: the human's states 0 .. N-1 (its first, then
+    one answer per force sample but the last)."""
+    every = np.arange(ticks, dtype=np.int64) * PERIOD
+    return {PLANT_STATE: every, FORCE_SENSOR: every, MOTOR_FORCE: every, HUMAN_STATE: every}
+
+
+def realtime_run(start: int, ticks: int, skipped=()) -> dict[str, np.ndarray]:
+    """A realtime run's stamps: wall clock, skipped ticks left out by the plant itself; the
+    human answers every force sample one tick later, and its first state is stamped 0."""
+    index = np.setdiff1d(np.arange(ticks), skipped)
+    states = start + index.astype(np.int64) * PERIOD
+    return {PLANT_STATE: states, FORCE_SENSOR: states, MOTOR_FORCE: states,
+            HUMAN_STATE: np.concatenate([[0], states + PERIOD])}
+
+
+def test_a_complete_lockstep_run_misses_nothing():
+    assert missing_stamps(lockstep_run(500), PERIOD, True, 500) == {}
+    expected = expected_stamps(lockstep_run(500), PERIOD, True, 500)
+    assert all(s.size == 500 for s in expected.values())
+
+
+def test_a_realtime_run_with_skipped_ticks_misses_nothing():
+    """The plant skips ticks to catch up with the wall clock: no sample of them is owed."""
+    run = realtime_run(1_797_000_000_000_000_000, 3000, skipped=range(1200, 1260))
+    assert missing_stamps(run, PERIOD, False) == {}
+
+
+def test_a_lost_tail_and_a_lost_middle_are_found_with_their_ranges():
+    start = 1_797_000_000_000_000_000
+    run = realtime_run(start, 3000)
+    run[HUMAN_STATE] = run[HUMAN_STATE][:-489]  # the recorder lost the human's last 489
+    run[MOTOR_FORCE] = np.delete(run[MOTOR_FORCE], [10, 11, 12, 500])
+    missing = missing_stamps(run, PERIOD, False)
+    assert sorted(missing) == [MOTOR_FORCE, HUMAN_STATE]
+    assert missing[HUMAN_STATE].size == 489
+    assert missing[MOTOR_FORCE].tolist() == [start + k * PERIOD for k in (10, 11, 12, 500)]
+    line = describe_missing(HUMAN_STATE, missing[HUMAN_STATE], 3000, PERIOD, False, start)
+    assert "489 of its 3000 expected samples missing (at 2.512 s-3.000 s)" in line
+    line = describe_missing(MOTOR_FORCE, missing[MOTOR_FORCE], 3000, PERIOD, False, start)
+    assert "(at 0.010 s-0.012 s, 0.500 s)" in line
+
+
+def test_a_tick_lost_on_both_plant_topics_is_found_in_lockstep():
+    """In lockstep a stamp is a tick: ticks 0 .. last are owed even where every topic lost
+    one (a realtime gap of both would be a skipped tick)."""
+    run = {t: np.delete(s, 7) for t, s in lockstep_run(100).items()}
+    missing = missing_stamps(run, PERIOD, True, 100)
+    assert {t: s.tolist() for t, s in missing.items()} == {
+        t: [7 * PERIOD] for t in TICK_TOPICS}
+    assert "ticks 7)" in describe_missing(PLANT_STATE, missing[PLANT_STATE], 100, PERIOD, True)
+
+
+def write_bag(path, stamps: dict[str, np.ndarray], params: dict) -> None:
+    topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000)) for t in TICK_TOPICS}
+    recorder = BagRecorder(path, topics, {"fad_params": json.dumps(params)})
+    for topic, values in stamps.items():
+        for ns in values:
+            stamp = stamp_of_tick(int(ns) // PERIOD, 1000.0)
+            msg = {PLANT_STATE: lambda: plant_state_msg(stamp, 0.0, 0.0, 0.0),
+                   HUMAN_STATE: lambda: human_state_msg(stamp, 0.0, 0.0, 0.0, 0.0, 0.0, 1.9),
+                   }.get(topic, lambda: force_msg(stamp, 1.9, "s"))()
+            recorder.put(topic, int(ns), serialize_message(msg))
+    recorder.close()
+
+
+def test_the_report_names_the_loss_and_a_run_cut_short(tmp_path):
+    run = lockstep_run(1500)  # of 2000 ticks: the human owes the answer to tick 1499 too
+    run[HUMAN_STATE] = run[HUMAN_STATE][:1100]
+    params = {**defaults(), "duration": 2.0}
+    write_bag(tmp_path / "lossy", run, params)
+    problems = analyse(tmp_path / "lossy")["problems"]
+    assert any(p.startswith(f"{HUMAN_STATE}: 401 of its 1501 expected samples missing "
+                            "(ticks 1100-1500)") for p in problems), problems
+    assert "the run stopped at tick 1499 of 0..1999" in problems, problems
+    write_bag(tmp_path / "whole", lockstep_run(2000), params)
+    assert analyse(tmp_path / "whole")["problems"] == []
