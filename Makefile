@@ -9,7 +9,8 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[test]"
+	# setuptools warns (UserWarning) about every editable install; nothing to act on
+	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
 run: $(STAMP)
@@ -19,7 +20,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 $(VENV)/.bench: $(STAMP)
-	$(BIN)/pip install --quiet -e ".[test,bench]"
+	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install --quiet -e ".[test,bench]"
 	touch $(VENV)/.bench
 
 bench: $(VENV)/.bench

@@ -31,13 +31,15 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_msgs_py.params import ParamError, resolve, validate
 from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
-from fad_msgs_py.lockstep import STARTUP_LIMIT, stalled_role
-from fad_msgs_py.tick import tick_count
-from fad_msgs_py.health import faults_in, health_values_in
-from fad_msgs_py.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
+from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
+from fad_core.tick import tick_count
+from fad_ros.health import faults_in, health_values_in
+from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
+from fad_ros.ros_params import changed_in_force
 from fad_msgs_py.conversions import tick_of_stamp
-from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE, MOTOR_FORCE,
-                                NODE_NAMES, PLANT_STATE)
+from fad_msgs_py.names import LOOP_NODES
+from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
+                                MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE, TOPICS)
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
@@ -121,9 +123,9 @@ def write_ros_params(params: dict, folder: Path) -> Path:
 
 
 def prediction(params: dict) -> dict:
-    from fad_analysis.margins import one_tick_late, safe_hold
-    from fad_analysis.sampled import sampled_stability
-    from fad_analysis.spectrum import rightmost_roots
+    from fad_analysis.theory.margins import one_tick_late, safe_hold
+    from fad_analysis.theory.sampled import sampled_stability
+    from fad_analysis.theory.spectrum import rightmost_roots
     continuous = rightmost_roots(params, params["d1"], params["d2"])
     sampled = sampled_stability(params, params["rate"], params["d1"], params["d2"])
     late = one_tick_late(params)
@@ -189,7 +191,7 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
         plan = {role: loop_node_command(role, params, params_file, args)
                 for role in NODE_MODULES if role not in args.external}
     if args.bag:  # the recorder always runs in a process of its own
-        plan["analysis"] = node_command("fad_analysis.node", params_file, args, lockstep)
+        plan["analysis"] = node_command("fad_analysis.ros.node", params_file, args, lockstep)
     children = {}
     for role, command in plan.items():
         log = open(logs / f"{role}.log", "wb")
@@ -269,14 +271,17 @@ class NodeUsage:
 
 
 def supervise(params, children, observer, executor, logs, usage: NodeUsage,
-              health: dict[str, dict[str, str]]) -> tuple[int, str, float]:
+              health: dict[str, dict[str, str]], in_force: dict | None = None
+              ) -> tuple[int, str, float]:
     """Spin the observer until the run ends; (exit code, message, wall seconds). `health`
-    gets each node's newest health values.
+    gets each node's newest health values, `in_force` the parameters as the loop's nodes
+    accept changes to them.
 
     A failure (a node exits non-zero, or reports ERROR health: its safe state) ends the run
     after `fault_linger` more seconds, so that the recording shows the safe state take over.
     """
     lockstep = params["mode"] == "lockstep"
+    in_force = dict(params) if in_force is None else in_force
     start = time.monotonic()
     failure, failed_at = "", 0.0
     exited = ""  # the role whose exit is the failure
@@ -288,7 +293,14 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         faults.extend(faults_in(msg))
         health.update(health_values_in(msg))
 
+    def on_parameter_event(event) -> None:
+        changed = changed_in_force(event, in_force, LOOP_NODES)
+        if changed is not None:
+            in_force.update(changed)
+
     observer.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diagnostics, DIAGNOSTICS_QOS)
+    observer.create_subscription(TOPICS[PARAMETER_EVENTS], PARAMETER_EVENTS, on_parameter_event,
+                                 EVENTS_QOS)
     while True:
         executor.spin_once(timeout_sec=0.05)
         usage.sample()
@@ -381,7 +393,7 @@ def fault_linger(params: dict) -> float:
 
 
 def summarise(params, series, wall: float, active: float) -> dict:
-    from fad_human_model.trajectory import steady_force
+    from fad_core.trajectory import steady_force
     from fad_msgs_py.topics import FORCE_SENSOR
     import numpy as np
     counts = series.counts()
@@ -417,6 +429,9 @@ def print_summary(doc: dict) -> None:
         missed = ", ".join(f"{t}: {n}" for t, n in doc["observer_missed"].items())
         print(f"warning: the runner's observer missed samples of a complete run ({missed})",
               file=sys.stderr)
+    if doc.get("parameter_changes"):
+        print("in force at the end (accepted while running): " + ", ".join(
+            f"{k} = {v}" for k, v in doc["parameter_changes"].items()))
     if "final_y_e" in doc:
         print(f"carriage: final y_e = {doc['final_y_e']:.4f} m (target {doc['target_y_e']} m), "
               f"max |y_e| = {doc['max_abs_y_e']:.4f} m")
@@ -440,7 +455,7 @@ def print_summary(doc: dict) -> None:
 def run_composed(ros_args: list[str], single_threaded: bool) -> int:
     from fad_control.node import ControllerNode
     from fad_human_model.node import HumanNode
-    from fad_msgs_py.node_main import run_nodes
+    from fad_ros.node_main import run_nodes
     from fad_plant_sim.node import PlantNode
     argv = [sys.argv[0], *(["--single-threaded-executor"] if single_threaded else []), *ros_args]
     return run_nodes([PlantNode, HumanNode, ControllerNode], argv)
@@ -476,8 +491,8 @@ def main(argv=None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from fad_analysis.observer import Observer
-    from fad_msgs_py.node_main import make_executor
+    from fad_analysis.ros.observer import Observer
+    from fad_ros.node_main import make_executor
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with log_folder(args.logs) as folder:
@@ -494,9 +509,10 @@ def main(argv=None) -> int:
         code, message = 0, ""
         usage = NodeUsage(children)
         health: dict[str, dict[str, str]] = {}
+        in_force = dict(params)
         try:
             code, message, wall = supervise(params, children, observer, executor, folder,
-                                            usage, health)
+                                            usage, health, in_force)
         except (KeyboardInterrupt, ExternalShutdownException):  # rclpy's SIGINT handler
             code, message, wall = 130, "interrupted: nodes stopped", 0.0
         finally:
@@ -508,7 +524,11 @@ def main(argv=None) -> int:
         observer.destroy_node()
         rclpy.try_shutdown()
 
-    doc = summarise(params, series, wall, active)
+    doc = summarise(in_force, series, wall, active)  # expectations: the values at the end
+    doc["scenario_params"] = {k: params[k] for k in doc["scenario_params"]}
+    changed = {k: v for k, v in in_force.items() if params.get(k) != v}
+    if changed:
+        doc["parameter_changes"] = changed  # accepted by the nodes while the run went on
     doc["peak_rss_mib"] = usage.mib
     doc["cpu_seconds"] = usage.cpu  # start-up and run, up to the last reading
     doc["health"] = health

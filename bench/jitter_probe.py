@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import rclpy
 
-from fad_analysis.observer import record_for
+from fad_analysis.ros.observer import record_for
 from fad_msgs_py.topics import FORCE_SENSOR
 
 seconds = float(sys.argv[1])

@@ -70,9 +70,9 @@ def bench_ping_pong(repeats: int, seconds: float = 3.0) -> dict[str, list[float]
 
 
 def bench_analysis(repeats: int) -> dict:
-    from fad_analysis.equal_delay import critical_delays, equal_delay
-    from fad_analysis.independent import stability_chart
-    from fad_analysis.sampled import sampled_stability
+    from fad_analysis.theory.equal_delay import critical_delays, equal_delay
+    from fad_analysis.theory.independent import stability_chart
+    from fad_analysis.theory.sampled import sampled_stability
     import numpy as np
     p = defaults()
     gains = np.linspace(50, 200, 151)
@@ -146,7 +146,7 @@ def bench_memory(duration: float) -> dict:
 
 
 def bench_reference(duration: float) -> float:
-    from fad_analysis.scheme import run_scheme
+    from fad_analysis.theory.scheme import run_scheme
     return median_time(lambda: run_scheme({**defaults(), "duration": duration}), 3)
 
 
@@ -171,8 +171,8 @@ def bench_realtime(seconds: float, extra: list[str], offset: int, hog: bool = Fa
                 result = json.loads(probe.stdout.strip().splitlines()[-1])
             finally:
                 out, _ = runner.communicate(timeout=seconds + 60)
-            from fad_analysis.bag_report import analyse
-            from fad_analysis.observer import RECORDED
+            from fad_analysis.bag.report import analyse
+            from fad_analysis.ros.observer import RECORDED
             counts = [n for topic, n in analyse(f"{folder}/rt")["topics"].items()
                       if topic in RECORDED]
             result["bag_messages_per_topic_min_max"] = f"{min(counts)}-{max(counts)}"
@@ -347,7 +347,8 @@ def main() -> None:
           for k, v in factors.items()], "",
         f"Typed reliable ping-pong of the same run: {typed:.0f} round trips/s (median of "
         f"before and after). Single-process reference (the same models, "
-        f"`fad_analysis.scheme.run_scheme`): {duration:g} s simulated in {reference:.3f} s, "
+        f"`fad_analysis.theory.scheme.run_scheme`): {duration:g} s simulated in "
+        f"{reference:.3f} s, "
         f"real-time factor {duration / reference:.1f}.", "",
         f"## CPU time per tick (lockstep; a {duration:g} s run less a 2 s run, over the ticks "
         "between; from /proc)", "", "| process | us per tick |", "|---|---|",

@@ -71,8 +71,8 @@ def _number(x: float | None) -> float | None:
 # --- subcommands: each returns (json document, plain report) ---------------------------------
 
 def cmd_routh(p, args):
-    from fad_analysis.characteristic import zero_delay_coefficients
-    from fad_analysis.routh import routh
+    from fad_analysis.theory.characteristic import zero_delay_coefficients
+    from fad_analysis.theory.routh import routh
     result = routh(zero_delay_coefficients(p))
     eig = np.roots(result.coefficients)
     doc = {"stable": result.stable, "coefficients": result.coefficients,
@@ -87,7 +87,7 @@ def cmd_routh(p, args):
 
 
 def cmd_critical_delay(p, args):
-    from fad_analysis.equal_delay import equal_delay
+    from fad_analysis.theory.equal_delay import equal_delay
     result = equal_delay(p, max_delay=args.max_delay)
     sweep, critical = result.sweep, result.critical
     doc: dict[str, Any] = {
@@ -120,7 +120,7 @@ def cmd_critical_delay(p, args):
 
 
 def cmd_roots(p, args):
-    from fad_analysis.spectrum import rightmost_roots
+    from fad_analysis.theory.spectrum import rightmost_roots
     d1 = p["d1"] if args.d1 is None else args.d1
     d2 = p["d2"] if args.d2 is None else args.d2
     spec = rightmost_roots(p, d1, d2, count=args.count)
@@ -137,8 +137,8 @@ def cmd_roots(p, args):
 
 
 def cmd_sampled(p, args):
-    from fad_analysis import sampled
-    from fad_analysis.spectrum import rightmost_roots
+    from fad_analysis.theory import sampled
+    from fad_analysis.theory.spectrum import rightmost_roots
     rate = p["rate"] if args.rate is None else args.rate
     d1 = p["d1"] if args.d1 is None else args.d1
     d2 = p["d2"] if args.d2 is None else args.d2
@@ -180,7 +180,7 @@ def cmd_sampled(p, args):
 
 
 def cmd_sweep(p, args):
-    from fad_analysis.equal_delay import critical_delays
+    from fad_analysis.theory.equal_delay import critical_delays
     from fad_msgs_py.params import validate_one
     values = np.linspace(args.start, args.stop, args.num)
     for end in (args.start, args.stop):
@@ -206,8 +206,8 @@ def cmd_sweep(p, args):
 
 
 def cmd_chart(p, args):
-    from fad_analysis.independent import stability_chart
-    from fad_analysis.paper import FIG4_POINTS
+    from fad_analysis.theory.independent import stability_chart
+    from fad_analysis.theory.paper import FIG4_POINTS
     report = _progress(not args.json and sys.stderr.isatty(), "chart rows")
     chart = stability_chart(p, args.d1_max, args.d2_max, args.n1, args.n2, report)
     points = {}
@@ -230,8 +230,8 @@ def cmd_chart(p, args):
 
 
 def cmd_simulate(p, args):
-    from fad_analysis.simulate import simulate
-    from fad_human_model.trajectory import steady_force
+    from fad_analysis.theory.simulate import simulate
+    from fad_core.trajectory import steady_force
     step = 1e-3 if args.method == "rk4-1ms" else args.step
     run = simulate(p, args.duration, step)
     finite = bool(np.all(np.isfinite(run.x)))
@@ -261,7 +261,7 @@ def cmd_simulate(p, args):
 
 def cmd_figures(p, args):
     from fad_analysis import figures
-    from fad_analysis.equal_delay import critical_delays
+    from fad_analysis.theory.equal_delay import critical_delays
     out = Path(args.out)
     gains = np.linspace(50, 200, 151)
     rows = [critical_delays({**p, "KA": float(g)}) for g in gains]
@@ -277,7 +277,7 @@ def cmd_figures(p, args):
 
 
 def cmd_bag(p, args):
-    from fad_analysis.bag_report import BagError, analyse, markdown_report, read_bag
+    from fad_analysis.bag.report import BagError, analyse, markdown_report, read_bag
     try:
         report = analyse(args.path)
     except BagError as exc:

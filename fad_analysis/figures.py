@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 
-from fad_analysis.independent import crossing_curves, stability_chart  # noqa: E402
-from fad_analysis.paper import FIG4_POINTS  # noqa: E402
+from fad_analysis.theory.independent import crossing_curves, stability_chart  # noqa: E402
+from fad_analysis.theory.paper import FIG4_POINTS  # noqa: E402
 from fad_msgs_py.names import FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE  # noqa: E402
 
 __all__ = ["plot_sweep", "plot_crossing_curves", "plot_chart", "plot_boundaries_vs_gain",

@@ -3,7 +3,7 @@
     F_A = (KA - 1) F_e - Kd ye' - Kp ye
 
 The motor holds F_A for a whole tick, which lags the stiff K_A E loop by half a tick; at
-1 kHz that alone can destabilise it (see `fad_analysis.sampled`). With `zoh_lead` = 0.5 the
+1 kHz that alone can destabilise it (see `fad_analysis.theory.sampled`). With `zoh_lead` = 0.5 the
 controller extrapolates F_e half a tick ahead to offset that lag; 0 is eq. 8 as written.
 The controller knows only the force sensor and the carriage state: whether the plant is
 simulated or real is not its business.
@@ -14,7 +14,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Mapping
 
-__all__ = ["AugmentingController"]
+__all__ = ["AugmentingController", "augmenting_force"]
+
+
+def augmenting_force(KA, Kd, Kp, zoh_lead, force, previous_force, y_e, v_e):
+    """Eq. 8 with the lead: F_A from F_e (and the previous tick's), ye and ye'. The one
+    definition of the law: the controller node evaluates it on numbers, the sampled-data
+    analysis (`fad_analysis.theory.sampled`) on the rows of its transition matrix."""
+    predicted = force + zoh_lead * (force - previous_force)
+    return (KA - 1.0) * predicted - Kd * v_e - Kp * y_e
 
 
 @dataclass
@@ -36,5 +44,5 @@ class AugmentingController:
         """F_A (N) from this tick's F_e (N), carriage position (m) and velocity (m/s)."""
         previous = force_sensor if self._previous_force is None else self._previous_force
         self._previous_force = force_sensor
-        predicted = force_sensor + self.zoh_lead * (force_sensor - previous)
-        return (self.KA - 1.0) * predicted - self.Kd * v_e - self.Kp * y_e
+        return augmenting_force(self.KA, self.Kd, self.Kp, self.zoh_lead, force_sensor,
+                                previous, y_e, v_e)

@@ -2,7 +2,7 @@
 
 It does not know whether the plant is simulated: point it at a real device's topics.
 Realtime mode: when the force sensor or the carriage state goes stale (`stale_timeout`), the
-controller stops augmenting and commands the safe state of `fad_control.fail_safe`.
+controller stops augmenting and commands the safe state of `fad_core.fail_safe`.
 """
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ import time
 
 
 from fad_control.controller import AugmentingController
-from fad_control.fail_safe import FailSafe
+from fad_core.fail_safe import FailSafe
 from fad_msgs_py.codec import encode_force
 from fad_msgs_py.conversions import MOTOR_FRAME, tick_of_ns
-from fad_msgs_py.graph_node import GraphNode
-from fad_msgs_py.lockstep import finish
-from fad_msgs_py.node_main import run_nodes
-from fad_msgs_py.tick import period_ns
+from fad_ros.graph_node import GraphNode
+from fad_ros.lockstep import finish
+from fad_ros.node_main import run_nodes
+from fad_core.tick import period_ns
 from fad_msgs_py.topics import (FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE, loop_publisher,
                                 loop_subscription)
 
@@ -38,6 +38,9 @@ class ControllerNode(GraphNode):
         self.latest_state = None  # the newest good (y_e, y_e')
         self.last_command = 0.0
         self.last_publish = 0.0
+
+    def current_tick(self) -> int:
+        return self.next_tick
 
     def retune(self, params) -> None:
         self.controller.retune(params)
@@ -59,9 +62,8 @@ class ControllerNode(GraphNode):
 
     def on_force(self, blob: bytes) -> None:
         stamp, force = self.inputs.force(FORCE_SENSOR, blob)
-        force = self.checked(force, self.latest_force)
-        if stamp is None:
-            return  # not a force sample at all
+        if not self.accepted(force):
+            return
         self.latest_force = force
         if not self.lockstep:
             self.arrived(FORCE_SENSOR)
@@ -70,9 +72,8 @@ class ControllerNode(GraphNode):
 
     def on_state(self, blob: bytes) -> None:
         stamp, state = self.inputs.plant_state(PLANT_STATE, blob)
-        state = self.checked(state, self.latest_state or (0.0, 0.0))
-        if stamp is None:
-            return  # not a carriage state at all
+        if not self.accepted(state):
+            return
         self.latest_state = state
         if not self.lockstep:
             self.arrived(PLANT_STATE)

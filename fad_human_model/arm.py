@@ -17,9 +17,9 @@ from typing import Mapping
 import numpy as np
 
 from fad_human_model.delay_queue import DelayQueue
-from fad_human_model.trajectory import (MinimumJerkLift, equilibrium_angles, lift_for,
+from fad_core.trajectory import (MinimumJerkLift, equilibrium_angles, lift_for,
                                         steady_force)
-from fad_msgs_py.tick import HoldDiscretization, period_ns
+from fad_core.tick import HoldDiscretization, period_ns
 
 __all__ = ["ArmState", "ArmModel"]
 

@@ -14,10 +14,10 @@ import sys
 from fad_human_model.arm import ArmModel, ArmState
 from fad_msgs_py.codec import encode_human_state
 from fad_msgs_py.conversions import tick_of_ns
-from fad_msgs_py.graph_node import GraphNode
-from fad_msgs_py.lockstep import finish
-from fad_msgs_py.node_main import run_nodes
-from fad_msgs_py.tick import period_ns
+from fad_ros.graph_node import GraphNode
+from fad_ros.lockstep import finish
+from fad_ros.node_main import run_nodes
+from fad_core.tick import period_ns
 from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, loop_publisher, loop_subscription
 
 
@@ -31,6 +31,9 @@ class HumanNode(GraphNode):
         self.forces: dict[int, float] = {}
         self.latest_force = self.arm.force
         self.announced = False  # our first state is out: every reader hears us
+
+    def current_tick(self) -> int:
+        return self.arm.k
 
     def retune(self, params) -> None:
         self.arm.retune(params)
@@ -51,9 +54,8 @@ class HumanNode(GraphNode):
 
     def on_force(self, blob: bytes) -> None:
         stamp, force = self.inputs.force(FORCE_SENSOR, blob)
-        force = self.checked(force, self.latest_force)
-        if stamp is None:
-            return  # not a force sample at all: nothing to answer
+        if not self.accepted(force):
+            return  # refused: nothing to integrate, nothing to answer
         self.latest_force = force
         if not self.lockstep:
             self.arrived(FORCE_SENSOR)

@@ -9,7 +9,7 @@ from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from fad_msgs_py.tick import period_ns
+from fad_core.tick import period_ns
 
 __all__ = ["NonFiniteValue", "stamp_of_tick", "tick_of_ns", "tick_of_stamp", "stamp_ns",
            "stamp_of_ns", "clock_msg", "force_msg", "force_of", "human_state_msg",

@@ -14,8 +14,10 @@ PARAMETER_EVENTS = "/parameter_events"  # rcl_interfaces/ParameterEvent, every n
 
 NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller",
               "analysis": "fad_analysis"}
+#: The loop's nodes by fully qualified name, as /parameter_events names them.
+LOOP_NODES = frozenset(f"/{NODE_NAMES[role]}" for role in ("human", "plant", "controller"))
 
-#: Each graph node reports "<node>: health" on /diagnostics (`fad_msgs_py.health`).
+#: Each graph node reports "<node>: health" on /diagnostics (`fad_ros.health`).
 HEALTH_SUFFIX = ": health"
 #: The analysis node's live stability margins on /diagnostics.
 MARGINS_STATUS = "fad: stability margins"

@@ -1,7 +1,7 @@
 """The one table of fad parameters: name, unit, default (the paper's values), bounds, meaning.
 
 Everything else is derived from `SCHEMA`: the nodes' ROS parameter declarations, the
-runner's and the CLI's `--set KEY=VALUE` parser, the YAML loader and the README table.
+runner's and the CLI's `--set KEY=VALUE` parser, the YAML loader and docs/parameters.md.
 Symbols are spelled as in Gadi et al. (2017): K_A -> ``KA``, l_a -> ``la``.
 """
 
@@ -274,7 +274,7 @@ def resolve(files: Iterable[str | Path] = (), assignments: Iterable[str] = ()) -
 
 
 def markdown_table() -> str:
-    """The table as Markdown, for the README."""
+    """The table as Markdown, for docs/parameters.md."""
     rows = ["| name | unit | default | rule | meaning |", "|---|---|---|---|---|"]
     for p in _TABLE:
         rows.append(f"| `{p.name}` | {p.unit} | {p.default} | {p.rule()} | {p.description} |")

@@ -3,7 +3,7 @@
 Motor force and hand position in; carriage state, force sensor and (lockstep) /clock out.
 The plant is the device, so it also plays the drive's part in a fault: it takes motor
 commands only from the one controller it started with, and it holds the load (the safe
-state of `fad_control.fail_safe`) when its command is refused, or, in realtime mode, when
+state of `fad_core.fail_safe`) when its command is refused, or, in realtime mode, when
 the command or the hand position goes stale.
 """
 
@@ -15,15 +15,15 @@ import time
 
 import numpy as np
 
-from fad_control.fail_safe import FailSafe
+from fad_core.fail_safe import FailSafe
 from fad_msgs_py.codec import encode_clock, encode_force, encode_plant_state
 from fad_msgs_py.conversions import FORCE_SENSOR_FRAME, tick_of_ns
-from fad_msgs_py.graph_node import GraphNode
-from fad_msgs_py.health import WARN
-from fad_msgs_py.lockstep import finish
-from fad_msgs_py.node_main import run_nodes
-from fad_msgs_py.realtime import FixedRateLoop
-from fad_msgs_py.tick import period_ns
+from fad_ros.graph_node import GraphNode
+from fad_ros.health import WARN
+from fad_ros.lockstep import finish
+from fad_ros.node_main import run_nodes
+from fad_ros.realtime import FixedRateLoop
+from fad_core.tick import period_ns
 from fad_msgs_py.topics import (CLOCK, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES,
                                 PLANT_STATE, loop_publisher, loop_subscription)
 from fad_plant_sim.answers import Answers
@@ -74,6 +74,9 @@ class PlantNode(GraphNode):
                                                         state.total_force))
         self.force_publisher.publish(encode_force(stamp, state.force_sensor,
                                                   FORCE_SENSOR_FRAME))
+
+    def current_tick(self) -> int:
+        return self.plant.k
 
     def peers_ready(self) -> bool:
         """Human, controller and recorders hear us, and every reader hears the human and
@@ -151,9 +154,8 @@ class PlantNode(GraphNode):
 
     def on_human(self, blob: bytes) -> None:
         stamp, y_h = self.inputs.hand_position(HUMAN_STATE, blob)
-        y_h = self.checked(y_h, self.plant.y_h)
-        if stamp is None:
-            return  # not a hand position at all
+        if not self.accepted(y_h):
+            return
         self.hand_heard = True
         # stamped one tick after the state it answers
         self.answer(HUMAN_STATE, self.answers.hand, stamp - self.period, y_h)

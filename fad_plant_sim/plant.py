@@ -20,8 +20,8 @@ from typing import Mapping
 
 import numpy as np
 
-from fad_human_model.trajectory import equilibrium_angles
-from fad_msgs_py.tick import HoldDiscretization, period_ns
+from fad_core.trajectory import equilibrium_angles
+from fad_core.tick import HoldDiscretization, period_ns
 
 __all__ = ["PlantState", "PlantModel", "plant_dynamics", "Diverged", "DIVERGENCE_FACTOR"]
 

@@ -43,14 +43,17 @@ def start(*args: str, env) -> subprocess.Popen:
 
 
 def stop(runner: subprocess.Popen) -> str:
-    """Interrupt the runner if it still runs (kill it if that does not end it); its stderr."""
+    """Interrupt the runner if it still runs (kill it if that does not end it); its stderr
+    (its stdout is kept as `runner.final_stdout`)."""
     if runner.poll() is None:
         runner.send_signal(signal.SIGINT)
     try:
-        return runner.communicate(timeout=30)[1]
+        out, err = runner.communicate(timeout=30)
     except subprocess.TimeoutExpired:
         runner.kill()
-        return runner.communicate()[1]
+        out, err = runner.communicate()
+    runner.final_stdout = out or ""
+    return err
 
 
 def ended(runner: subprocess.Popen, timeout: float) -> str:

@@ -1,6 +1,6 @@
 """Test-only oracle: the delay equations solved by the method of steps with SciPy's DOP853.
 
-Independent of fad_analysis.simulate (fixed-step RK4 + Hermite history): adaptive steps,
+Independent of fad_analysis.theory.simulate (fixed-step RK4 + Hermite history): adaptive steps,
 tight tolerances, the history read from the dense output of earlier intervals. Written
 from eqs. 1-8 directly, in first-order form, without the package's state-space helpers.
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fad_human_model.trajectory import equilibrium_angles, lift_for
+from fad_core.trajectory import equilibrium_angles, lift_for
 
 
 def solve_reference(p, duration, sample_times):

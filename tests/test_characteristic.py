@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from fad_analysis.characteristic import quasi_polynomial, state_space, zero_delay_coefficients
-from fad_analysis.rekasius import substituted_coefficients
+from fad_analysis.theory.characteristic import (quasi_polynomial, state_space,
+                                                 zero_delay_coefficients)
+from fad_analysis.theory.rekasius import substituted_coefficients
 
 
 @pytest.mark.parametrize("s", [0.3 + 2j, -1.5 + 40j, 2.0 - 0.5j, 11j])

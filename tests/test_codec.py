@@ -14,7 +14,7 @@ from fad_msgs_py import codec
 from fad_msgs_py.conversions import (FORCE_SENSOR_FRAME, MOTOR_FRAME, NonFiniteValue,
                                      clock_msg, force_msg, human_state_msg, plant_state_msg,
                                      stamp_ns, stamp_of_ns)
-from fad_msgs_py.inputs import InputCheck
+from fad_ros.inputs import InputCheck
 from fad_msgs_py.params import defaults
 
 FINITE = st.floats(allow_nan=False, allow_infinity=False)

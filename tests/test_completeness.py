@@ -5,9 +5,9 @@ import json
 import numpy as np
 from rclpy.serialization import serialize_message
 
-from fad_analysis.bag_report import analyse
-from fad_analysis.completeness import describe_missing, expected_stamps, missing_stamps
-from fad_analysis.recorder import BagRecorder, qos_profile
+from fad_analysis.bag.report import analyse
+from fad_analysis.bag.completeness import describe_missing, expected_stamps, missing_stamps
+from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_msgs_py.conversions import force_msg, human_state_msg, plant_state_msg, stamp_of_tick
 from fad_msgs_py.params import defaults
 from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE, TOPICS,

@@ -11,15 +11,25 @@ from fad_msgs_py.scenarios import describe, scenario_names
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+PARAMETERS = (ROOT / "docs" / "parameters.md").read_text()
 
 
-def test_readme_parameter_table_is_the_schema():
-    assert markdown_table() in README
+def test_the_parameter_page_holds_the_schema_table():
+    assert markdown_table() in PARAMETERS
 
 
-def test_readme_lists_every_scenario():
+def test_the_parameter_page_lists_every_scenario():
     for name in scenario_names():
-        assert f"| `{name}` | {describe(name)} |" in README
+        assert f"| `{name}` | {describe(name)} |" in PARAMETERS
+
+
+def test_every_page_the_readme_links_exists_and_the_readme_stays_short():
+    import re
+    links = re.findall(r"\]\(([^)#]+\.md)\)", README)
+    assert len(links) >= 8
+    for link in links:
+        assert (ROOT / link).is_file(), link
+    assert len(README.splitlines()) <= 150
 
 
 def test_readme_gives_the_two_commands():
@@ -27,12 +37,12 @@ def test_readme_gives_the_two_commands():
 
 
 @pytest.mark.parametrize("module", [
-    "fad_analysis.characteristic", "fad_analysis.routh", "fad_analysis.single_delay",
-    "fad_analysis.equal_delay", "fad_analysis.rekasius", "fad_analysis.independent",
-    "fad_analysis.spectrum", "fad_analysis.sampled", "fad_analysis.simulate",
-    "fad_analysis.scheme", "fad_human_model.arm", "fad_human_model.trajectory",
+    "fad_analysis.theory.characteristic", "fad_analysis.theory.routh", "fad_analysis.theory.single_delay",
+    "fad_analysis.theory.equal_delay", "fad_analysis.theory.rekasius", "fad_analysis.theory.independent",
+    "fad_analysis.theory.spectrum", "fad_analysis.theory.sampled", "fad_analysis.theory.simulate",
+    "fad_analysis.theory.scheme", "fad_human_model.arm", "fad_core.trajectory",
     "fad_human_model.delay_queue", "fad_plant_sim.plant", "fad_control.controller",
-    "fad_msgs_py.params", "fad_msgs_py.tick"])
+    "fad_msgs_py.params", "fad_core.tick"])
 def test_public_api_has_docstrings_and_no_rclpy(module):
     mod = importlib.import_module(module)
     assert mod.__doc__, module

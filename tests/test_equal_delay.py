@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from fad_analysis.characteristic import quasi_polynomial
-from fad_analysis.equal_delay import critical_delays, equal_delay
-from fad_analysis.paper import PAPER_EQUAL_DELAY
-from fad_analysis.spectrum import rightmost_roots
+from fad_analysis.theory.characteristic import quasi_polynomial
+from fad_analysis.theory.equal_delay import critical_delays, equal_delay
+from fad_analysis.theory.paper import PAPER_EQUAL_DELAY
+from fad_analysis.theory.spectrum import rightmost_roots
 
 
 def test_paper_section_5_numbers(paper):

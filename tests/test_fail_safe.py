@@ -10,10 +10,10 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from fad_control.fail_safe import FailSafe
+from fad_core.fail_safe import FailSafe
 from fad_human_model.arm import ArmModel
 from fad_msgs_py.conversions import NonFiniteValue, force_msg, plant_state_msg
-from fad_msgs_py.inputs import InputCheck, StaleInputs
+from fad_ros.inputs import InputCheck, StaleInputs
 from fad_msgs_py.params import defaults
 from fad_plant_sim.command_source import CommandSource
 from fad_plant_sim.plant import Diverged, PlantModel
@@ -76,6 +76,21 @@ def held_run(params, start_position=0.1, start_speed=0.3, seconds=10.0):
     return plant, np.array(series)
 
 
+def test_safe_hold_starts_and_stays_within_the_device_force_limit():
+    """A divergent last command (K_A = 1e5: -7.3e7 N) or a runaway carriage's damping does
+    not become the drive's command: both are held to max_force; a NaN starts from W."""
+    limit = P["max_force"]
+    safe = FailSafe(P)
+    safe.trip("test", -7.3e7, 0.0, -0.9)
+    assert safe.command(0.0, -0.9, 0.0) == -limit  # the ramp starts at the limit
+    assert abs(safe.command(0.5 * P["safe_ramp"], -0.9, -1e4)) <= limit
+    assert safe.command(10.0, -0.9, -1e4) == limit  # the damping of -1e4 m/s, held to it
+    assert safe.command(10.0, -0.9, 0.0) == pytest.approx(P["M"] * P["g"])  # at rest: W
+    other = FailSafe(P)
+    other.trip("test", float("nan"), 0.0, 0.0)
+    assert other.command(0.0, 0.0, 0.0) == pytest.approx(P["M"] * P["g"])
+
+
 def test_safe_hold_keeps_the_carriage_where_it_was_with_the_arm_pushing_on_it():
     plant, series = held_run(P)
     assert np.all(np.isfinite(series))
@@ -95,8 +110,8 @@ def test_safe_hold_moves_at_the_rate_the_analysis_gives_for_its_equivalent_gains
     decays, or grows, at the rate the sampled-loop analysis gives for those gains (another).
     The paper's 40 ms reflexes are held (-2.947 1/s); at 60 ms the human's reflex loop
     against the held load is itself unstable (+0.454 1/s), and the margins say so."""
-    from fad_analysis.identify import dominant_mode
-    from fad_analysis.margins import margins, safe_hold
+    from fad_analysis.theory.identify import dominant_mode
+    from fad_analysis.theory.margins import margins, safe_hold
 
     params = {**P, "d1": delay, "d2": delay}
     predicted = safe_hold(params)

@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from fad_msgs_py.params import defaults
-from fad_msgs_py.tick import period_ns
+from fad_core.tick import period_ns
 from graph_support import (ROOT, child_pid, ended, isolated_env, launch, one_clean_line, probe,
                            start, stop)
 
@@ -35,7 +35,7 @@ def test_a_growing_run_trips_the_safe_state_at_the_device_limits_and_never_publi
     z = np.load(series)
     for key in z.files:
         assert np.all(np.isfinite(z[key])), key
-    from fad_analysis.bag_report import read_bag
+    from fad_analysis.bag.report import read_bag
     data = read_bag(bag)
     assert data.health["fad_plant"]["values"]["safe_state"] == "true"
     carriage = np.array(data.values["/fad/plant/joint_states"])
@@ -105,7 +105,7 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     assert runner.returncode == 1, err
     # the nodes waiting on it time out too; the runner names the one that held the run up
     assert "fad_human stalled: it never sent its hand position for tick" in err, err
-    from fad_analysis.bag_report import analyse, read_bag
+    from fad_analysis.bag.report import analyse, read_bag
     report = analyse(bag)
     stalled_tick = int(err.split("for tick ")[1].split(";")[0])
     # the plant published every state up to the one whose step needs that hand position:
@@ -144,7 +144,7 @@ def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_p
     # pause of the whole plant process that this test did not cause (cause not found)
     assert "fad_plant reported a fault: safe state: " in err, err
     assert "nothing on /fad/controller/motor_force" in err and "fad_controller" in err, err
-    from fad_analysis.bag_report import read_bag
+    from fad_analysis.bag.report import read_bag
     data = read_bag(bag)
     plant_health = data.health["fad_plant"]["values"]
     assert plant_health["safe_state"] == "true"

@@ -19,11 +19,11 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
-from fad_analysis.bag_report import BagError, analyse
-from fad_analysis.recorder import BagRecorder, qos_profile
+from fad_analysis.bag.report import BagError, analyse
+from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_msgs_py.conversions import force_msg, human_state_msg, plant_state_msg, stamp_of_tick
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, load_file, parse_assignments
-from fad_msgs_py.ros_params import declare_all, watch
+from fad_ros.ros_params import declare_all, watch
 from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE, TOPICS
 from fad_msgs_py.topics import ros_type_name
 from graph_support import ROOT
@@ -159,7 +159,8 @@ def small_bag(tmp_path_factory):
     path = tmp_path_factory.mktemp("fuzz") / "small"
     topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000)) for t in
               (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)}
-    recorder = BagRecorder(path, topics, {"fad_params": json.dumps({**defaults(), "duration": 2.0})})
+    params = {**defaults(), "duration": 2.0}
+    recorder = BagRecorder(path, topics, {"fad_params": json.dumps(params)})
     for k in range(2000):
         stamp, y = stamp_of_tick(k, 1000.0), 0.2 * (1 - np.exp(-k / 300))
         at = k * 1_000_000

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from fad_analysis.scheme import run_scheme
-from fad_human_model.trajectory import steady_force
+from fad_analysis.theory.scheme import run_scheme
+from fad_core.trajectory import steady_force
 from fad_msgs_py.params import defaults
 from fad_msgs_py.scenarios import load_scenario
 from graph_support import launch_json

@@ -5,15 +5,18 @@ scheduling hiccup of this 2-core machine from tripping the safe state (tests/tes
 trips it on purpose).
 """
 
+import json
 import os
 import signal
 import time
 
 import numpy as np
+import pytest
 
-from fad_analysis.scheme import run_scheme
+from fad_analysis.theory.scheme import run_scheme
+from fad_core.trajectory import steady_force
 from fad_msgs_py.params import defaults
-from fad_msgs_py.realtime import MAX_BEHIND
+from fad_ros.realtime import MAX_BEHIND
 from fad_msgs_py.scenarios import load_scenario
 from graph_support import child_pid, ended, isolated_env, launch_json, probe, start, stop
 
@@ -78,7 +81,7 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
     # a long run, ended by the test: each probe is a process of its own whose start-up and
     # discovery took up to 10 s on a busy machine, and a 12 s run once ended before the last
     runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *RELAXED,
-                   *WIDE_MARGIN, env=env)
+                   *WIDE_MARGIN, "--json", env=env)
     try:
         refused = probe("set_param.py", "fad_controller", "KA", "-5", env=env)
         assert not refused["successful"]
@@ -92,6 +95,12 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
     finally:
         err = stop(runner)
     assert runner.returncode == 130 and "interrupted" in err, err  # stopped by us, no fault
+    # the summary expects what the parameters in force at the end give, not the start's
+    summary = json.loads(runner.final_stdout.strip().splitlines()[-1])
+    assert summary["parameter_changes"] == {"KA": 30.0}
+    assert summary["scenario_params"]["KA"] == 20.0
+    expected = steady_force({**defaults(), "KA": 30.0}, summary["final_y_e"])
+    assert summary["expected_steady_force"] == pytest.approx(expected, rel=1e-12)
 
 
 def test_runner_names_the_node_that_died():

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from fad_analysis.characteristic import quasi_polynomial
-from fad_analysis.independent import crossing_curves, stability_chart
-from fad_analysis.paper import FIG4_POINTS
-from fad_analysis.spectrum import rightmost_roots
+from fad_analysis.theory.characteristic import quasi_polynomial
+from fad_analysis.theory.independent import crossing_curves, stability_chart
+from fad_analysis.theory.paper import FIG4_POINTS
+from fad_analysis.theory.spectrum import rightmost_roots
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_fig4_points_verdicts_by_two_methods(paper):
 
 
 def test_ray_margin_brackets_a_sign_change_of_the_abscissa(paper):
-    from fad_analysis.margins import ray_margin
+    from fad_analysis.theory.margins import ray_margin
     for name, (d1, d2) in FIG4_POINTS.items():
         m = ray_margin(paper, d1, d2)
         before = rightmost_roots(paper, 0.995 * m * d1, 0.995 * m * d2).spectral_abscissa

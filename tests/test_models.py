@@ -7,8 +7,8 @@ from numpy.testing import assert_allclose
 from fad_control.controller import AugmentingController
 from fad_human_model.arm import ArmModel
 from fad_human_model.delay_queue import DelayQueue
-from fad_human_model.trajectory import MinimumJerkLift, equilibrium_angles, steady_force
-from fad_msgs_py.tick import HoldDiscretization
+from fad_core.trajectory import MinimumJerkLift, equilibrium_angles, steady_force
+from fad_core.tick import HoldDiscretization
 from fad_plant_sim.plant import PlantModel
 
 
@@ -69,6 +69,21 @@ def test_controller_is_eq_8(paper):
     lead = AugmentingController(125.0, 0.0, 0.0, zoh_lead=0.5)
     lead.motor_force(2.0, 0.0, 0.0)
     assert_allclose(lead.motor_force(3.0, 0.0, 0.0), 124 * (3.0 + 0.5 * 1.0))
+
+
+def test_the_hand_derived_carriage_row_is_the_controllers_law(paper):
+    """characteristic.state_space writes eq. 8 out by hand on purpose: its carriage row
+    must be M ye'' = F_e + F_A - Kf ye' with F_A from the one definition of the law."""
+    from fad_analysis.theory.characteristic import state_space
+    from fad_control.controller import augmenting_force
+    A0 = state_space(paper)[0]
+    p = paper
+
+    def carriage_force(theta, omega, y_e, v_e):  # linear: its value at a unit state is its row
+        f_e = p["E"] * (p["la"] * theta - y_e)
+        f_a = augmenting_force(p["KA"], p["Kd"], p["Kp"], 0.0, f_e, f_e, y_e, v_e)
+        return (f_e + f_a - p["Kf"] * v_e) / p["M"]
+    assert_allclose(A0[3], [carriage_force(*row) for row in np.eye(4)], rtol=1e-12)
 
 
 @pytest.mark.parametrize("option,check", [

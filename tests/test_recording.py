@@ -8,7 +8,7 @@ import sys
 import pytest
 import yaml
 
-from fad_analysis.bag_report import analyse
+from fad_analysis.bag.report import analyse
 from graph_support import ROOT, child_pid, ended, isolated_env, launch, launch_json, probe, start, stop
 
 DURATION = 8.0
@@ -17,8 +17,34 @@ DURATION = 8.0
 @pytest.fixture(scope="module")
 def paper_bag(tmp_path_factory):
     path = tmp_path_factory.mktemp("bags") / "paper"
-    launch_json("--scenario", "paper", "--duration", str(DURATION), "--bag", str(path))
+    launch_json("--scenario", "paper", "--duration", str(DURATION), "--bag", str(path),
+                "--logs", str(path.parent / "logs"))
     return path
+
+
+def diagnostics_stamps(bag) -> list[float]:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        wanted = [c for c in reader.connections if c.topic == "/diagnostics"]
+        return [(m := reader.deserialize(raw, c.msgtype)).header.stamp.sec
+                + m.header.stamp.nanosec * 1e-9 for c, _, raw in reader.messages(wanted)]
+
+
+def assert_clean_logs(folder) -> None:
+    """A normal run's node logs: no exception, no FATAL line, no traceback."""
+    logs = sorted(folder.glob("*.log"))
+    assert len(logs) >= 4, logs
+    for log in logs:
+        text = log.read_text(errors="replace")
+        for word in ("Exception", "FATAL", "Traceback"):
+            assert word not in text, f"{log.name}: {text}"
+
+
+def test_a_lockstep_run_has_one_clock_and_clean_logs(paper_bag):
+    stamps = diagnostics_stamps(paper_bag)
+    assert len(stamps) >= 4 and all(0.0 <= s <= DURATION for s in stamps), stamps  # sim time
+    assert_clean_logs(paper_bag.parent / "logs")
 
 
 def test_bag_is_rosbag2_mcap_that_rosbags_reads(paper_bag):
@@ -64,6 +90,7 @@ def test_post_hoc_report_of_the_paper_lift(paper_bag, tmp_path):
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["topics"]["/fad/plant/force_sensor"] == int(DURATION * 1000)
+    assert report["problems"] == []  # every tick of every tick topic is in the bag
     assert abs(report["steady_force"] - report["effort"]["expected_N"]) < 0.01 * 1.9
     predicted = report["predicted"]["sampled"]["growth_rate"]
     assert abs(report["identified"]["growth_rate"] - predicted) <= max(0.1 * abs(predicted), 0.05)
@@ -95,7 +122,7 @@ def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
     runner = start("--duration", "600", "--no-analysis", "--bag", str(path), env=env)
     try:
         probe("topic_rate.py", "/fad/plant/force_sensor", "3.0", "2.0", env=env)
-        os.kill(child_pid(runner, "fad_analysis.node"), signal.SIGKILL)
+        os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGKILL)
         err = ended(runner, 30)
     finally:
         stop(runner)
@@ -177,10 +204,11 @@ def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
     env = isolated_env()
     bag = tmp_path / "lagging"
     runner = start("--mode", "realtime", "--duration", "5", "--no-analysis", "--bag", str(bag),
-                   "--set", "KA=20", "--set", "stale_timeout=0.5", env=env)
+                   "--set", "KA=20", "--set", "stale_timeout=0.5", "--logs",
+                   str(tmp_path / "logs"), env=env)
     try:
         probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)  # running
-        os.kill(child_pid(runner, "fad_analysis.node"), signal.SIGSTOP)  # until the stop
+        os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGSTOP)  # until the stop
         err = ended(runner, 60)
     finally:
         stop(runner)
@@ -192,3 +220,6 @@ def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
     assert plant > 4000 and counts["/fad/plant/force_sensor"] == plant
     assert counts["/fad/controller/motor_force"] == plant
     assert counts["/fad/human/joint_states"] == plant + 1  # its first state, then answers
+    # one clock on /diagnostics, the wall clock; and clean logs in realtime too
+    assert all(s > 1.7e9 for s in diagnostics_stamps(bag))
+    assert_clean_logs(tmp_path / "logs")

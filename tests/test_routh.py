@@ -4,8 +4,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fad_analysis.characteristic import state_space, zero_delay_coefficients
-from fad_analysis.routh import routh, routh_array
+from fad_analysis.theory.characteristic import state_space, zero_delay_coefficients
+from fad_analysis.theory.routh import routh, routh_array
 from fad_msgs_py.params import defaults
 
 positive = st.floats(min_value=1e-3, max_value=1e3, allow_nan=False)

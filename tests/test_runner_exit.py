@@ -75,7 +75,7 @@ def test_a_node_stuck_after_the_last_tick_is_stopped_and_the_run_succeeds(monkey
 STUCK_NODE = """
 import sys, time
 from rclpy.node import Node
-from fad_msgs_py import node_main
+from fad_ros import node_main
 
 class StuckInTeardown(Node):
     finished = True  # its work is done at once

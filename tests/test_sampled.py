@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from fad_analysis import sampled
-from fad_analysis.scheme import Loop
-from fad_analysis.spectrum import rightmost_roots
+from fad_analysis.theory import sampled
+from fad_analysis.theory.scheme import Loop
+from fad_analysis.theory.spectrum import rightmost_roots
 from fad_human_model.arm import arm_dynamics
-from fad_msgs_py.tick import HoldDiscretization
+from fad_core.tick import HoldDiscretization
 from fad_plant_sim.plant import plant_dynamics
 
 SAME_TICK = {"pipeline": 0, "zoh_lead": 0.0}  # eq. 8 sampled as written, a round trip a tick
@@ -96,7 +96,7 @@ def brute_force_growth(p, lead, motor_latency, hand_latency, rate=1000.0, d=0.04
 
 
 @pytest.mark.parametrize("lead,latency,hand_latency,rate,expected", [
-    # same tick: +0.632 without lead, -0.537 with half a tick (README)
+    # same tick: +0.632 without lead, -0.537 with half a tick (README.md)
     (0.0, 0, 0, 1000.0, None), (0.5, 0, 0, 1000.0, None),
     # the issue's own model of the pipeline: the command a tick late, the hand not
     # (+1.82, +0.66, -0.51, -1.69 at 1 kHz; -0.085 at 2 kHz, lead 1)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from fad_analysis.simulate import simulate
-from fad_analysis.spectrum import rightmost_roots
+from fad_analysis.theory.simulate import simulate
+from fad_analysis.theory.spectrum import rightmost_roots
 from reference_dde import solve_reference
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from fad_analysis.characteristic import quasi_polynomial, state_space
-from fad_analysis.spectrum import rightmost_roots
+from fad_analysis.theory.characteristic import quasi_polynomial, state_space
+from fad_analysis.theory.spectrum import rightmost_roots
 
 
 @pytest.mark.parametrize("d1,d2", [(0.04, 0.04), (0.6, 0.15), (0.0, 0.3), (0.7, 0.0)])

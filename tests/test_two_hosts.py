@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import netns
-from fad_analysis.bag_report import read_bag
-from fad_analysis.scheme import run_scheme
+from fad_analysis.bag.report import read_bag
+from fad_analysis.theory.scheme import run_scheme
 from fad_msgs_py.params import defaults
 from fad_msgs_py.scenarios import load_scenario
 from graph_support import ROOT, isolated_env, stop

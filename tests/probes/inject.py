@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from fad_msgs_py.health import faults_in
+from fad_ros.health import faults_in
 from fad_msgs_py.topics import (DATA_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR,
                                 HUMAN_STATE, MOTOR_FORCE)
 

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import rclpy
 
-from fad_analysis.observer import record_for
+from fad_analysis.ros.observer import record_for
 
 topic, settle, window = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
 rate = float(sys.argv[4]) if len(sys.argv) > 4 else 1000.0  # the tick rate, for the grid

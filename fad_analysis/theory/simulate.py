@@ -18,7 +18,7 @@ from typing import Mapping
 
 import numpy as np
 
-from fad_human_model.trajectory import equilibrium_angles, lift_for
+from fad_core.trajectory import equilibrium_angles, lift_for
 
 __all__ = ["ContinuousRun", "simulate"]
 
@@ -74,6 +74,7 @@ def simulate(p: Mapping[str, float], duration: float | None = None, step: float 
 
     def forces(x):
         fe = E * (la * x[0] - x[2])
+        # eq. 8 written out again on purpose: an independent reference (tests/test_models.py)
         fa = (KA - 1.0) * fe - Kd * x[3] - Kp * x[2]
         return fe, (float(np.clip(fa, -limit, limit)) if limit > 0 else fa)
 

@@ -80,6 +80,7 @@ def state_space(p: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndar
     A0[0, 1] = 1.0
     A0[1] = [-(K + E * la**2) / J, -B / J, E * la / J, 0.0]  # eqs. 3, 4, 7
     A0[2, 3] = 1.0
+    # re-derived from eq. 8 by hand on purpose, not from fad_control (tests/test_models.py)
     A0[3] = [KA * E * la / M, 0.0, -(Kp + KA * E) / M, -(Kd + Kf) / M]  # eqs. 1, 2, 5, 8
     A1 = np.zeros((4, 4))
     A1[1, 0] = -K * Gp / J

@@ -10,13 +10,13 @@ from typing import Any
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from fad_msgs_py.health import ERROR, OK, WARN, Health
-from fad_msgs_py.inputs import InputCheck, StaleInputs
-from fad_msgs_py.node_main import NodeFailure
-from fad_msgs_py.lockstep import Watchdog, publisher_names, steady_clock
-from fad_msgs_py.tick import tick_count
-from fad_msgs_py.realtime import raise_priority
-from fad_msgs_py.ros_params import declare_all, watch
+from fad_ros.health import ERROR, OK, WARN, Health
+from fad_ros.inputs import InputCheck, StaleInputs
+from fad_ros.node_main import NodeFailure
+from fad_ros.lockstep import Watchdog, publisher_names, steady_clock
+from fad_core.tick import period_ns, tick_count
+from fad_ros.realtime import raise_priority
+from fad_ros.ros_params import declare_all, watch
 from fad_msgs_py.topics import NODE_NAMES
 
 __all__ = ["GraphNode"]
@@ -51,7 +51,7 @@ class GraphNode(Node):
         self.fail_safe = None  # the plant's and the controller's FailSafe
         self.fault = ""  # why the node failed, once it has
         self._warned: set[str] = set()
-        self.health = Health(self, self.health_report)
+        self.health = Health(self, self.health_report, self.stamp_ns)
         watch(self, lambda: self.params, self._apply)
         self.create_timer(0.01, self._watch, clock=steady_clock())
         self.scheduling = "not raised"  # realtime: this node's threads', see `arrived`
@@ -98,6 +98,17 @@ class GraphNode(Node):
         if stale:
             self.on_stale(stale, now)
 
+    def stamp_ns(self) -> int:
+        """Now on the run's one clock (ns): the sim time of our tick in lockstep (no node
+        follows /clock), the wall clock in realtime."""
+        if self.lockstep:
+            return self.current_tick() * period_ns(self.params["rate"])
+        return time.time_ns()
+
+    def current_tick(self) -> int:
+        """Lockstep: the tick this node is at."""
+        raise NotImplementedError
+
     def on_stale(self, stale: list[tuple[str, float]], now: float) -> None:
         """Realtime: inputs older than `stale_timeout` (the plant and controller go safe)."""
 
@@ -119,12 +130,13 @@ class GraphNode(Node):
                                                  whole_process=True)
         self.stale.arrived(topic, time.monotonic())
 
-    def checked(self, value, fallback):
-        """An input as `self.inputs` passed it, or, when it refused it, `fallback`."""
+    def accepted(self, value) -> bool:
+        """Did `self.inputs` pass this input? A refused one is counted and reported, and
+        the caller drops it: a refused sample is never integrated, nor counts as arrived."""
         if value is None:
             self.rejected()
-            return fallback
-        return value
+            return False
+        return True
 
     def rejected(self) -> None:
         """An input was refused by `self.inputs`: warn once per reason, report it."""
@@ -132,7 +144,7 @@ class GraphNode(Node):
         kind = reason.split(" on ")[0]
         if kind not in self._warned:
             self._warned.add(kind)
-            self.get_logger().warning(f"{reason}; keeping the last good value (every "
+            self.get_logger().warning(f"{reason}; dropped, not integrated (every "
                                       "rejection is counted on /diagnostics)")
         self.health.changed()
 

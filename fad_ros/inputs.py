@@ -2,8 +2,9 @@
 
 A NaN force, an absurd position or a malformed message (a JointState without the joint it
 should carry) is never integrated or passed on: `InputCheck` returns None for it, counts it
-per topic and keeps the reason, and the node keeps its last good value (or goes to the safe
-state). In realtime mode `StaleInputs` says which inputs stopped arriving.
+per topic and keeps the reason, and the node drops the sample: it is not integrated, not
+answered and does not count as an arrival (a refused motor command sends the plant's drive
+to the safe state). In realtime mode `StaleInputs` says which inputs stopped arriving.
 No node and no graph: testable on bytes alone.
 """
 

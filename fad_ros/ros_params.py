@@ -14,7 +14,7 @@ from rclpy.node import Node
 
 from fad_msgs_py.params import SCHEMA, ParamError, validate, validate_one
 
-__all__ = ["READ_ONLY", "declare_all", "watch"]
+__all__ = ["READ_ONLY", "declare_all", "watch", "changed_in_force"]
 
 #: Fixed for the life of a node: they shape its timers, queues and protocol.
 READ_ONLY = frozenset({"rate", "mode", "pipeline", "duration", "observers", "bag_path",
@@ -31,6 +31,25 @@ def declare_all(node: Node) -> dict[str, Any]:
         node.declare_parameter(p.name, p.default, descriptor)
     values = {name: node.get_parameter(name).value for name in SCHEMA}
     return {**values, **validate(values)}
+
+
+def changed_in_force(event, in_force: dict[str, Any], nodes) -> dict[str, Any] | None:
+    """The parameters in force after a /parameter_events `event`, when it changes any of
+    the schema's on one of `nodes` (names like "/fad_controller") and the set stays valid
+    (the node itself refused it otherwise); else None."""
+    from rclpy.parameter import parameter_value_to_python
+    if event.node not in nodes:
+        return None
+    changes = {p.name: parameter_value_to_python(p.value)
+               for p in list(event.new_parameters) + list(event.changed_parameters)
+               if p.name in SCHEMA}
+    if not changes or all(in_force.get(k) == v for k, v in changes.items()):
+        return None
+    try:
+        validate({**in_force, **changes})
+    except ParamError:
+        return None
+    return {**in_force, **changes}
 
 
 def watch(node: Node, current: Callable[[], dict[str, Any]],

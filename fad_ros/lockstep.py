@@ -9,7 +9,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 
 from fad_msgs_py.names import HUMAN_STATE, MOTOR_FORCE, PLANT_STATE
-from fad_msgs_py.node_main import NodeFailure
+from fad_ros.node_main import NodeFailure
 
 __all__ = ["steady_clock", "Watchdog", "finish", "publisher_names",
            "stalled_role"]

@@ -7,9 +7,9 @@ from typing import Mapping
 
 import numpy as np
 
-from fad_analysis.characteristic import quasi_polynomial
-from fad_analysis.rekasius import RekasiusRoot, rekasius_crossings
-from fad_analysis.single_delay import DelaySweep, delay_sweep
+from fad_analysis.theory.characteristic import quasi_polynomial
+from fad_analysis.theory.rekasius import RekasiusRoot, rekasius_crossings
+from fad_analysis.theory.single_delay import DelaySweep, delay_sweep
 
 __all__ = ["EqualDelayResult", "equal_delay", "critical_delays"]
 

@@ -23,7 +23,7 @@ __all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent", "STOP
 
 # Seconds the DDS teardown may take before the process ends itself (exit 1, every thread's
 # stack on stderr). Fast DDS 2.14.5 can livelock destroying a participant while others
-# leave (README, Faults) with the GIL held, so only faulthandler's own C thread can end it.
+# leave (docs/faults.md) with the GIL held, so only faulthandler's own C thread can end it.
 # Longer than the runner's EXIT_GRACE, which stops such a node first when it runs one.
 TEARDOWN_LIMIT = 15.0
 # How long the spin loop may go without running Python (where a signal is handled), and

@@ -19,7 +19,7 @@ import numpy as np
 from fad_control.controller import AugmentingController
 from fad_human_model.arm import ArmModel
 from fad_plant_sim.plant import PlantModel
-from fad_msgs_py.tick import period_ns
+from fad_core.tick import period_ns
 
 __all__ = ["SchemeRun", "Loop", "run_scheme"]
 

@@ -9,8 +9,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from fad_analysis.identify import Mode, dominant_mode
-from fad_analysis.margins import margins
+from fad_analysis.theory.identify import Mode, dominant_mode
+from fad_analysis.theory.margins import margins
 
 __all__ = ["background_pool", "live_margins", "live_mode"]
 
@@ -33,7 +33,7 @@ def background_pool() -> ProcessPoolExecutor:
 
 
 def _in_background() -> None:
-    from fad_msgs_py.node_main import die_with_parent
+    from fad_ros.node_main import die_with_parent
     die_with_parent()
     os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
 

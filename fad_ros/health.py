@@ -12,7 +12,8 @@ from typing import Callable
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from fad_msgs_py.lockstep import steady_clock
+from fad_msgs_py.conversions import stamp_of_ns
+from fad_ros.lockstep import steady_clock
 from fad_msgs_py.names import HEALTH_SUFFIX
 from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS
 
@@ -25,9 +26,12 @@ Report = tuple[bytes, str, dict[str, str]]  # level, message, values
 
 
 class Health:
-    def __init__(self, node: Node, report: Callable[[], Report]):
+    """`stamp`: the status's time (ns) on the run's one clock, sim time in lockstep."""
+
+    def __init__(self, node: Node, report: Callable[[], Report], stamp: Callable[[], int]):
         self.node = node
         self.report = report
+        self.stamp = stamp
         self.publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.last: tuple[bytes, str] | None = None
         node.create_timer(1.0, self.publish, clock=steady_clock())
@@ -45,7 +49,7 @@ class Health:
                                   message=message, hardware_id=HARDWARE_ID,
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
         array = DiagnosticArray(status=[status])
-        array.header.stamp = self.node.get_clock().now().to_msg()
+        array.header.stamp = stamp_of_ns(self.stamp())
         self.publisher.publish(array)
 
 

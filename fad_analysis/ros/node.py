@@ -17,23 +17,21 @@ from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
 from rclpy.serialization import deserialize_message
 
-from fad_analysis.live import background_pool, live_margins, live_mode
-from fad_analysis.recorder import BagRecorder, qos_profile
-from fad_msgs_py.lockstep import steady_clock
-from fad_msgs_py.node_main import STOP_LIMIT, run_nodes
-from fad_msgs_py.names import MARGINS_STATUS
-from fad_msgs_py.params import SCHEMA, ParamError, validate
-from fad_msgs_py.ros_params import declare_all
+from fad_analysis.ros.live import background_pool, live_margins, live_mode
+from fad_analysis.bag.recorder import BagRecorder, qos_profile
+from fad_ros.lockstep import steady_clock
+from fad_ros.node_main import STOP_LIMIT, run_nodes
+from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS
+from fad_msgs_py.params import ParamError
+from fad_ros.ros_params import changed_in_force, declare_all
 from fad_msgs_py.topics import (DATA_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, FORCE_SENSOR,
                                 NODE_NAMES, PARAMETER_EVENTS, TICK_TOPICS, TOPICS, ros_type_name)
-from fad_msgs_py.tick import period_ns, tick_count
+from fad_core.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
           "ERROR": DiagnosticStatus.ERROR}
-GRAPH_NODES = {f"/{NODE_NAMES[r]}" for r in ("human", "plant", "controller")}
 # Agreement between the identified and the predicted growth rate (1/s): 10 % or 0.05.
 AGREEMENT = (0.10, 0.05)
 # Asked to stop, the recorder first takes what its readers still hold: until nothing came
@@ -125,19 +123,9 @@ class AnalysisNode(Node):
 
     # --- margins -------------------------------------------------------------------------
     def on_parameter_event(self, event) -> None:
-        if event.node not in GRAPH_NODES:
-            return
-        changes = {p.name: parameter_value_to_python(p.value)
-                   for p in list(event.new_parameters) + list(event.changed_parameters)
-                   if p.name in SCHEMA}
-        if not changes:
-            return
-        try:
-            validate({**self.in_force, **changes})
-        except ParamError:
-            return  # the node refused it too
-        if any(self.in_force.get(k) != v for k, v in changes.items()):
-            self.in_force.update(changes)
+        in_force = changed_in_force(event, self.in_force, LOOP_NODES)
+        if in_force is not None:
+            self.in_force = in_force
             self.recompute()
 
     def recompute(self) -> None:

@@ -6,11 +6,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from fad_analysis.equal_delay import critical_delays, equal_delay
-from fad_analysis.independent import crossing_curves
-from fad_analysis.sampled import sampled_stability
-from fad_analysis.spectrum import rightmost_roots
-from fad_control.fail_safe import hold_loop_params
+from fad_analysis.theory.equal_delay import critical_delays, equal_delay
+from fad_analysis.theory.independent import crossing_curves
+from fad_analysis.theory.sampled import sampled_stability
+from fad_analysis.theory.spectrum import rightmost_roots
+from fad_core.fail_safe import hold_loop_params
 
 __all__ = ["ray_margin", "margins", "safe_hold", "one_tick_late", "verdict"]
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import Polynomial
 
-from fad_analysis.characteristic import QuasiPolynomial
+from fad_analysis.theory.characteristic import QuasiPolynomial
 
 __all__ = ["RekasiusRoot", "substituted_coefficients", "hurwitz_minor", "rekasius_crossings"]
 

@@ -10,7 +10,9 @@ holds it at the trip point (stiffness) while the human keeps pushing: with K_s =
 person's push, no longer augmented, would drift it (0.13 m in 7 s in the K_A = 20 lift).
 The motor force moves from its last command F_0 to F_hold along a smoothstep
 s(a) = 3a^2 - 2a^3, a = t / `safe_ramp`, so it is continuous and starts and ends with zero
-slope: never a step, even when the fault strikes mid-lift.
+slope: never a step, even when the fault strikes mid-lift. Both F_0 and the command stay
+within the device's force limit `max_force`: a divergent last command (or a runaway
+carriage's damping) must not become the drive's first act of the safe state.
 
 F_hold is eq. 8 with K_A = 1, Kd = B_s, Kp = K_s (plus constants), so the loop it closes
 with the human is the paper's with those gains: `hold_loop_params` gives them, and the
@@ -22,6 +24,7 @@ stale, or came from a second publisher) use it. Pure: time is handed in, in seco
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -52,6 +55,13 @@ class FailSafe:
         self.damping = params["safe_damping"]
         self.stiffness = params["safe_stiffness"]
         self.ramp = params["safe_ramp"]
+        self.force_limit = params["max_force"]
+
+    def limited(self, force: float) -> float:
+        """`force` within the device's limit (a non-finite one: the load's weight)."""
+        if not math.isfinite(force):
+            return self.weight
+        return max(-self.force_limit, min(self.force_limit, force))
 
     @property
     def tripped(self) -> bool:
@@ -72,7 +82,7 @@ class FailSafe:
         """
         if self.trip_info is not None:
             return False
-        self.trip_info = _Trip(reason, last_command, now, position)
+        self.trip_info = _Trip(reason, self.limited(last_command), now, position)
         return True
 
     def holding_force(self, y_e: float, v_e: float) -> float:
@@ -84,4 +94,5 @@ class FailSafe:
         trip = self.trip_info
         a = min(1.0, max(0.0, (now - trip.start_time) / self.ramp))
         blend = a * a * (3.0 - 2.0 * a)
-        return (1.0 - blend) * trip.start_force + blend * self.holding_force(y_e, v_e)
+        return self.limited((1.0 - blend) * trip.start_force
+                            + blend * self.holding_force(y_e, v_e))

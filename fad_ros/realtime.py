@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from fad_msgs_py.tick import period_ns
+from fad_core.tick import period_ns
 
 __all__ = ["FixedRateLoop", "raise_priority"]
 

@@ -13,7 +13,7 @@ from typing import Mapping
 
 import numpy as np
 
-from fad_analysis.characteristic import quasi_polynomial, state_space
+from fad_analysis.theory.characteristic import quasi_polynomial, state_space
 
 __all__ = ["Spectrum", "rightmost_roots", "chebyshev_nodes"]
 
@@ -67,7 +67,7 @@ def _lagrange_row(x: np.ndarray, point: float) -> np.ndarray:
     return terms / terms.sum()
 
 
-def _frequency_bound(p: Mapping[str, float]) -> float:
+def frequency_bound(p: Mapping[str, float]) -> float:
     """Radius beyond which no root with Re s >= -1 exists (|a| beats |b| e^{d1} + |c| e^{d2})."""
     q = quasi_polynomial(p)
     lead = abs(q.a[0])
@@ -113,7 +113,7 @@ def rightmost_roots(p: Mapping[str, float], d1: float, d2: float, count: int = 6
         A0, A1, A2 = state_space(p)
         estimates, n = np.linalg.eigvals(A0 + A1 + A2), 0
     else:
-        n = nodes or int(min(_MAX_NODES, max(24, np.ceil(0.6 * tau * _frequency_bound(p)) + 24)))
+        n = nodes or int(min(_MAX_NODES, max(24, np.ceil(0.6 * tau * frequency_bound(p)) + 24)))
         estimates = np.linalg.eigvals(_generator(p, d1, d2, n))
     estimates = estimates[estimates.imag >= -1e-9]
     estimates = estimates[np.argsort(-estimates.real)][: max(3 * count, 12)]

@@ -3,7 +3,7 @@
 Tick k of a run at `rate` Hz happens at t_k = k * period_ns nanoseconds of sim time. Within
 a tick a node integrates its linear dynamics exactly (matrix exponential) with its inputs
 either held (zero-order hold) or ramped linearly between two known samples (first-order
-hold). The sampled-data analysis in `fad_analysis.sampled` models exactly this.
+hold). The sampled-data analysis in `fad_analysis.theory.sampled` models exactly this.
 """
 
 from __future__ import annotations

@@ -18,9 +18,9 @@ from typing import Callable, Mapping
 import numpy as np
 from scipy.optimize import brentq
 
-from fad_analysis.characteristic import QuasiPolynomial, quasi_polynomial
-from fad_analysis.single_delay import delay_sweep
-from fad_analysis.spectrum import _frequency_bound
+from fad_analysis.theory.characteristic import QuasiPolynomial, quasi_polynomial
+from fad_analysis.theory.single_delay import delay_sweep
+from fad_analysis.theory.spectrum import frequency_bound
 
 __all__ = ["CrossingCurves", "crossing_curves", "StabilityChart", "stability_chart",
            "row_crossings"]
@@ -37,7 +37,7 @@ def crossing_curves(p: Mapping[str, float], d1_max: float, d2_max: float,
                     samples: int = 4000) -> CrossingCurves:
     """Crossing curves inside [0, d1_max] x [0, d2_max] (s), `samples` frequencies."""
     q = quasi_polynomial(p)
-    w = np.linspace(1e-4, _frequency_bound(p), samples)
+    w = np.linspace(1e-4, frequency_bound(p), samples)
     s = 1j * w
     a, b, c = np.polyval(q.a, s), np.polyval(q.b, s), np.polyval(q.c, s)
     A, B, C = np.abs(a), np.abs(b), np.abs(c)
@@ -119,7 +119,7 @@ def stability_chart(p: Mapping[str, float], d1_max: float, d2_max: float, n1: in
                     ) -> StabilityChart:
     """Number of unstable roots on an n2 x n1 grid of (d1, d2) by the direct method."""
     q = quasi_polynomial(p)
-    w_max = _frequency_bound(p)
+    w_max = frequency_bound(p)
     d1 = np.linspace(0.0, d1_max, n1)
     d2 = np.linspace(0.0, d2_max, n2)
     column = delay_sweep(np.polyadd(q.a, q.b), q.c, max_delay=d2_max * 1.0001 + 1e-9)

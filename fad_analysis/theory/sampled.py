@@ -1,6 +1,6 @@
 """Sampled-data stability of the node graph: the exact discrete-time loop it runs.
 
-The per-tick scheme (README, "Per-tick data flow"), for tick k -> k+1 with h = 1 / rate:
+The per-tick scheme (docs/architecture.md, "Per-tick data flow"), tick k -> k+1, h = 1/rate:
   * the plant publishes y_e, y_e' and F_e = E (y_h - y_e) at t_k;
   * the human holds F_e_k, reads th(t - d1), th'(t - d2) from its delay queues at both ends
     of the tick (linear interpolation between ticks, never newer than its newest sample),
@@ -23,10 +23,11 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from fad_control.controller import augmenting_force
 from fad_human_model.arm import arm_dynamics
 from fad_human_model.delay_queue import WHOLE_TICK_TOLERANCE
 from fad_plant_sim.plant import plant_dynamics
-from fad_msgs_py.tick import HoldDiscretization, period_ns
+from fad_core.tick import HoldDiscretization, period_ns
 
 __all__ = ["SampledResult", "transition_matrix", "sampled_stability", "growth_rate",
            "unstable_count_winding", "min_stable_rate", "max_stable_gain",
@@ -151,8 +152,8 @@ def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float,
     arm_next = arm.Ad @ np.vstack([theta, omega]) + arm.G0 @ np.vstack(start) + \
         arm.G1 @ np.vstack(end)
 
-    predicted = force + p["zoh_lead"] * (force - force_prev)
-    motor = (p["KA"] - 1.0) * predicted - p["Kd"] * v_e - p["Kp"] * y_e
+    motor = augmenting_force(p["KA"], p["Kd"], p["Kp"], p["zoh_lead"], force, force_prev,
+                             y_e, v_e)
     applied = motor if L == 0 else unit(layout.motor(L))
     hand_next = p["la"] * (arm_next[0] if H == 0 else unit(layout.theta(H - 1)))
     plant = HoldDiscretization.of(*plant_dynamics(p), h)
@@ -272,7 +273,7 @@ def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float 
     `highest` qualifies, and at once when the continuous loop is unstable: the sampled loop
     tends to it as the rate grows, so no rate can help.
     """
-    from fad_analysis.spectrum import rightmost_roots
+    from fad_analysis.theory.spectrum import rightmost_roots
     if not rightmost_roots(p, d1, d2).stable:
         return None
     grid = np.geomspace(lowest, highest, int(np.ceil(np.log(highest / lowest) / np.log(1.25))) + 1)

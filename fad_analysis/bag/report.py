@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fad_analysis.completeness import describe_missing, expected_stamps, missing_stamps
-from fad_analysis.recorder import PARAMS_FILE
+from fad_analysis.bag.completeness import describe_missing, expected_stamps, missing_stamps
+from fad_analysis.bag.recorder import PARAMS_FILE
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate
-from fad_msgs_py.tick import tick_count
+from fad_core.tick import tick_count
 
 __all__ = ["BagError", "BagData", "read_bag", "analyse", "markdown_report"]
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
@@ -235,10 +235,10 @@ def _rise_and_settling(t: np.ndarray, y: np.ndarray, start: float, target: float
 
 def analyse(path: str | Path) -> dict[str, Any]:
     """The report of a bag as a JSON-ready dictionary."""
-    from fad_analysis.identify import dominant_mode
-    from fad_analysis.sampled import sampled_stability
-    from fad_analysis.spectrum import rightmost_roots
-    from fad_human_model.trajectory import steady_force
+    from fad_analysis.theory.identify import dominant_mode
+    from fad_analysis.theory.sampled import sampled_stability
+    from fad_analysis.theory.spectrum import rightmost_roots
+    from fad_core.trajectory import steady_force
 
     data = read_bag(path)
     p = data.params
@@ -293,7 +293,7 @@ def analyse(path: str | Path) -> dict[str, Any]:
             report["identified"] = {"frequency_hz": mode.frequency_hz,
                                     "growth_rate": mode.growth_rate}
     if not sampled.stable:  # say what rate this loop would need
-        from fad_analysis.sampled import min_stable_rate
+        from fad_analysis.theory.sampled import min_stable_rate
         report["predicted"]["sampled"]["min_stable_rate_hz"] = min_stable_rate(
             p, p["d1"], p["d2"], highest=2e6, tolerance=0.05)
     report["verdict"] = _verdict(report)
