@@ -221,12 +221,14 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
     loop = {r: c for r, c in children.items() if r != "analysis"}
     signal_until_gone(loop, DELIVERY_WAIT + STOP_GRACE)
     signal_until_gone({r: c for r, c in children.items() if r == "analysis"},
-                      STOP_LIMIT + STOP_GRACE)
+                      STOP_LIMIT + DELIVERY_WAIT + STOP_GRACE)
 
 
 def signal_until_gone(children: dict[str, subprocess.Popen], grace: float) -> None:
-    """SIGINT, SIGTERM, SIGKILL, `grace` seconds apart."""
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+    """SIGINT, then `grace` seconds for the nodes to finish their work and go; then
+    SIGTERM (which a node takes as "at once") and SIGKILL, STOP_GRACE seconds apart."""
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, STOP_GRACE),
+                      (signal.SIGKILL, STOP_GRACE)):
         alive = [c for c in children.values() if c.poll() is None]
         if not alive:
             return
@@ -235,7 +237,7 @@ def signal_until_gone(children: dict[str, subprocess.Popen], grace: float) -> No
                 child.send_signal(sig)
             except ProcessLookupError:
                 pass
-        deadline = time.monotonic() + grace
+        deadline = time.monotonic() + wait
         while time.monotonic() < deadline and any(c.poll() is None for c in alive):
             time.sleep(0.02)
 
@@ -301,6 +303,14 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     observer.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diagnostics, DIAGNOSTICS_QOS)
     observer.create_subscription(TOPICS[PARAMETER_EVENTS], PARAMETER_EVENTS, on_parameter_event,
                                  EVENTS_QOS)
+    recording = ""  # why the recorder failed: a recording fault, not the graph's
+    watched = dict(children)
+
+    def ended(code: int, message: str):
+        if recording:
+            code, message = 1, "; then ".join(m for m in (recording, message) if m)
+        return code, message, now - start  # the run's wall time, before any stop
+
     while True:
         executor.spin_once(timeout_sec=0.05)
         usage.sample()
@@ -309,9 +319,20 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             if now - failed_at >= fault_linger(params):
                 if lockstep and exited:
                     failure = blame_stall(params, observer, children, exited, logs) + failure
-                return 1, failure, now - start
+                return ended(1, failure)
             continue
-        for role, child in children.items():
+        recorder = watched.get("analysis")
+        if recorder is not None and recorder.poll() not in (None, 0):
+            # A recording fault, not the graph's: no node is blamed. A lockstep run (which
+            # can be rerun) ends now; a realtime one, a device in use, runs on to its end.
+            del watched["analysis"]
+            recording = (f"recording failed: fad_analysis exited with code {recorder.poll()}: "
+                         f"{last_error_line(logs, 'analysis')}; the bag holds what it wrote "
+                         "before")
+            if lockstep:
+                return ended(1, "")
+            print(f"warning: {recording}; the run goes on", file=sys.stderr)
+        for role, child in watched.items():
             code = child.poll()
             if code not in (None, 0):
                 name = NODE_NAMES.get(role, role)
@@ -323,9 +344,9 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         if failure:
             failed_at = now
             continue
-        if lockstep and all(c.poll() == 0 for c in children.values()):
+        if lockstep and all(c.poll() == 0 for c in watched.values()):
             drain(observer, executor, ticks)
-            return 0, "", now - start
+            return ended(0, "")
         if lockstep and completed_at is None and all(
                 observer.count(t) >= ticks for t in observer.raw):
             completed_at = now
@@ -335,12 +356,12 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             print(f"warning: {', '.join(stuck)} did not exit within {EXIT_GRACE:g} s of the "
                   "last tick and was stopped (a Fast DDS teardown livelock; the run's data "
                   "are complete)", file=sys.stderr)
-            return 0, "", now - start
+            return ended(0, "")
         first = observer.arrivals[PLANT_STATE][:1]
         if not lockstep and first and time.time_ns() - first[0] >= params["duration"] * 1e9:
-            return 0, "", now - start
+            return ended(0, "")
         if not lockstep and not first and now - start > STARTUP_LIMIT:
-            return 1, "no plant sample arrived: the graph did not start", now - start
+            return ended(1, "no plant sample arrived: the graph did not start")
 
 
 def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> None:

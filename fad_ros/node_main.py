@@ -60,10 +60,12 @@ class StopRequests:
     at once: a node asked to stop may still need the graph (the recorder takes what its
     readers hold). The first signal asks each node to stop (`request_stop`), at once when
     the nodes are built: a peer's silence must not read as a fault while the others are
-    still told. A second signal stops at once."""
+    still told. A second signal stops at once; later ones are ignored (the teardown in
+    progress must not be cut short by a traceback)."""
 
     def __init__(self):
         self.requested = False
+        self.interrupted = False
         self.nodes: list[Node] = []
         self.on_finished: Callable[[], None] = lambda: None
         self.asked = False
@@ -71,7 +73,10 @@ class StopRequests:
             signal.signal(sig, self._on_signal)
 
     def _on_signal(self, signum, frame) -> None:
+        if self.interrupted:
+            return
         if self.requested:
+            self.interrupted = True
             raise KeyboardInterrupt
         self.requested = True
         self.ask()

@@ -5,6 +5,8 @@ import os
 import signal
 import subprocess
 import sys
+
+import numpy as np
 import pytest
 import yaml
 
@@ -126,11 +128,35 @@ def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
         err = ended(runner, 30)
     finally:
         stop(runner)
-    assert runner.returncode == 1 and "fad_analysis" in err
+    # a recording fault, said so; no graph node is blamed for it
+    assert runner.returncode == 1 and "recording failed: fad_analysis exited with code -9" \
+        in err, err
+    assert "stalled" not in err, err
     report = analyse(path)
     assert report["topics"]["/fad/plant/force_sensor"] > 1000  # the chunks written survive
     assert any("not closed" in p for p in report["problems"])
     assert report["params"]["KA"] == 125.0  # from the side file written at start
+
+
+def test_a_realtime_run_outlives_its_recorder(tmp_path):
+    """A device in use is not stopped because its recording failed: the run goes to its
+    end, then exits 1 saying the recording failed."""
+    env = isolated_env()
+    runner = start("--mode", "realtime", "--duration", "4", "--no-analysis", "--bag",
+                   str(tmp_path / "killed"), "--set", "KA=20", "--set", "stale_timeout=0.5",
+                   "--json", "--series", str(tmp_path / "run.npz"), env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)
+        os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGKILL)
+        out, err = runner.communicate(timeout=60)
+    finally:
+        stop(runner)
+    assert runner.returncode == 1, err
+    assert "recording failed: fad_analysis exited with code -9" in err and "goes on" in err
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["error"].startswith("recording failed")
+    stamps = np.load(tmp_path / "run.npz")["fad_plant_joint_states_stamp_ns"]
+    assert (stamps[-1] - stamps[0]) * 1e-9 >= 3.9  # the whole 4 s: not cut short
 
 
 def test_corrupt_and_empty_bags_give_one_line(tmp_path):
