@@ -62,7 +62,8 @@ class ControllerNode(GraphNode):
 
     def on_force(self, blob: bytes) -> None:
         stamp, force = self.inputs.force(FORCE_SENSOR, blob)
-        if not self.accepted(force):
+        force = self.screened(stamp, force, self.latest_force)
+        if force is None:
             return
         self.latest_force = force
         if not self.lockstep:
@@ -72,7 +73,8 @@ class ControllerNode(GraphNode):
 
     def on_state(self, blob: bytes) -> None:
         stamp, state = self.inputs.plant_state(PLANT_STATE, blob)
-        if not self.accepted(state):
+        state = self.screened(stamp, state, self.latest_state or (0.0, 0.0))
+        if state is None:
             return
         self.latest_state = state
         if not self.lockstep:

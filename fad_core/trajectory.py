@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
-__all__ = ["steady_force", "equilibrium_angles", "MinimumJerkLift", "lift_for"]
+__all__ = ["steady_force", "equilibrium_angles", "MinimumJerkLift", "lift_for", "input_quiet_from"]
 
 
 def steady_force(p: Mapping[str, float], ye: float) -> float:
@@ -60,3 +60,12 @@ def lift_for(p: Mapping[str, float]) -> MinimumJerkLift:
     _, start = equilibrium_angles(p, 0.0)
     _, end = equilibrium_angles(p, p["lift_height"])
     return MinimumJerkLift(start, end, p["lift_start"], p["lift_duration"])
+
+
+def input_quiet_from(p: Mapping[str, float]) -> float:
+    """When the model's input is quiet (s): after the lift and any disturbance pulse. Before,
+    a run's data hold the input-driven transient, which is not free growth or decay."""
+    start = p["lift_start"] + p["lift_duration"] if p["lift_height"] else 0.0
+    if p["pulse_force"]:
+        start = max(start, p["pulse_start"] + p["pulse_duration"])
+    return start

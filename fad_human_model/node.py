@@ -54,8 +54,9 @@ class HumanNode(GraphNode):
 
     def on_force(self, blob: bytes) -> None:
         stamp, force = self.inputs.force(FORCE_SENSOR, blob)
-        if not self.accepted(force):
-            return  # refused: nothing to integrate, nothing to answer
+        force = self.screened(stamp, force, self.latest_force)
+        if force is None:
+            return  # refused in realtime: nothing to integrate, nothing to answer
         self.latest_force = force
         if not self.lockstep:
             self.arrived(FORCE_SENSOR)

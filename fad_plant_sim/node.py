@@ -154,7 +154,8 @@ class PlantNode(GraphNode):
 
     def on_human(self, blob: bytes) -> None:
         stamp, y_h = self.inputs.hand_position(HUMAN_STATE, blob)
-        if not self.accepted(y_h):
+        y_h = self.screened(stamp, y_h, self.plant.y_h)
+        if y_h is None:
             return
         self.hand_heard = True
         # stamped one tick after the state it answers

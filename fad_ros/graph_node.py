@@ -64,6 +64,7 @@ class GraphNode(Node):
             # in while this process was starved is handled before this timer's late call,
             # so our own starvation never reads as a peer's silence.
             period = min(0.005, max(0.001, self.params["stale_timeout"] / 10))
+            self._last_check = time.monotonic()
             self.create_timer(period, self._check_stale, clock=steady_clock())
         # also warms up rcutils logging: a node's first log line costs 15-90 ms here, which
         # must not fall on the first fault report
@@ -94,6 +95,15 @@ class GraphNode(Node):
         if self.stopping is not None:
             return  # the peers are stopping too: their silence is no fault
         now = time.monotonic()
+        gap, self._last_check = now - self._last_check, now
+        if gap > self.stale.timeout / 2:
+            longest = self.stale.longest_starvation
+            self.stale.starved_for(gap)
+            if gap > longest:  # logged when a new longest, counted on its health always
+                self.get_logger().warning(
+                    f"this node was starved for {1e3 * gap:.0f} ms (its own checks that far "
+                    "apart): its inputs' silence over it is not blamed on its peers")
+            self.health.changed()
         stale = self.stale.stale(now)
         if stale:
             self.on_stale(stale, now)
@@ -130,13 +140,16 @@ class GraphNode(Node):
                                                  whole_process=True)
         self.stale.arrived(topic, time.monotonic())
 
-    def accepted(self, value) -> bool:
-        """Did `self.inputs` pass this input? A refused one is counted and reported, and
-        the caller drops it: a refused sample is never integrated, nor counts as arrived."""
-        if value is None:
-            self.rejected()
-            return False
-        return True
+    def screened(self, stamp: int | None, value, held):
+        """The value to use of an input `self.inputs` read, or None to drop it. A refused
+        one is counted and reported. In realtime it is dropped: never integrated, never
+        answered, not an arrival (a stream of refused samples is a silent input). In
+        lockstep, where every tick must be answered for the loop to go on, the tick it is
+        stamped with is answered with `held`, the last good value."""
+        if value is not None:
+            return value
+        self.rejected()
+        return held if self.lockstep and stamp is not None else None
 
     def rejected(self) -> None:
         """An input was refused by `self.inputs`: warn once per reason, report it."""
@@ -144,7 +157,7 @@ class GraphNode(Node):
         kind = reason.split(" on ")[0]
         if kind not in self._warned:
             self._warned.add(kind)
-            self.get_logger().warning(f"{reason}; dropped, not integrated (every "
+            self.get_logger().warning(f"{reason}; not integrated (every "
                                       "rejection is counted on /diagnostics)")
         self.health.changed()
 
@@ -200,4 +213,12 @@ class GraphNode(Node):
             level, message = ERROR, self.fault
         if not self.lockstep:
             values["scheduling"] = self.scheduling
+            if self.stale.starved:
+                values["starved"] = str(self.stale.starved)
+                values["longest_starvation_ms"] = f"{1e3 * self.stale.longest_starvation:.0f}"
+                if level == OK:
+                    level = WARN
+                    message = (f"starved {self.stale.starved} time(s), longest "
+                               f"{1e3 * self.stale.longest_starvation:.0f} ms: the machine "
+                               "or this process stalled (its peers are not blamed for it)")
         return level, message, values

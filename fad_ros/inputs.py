@@ -2,9 +2,9 @@
 
 A NaN force, an absurd position or a malformed message (a JointState without the joint it
 should carry) is never integrated or passed on: `InputCheck` returns None for it, counts it
-per topic and keeps the reason, and the node drops the sample: it is not integrated, not
-answered and does not count as an arrival (a refused motor command sends the plant's drive
-to the safe state). In realtime mode `StaleInputs` says which inputs stopped arriving.
+per topic and keeps the reason; in realtime the node drops the sample (not integrated, not
+answered, not an arrival), in lockstep it answers that tick with its last good value (the
+loop must go on); a refused motor command sends the plant's drive to the safe state. In realtime mode `StaleInputs` says which inputs stopped arriving.
 No node and no graph: testable on bytes alone.
 """
 
@@ -80,9 +80,19 @@ class StaleInputs:
         self.timeout = timeout
         self.last: dict[str, float] = {}
         self.sources: dict[str, str] = {}
+        self.starved = 0  # times this node itself was starved past half the timeout
+        self.longest_starvation = 0.0  # s
 
     def arrived(self, topic: str, now: float) -> None:
         self.last[topic] = now
+
+    def starved_for(self, gap: float) -> None:
+        """This node's own checks were `gap` s apart: it was starved (the machine stalled,
+        or this process), so its inputs' silence over that gap is no evidence against its
+        peers. Their ages restart after it."""
+        self.starved += 1
+        self.longest_starvation = max(self.longest_starvation, gap)
+        self.last = {topic: t + gap for topic, t in self.last.items()}
 
     def stale(self, now: float) -> list[tuple[str, float]]:
         """[(topic, age in s)] of the inputs older than the timeout."""

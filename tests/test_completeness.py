@@ -1,20 +1,14 @@
 """Is every tick in the bag? The stamps a recorded run must hold, and the report's problems."""
 
-import json
-
 import numpy as np
-from rclpy.serialization import serialize_message
 
-from fad_analysis.bag.report import analyse
+from bag_support import TICK_TOPICS, write_bag
 from fad_analysis.bag.completeness import describe_missing, expected_stamps, missing_stamps
-from fad_analysis.bag.recorder import BagRecorder, qos_profile
-from fad_msgs_py.conversions import force_msg, human_state_msg, plant_state_msg, stamp_of_tick
+from fad_analysis.bag.report import analyse
 from fad_msgs_py.params import defaults
-from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE, TOPICS,
-                                ros_type_name)
+from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE
 
 PERIOD = 1_000_000
-TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)
 
 
 def lockstep_run(ticks: int) -> dict[str, np.ndarray]:
@@ -68,19 +62,6 @@ def test_a_tick_lost_on_both_plant_topics_is_found_in_lockstep():
     assert {t: s.tolist() for t, s in missing.items()} == {
         t: [7 * PERIOD] for t in TICK_TOPICS}
     assert "ticks 7)" in describe_missing(PLANT_STATE, missing[PLANT_STATE], 100, PERIOD, True)
-
-
-def write_bag(path, stamps: dict[str, np.ndarray], params: dict) -> None:
-    topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000)) for t in TICK_TOPICS}
-    recorder = BagRecorder(path, topics, {"fad_params": json.dumps(params)})
-    for topic, values in stamps.items():
-        for ns in values:
-            stamp = stamp_of_tick(int(ns) // PERIOD, 1000.0)
-            msg = {PLANT_STATE: lambda: plant_state_msg(stamp, 0.0, 0.0, 0.0),
-                   HUMAN_STATE: lambda: human_state_msg(stamp, 0.0, 0.0, 0.0, 0.0, 0.0, 1.9),
-                   }.get(topic, lambda: force_msg(stamp, 1.9, "s"))()
-            recorder.put(topic, int(ns), serialize_message(msg))
-    recorder.close()
 
 
 def test_the_report_names_the_loss_and_a_run_cut_short(tmp_path):

@@ -101,7 +101,9 @@ def test_post_hoc_report_of_the_paper_lift(paper_bag, tmp_path):
     assert len(list((tmp_path / "plots").glob("*.png"))) == 3
 
 
-@pytest.mark.parametrize("point", ["p1", "p2", "p3", "p4", "p5", "p6", "p7", "p8"])
+# Two points in the graph (the graph equals the per-tick scheme bit for bit, tests/
+# test_graph_lockstep.py); all eight on bags of the scheme in tests/test_verdict.py.
+@pytest.mark.parametrize("point", ["p1", "p7"])
 def test_fig4_as_a_node_graph_experiment(point, tmp_path):
     """Each recorded run's identified growth matches the sampled-data prediction."""
     path = tmp_path / point
@@ -115,6 +117,16 @@ def test_fig4_as_a_node_graph_experiment(point, tmp_path):
     assert abs(report["identified"]["growth_rate"] - sampled["growth_rate"]) <= tolerance
     if verdict["predicted_sampled"] != verdict["predicted_continuous"]:
         assert "sampling at 1000 Hz changes the verdict" in verdict["summary"]
+    # the same-tick graph is the per-tick scheme bit for bit, as the pipelined one is
+    from fad_analysis.bag.report import read_bag
+    from fad_analysis.theory.scheme import run_scheme
+    from fad_msgs_py.params import defaults
+    from fad_msgs_py.scenarios import load_scenario
+    data = read_bag(path)
+    order = np.argsort(data.stamps["/fad/plant/joint_states"])
+    y_e = np.array(data.values["/fad/plant/joint_states"])[order, 0]
+    scheme = run_scheme({**defaults(), **load_scenario(f"fig4_{point}"), "duration": DURATION})
+    assert np.array_equal(y_e, scheme.y_e[:y_e.size]) and y_e.size == int(DURATION * 1000)
 
 
 def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):

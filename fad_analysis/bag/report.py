@@ -218,6 +218,49 @@ def _completeness(data: BagData, p: dict[str, Any], period: int) -> list[str]:
     return problems
 
 
+#: The shortest free response the mode identification reads: this long, and 2 periods of
+#: the predicted dominant mode.
+MIN_QUIET_S = 1.0
+
+
+def _identify(t: np.ndarray, force: np.ndarray, p: dict[str, Any], predicted_hz: float,
+              h: float) -> dict[str, Any]:
+    """The dominant mode of the force where the input is quiet, with the range its two
+    halves give; or no numbers and a note saying why (too little quiet data, no mode)."""
+    from fad_analysis.theory.identify import dominant_mode
+    from fad_core.trajectory import input_quiet_from
+    start = input_quiet_from(p)
+    quiet = force[t >= start]
+    window = quiet.size * h
+    needed = max(MIN_QUIET_S, 2.0 / predicted_hz if predicted_hz > 0 else 0.0)
+    out: dict[str, Any] = {"frequency_hz": None, "growth_rate": None, "window_s": window,
+                           "from_s": start}
+    if window < needed:
+        out["note"] = (f"not enough data where the input is quiet: {window:.2f} s after "
+                       f"t = {start:g} s (the lift and any pulse), {needed:.2f} s needed")
+        return out
+    mode = dominant_mode(quiet, h)
+    if mode is None:
+        out["note"] = "no oscillation identified in the quiet data"
+        return out
+    halves = [dominant_mode(part, h) for part in np.array_split(quiet, 2)]
+    rates = [mode.growth_rate] + [m.growth_rate for m in halves if m is not None]
+    out.update(frequency_hz=mode.frequency_hz, growth_rate=mode.growth_rate,
+               growth_rate_range=[min(rates), max(rates)])
+    return out
+
+
+def _diverged(t: np.ndarray, y_e: np.ndarray, p: dict[str, Any]) -> str | None:
+    """'the carriage reached its end-stop ...' when it did: growth beyond any fit."""
+    if not p["end_stops"]:
+        return None
+    hit = np.flatnonzero((y_e >= p["travel_max"] - 1e-9) | (y_e <= p["travel_min"] + 1e-9))
+    if not hit.size:
+        return None
+    return (f"the carriage reached its end-stop (y_e = {y_e[hit[0]]:g} m) at "
+            f"t = {t[hit[0]]:.3f} s")
+
+
 def _rise_and_settling(t: np.ndarray, y: np.ndarray, start: float, target: float):
     if target == 0 or t.size < 10:
         return None, None
@@ -235,7 +278,6 @@ def _rise_and_settling(t: np.ndarray, y: np.ndarray, start: float, target: float
 
 def analyse(path: str | Path) -> dict[str, Any]:
     """The report of a bag as a JSON-ready dictionary."""
-    from fad_analysis.theory.identify import dominant_mode
     from fad_analysis.theory.sampled import sampled_stability
     from fad_analysis.theory.spectrum import rightmost_roots
     from fad_core.trajectory import steady_force
@@ -288,10 +330,11 @@ def analyse(path: str | Path) -> dict[str, Any]:
         rise, settling = _rise_and_settling(t, y_e, p["lift_start"], p["lift_height"])
         report["lift"] = {"final_y_e": float(y_e[-1]), "target": p["lift_height"],
                           "rise_time_s": rise, "settling_time_s": settling}
-        mode = dominant_mode(force[force.size // 2:], period * 1e-9)
-        if mode is not None:
-            report["identified"] = {"frequency_hz": mode.frequency_hz,
-                                    "growth_rate": mode.growth_rate}
+        force_t = (np.sort(np.array(data.stamps[FORCE], dtype=np.int64))
+                   - data.stamps[PLANT][0]) * 1e-9
+        report["identified"] = _identify(force_t, force, p, sampled.dominant_frequency_hz,
+                                         period * 1e-9)
+        report["diverged"] = _diverged(t, y_e, p)
     if not sampled.stable:  # say what rate this loop would need
         from fad_analysis.theory.sampled import min_stable_rate
         report["predicted"]["sampled"]["min_stable_rate_hz"] = min_stable_rate(
@@ -306,22 +349,31 @@ def analyse(path: str | Path) -> dict[str, Any]:
 
 def _verdict(report: dict[str, Any]) -> dict[str, Any]:
     sampled, continuous = report["predicted"]["sampled"], report["predicted"]["continuous"]
-    growth = report["identified"]["growth_rate"]
+    identified = report["identified"]
+    growth = identified["growth_rate"]
     out: dict[str, Any] = {"predicted_sampled": "stable" if sampled["stable"] else "unstable",
                            "predicted_continuous": "stable" if continuous["stable"]
                            else "unstable"}
-    if growth is None:
+    prediction = (f"sampled-data prediction {out['predicted_sampled']} "
+                  f"({sampled['growth_rate']:+.4f} 1/s at {sampled['frequency_hz']:.3f} Hz)")
+    if report.get("diverged"):
+        out["observed"] = "unstable"
+        notes = [f"observed unstable: {report['diverged']}; {prediction}"]
+    elif growth is None:
         out["observed"] = None
-        out["summary"] = "no oscillation identified in the data"
-        return out
-    out["observed"] = "unstable" if growth > 0 else "stable"
-    tolerance = max(0.10 * abs(sampled["growth_rate"]), 0.05)
-    out["agrees_with_sampled_prediction"] = bool(abs(growth - sampled["growth_rate"]) <= tolerance)
+        notes = [f"{identified.get('note', 'no oscillation identified in the data')}; "
+                 f"{prediction}"]
+    else:
+        out["observed"] = "unstable" if growth > 0 else "stable"
+        tolerance = max(0.10 * abs(sampled["growth_rate"]), 0.05)
+        out["agrees_with_sampled_prediction"] = bool(
+            abs(growth - sampled["growth_rate"]) <= tolerance)
+        low, high = identified["growth_rate_range"]
+        notes = [f"observed {out['observed']} ({growth:+.4f} 1/s, {low:+.4f} to {high:+.4f} "
+                 f"over the window's halves, at {identified['frequency_hz']:.3f} Hz, in the "
+                 f"{identified['window_s']:.1f} s from t = {identified['from_s']:g} s); "
+                 f"{prediction}"]
     out["marginal"] = bool(abs(sampled["growth_rate"]) < 0.05)
-    notes = [f"observed {out['observed']} ({growth:+.4f} 1/s at "
-             f"{report['identified']['frequency_hz']:.3f} Hz); sampled-data prediction "
-             f"{out['predicted_sampled']} ({sampled['growth_rate']:+.4f} 1/s at "
-             f"{sampled['frequency_hz']:.3f} Hz)"]
     if not sampled["stable"]:
         needed = sampled.get("min_stable_rate_hz")
         notes.append("the graph's loop grows because of its sampling: it needs "

@@ -20,6 +20,8 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from fad_analysis.ros.live import background_pool, live_margins, live_mode
+from fad_core.trajectory import input_quiet_from
+from fad_msgs_py.codec import Malformed, decode_force
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_ros.lockstep import steady_clock
 from fad_ros.node_main import STOP_LIMIT, run_nodes
@@ -45,6 +47,14 @@ def _qos_of(topic: str):
     return DIAGNOSTICS_QOS if topic == DIAGNOSTICS else DATA_QOS
 
 
+def stamp_of(blob: bytes) -> int | None:
+    """The stamp (ns) of a serialized force sample; None for one that is not one."""
+    try:
+        return decode_force(blob)[0]
+    except Malformed as exc:
+        return exc.stamp
+
+
 class AnalysisNode(Node):
     def __init__(self):
         super().__init__(NODE_NAMES["analysis"])
@@ -64,6 +74,7 @@ class AnalysisNode(Node):
                 raise ParamError(f"parameter 'bag_path': {exc}") from None
         window = int(self.params["identify_window"] * 1e9 / period_ns(self.params["rate"]))
         self.recent_force: deque[bytes] = deque(maxlen=window)
+        self.first_force_ns: int | None = None  # the run's first force sample's stamp
         self.counts = {t: 0 for t in TOPICS}
         self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.margins: dict | None = None
@@ -88,6 +99,8 @@ class AnalysisNode(Node):
             self.counts[topic] += 1
             if topic == FORCE_SENSOR:
                 self.recent_force.append(blob)
+                if self.first_force_ns is None:
+                    self.first_force_ns = stamp_of(blob)
             elif topic == PARAMETER_EVENTS:
                 self.on_parameter_event(deserialize_message(blob, TOPICS[topic]))
             if self.lockstep and all(self.counts[t] >= self.ticks for t in TICK_TOPICS):
@@ -118,7 +131,9 @@ class AnalysisNode(Node):
 
     def destroy_node(self) -> None:
         self.close_outputs()
-        self.pool.shutdown(wait=False, cancel_futures=True)
+        # waits for the worker (a margins computation: about a second at most): a pool left
+        # running fails in its atexit hook on the pipe it has closed ("Exception ignored")
+        self.pool.shutdown(wait=True, cancel_futures=True)
         super().destroy_node()
 
     # --- margins -------------------------------------------------------------------------
@@ -156,11 +171,22 @@ class AnalysisNode(Node):
             self.exit_code = 1
             self.get_logger().error(f"error: the graph went silent with messages missing: {lost}")
             return
-        if self._pending_mode is None and len(self.recent_force) >= self.recent_force.maxlen // 2:
+        if self._pending_mode is None and self.window_is_quiet():
             h = period_ns(self.params["rate"]) * 1e-9
             self._pending_mode = self.pool.submit(live_mode, list(self.recent_force), h)
             self._pending_mode.add_done_callback(self._on_mode)
         self.publish_diagnostics()
+
+    def window_is_quiet(self) -> bool:
+        """A whole `identify_window` of force data, all of it after the lift and any pulse
+        (`input_quiet_from`): an input-driven transient is not free growth."""
+        recent = self.recent_force
+        if len(recent) < recent.maxlen or self.first_force_ns is None:
+            return False
+        oldest = stamp_of(recent[0])
+        if oldest is None:
+            return False
+        return (oldest - self.first_force_ns) * 1e-9 >= input_quiet_from(self.in_force)
 
     def _on_mode(self, future) -> None:
         self._pending_mode = None

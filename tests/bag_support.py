@@ -1,0 +1,36 @@
+"""Bags written for tests with fad's own recorder, from stamps and values given."""
+
+from __future__ import annotations
+
+import json
+from typing import Mapping, Sequence
+
+from rclpy.serialization import serialize_message
+
+from fad_analysis.bag.recorder import BagRecorder, qos_profile
+from fad_msgs_py.conversions import (force_msg, human_state_msg, plant_state_msg,
+                                     stamp_of_ns)
+from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE, TOPICS,
+                                ros_type_name)
+
+TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)
+
+
+def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
+              values: Mapping[str, Sequence[float]] | None = None) -> None:
+    """One message per stamp (ns) and topic; `values` (per topic, one per stamp) fills the
+    carriage position y_e (plant state), the force (force sensor, motor) or y_h (human)."""
+    topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000)) for t in TICK_TOPICS}
+    recorder = BagRecorder(path, topics, {"fad_params": json.dumps(params)})
+    for topic, topic_stamps in stamps.items():
+        column = (values or {}).get(topic)
+        for i, ns in enumerate(topic_stamps):
+            stamp, value = stamp_of_ns(int(ns)), (0.0 if column is None else float(column[i]))
+            if topic == PLANT_STATE:
+                msg = plant_state_msg(stamp, value, 0.0, 0.0)
+            elif topic == HUMAN_STATE:
+                msg = human_state_msg(stamp, 0.0, 0.0, 0.0, value, 0.0, 1.9)
+            else:
+                msg = force_msg(stamp, value if column is not None else 1.9, "s")
+            recorder.put(topic, int(ns), serialize_message(msg))
+    recorder.close()

@@ -1,0 +1,63 @@
+"""The bag report's verdict is true: a stable run is never called unstable, however short,
+and an unstable one still is. Bags of the exact per-tick scheme (no graph needed)."""
+
+import numpy as np
+import pytest
+
+from bag_support import write_bag
+from fad_analysis.bag.report import analyse
+from fad_analysis.theory.scheme import run_scheme
+from fad_core.tick import period_ns
+from fad_msgs_py.params import defaults
+from fad_msgs_py.scenarios import load_scenario
+from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE
+
+
+def scheme_bag(path, params: dict) -> dict:
+    run = run_scheme(params)
+    period = period_ns(params["rate"])
+    stamps = np.arange(run.t.size, dtype=np.int64) * period
+    write_bag(path, {PLANT_STATE: stamps, FORCE_SENSOR: stamps, MOTOR_FORCE: stamps,
+                     HUMAN_STATE: stamps},
+              params, {PLANT_STATE: run.y_e, FORCE_SENSOR: run.force_sensor,
+                       MOTOR_FORCE: run.motor_force, HUMAN_STATE: run.y_h})
+    return analyse(path)
+
+
+@pytest.mark.parametrize("duration", [0.4, 2.2, 3.0])
+def test_a_short_stable_run_is_not_called_unstable(tmp_path, duration):
+    """Before, 0.4, 2.2 and 3 s paper runs read +32.5, +1.13 and +1.88 1/s: the lift's
+    transient taken for free growth. Now: not enough quiet data, and no number."""
+    params = {**defaults(), **load_scenario("paper"), "duration": duration}
+    report = scheme_bag(tmp_path / "short", params)
+    assert report["predicted"]["sampled"]["stable"]
+    assert report["verdict"]["observed"] is None, report["verdict"]
+    assert report["identified"]["growth_rate"] is None
+    assert "not enough data where the input is quiet" in report["verdict"]["summary"]
+
+
+def test_a_long_stable_run_is_identified_stable_at_its_predicted_rate(tmp_path):
+    params = {**defaults(), **load_scenario("paper"), "duration": 8.0}
+    report = scheme_bag(tmp_path / "long", params)
+    predicted = report["predicted"]["sampled"]["growth_rate"]
+    identified = report["identified"]
+    assert report["verdict"]["observed"] == "stable", report["verdict"]
+    assert abs(identified["growth_rate"] - predicted) <= max(0.1 * abs(predicted), 0.05)
+    low, high = identified["growth_rate_range"]
+    assert low <= identified["growth_rate"] <= high and high < 0
+    assert identified["from_s"] == params["lift_start"] + params["lift_duration"]
+
+
+@pytest.mark.parametrize("point", ["p1", "p2", "p3", "p4", "p5", "p6", "p7", "p8"])
+def test_every_fig4_point_is_observed_as_the_sampled_analysis_predicts(tmp_path, point):
+    """The unstable points are still called unstable (p7: stable in continuous time, it
+    grows at 1 kHz on the same-tick loop), the stable ones stable, each at its rate."""
+    params = {**defaults(), **load_scenario(f"fig4_{point}"), "duration": 8.0}
+    report = scheme_bag(tmp_path / point, params)
+    verdict, sampled = report["verdict"], report["predicted"]["sampled"]
+    assert verdict["observed"] == verdict["predicted_sampled"], verdict["summary"]
+    tolerance = max(0.1 * abs(sampled["growth_rate"]), 0.05)
+    assert abs(report["identified"]["growth_rate"] - sampled["growth_rate"]) <= tolerance
+    if point == "p7":
+        assert verdict["observed"] == "unstable" and sampled["stable"] is False
+        assert "sampling at 1000 Hz changes the verdict" in verdict["summary"]
