@@ -334,7 +334,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             print(f"warning: {recording}; the run goes on", file=sys.stderr)
         for role, child in watched.items():
             code = child.poll()
-            if code not in (None, 0):
+            if role != "analysis" and code not in (None, 0):  # the recorder: just above
                 name = NODE_NAMES.get(role, role)
                 failure = f"{name} exited with code {code}: {last_error_line(logs, role)}"
                 exited = role
