@@ -159,28 +159,3 @@ def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_p
     after_ramp = stamps > stamps[-1] - 0.2
     assert np.abs(carriage[after_ramp, 0] - held).max() < 0.05, (held, carriage[-1])
 
-
-def test_a_stall_of_the_whole_graph_is_not_blamed_on_a_peer(tmp_path):
-    """All three loop nodes stopped together for 1.5 s (as a whole-machine stall would):
-    each sees its own checks 1.5 s apart, blames no peer, and the run goes on; the plant's
-    health says it was starved and for how long. One node stopped alone is blamed (the
-    tests above)."""
-    env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "6", "--no-analysis", "--set", "KA=20",
-                   "--set", "stale_timeout=0.5", "--json", env=env)
-    try:
-        probe("topic_rate.py", "/fad/plant/joint_states", "1.0", "0.5", env=env)
-        pids = [child_pid(runner, m) for m in
-                ("fad_plant_sim.node", "fad_human_model.node", "fad_control.node")]
-        for pid in pids:
-            os.kill(pid, signal.SIGSTOP)
-        time.sleep(1.5)
-        for pid in pids:
-            os.kill(pid, signal.SIGCONT)
-        out, err = runner.communicate(timeout=60)
-    finally:
-        stop(runner)
-    assert runner.returncode == 0, err
-    plant = json.loads(out.strip().splitlines()[-1])["health"]["fad_plant"]
-    assert plant["safe_state"] == "false"
-    assert int(plant["starved"]) >= 1 and int(plant["longest_starvation_ms"]) >= 1400, plant

@@ -254,8 +254,10 @@ def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
     report = analyse(bag)
     assert report["problems"] == [], report["problems"]
     counts = report["topics"]
+    # how many ticks the plant ran is not the point: a stopped recorder slows the writers
+    # (one CI run: 1440 states in the 5 s); that every one it published is in the bag is
     plant = counts["/fad/plant/joint_states"]
-    assert plant > 4000 and counts["/fad/plant/force_sensor"] == plant
+    assert plant > 0 and counts["/fad/plant/force_sensor"] == plant
     assert counts["/fad/controller/motor_force"] == plant
     assert counts["/fad/human/joint_states"] == plant + 1  # its first state, then answers
     # one clock on /diagnostics, the wall clock; and clean logs in realtime too
