@@ -321,23 +321,23 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
                     failure = blame_stall(params, observer, children, exited, logs) + failure
                 return ended(1, failure)
             continue
-        recorder = watched.get("analysis")
-        if recorder is not None and recorder.poll() not in (None, 0):
-            # A recording fault, not the graph's: no node is blamed. A lockstep run (which
-            # can be rerun) ends now; a realtime one, a device in use, runs on to its end.
-            del watched["analysis"]
-            recording = (f"recording failed: fad_analysis exited with code {recorder.poll()}: "
-                         f"{last_error_line(logs, 'analysis')}; the bag holds what it wrote "
-                         "before")
-            if lockstep:
-                return ended(1, "")
-            print(f"warning: {recording}; the run goes on", file=sys.stderr)
-        for role, child in watched.items():
+        for role, child in list(watched.items()):
             code = child.poll()
-            if role != "analysis" and code not in (None, 0):  # the recorder: just above
+            if code in (None, 0):
+                continue
+            if role != "analysis":
                 name = NODE_NAMES.get(role, role)
                 failure = f"{name} exited with code {code}: {last_error_line(logs, role)}"
                 exited = role
+                continue
+            # A recording fault, not the graph's: no node is blamed. A lockstep run (which
+            # can be rerun) ends now; a realtime one, a device in use, runs on to its end.
+            del watched[role]
+            recording = (f"recording failed: fad_analysis exited with code {code}: "
+                         f"{last_error_line(logs, role)}; the bag holds what it wrote before")
+            if lockstep:
+                return ended(1, "")
+            print(f"warning: {recording}; the run goes on", file=sys.stderr)
         if not failure and faults:
             name, message = faults[0]
             failure = f"{name} reported a fault: {message}"
@@ -413,13 +413,20 @@ def fault_linger(params: dict) -> float:
     return params["safe_ramp"] + 0.3
 
 
-def summarise(params, series, wall: float, active: float) -> dict:
+def summarise(params, series, wall: float, active: float, in_force: dict | None = None
+              ) -> dict:
+    """The run's summary; its expectations follow `in_force`, the parameters at the end
+    (`params`, those it started with, plus the changes the nodes accepted)."""
     from fad_core.trajectory import steady_force
     from fad_msgs_py.topics import FORCE_SENSOR
     import numpy as np
+    start, params = params, params if in_force is None else in_force
     counts = series.counts()
-    doc = {"scenario_params": {k: params[k] for k in ("KA", "d1", "d2", "rate", "mode")},
+    doc = {"scenario_params": {k: start[k] for k in ("KA", "d1", "d2", "rate", "mode")},
            "messages": counts, "wall_seconds": round(wall, 3)}
+    changed = {k: v for k, v in params.items() if start.get(k) != v}
+    if changed:
+        doc["parameter_changes"] = changed  # accepted by the nodes while the run went on
     if params["mode"] == "lockstep":
         ticks = tick_count(params)
         short = {topic: ticks - n for topic, n in counts.items() if n < ticks}
@@ -545,11 +552,7 @@ def main(argv=None) -> int:
         observer.destroy_node()
         rclpy.try_shutdown()
 
-    doc = summarise(in_force, series, wall, active)  # expectations: the values at the end
-    doc["scenario_params"] = {k: params[k] for k in doc["scenario_params"]}
-    changed = {k: v for k, v in in_force.items() if params.get(k) != v}
-    if changed:
-        doc["parameter_changes"] = changed  # accepted by the nodes while the run went on
+    doc = summarise(params, series, wall, active, in_force)
     doc["peak_rss_mib"] = usage.mib
     doc["cpu_seconds"] = usage.cpu  # start-up and run, up to the last reading
     doc["health"] = health

@@ -99,7 +99,7 @@ class ControllerNode(GraphNode):
             self.watchdog.progress()
             self.next_tick += 1
             if self.next_tick == self.ticks:
-                finish(self, [self.publisher])
+                finish(self)
 
     def answer_newest(self) -> None:
         """Realtime: once the force sample and the carriage state of a tick are both in, one

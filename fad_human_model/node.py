@@ -68,7 +68,7 @@ class HumanNode(GraphNode):
         while self.arm.k in self.forces and not self.finished:
             force = self.forces.pop(self.arm.k)
             if self.arm.k == self.ticks - 1:
-                finish(self, [self.publisher])
+                finish(self)
                 return
             state = self.arm.step(force)
             self.publish(state, state.k * self.period)

@@ -4,9 +4,10 @@ The nodes publish bytes (rclpy's `Publisher.publish` takes them) and subscribe w
 `raw=True`, so that no Python message object is built per tick. The wire format stays the
 standard one (every byte CDR defines; its alignment padding is written as zeros): each
 layout is found, not typed in, by serialising a template from the typed builders of
-`conversions` with rclpy's own `serialize_message` and locating sentinel values in it. A blob that does not fit the layout (another frame_id, other joint
-names, another length) is read the slow way, with `deserialize_message`, and its values
-found by joint name; one that does not deserialise is refused as malformed.
+`conversions` with rclpy's own `serialize_message` and locating sentinel values in it.
+A blob that does not fit the layout (another frame_id, other joint names, another length)
+is read the slow way, with `deserialize_message`, and its values found by joint name; one
+that does not deserialise is refused as malformed.
 """
 
 from __future__ import annotations

@@ -212,7 +212,7 @@ class PlantNode(GraphNode):
         while not self.finished and self.stopping is None:
             k = self.plant.k
             if k == self.ticks - 1:
-                finish(self, [self.state_publisher, self.force_publisher, self.clock_publisher])
+                finish(self)
                 return
             if self.answers.missing(k):
                 return

@@ -7,13 +7,12 @@ import threading
 import time
 from typing import Any
 
-from rclpy.duration import Duration
 from rclpy.node import Node
 
 from fad_ros.health import ERROR, OK, WARN, Health
 from fad_ros.inputs import InputCheck, StaleInputs
 from fad_ros.node_main import NodeFailure
-from fad_ros.lockstep import Watchdog, publisher_names, steady_clock
+from fad_ros.lockstep import Watchdog, finish, publisher_names, steady_clock
 from fad_core.tick import period_ns, tick_count
 from fad_ros.realtime import raise_priority
 from fad_ros.ros_params import declare_all, watch
@@ -186,14 +185,12 @@ class GraphNode(Node):
             return
         if now - since < STOP_QUIET or self.finished:
             return
-        self.finished = True
-        getattr(self, "on_finished", lambda: None)()
+        finish(self)
 
     def fail(self, reason: str) -> None:
         """Report the failure on /diagnostics, then end the node with exit code 1."""
         self.fault = reason
-        self.health.publish()
-        self.health.publisher.wait_for_all_acked(Duration(seconds=1.0))
+        self.health.publish()  # delivered before the node goes (run_nodes)
         raise NodeFailure(f"{self.get_name()}: {reason}")
 
     def health_report(self):

@@ -38,12 +38,12 @@ class Health:
 
     def changed(self) -> None:
         """Publish now if the level or the message differs from the last report."""
-        level, message, _ = self.report()
-        if (level, message) != self.last:
-            self.publish()
+        report = self.report()
+        if report[:2] != self.last:
+            self.publish(report)
 
-    def publish(self) -> None:
-        level, message, values = self.report()
+    def publish(self, report: Report | None = None) -> None:
+        level, message, values = report or self.report()
         self.last = (level, message)
         status = DiagnosticStatus(level=level, name=self.node.get_name() + HEALTH_SUFFIX,
                                   message=message, hardware_id=HARDWARE_ID,

@@ -4,7 +4,8 @@ A NaN force, an absurd position or a malformed message (a JointState without the
 should carry) is never integrated or passed on: `InputCheck` returns None for it, counts it
 per topic and keeps the reason; in realtime the node drops the sample (not integrated, not
 answered, not an arrival), in lockstep it answers that tick with its last good value (the
-loop must go on); a refused motor command sends the plant's drive to the safe state. In realtime mode `StaleInputs` says which inputs stopped arriving.
+loop must go on); a refused motor command sends the plant's drive to the safe state.
+In realtime mode `StaleInputs` says which inputs stopped arriving.
 No node and no graph: testable on bytes alone.
 """
 

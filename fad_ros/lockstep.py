@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 
 from fad_msgs_py.names import HUMAN_STATE, MOTOR_FORCE, PLANT_STATE
@@ -19,10 +18,6 @@ STARTUP_LIMIT = 20.0
 # Steps a node takes before `lockstep_timeout` applies: until the first answers have gone
 # round, a peer still matching its readers (discovery) is start-up, not a stall.
 STARTUP_STEPS = 3
-# How long a finished node waits for every reader to acknowledge its samples: a reader
-# starved by a busy machine (a second graph beside it) took more than 2 s, and samples a
-# writer takes with it when it exits are lost.
-ACK_WAIT = 10.0
 
 
 def steady_clock() -> Clock:
@@ -68,10 +63,9 @@ def publisher_names(node: Node, topics) -> str:
     return "publisher " + ", ".join(names) if names else "a peer node"
 
 
-def finish(node: Node, publishers) -> None:
-    """Let reliable samples reach their readers before the node goes away."""
-    for publisher in publishers:
-        publisher.wait_for_all_acked(Duration(seconds=ACK_WAIT))
+def finish(node: Node) -> None:
+    """The node's work is done: run_nodes stops spinning once every node's is, then lets
+    the readers acknowledge what it published (`node_main.deliver`)."""
     node.finished = True
     getattr(node, "on_finished", lambda: None)()  # run_nodes: all done, stop spinning
 

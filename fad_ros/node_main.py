@@ -32,8 +32,9 @@ TEARDOWN_LIMIT = 15.0
 STOP_POLL = 0.1
 STOP_LIMIT = 10.0
 # However a node ends (finished, stopped, failed), its readers get this long in all to
-# acknowledge what it published (s): a reader that lagged must not lose the end of a run.
-# One continued after a stall catches up by the writers' heartbeats (Fast DDS: every 3 s).
+# acknowledge what it published (s): samples a writer takes with it when it exits are lost.
+# A reader starved by a busy machine (a second graph beside it) took more than 2 s; one
+# continued after a stall catches up by the writers' heartbeats (Fast DDS: every 3 s).
 DELIVERY_WAIT = 10.0
 
 

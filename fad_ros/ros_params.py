@@ -11,6 +11,7 @@ from typing import Any, Callable
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
 
 from fad_msgs_py.params import SCHEMA, ParamError, validate, validate_one
 
@@ -37,7 +38,6 @@ def changed_in_force(event, in_force: dict[str, Any], nodes) -> dict[str, Any] |
     """The parameters in force after a /parameter_events `event`, when it changes any of
     the schema's on one of `nodes` (names like "/fad_controller") and the set stays valid
     (the node itself refused it otherwise); else None."""
-    from rclpy.parameter import parameter_value_to_python
     if event.node not in nodes:
         return None
     changes = {p.name: parameter_value_to_python(p.value)

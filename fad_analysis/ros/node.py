@@ -23,7 +23,7 @@ from fad_analysis.ros.live import background_pool, live_margins, live_mode
 from fad_core.trajectory import input_quiet_from
 from fad_msgs_py.codec import Malformed, decode_force
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
-from fad_ros.lockstep import steady_clock
+from fad_ros.lockstep import finish as finish_node, steady_clock
 from fad_ros.node_main import STOP_LIMIT, run_nodes
 from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS
 from fad_msgs_py.params import ParamError
@@ -119,10 +119,8 @@ class AnalysisNode(Node):
         timer = self.create_timer(0.1, check, clock=steady_clock())
 
     def finish(self) -> None:
-        if self.recorder is not None:
-            self.recorder.close()
-        self.finished = True
-        getattr(self, "on_finished", lambda: None)()  # run_nodes: all done, stop spinning
+        self.close_outputs()
+        finish_node(self)
 
     def close_outputs(self) -> None:
         """SIGINT / SIGTERM / end of run: the bag is closed properly, before DDS teardown."""
