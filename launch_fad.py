@@ -26,20 +26,26 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
-from diagnostic_msgs.msg import DiagnosticArray
+try:
+    import yaml
+    from diagnostic_msgs.msg import DiagnosticArray
 
-from fad_msgs_py.params import ParamError, resolve, validate
-from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
-from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
-from fad_core.tick import tick_count
-from fad_ros.health import faults_in, health_values_in
-from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
-from fad_ros.ros_params import changed_in_force
-from fad_msgs_py.conversions import tick_of_stamp
-from fad_msgs_py.names import LOOP_NODES
-from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
-                                MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE, TOPICS)
+    from fad_analysis.outputs import OutputError, check_file, check_folder
+    from fad_msgs_py.params import ParamError, resolve, validate
+    from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
+    from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
+    from fad_core.tick import tick_count
+    from fad_ros.health import faults_in, health_values_in
+    from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
+    from fad_ros.ros_params import changed_in_force
+    from fad_msgs_py.conversions import tick_of_stamp
+    from fad_msgs_py.names import LOOP_NODES
+    from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
+                                    MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE,
+                                    TOPICS)
+except KeyboardInterrupt:  # Ctrl-C while starting up: one line, as at any other moment
+    sys.stderr.write("launch_fad.py: interrupted\n")
+    sys.exit(130)
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
@@ -89,6 +95,9 @@ def parse_args(argv):
 def resolve_params(args) -> dict:
     files = [scenario_path(args.scenario), *args.params]
     params = resolve(files, args.set)
+    if params["observers"] != 0:
+        raise ParamError("launch_fad.py: 'observers' is the runner's to set (1, or 2 with "
+                         f"--bag), not a --set or --params value (got {params['observers']})")
     if args.duration is not None:
         params["duration"] = args.duration
     if args.mode is not None:
@@ -99,9 +108,24 @@ def resolve_params(args) -> dict:
     return {**params, **validate(params)}
 
 
+def check_outputs(args) -> None:
+    """Every output path before the run (ParamError): a run never ends in a failed save."""
+    try:
+        if args.bag is not None:
+            check_folder(args.bag, "--bag")
+            if Path(args.bag).exists():
+                raise OutputError(f"--bag {args.bag} exists already; pick a new path")
+        if args.series is not None:
+            check_file(args.series, "--series")
+        if args.logs is not None:
+            check_folder(args.logs, "--logs")
+    except OutputError as exc:
+        raise ParamError(f"launch_fad.py: {exc}") from None
+
+
 def make_folder(path: str) -> None:
     try:
-        Path(path).mkdir(parents=True, exist_ok=True)
+        Path(path).mkdir(exist_ok=True)  # only the folder asked for: its parent exists
     except OSError as exc:
         raise ParamError(f"launch_fad.py: --logs {path}: {exc.strerror or exc}") from None
 
@@ -489,6 +513,19 @@ def run_composed(ros_args: list[str], single_threaded: bool) -> int:
     return run_nodes([PlantNode, HumanNode, ControllerNode], argv)
 
 
+def save_series(series, path: str) -> None:
+    """Every recorded sample, with its stamp and arrival time, as one .npz (OSError)."""
+    import numpy as np
+    arrays = {}
+    for topic, stamps in series.stamps.items():
+        key = topic.strip("/").replace("/", "_")
+        arrays[f"{key}_stamp_ns"] = stamps
+        arrays[f"{key}_arrival_ns"] = series.arrivals[topic]  # at the runner, wall clock
+        arrays[key] = series.values[topic]
+    with open(path, "wb") as stream:  # np.savez would add ".npz" to a name without it
+        np.savez(stream, **arrays)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
@@ -497,8 +534,7 @@ def main(argv=None) -> int:
             return run_composed(rest, args.single_threaded_executor)
         if rest:
             raise ParamError(f"launch_fad.py: unrecognized arguments: {' '.join(rest)}")
-        if args.bag and Path(args.bag).exists():
-            raise ParamError(f"launch_fad.py: --bag {args.bag} exists already; pick a new path")
+        check_outputs(args)
         if args.external and (args.compose or not args.logs):
             raise ParamError("launch_fad.py: --external needs --logs DIR (where the other "
                              "host reads the parameter file) and no --compose")
@@ -538,11 +574,13 @@ def main(argv=None) -> int:
         usage = NodeUsage(children)
         health: dict[str, dict[str, str]] = {}
         in_force = dict(params)
+        started = time.monotonic()
         try:
             code, message, wall = supervise(params, children, observer, executor, folder,
                                             usage, health, in_force)
         except (KeyboardInterrupt, ExternalShutdownException):  # rclpy's SIGINT handler
-            code, message, wall = 130, "interrupted: nodes stopped", 0.0
+            code, message = 130, "interrupted: nodes stopped"
+            wall = time.monotonic() - started
         finally:
             stop(children)
         if code != 130:
@@ -559,15 +597,13 @@ def main(argv=None) -> int:
     if pred:
         doc["prediction"] = pred
     if args.series:
-        import numpy as np
-        arrays = {}
-        for topic, stamps in series.stamps.items():
-            key = topic.strip("/").replace("/", "_")
-            arrays[f"{key}_stamp_ns"] = stamps
-            arrays[f"{key}_arrival_ns"] = series.arrivals[topic]  # at the runner, wall clock
-            arrays[key] = series.values[topic]
-        np.savez(args.series, **arrays)
-        doc["series"] = args.series
+        try:
+            save_series(series, args.series)
+            doc["series"] = args.series
+        except OSError as exc:  # checked before the run, yet the disk can still fill up
+            failed = f"--series {args.series} not saved: {exc.strerror or exc}"
+            message = f"{message}; {failed}" if message else failed
+            code = code or 1
     if message:
         doc["error"] = message
         print(f"error: {message}", file=sys.stderr)
@@ -579,4 +615,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # before any node started, or after all stopped
+        print("launch_fad.py: interrupted", file=sys.stderr)
+        sys.exit(130)

@@ -2,7 +2,9 @@
 
 Every subcommand takes `--set KEY=VALUE` (the paper's symbols) and `--params FILE`; the
 defaults are the paper's values. `--json` prints one JSON document and nothing else.
-Bad input exits with code 2 and one line on stderr naming the problem.
+Bad input, output paths that cannot be written and work beyond the stated limits exit with
+code 2 and one line on stderr naming the problem, before any work; a numerical failure
+exits 1 with one line naming the inputs; Ctrl-C exits 130; a closed stdout ends quietly.
 """
 
 from __future__ import annotations
@@ -10,13 +12,20 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
+try:
+    import numpy as np
 
-from fad_msgs_py.params import ParamError, resolve
+    from fad_analysis.outputs import OutputError, check_file, check_folder
+    from fad_analysis.theory.budget import BeyondBudget
+    from fad_msgs_py.params import ParamError, defaults, resolve, shown, validate_one
+except KeyboardInterrupt:  # Ctrl-C while starting up: one line, as at any other moment
+    sys.stderr.write("fad-analysis: interrupted\n")
+    sys.exit(130)
 
 __all__ = ["main"]
 
@@ -38,11 +47,24 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON only")
 
 
-def _delay(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"delay must be a finite number >= 0 (got {text})")
-    return value
+MAX_SIMULATE_STEPS = 2_000_000  # RK4 steps of `simulate`: 8 floats each, two arrays
+MAX_RATE_SEARCHED = 2e6  # Hz: the highest `sampled --max-rate`
+MIN_CHART_GRID = 20  # points per axis below which a chart cannot show the curves
+
+
+def _ruled(name: str) -> Callable[[str], float]:
+    """An argparse type that applies the parameter table's rule for `name` (d1, rate...)."""
+    def read(text: str) -> float:
+        try:
+            return float(validate_one(name, float(text)))
+        except (ValueError, ParamError) as exc:
+            reason = str(exc) if isinstance(exc, ParamError) else f"not a number: {text!r}"
+            raise argparse.ArgumentTypeError(reason.replace(f"parameter '{name}' ", "")) \
+                from None
+    return read
+
+
+_delay = _ruled("d1")
 
 
 def _positive(text: str) -> float:
@@ -126,13 +148,20 @@ def cmd_roots(p, args):
     spec = rightmost_roots(p, d1, d2, count=args.count)
     doc = {"d1": d1, "d2": d2, "stable": spec.stable,
            "spectral_abscissa": spec.spectral_abscissa,
-           "unstable_roots": spec.unstable_count(),
+           "unstable_roots": spec.unstable_count(), "resolved": spec.resolved,
+           "collocation_order": spec.nodes,
            "rightmost": [{"re": float(r.real), "im": float(r.imag)} for r in spec.roots]}
     lines = [f"Rightmost roots at d1 = {d1:g} s, d2 = {d2:g} s:"]
     lines += [f"  {r.real:+.6f} {'+-' if r.imag else '  '} {abs(r.imag):.6f}j"
               for r in spec.roots]
     lines.append(f"Spectral abscissa {spec.spectral_abscissa:+.6f} 1/s: "
-                 f"{'STABLE' if spec.stable else 'UNSTABLE'}")
+                 f"{'STABLE' if spec.stable else 'UNSTABLE'}, {spec.unstable_count()} roots "
+                 "in Re s > 0 (argument principle)")
+    if not spec.resolved:
+        doc["note"] = ("the spectral method did not resolve every unstable root at "
+                       f"collocation order {spec.nodes}, or a root sits on the imaginary "
+                       "axis: the list above may miss roots")
+        lines.append("Note: " + doc["note"])
     return doc, "\n".join(lines)
 
 
@@ -154,6 +183,8 @@ def cmd_sampled(p, args):
         "continuous": {"stable": continuous.stable,
                        "spectral_abscissa": continuous.spectral_abscissa},
     }
+    doc["min_stable_rate_note"] = sampled.describe_min_rate(doc["min_stable_rate_hz"],
+                                                            args.max_rate)
     if args.max_gain:
         doc["max_stable_KA"] = sampled.max_stable_gain(p, rate, d1, d2)
     if args.critical_delay:
@@ -169,9 +200,7 @@ def cmd_sampled(p, args):
                  + ("" if late.growth_rate is None else f" ({late.growth_rate:+.4f} 1/s)"))
     lines.append(f"  continuous loop: spectral abscissa {continuous.spectral_abscissa:+.4f} 1/s"
                  f" ({'stable' if continuous.stable else 'unstable'})")
-    lowest = doc["min_stable_rate_hz"]
-    lines.append("  lowest stable rate: " + (f"{lowest:.1f} Hz" if lowest else
-                                             f"none up to {args.max_rate:g} Hz"))
+    lines.append("  lowest stable rate: " + doc["min_stable_rate_note"])
     for key, label in (("max_stable_KA", "largest stable K_A"),
                        ("sampled_critical_delay", "sampled critical equal delay")):
         if key in doc:
@@ -206,16 +235,13 @@ def cmd_sweep(p, args):
 
 
 def cmd_chart(p, args):
-    from fad_analysis.theory.independent import stability_chart
+    from fad_analysis.theory.independent import stability_chart, unstable_at
     from fad_analysis.theory.paper import FIG4_POINTS
     report = _progress(not args.json and sys.stderr.isatty(), "chart rows")
     chart = stability_chart(p, args.d1_max, args.d2_max, args.n1, args.n2, report)
-    points = {}
-    for name, (d1, d2) in FIG4_POINTS.items():
-        if d1 <= args.d1_max and d2 <= args.d2_max:
-            i = int(np.argmin(np.abs(chart.d2 - d2)))
-            j = int(np.argmin(np.abs(chart.d1 - d1)))
-            points[name] = {"d1": d1, "d2": d2, "unstable_roots": int(chart.unstable[i, j])}
+    points = {name: {"d1": d1, "d2": d2, "unstable_roots": unstable_at(p, d1, d2)}
+              for name, (d1, d2) in FIG4_POINTS.items()
+              if d1 <= args.d1_max and d2 <= args.d2_max}  # at the point, not the nearest cell
     doc: dict[str, Any] = {"d1": chart.d1.tolist(), "d2": chart.d2.tolist(),
                            "unstable": chart.unstable.tolist(),
                            "stable_fraction": float(chart.stable.mean()), "points": points}
@@ -223,7 +249,9 @@ def cmd_chart(p, args):
         from fad_analysis.figures import plot_chart
         doc["plot"] = str(plot_chart(p, args.d1_max, args.d2_max, args.plot, chart=chart))
     lines = [f"Stability chart {args.n1} x {args.n2} on d1 <= {args.d1_max} s, "
-             f"d2 <= {args.d2_max} s: {100 * chart.stable.mean():.1f}% stable"]
+             f"d2 <= {args.d2_max} s: {100 * chart.stable.mean():.1f}% of the grid points "
+             f"stable (spacing {chart.d1[1] - chart.d1[0]:.3g} s x "
+             f"{chart.d2[1] - chart.d2[0]:.3g} s)"]
     lines += [f"  {k} (d1 = {v['d1']}, d2 = {v['d2']}): {v['unstable_roots']} unstable roots"
               for k, v in points.items()]
     return doc, "\n".join(lines)
@@ -305,7 +333,7 @@ def _build_parser() -> _Parser:
     p = sub.add_parser("routh", help="Routh-Hurwitz at zero delay")
     p.set_defaults(run=cmd_routh)
     p = sub.add_parser("critical-delay", help="equal-delay crossings and d_c")
-    p.add_argument("--max-delay", type=_positive, default=2.0)
+    p.add_argument("--max-delay", type=_delay, default=2.0)
     p.set_defaults(run=cmd_critical_delay)
     p = sub.add_parser("roots", help="rightmost characteristic roots at (d1, d2)")
     p.add_argument("--d1", type=_delay)
@@ -313,7 +341,7 @@ def _build_parser() -> _Parser:
     p.add_argument("--count", type=int, default=6)
     p.set_defaults(run=cmd_roots)
     p = sub.add_parser("sampled", help="stability of the loop as the node graph samples it")
-    p.add_argument("--rate", type=_positive)
+    p.add_argument("--rate", type=_ruled("rate"))
     p.add_argument("--d1", type=_delay)
     p.add_argument("--d2", type=_delay)
     p.add_argument("--max-rate", type=_positive, default=20000.0,
@@ -330,14 +358,14 @@ def _build_parser() -> _Parser:
     p.add_argument("--plot", metavar="FILE")
     p.set_defaults(run=cmd_sweep)
     p = sub.add_parser("chart", help="stability chart in the (d1, d2) plane")
-    p.add_argument("--d1-max", type=_positive, default=0.8)
-    p.add_argument("--d2-max", type=_positive, default=0.45)
+    p.add_argument("--d1-max", type=_delay, default=0.8)
+    p.add_argument("--d2-max", type=_delay, default=0.45)
     p.add_argument("--n1", type=int, default=100)
     p.add_argument("--n2", type=int, default=100)
     p.add_argument("--plot", metavar="FILE")
     p.set_defaults(run=cmd_chart)
     p = sub.add_parser("simulate", help="continuous reference simulation of the delay loop")
-    p.add_argument("--duration", type=_positive)
+    p.add_argument("--duration", type=_ruled("duration"))
     p.add_argument("--step", type=_positive, default=1e-4)
     p.add_argument("--method", choices=("rk4", "rk4-1ms"), default="rk4",
                    help="rk4-1ms: the paper's RK4 at 1 ms")
@@ -362,6 +390,68 @@ def _check_sizes(args) -> None:
         value = getattr(args, name, None)
         if value is not None and not 1 <= value <= 2000:
             raise _UsageError(f"fad-analysis: --{name} must be between 1 and 2000 (got {value})")
+    for name in ("n1", "n2"):
+        value = getattr(args, name, None)
+        if value is not None and value < MIN_CHART_GRID:
+            raise _UsageError(f"fad-analysis chart: --{name} {value} is too coarse to show the "
+                              f"crossing curves; use at least {MIN_CHART_GRID}")
+    if getattr(args, "max_rate", None) is not None and \
+            not 10 <= args.max_rate <= MAX_RATE_SEARCHED:
+        raise _UsageError(f"fad-analysis sampled: --max-rate must be between 10 and "
+                          f"{MAX_RATE_SEARCHED:g} Hz (got {args.max_rate:g})")
+
+
+def _check_outputs(args) -> None:
+    """Every output path, before any work (OutputError)."""
+    prefix = f"fad-analysis {args.command}:"
+    try:
+        if getattr(args, "csv", None) is not None:
+            check_file(args.csv, "--csv")
+        if getattr(args, "plot", None) is not None:
+            check_file(args.plot, "--plot", plot=True)
+        if getattr(args, "report", None) is not None:
+            check_file(args.report, "--report")
+        for option in ("plots", "out"):
+            if getattr(args, option, None) is not None:
+                check_folder(getattr(args, option), f"--{option}")
+    except OutputError as exc:
+        raise _UsageError(f"{prefix} {exc}") from None
+
+
+def _check_work(params: dict, args) -> None:
+    """Refuse up front what would need more than the stated budget."""
+    if args.command == "simulate":
+        from fad_analysis.theory.simulate import rk4_step_limit
+        step = 1e-3 if args.method == "rk4-1ms" else args.step
+        duration = params["duration"] if args.duration is None else args.duration
+        steps = duration / step
+        if steps > MAX_SIMULATE_STEPS:
+            raise _UsageError(f"fad-analysis simulate: {duration:g} s at a step of {step:g} s "
+                              f"is {steps:.3g} steps; the limit is {MAX_SIMULATE_STEPS:,}: "
+                              "shorten --duration or lengthen --step")
+        limit = rk4_step_limit(params)
+        if step > limit:
+            raise _UsageError(f"fad-analysis simulate: a step of {step:g} s is beyond RK4's "
+                              f"stability limit for this loop ({limit:.3g} s, from its "
+                              "fastest mode): the answer would be numerical noise")
+
+
+def _changed(params: dict) -> str:
+    """The inputs that differ from the defaults, for a numerical failure's message."""
+    base = defaults()
+    changed = [f"{k}={shown(v, 20)}" for k, v in params.items() if base.get(k) != v]
+    return ", ".join(changed) if changed else "the paper's parameters"
+
+
+def _print(text: str) -> int:
+    """Print the answer; a reader that closed the pipe (`| head`) ends it quietly."""
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit
+        return 141  # 128 + SIGPIPE, what a shell reports for a Unix tool cut off so
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -369,15 +459,27 @@ def main(argv: list[str] | None = None) -> int:
         args = _build_parser().parse_args(argv)
         _check_sizes(args)
         params = resolve(args.params, args.set)
-        doc, text = args.run(params, args)
+        _check_outputs(args)
+        _check_work(params, args)
+        try:
+            with np.errstate(all="ignore"):  # overflow far from the roots is expected
+                doc, text = args.run(params, args)
+        except BeyondBudget as exc:
+            print(f"fad-analysis {args.command}: {exc} (with {_changed(params)})",
+                  file=sys.stderr)
+            return 2
+        except (ArithmeticError, np.linalg.LinAlgError, MemoryError) as exc:
+            print(f"fad-analysis {args.command}: numerical failure ({type(exc).__name__}: "
+                  f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}) with "
+                  f"{_changed(params)}", file=sys.stderr)
+            return 1
     except (_UsageError, ParamError) as exc:
         print(str(exc).splitlines()[0] if str(exc) else "fad-analysis: bad input", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("fad-analysis: interrupted", file=sys.stderr)
         return 130
-    print(json.dumps(doc) if args.json else text)
-    return 0
+    return _print(json.dumps(doc) if args.json else text)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ def _mark_points(ax) -> None:
 
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(exist_ok=True)  # a folder asked for (--out, --plots); its parent exists
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -14,6 +14,8 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from fad_msgs_py.safe_yaml import YamlLimitError, load_path, load_text
+
 __all__ = [
     "ParamError",
     "Param",
@@ -23,10 +25,13 @@ __all__ = [
     "validate",
     "validate_one",
     "parse_assignments",
-    "load_file",
+    "load_file", "shown",
     "resolve",
     "markdown_table",
 ]
+
+
+MAX_VALUE_CHARS = 4096  # of one `--set KEY=VALUE` value
 
 
 class ParamError(ValueError):
@@ -60,9 +65,8 @@ class Param:
             parts.append(f"<= {self.le:g}")
         if self.kind is bool:
             return "true or false"
-        if self.kind is int:
-            parts.insert(0, "an integer")
-        return " and ".join(parts) if parts else "finite"
+        parts.insert(0, "an integer" if self.kind is int else "a number")
+        return " ".join(parts[:1]) + (" " + " and ".join(parts[1:]) if parts[1:] else "")
 
     def check(self, value: Any) -> Any:
         """Return `value` coerced to this parameter's type, or raise ParamError."""
@@ -77,8 +81,8 @@ class Param:
             if not isinstance(value, str) or (self.choices and value not in self.choices):
                 raise self._error(value)
             return value
-        if isinstance(value, bool):
-            raise self._error(value)
+        if isinstance(value, (bool, str, bytes)):  # "130" is text, not a number: the type
+            raise self._error(value)               # is part of the rule, at runtime too
         if kind is int:
             if isinstance(value, float) and value.is_integer():
                 value = int(value)
@@ -99,24 +103,64 @@ class Param:
         return int(number) if kind is int else number
 
     def _error(self, value: Any) -> ParamError:
-        return ParamError(f"parameter '{self.name}' must be {self.rule()} (got {value!r})")
+        return ParamError(f"parameter '{self.name}' must be {self.rule()} (got {shown(value)})")
+
+
+def shown(value: Any, limit: int = 60) -> str:
+    """repr(value) cut to `limit` characters: an error line never echoes a huge value."""
+    text = repr(value) if not isinstance(value, (list, dict)) else _short_repr(value, limit)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _short_repr(value: Any, limit: int) -> str:
+    """repr of a (possibly aliased, exponentially large) container, built only to `limit`."""
+    out: list[str] = []
+    size = 0
+    stack: list[Any] = [value]
+    while stack and size <= limit:
+        item = stack.pop()
+        if isinstance(item, _Mark):
+            piece = str(item)
+        elif isinstance(item, (list, dict)):
+            close, pairs = ("]", [(None, x) for x in item]) if isinstance(item, list) else \
+                ("}", list(item.items()))
+            stack.append(_Mark(close))
+            for k, (key, element) in enumerate(reversed(pairs)):
+                stack.append(element)
+                if key is not None:
+                    stack.append(_Mark(repr(key) + ": "))
+                if k < len(pairs) - 1:
+                    stack.append(_Mark(", "))
+            piece = "[" if close == "]" else "{"
+        else:
+            piece = repr(item)
+        out.append(piece)
+        size += len(piece)
+    return "".join(out)
+
+
+class _Mark(str):
+    """Punctuation pushed by `_short_repr`, told apart from string values."""
 
 
 _TABLE = (
     # The paper's section 5 values.
-    Param("M", 23.4, "kg", "mass of the moving block (carriage and load)", gt=0),
-    Param("g", 9.81, "m/s^2", "gravity; the load's weight is W = M g", gt=0),
-    Param("Kf", 0.0, "N s/m", "viscous friction of the FAD", ge=0),
-    Param("J", 0.1, "kg m^2", "moment of inertia of the human arm", gt=0),
-    Param("B", 0.89, "N m s/rad", "viscous friction of the arm", ge=0),
-    Param("K", 4.0, "N m/rad", "muscle stiffness", gt=0),
-    Param("Gp", 2.0, "1", "spinal position-reflex gain", ge=0),
-    Param("Gv", 0.3, "s", "spinal velocity-reflex gain", ge=0),
-    Param("E", 920.0, "N/m", "stiffness of the flesh between hand and force sensor", gt=0),
-    Param("la", 0.35, "m", "arm length (hand displacement y_h = la * theta_h)", gt=0),
-    Param("KA", 125.0, "1", "force augmenting factor of eq. 8", gt=0),
-    Param("Kd", 65.0, "N s/m", "controller derivative gain", ge=0),
-    Param("Kp", 45.0, "N/m", "controller proportional gain", ge=0),
+    Param("M", 23.4, "kg", "mass of the moving block (carriage and load)", ge=0.01,
+          le=1e4),
+    Param("g", 9.81, "m/s^2", "gravity; the load's weight is W = M g", gt=0, le=100),
+    Param("Kf", 0.0, "N s/m", "viscous friction of the FAD", ge=0, le=1e6),
+    Param("J", 0.1, "kg m^2", "moment of inertia of the human arm", ge=1e-4, le=100),
+    Param("B", 0.89, "N m s/rad", "viscous friction of the arm", ge=0, le=1e4),
+    Param("K", 4.0, "N m/rad", "muscle stiffness", gt=0, le=1e5),
+    Param("Gp", 2.0, "1", "spinal position-reflex gain", ge=0, le=1e3),
+    Param("Gv", 0.3, "s", "spinal velocity-reflex gain", ge=0, le=100),
+    Param("E", 920.0, "N/m", "stiffness of the flesh between hand and force sensor",
+          gt=0, le=1e6),
+    Param("la", 0.35, "m", "arm length (hand displacement y_h = la * theta_h)", gt=0,
+          le=10),
+    Param("KA", 125.0, "1", "force augmenting factor of eq. 8", gt=0, le=1e6),
+    Param("Kd", 65.0, "N s/m", "controller derivative gain", ge=0, le=1e6),
+    Param("Kp", 45.0, "N/m", "controller proportional gain", ge=0, le=1e6),
     Param("zoh_lead", 2.0, "tick", "ticks the controller extrapolates F_e by, to offset the "
           "lag of the motor's zero-order hold (half a tick) and of the pipeline (a tick); "
           "0 = eq. 8 sampled as written", ge=0, le=3),
@@ -168,17 +212,18 @@ _TABLE = (
           "uses", gt=0.5, le=60),
     # The brain's virtual desired trajectory: a minimum-jerk lift, then hold.
     Param("lift_height", 0.2, "m", "carriage height the brain aims for", ge=-1, le=1),
-    Param("lift_start", 0.5, "s", "time the lift begins", ge=0),
-    Param("lift_duration", 2.0, "s", "duration of the minimum-jerk lift", gt=0),
+    Param("lift_start", 0.5, "s", "time the lift begins", ge=0, le=86400),
+    Param("lift_duration", 2.0, "s", "duration of the minimum-jerk lift", gt=0, le=86400),
     # Plant options, off by default so the paper case is reproduced exactly.
-    Param("motor_force_limit", 0.0, "N", "saturation of |F_A| at the plant; 0 = none", ge=0),
+    Param("motor_force_limit", 0.0, "N", "saturation of |F_A| at the plant; 0 = none", ge=0,
+          le=1e12),
     Param("end_stops", False, "", "clamp the carriage to [travel_min, travel_max]"),
     Param("travel_min", -0.1, "m", "lower end-stop of the ball screw", ge=-10, le=10),
     Param("travel_max", 0.6, "m", "upper end-stop of the ball screw", ge=-10, le=10),
     Param("pulse_force", 0.0, "N", "disturbance force pulse on the carriage; 0 = none",
           ge=-1e4, le=1e4),
-    Param("pulse_start", 5.0, "s", "time the disturbance pulse begins", ge=0),
-    Param("pulse_duration", 0.01, "s", "duration of the disturbance pulse", gt=0),
+    Param("pulse_start", 5.0, "s", "time the disturbance pulse begins", ge=0, le=86400),
+    Param("pulse_duration", 0.01, "s", "duration of the disturbance pulse", gt=0, le=86400),
 )
 
 SCHEMA: dict[str, Param] = {p.name: p for p in _TABLE}
@@ -225,18 +270,26 @@ def _scalar(name: str, text: str) -> Any:
     """The value of `--set name=text`, read as YAML (so 150, 1e-3, true, ~ mean what they say)."""
     if name not in SCHEMA:
         validate_one(name, None)  # says it is unknown
+    if len(text) > MAX_VALUE_CHARS:
+        raise ParamError(f"parameter '{name}': the value is {len(text)} characters long; "
+                         f"the limit is {MAX_VALUE_CHARS}")
     try:
-        return yaml.safe_load(text) if text else text
+        return load_text(text) if text else text
+    except YamlLimitError as exc:
+        raise ParamError(f"parameter '{name}': "
+                         + str(exc).replace("the document", "the value", 1)) from None
     except yaml.YAMLError as exc:
         problem = getattr(exc, "problem", None) or type(exc).__name__
-        raise ParamError(f"parameter '{name}': cannot read {text!r} ({problem})") from None
+        raise ParamError(f"parameter '{name}': cannot read {shown(text)} ({problem})") from None
 
 
 def load_file(path: str | Path) -> dict[str, Any]:
     """Load parameters from a flat YAML mapping or a ROS params file (``node: ros__parameters``)."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_path(path)
+    except YamlLimitError as exc:
+        raise ParamError(f"parameter file {path}: {exc}") from None
     except OSError as exc:
         raise ParamError(f"cannot read parameter file {path}: {exc.strerror}") from None
     except UnicodeDecodeError as exc:

@@ -5,8 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from fad_msgs_py.safe_yaml import load_path
 from fad_msgs_py.params import ParamError, load_file
 
 __all__ = ["SCENARIO_DIR", "scenario_names", "scenario_path", "describe", "load_scenario"]
@@ -26,7 +25,7 @@ def scenario_path(name: str) -> Path:
 
 
 def describe(name: str) -> str:
-    return str(yaml.safe_load(scenario_path(name).read_text()).get("description", ""))
+    return str(load_path(scenario_path(name)).get("description", ""))
 
 
 def load_scenario(name: str) -> dict[str, Any]:

@@ -10,7 +10,7 @@ from graph_support import ROOT, assert_error, isolated_env, launch
 
 
 @pytest.mark.parametrize("assignment,words", [
-    ("M=-1", ["'M'", "> 0"]), ("M=0", ["'M'", "> 0"]), ("E=nan", ["'E'"]),
+    ("M=-1", ["'M'", ">= 0.01"]), ("M=0", ["'M'", ">= 0.01"]), ("E=nan", ["'E'"]),
     ("d1=-0.1", ["'d1'", ">= 0"]), ("KA=abc", ["'KA'"]), ("rate=5", ["'rate'", ">= 10"]),
     ("bogus=1", ["unknown parameter 'bogus'"]), ("KA", ["KEY=VALUE"]),
 ])
@@ -42,7 +42,7 @@ def test_node_refuses_bad_parameter_at_startup(module):
     result = subprocess.run([sys.executable, "-m", module, "--ros-args", "-p", "M:=-2.0"],
                             capture_output=True, text=True, timeout=60, cwd=ROOT,
                             env=isolated_env())
-    assert_error(result, ["'M' must be > 0"])
+    assert_error(result, ["'M' must be a number >= 0.01"])
 
 
 def test_ros_params_file_and_set_parser(tmp_path):
@@ -50,5 +50,5 @@ def test_ros_params_file_and_set_parser(tmp_path):
     path.write_text("/**:\n  ros__parameters:\n    KA: 150\n    d1: 0.05\n")
     assert load_file(path) == {"KA": 150.0, "d1": 0.05}
     assert parse_assignments(["KA=200", "end_stops=true"]) == {"KA": 200.0, "end_stops": True}
-    with pytest.raises(ParamError, match="'Gv' must be >= 0"):
+    with pytest.raises(ParamError, match="'Gv' must be a number >= 0"):
         parse_assignments(["Gv=-1"])

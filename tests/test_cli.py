@@ -78,9 +78,9 @@ def test_json_output_is_only_json():
 
 
 @pytest.mark.parametrize("args,words", [
-    (["routh", "--set", "M=-1"], ["'M'", "> 0"]),
+    (["routh", "--set", "M=-1"], ["'M'", ">= 0.01"]),
     (["routh", "--set", "nope=1"], ["unknown parameter 'nope'"]),
-    (["roots", "--d1", "-0.1"], ["delay"]),
+    (["roots", "--d1", "-0.1"], ["--d1", ">= 0"]),
     (["sweep", "--param", "KA", "--from", "-5"], ["'KA'"]),
     (["chart", "--n1", "0"], ["--n1"]),
     (["frobnicate"], ["invalid choice"]),

@@ -42,7 +42,8 @@ def test_readme_gives_the_two_commands():
     "fad_analysis.theory.spectrum", "fad_analysis.theory.sampled", "fad_analysis.theory.simulate",
     "fad_analysis.theory.scheme", "fad_human_model.arm", "fad_core.trajectory",
     "fad_human_model.delay_queue", "fad_plant_sim.plant", "fad_control.controller",
-    "fad_msgs_py.params", "fad_core.tick"])
+    "fad_msgs_py.params", "fad_msgs_py.safe_yaml", "fad_analysis.theory.argument",
+    "fad_analysis.theory.budget", "fad_core.tick"])
 def test_public_api_has_docstrings_and_no_rclpy(module):
     mod = importlib.import_module(module)
     assert mod.__doc__, module

@@ -1,9 +1,12 @@
-"""Fuzzing what users hand fad: `--set` values, parameter files, runtime parameter changes
-and bag files. Whatever comes in, the answer is a result or one clear error (ParamError,
-BagError, a refused SetParametersResult), never another exception, never a hang."""
+"""Fuzzing what users hand fad: `--set` values, parameter files (any shape, depth and
+aliasing), runtime parameter changes, analysis inputs at the edges of the table, output
+paths and bag files. Whatever comes in, the answer is a result or one clear error
+(ParamError, BagError, OutputError, a refused SetParametersResult, one line and exit 2),
+never another exception, never a hang."""
 
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -101,7 +104,7 @@ def test_raw_bytes_as_a_parameter_file_give_a_result_or_a_param_error(tmp_path, 
 @pytest.mark.parametrize("text", ["KA=nan", "KA=-1", "rate=abc", "nonsense=1", "KA",
                                   "d1=[0.1]", "end_stops=maybe"])
 def test_bad_set_on_the_command_line_is_one_line_and_exit_2(text):
-    result = subprocess.run([sys.executable, "-m", "fad_analysis.cli", "margins", "--set", text],
+    result = subprocess.run([sys.executable, "-m", "fad_analysis.cli", "routh", "--set", text],
                             capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert result.returncode == 2, result
     lines = result.stderr.strip().splitlines()
@@ -129,7 +132,10 @@ def tuned_node():
 PARAMETER_VALUES = st.one_of(st.booleans(), st.integers(-2**63, 2**63 - 1),
                              st.floats(allow_nan=True, allow_infinity=True),
                              st.text(max_size=10), st.lists(st.floats(), max_size=3),
-                             st.lists(st.integers(-5, 5), max_size=3))
+                             st.lists(st.integers(-5, 5), max_size=3),
+                             # numbers as text, and numbers no model can take
+                             st.builds(str, st.floats(0.1, 1e3)), st.sampled_from(
+                                 ["130", "1e3", " 150 ", "0x10", 1e308, 2**62, 1e-300]))
 
 
 @settings(max_examples=300, deadline=None)
@@ -146,6 +152,7 @@ def test_runtime_parameter_set_is_refused_or_applied(tuned_node, name, value):
         # the model gets the schema's coercion of what the node holds (an int K_A as float)
         assert state["params"][name] == SCHEMA[name].check(node.get_parameter(name).value)
         assert_accepted_values_are_valid({name: state["params"][name]})
+        assert type(node.get_parameter(name).value) is not str or SCHEMA[name].kind is str
     else:
         assert result.reason and "\n" not in result.reason
         assert state["params"] == before  # refused: the node runs on as it was
@@ -229,3 +236,97 @@ def test_malformed_bags_give_a_report_or_a_bag_error(small_bag, tmp_path, what):
         damaged_copy(small_bag, folder, lambda blob: blob)
         (folder / "metadata.yaml").write_bytes(b"\xff\xfe: [unclosed")
     report_or_bag_error(folder)
+
+
+# --- YAML of any depth and aliasing ------------------------------------------------------
+
+def nested(depth: int) -> str:
+    return "[" * depth + "1" + "]" * depth
+
+
+def alias_chain(levels: int, width: int) -> str:
+    items = []
+    for level in range(levels):
+        inner = ", ".join(["1" if level == 0 else f"*a{level - 1}"] * width)
+        items.append(f"&a{level} [{inner}]")
+    return "[" + ", ".join(items) + "]"
+
+
+YAML_TEXTS = st.one_of(
+    st.integers(0, 3000).map(nested),
+    st.tuples(st.integers(1, 9), st.integers(1, 12)).map(lambda t: alias_chain(*t)),
+    st.builds(lambda key, depth: f"{key}: {nested(depth)}", st.sampled_from(NAMES),
+              st.integers(0, 40)),
+    st.text(max_size=60))
+
+
+@settings(max_examples=150, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(YAML_TEXTS, st.sampled_from(["set", "file"]))
+def test_yaml_of_any_depth_or_aliasing_gives_a_result_or_one_line(tmp_path, text, route):
+    with time_limit(10):
+        if route == "set":
+            values_or_one_line_error(lambda: parse_assignments([f"KA={text}"]))
+        else:
+            path = tmp_path / "params.yaml"
+            path.write_text(text)
+            values_or_one_line_error(lambda: load_file(path))
+
+
+# --- analysis inputs anywhere in the table's box ------------------------------------------
+
+def anywhere(name: str):
+    """Values of a physical parameter from its lower bound to its upper, log-spread."""
+    p = SCHEMA[name]
+    low = max(p.ge if p.ge is not None else (p.gt or 0.0), 1e-3 * p.default or 1e-6)
+    return st.floats(math.log10(max(low, 1e-6)), math.log10(p.le)).map(lambda e: 10.0 ** e)
+
+
+ANALYSIS_INPUTS = st.fixed_dictionaries(
+    {}, optional={name: anywhere(name) for name in
+                  ("M", "J", "B", "K", "Gp", "Gv", "E", "la", "KA", "Kd", "Kp")})
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ANALYSIS_INPUTS, st.sampled_from(["routh", "critical-delay", "roots"]),
+       st.floats(0.0, 0.5), st.floats(0.0, 0.5))
+def test_the_analysis_anywhere_in_the_table_answers_or_says_why(capsys, params, command,
+                                                               d1, d2):
+    from fad_analysis import cli
+    args = [command, "--json"] + [f"--set={k}={v!r}" for k, v in params.items()]
+    if command == "roots":
+        args += ["--d1", repr(d1), "--d2", repr(d2)]
+    with time_limit(60):
+        code = cli.main(args)
+    out, err = capsys.readouterr()
+    if code == 0:
+        doc = json.loads(out)
+        assert err == "" and isinstance(doc, dict)
+        if command == "roots":
+            assert isinstance(doc["unstable_roots"], int) and doc["unstable_roots"] >= 0
+            assert doc["stable"] is (doc["unstable_roots"] == 0 and doc["spectral_abscissa"] < 0)
+    else:
+        assert code in (1, 2) and out == ""
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+
+
+# --- output paths ------------------------------------------------------------------------
+
+PATHS = st.one_of(st.text(max_size=30), st.sampled_from(
+    ["", ".", "/", "/proc/x.png", "/dev/null", "/nonexistent/a.csv", "x.", "x.PNG", "a/b/c.pdf",
+     "/etc/passwd/x.png", "\x00.png"]))
+
+
+@settings(max_examples=200, deadline=None)
+@given(PATHS, st.booleans())
+def test_an_output_path_is_accepted_or_refused_in_one_line_and_nothing_is_made(path, plot):
+    from fad_analysis.outputs import OutputError, check_file, check_folder
+    before = set(os.listdir(ROOT))
+    for check in (lambda: check_file(path, "--out", plot=plot),
+                  lambda: check_folder(path, "--out")):
+        try:
+            check()
+        except (OutputError, ValueError) as exc:  # ValueError: a NUL byte in the path
+            assert str(exc) and "\n" not in str(exc)
+    assert set(os.listdir(ROOT)) == before

@@ -17,7 +17,8 @@ MODEL_PACKAGES = ("fad_human_model", "fad_plant_sim", "fad_control")
 ROS_ROOTS = ("rclpy", "rosidl_runtime_py", "rosbags", "mcap", "builtin_interfaces",
              "geometry_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs",
              "rcl_interfaces", "std_msgs")
-PURE_INTERFACE = ("fad_msgs_py.names", "fad_msgs_py.params", "fad_msgs_py.scenarios")
+PURE_INTERFACE = ("fad_msgs_py.names", "fad_msgs_py.params", "fad_msgs_py.safe_yaml",
+                  "fad_msgs_py.scenarios")
 
 
 def modules() -> dict[str, Path]:

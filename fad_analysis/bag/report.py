@@ -18,13 +18,16 @@ import yaml
 
 from fad_analysis.bag.completeness import describe_missing, expected_stamps, missing_stamps
 from fad_analysis.bag.recorder import PARAMS_FILE
-from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate
+from fad_msgs_py.safe_yaml import load_path
+from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import tick_count
-
-__all__ = ["BagError", "BagData", "read_bag", "analyse", "markdown_report"]
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
                                HUMAN_STATE as HUMAN, MOTOR_FORCE as MOTOR,
                                PARAMETER_EVENTS, PLANT_STATE as PLANT)
+
+__all__ = ["BagError", "BagData", "read_bag", "analyse", "markdown_report"]
+
+_HIGHEST_RATE = 2e6  # Hz: the highest rate the report searches for one that would be stable
 
 
 class BagError(Exception):
@@ -58,23 +61,34 @@ def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
     for source in sources:
         if source.is_file():
             try:
-                return _recorded(params, json.loads(source.read_text()))
+                return _recorded(params, json.loads(source.read_text()), data)
             except (ValueError, OSError):
                 data.problems.append(f"{source.name} unreadable; using defaults")
     metadata = folder / "metadata.yaml"
     if metadata.is_file():
         try:
-            info = yaml.safe_load(metadata.read_text())["rosbag2_bagfile_information"]
+            info = load_path(metadata)["rosbag2_bagfile_information"]
             stored = json.loads((info.get("custom_data") or {}).get("fad_params", "{}"))
-            return _recorded(params, stored)
-        except (KeyError, TypeError, ValueError, yaml.YAMLError):
+            return _recorded(params, stored, data)
+        except (KeyError, TypeError, ValueError, OSError, yaml.YAMLError):
             data.problems.append("metadata.yaml unreadable")
     data.problems.append("no recorded parameters; the paper's defaults are assumed")
     return params
 
 
-def _recorded(params: dict[str, Any], stored: dict[str, Any]) -> dict[str, Any]:
-    params.update({k: v for k, v in stored.items() if k in SCHEMA})
+def _recorded(params: dict[str, Any], stored: Any, data: BagData) -> dict[str, Any]:
+    """The defaults updated with each recorded value the schema accepts; each one it does
+    not is a problem, and its default stands."""
+    if not isinstance(stored, dict):
+        data.problems.append("the recorded parameters are not a mapping; defaults are used")
+        return params
+    for name, value in stored.items():
+        if name not in SCHEMA:
+            continue
+        try:
+            params[name] = validate_one(name, value)
+        except ParamError as exc:
+            data.problems.append(f"recorded {exc}; its default is used")
     if stored and "pipeline" not in stored:
         params["pipeline"] = 0  # recorded before the pipeline existed: the same-tick loop
     return params
@@ -338,7 +352,7 @@ def analyse(path: str | Path) -> dict[str, Any]:
     if not sampled.stable:  # say what rate this loop would need
         from fad_analysis.theory.sampled import min_stable_rate
         report["predicted"]["sampled"]["min_stable_rate_hz"] = min_stable_rate(
-            p, p["d1"], p["d2"], highest=2e6, tolerance=0.05)
+            p, p["d1"], p["d2"], highest=_HIGHEST_RATE)
     report["verdict"] = _verdict(report)
     faults = _fault_notes(report)
     if faults:
@@ -375,10 +389,11 @@ def _verdict(report: dict[str, Any]) -> dict[str, Any]:
                  f"{prediction}"]
     out["marginal"] = bool(abs(sampled["growth_rate"]) < 0.05)
     if not sampled["stable"]:
+        from fad_analysis.theory.sampled import describe_min_rate
         needed = sampled.get("min_stable_rate_hz")
-        notes.append("the graph's loop grows because of its sampling: it needs "
-                     + (f"about {needed:.0f} Hz" if needed else "more than 2 MHz")
-                     + " (fad-analysis sampled)" if report["predicted"]["continuous"]["stable"]
+        notes.append("the graph's loop grows because of its sampling; it is "
+                     + describe_min_rate(needed, _HIGHEST_RATE) + " (fad-analysis sampled)"
+                     if report["predicted"]["continuous"]["stable"]
                      else "the loop is unstable in continuous time too")
     if out["predicted_sampled"] != out["predicted_continuous"]:
         notes.append(f"the continuous loop of the paper is {out['predicted_continuous']} "

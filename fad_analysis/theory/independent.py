@@ -23,7 +23,7 @@ from fad_analysis.theory.single_delay import delay_sweep
 from fad_analysis.theory.spectrum import frequency_bound
 
 __all__ = ["CrossingCurves", "crossing_curves", "StabilityChart", "stability_chart",
-           "row_crossings"]
+           "row_crossings", "unstable_at"]
 
 
 @dataclass(frozen=True)
@@ -112,6 +112,17 @@ class StabilityChart:
     @property
     def stable(self) -> np.ndarray:
         return self.unstable == 0
+
+
+def unstable_at(p: Mapping[str, float], d1: float, d2: float) -> int:
+    """Roots in Re s > 0 at exactly (d1, d2), by the chart's direct method (no grid)."""
+    q = quasi_polynomial(p)
+    column = delay_sweep(np.polyadd(q.a, q.b), q.c, max_delay=d2 * 1.0001 + 1e-9)
+    count = column.count_at(d2)
+    for where, direction, _ in row_crossings(q, d2, d1 * 1.0001 + 1e-9, frequency_bound(p)):
+        if where < d1:
+            count += 2 * direction
+    return count
 
 
 def stability_chart(p: Mapping[str, float], d1_max: float, d2_max: float, n1: int = 100,

@@ -30,7 +30,7 @@ from fad_plant_sim.plant import plant_dynamics
 from fad_core.tick import HoldDiscretization, period_ns
 
 __all__ = ["SampledResult", "transition_matrix", "sampled_stability", "growth_rate",
-           "unstable_count_winding", "min_stable_rate", "max_stable_gain",
+           "unstable_count_winding", "min_stable_rate", "describe_min_rate", "max_stable_gain",
            "sampled_critical_delay"]
 
 _DENSE_LIMIT = 2500  # beyond this many states only the winding-number verdict is computed
@@ -264,14 +264,20 @@ def _stable(p: Mapping[str, float], rate: float, d1: float, d2: float) -> bool:
     return unstable_count_winding(p, rate, d1, d2) == 0
 
 
-def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float = 50.0,
-                    highest: float = 20000.0, tolerance: float = 0.01) -> float | None:
-    """Lowest rate (Hz) at which the loop is stable, and stays so at 2x, 4x, 8x and 16x it.
+MIN_RATE_RESOLUTION = 1e-4  # relative: min_stable_rate to 0.01 %
+_LOCAL_CHECKS = 32  # rates between the boundary and the grid rate above it
 
-    Scans a geometric grid upwards (cheap rates first), confirms the first stable rate at
-    multiples of it, then bisects the transition below it. None when no rate up to
-    `highest` qualifies, and at once when the continuous loop is unstable: the sampled loop
-    tends to it as the rate grows, so no rate can help.
+
+def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float = 50.0,
+                    highest: float = 20000.0) -> float | None:
+    """Lowest rate r (Hz, to 0.01 %) above which every rate checked up to `highest` is
+    stable. Stability need not be monotone in the rate (the delay queues' taps change with
+    it), so "checked" is: a geometric grid of ratio 1.25 from `lowest`; the first grid rate
+    g that is stable, as are 2g, 4g, 8g and 16g; the boundary below g bisected to 0.01 %;
+    then 32 rates evenly spaced from r to g. An unstable one among them moves the boundary
+    above it and the check repeats. None when no rate up to `highest` qualifies, and at once
+    when the continuous loop is unstable: the sampled loop tends to it as the rate grows,
+    so no rate can help.
     """
     from fad_analysis.theory.spectrum import rightmost_roots
     if not rightmost_roots(p, d1, d2).stable:
@@ -288,16 +294,28 @@ def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float 
         bad = rate
     else:
         return None
-    good = rate
-    if bad is None:
-        return float(good)
-    while good / bad > 1.0 + tolerance:
-        mid = math.sqrt(good * bad)
-        if _stable(p, mid, d1, d2):
-            good = mid
-        else:
-            bad = mid
+    top = good = float(rate)
+    while bad is not None:
+        while good / bad > 1.0 + MIN_RATE_RESOLUTION:
+            mid = math.sqrt(good * bad)
+            if _stable(p, mid, d1, d2):
+                good = mid
+            else:
+                bad = mid
+        between = np.linspace(good, top, _LOCAL_CHECKS + 2)[1:-1]
+        unstable = [r for r in between if not _stable(p, r, d1, d2)]
+        if not unstable:
+            break
+        bad = float(max(unstable))
+        good = float(between[between > bad][0]) if np.any(between > bad) else top
     return float(good)
+
+
+def describe_min_rate(rate: float | None, highest: float) -> str:
+    """The one wording of `min_stable_rate`'s answer, for every report that quotes it."""
+    if rate is None:
+        return f"no rate up to {highest:g} Hz makes the sampled loop stable"
+    return f"stable at every rate checked from {rate:.1f} Hz up to {highest:g} Hz"
 
 
 def max_stable_gain(p: Mapping[str, float], rate: float, d1: float, d2: float,

@@ -18,9 +18,13 @@ from typing import Mapping
 
 import numpy as np
 
+from fad_analysis.theory.characteristic import state_space
 from fad_core.trajectory import equilibrium_angles, lift_for
 
-__all__ = ["ContinuousRun", "simulate"]
+__all__ = ["ContinuousRun", "simulate", "rk4_step_limit"]
+
+_RK4_REACH = 2.5  # |h lambda| RK4 stays stable within: 2.79 on the real axis, 2.83 on the
+                  # imaginary one; a little less, for the modes in between
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,16 @@ class _History:
         h11 = u * u * (u - 1)
         return (h00 * x[i, component] + h01 * x[i + 1, component]
                 + self.h * (h10 * f[i, component] + h11 * f[i + 1, component]))
+
+
+def rk4_step_limit(p: Mapping[str, float]) -> float:
+    """Largest step (s) at which RK4 is stable on this loop: `_RK4_REACH` over a bound on
+    its fastest rate, |lambda(A0)| + ||A1|| + ||A2|| (the delayed terms add at most their
+    norms). Conservative: beyond it the integration is not to be trusted at any delay."""
+    A0, A1, A2 = state_space(p)  # only for the bound; the dynamics below are re-derived
+    fastest = float(np.max(np.abs(np.linalg.eigvals(A0))) + np.linalg.norm(A1, 2)
+                    + np.linalg.norm(A2, 2))
+    return _RK4_REACH / fastest
 
 
 def simulate(p: Mapping[str, float], duration: float | None = None, step: float = 1e-4

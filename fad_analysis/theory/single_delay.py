@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fad_analysis.theory.budget import MAX_CROSSINGS, BeyondBudget
+
 __all__ = ["Crossing", "DelaySweep", "crossing_frequencies", "delay_sweep",
            "unstable_roots_of_polynomial"]
 
@@ -97,7 +99,12 @@ def unstable_roots_of_polynomial(coefficients: np.ndarray) -> int:
 def delay_sweep(p: np.ndarray, q: np.ndarray, max_delay: float = 2.0) -> DelaySweep:
     """Every crossing of P(s) = p + q e^{-s d} for 0 < d < max_delay."""
     crossings = []
-    for w in crossing_frequencies(p, q):
+    omegas = crossing_frequencies(p, q)
+    if np.sum(max_delay * omegas / (2 * np.pi)) > MAX_CROSSINGS:
+        raise BeyondBudget(f"the loop crosses the imaginary axis up to w = {omegas.max():.3g} "
+                           f"rad/s: over {MAX_CROSSINGS} crossings below a delay of "
+                           f"{max_delay:g} s")
+    for w in omegas:
         s = 1j * w
         qs = np.polyval(q, s)
         if qs == 0:

@@ -3,7 +3,9 @@
 The delay equation's infinitesimal generator is discretised by Chebyshev collocation on
 [-tau, 0], tau = max(d1, d2) (Breda, Maset and Vermiglio); its eigenvalues approximate the
 rightmost roots, which Newton's method on the scalar quasi-polynomial P(s) then refines to
-machine precision.
+machine precision. The number of unstable roots is also counted by the argument principle
+(`argument`, no discretisation); where the two disagree the collocation order is raised,
+and a disagreement that remains is reported (`Spectrum.resolved`), never hidden.
 """
 
 from __future__ import annotations
@@ -13,17 +15,21 @@ from typing import Mapping
 
 import numpy as np
 
+from fad_analysis.theory.argument import unstable_count_argument
 from fad_analysis.theory.characteristic import quasi_polynomial, state_space
 
 __all__ = ["Spectrum", "rightmost_roots", "chebyshev_nodes"]
 
-_MAX_NODES = 160
+_START_NODES = 160  # the largest order tried first; raised only if the counts disagree
+_MAX_NODES = 480  # 1924 x 1924 generator, a few seconds of eig
 
 
 @dataclass(frozen=True)
 class Spectrum:
-    roots: np.ndarray  # refined roots with Im >= 0, rightmost first
+    roots: np.ndarray  # the requested number of refined roots with Im >= 0, rightmost first
     nodes: int  # Chebyshev collocation order used
+    unstable: int  # roots in Re s > 0, each complex pair twice, by the argument principle
+    resolved: bool  # the spectral method found every one of them, and the count is certain
 
     @property
     def spectral_abscissa(self) -> float:
@@ -31,12 +37,16 @@ class Spectrum:
 
     @property
     def stable(self) -> bool:
-        return self.spectral_abscissa < 0.0
+        return self.unstable == 0 and self.spectral_abscissa < 0.0
 
     def unstable_count(self) -> int:
-        """Roots in Re s > 0, counting each complex pair twice."""
-        right = self.roots[self.roots.real > 0]
-        return int(sum(1 if abs(r.imag) < 1e-9 else 2 for r in right))
+        """Roots in Re s > 0, counting each complex pair twice (all of them, not only the
+        ones in `roots`)."""
+        return self.unstable
+
+
+def _pairs_twice(roots) -> int:
+    return int(sum(1 if abs(r.imag) < 1e-9 else 2 for r in roots if r.real > 0))
 
 
 def chebyshev_nodes(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -104,26 +114,40 @@ def _newton(q, s: complex, d1: float, d2: float) -> complex | None:
     return None
 
 
-def rightmost_roots(p: Mapping[str, float], d1: float, d2: float, count: int = 6,
-                    nodes: int | None = None) -> Spectrum:
-    """The `count` rightmost characteristic roots (upper half-plane) at delays (d1, d2)."""
-    q = quasi_polynomial(p)
-    tau = max(d1, d2)
-    if tau == 0.0:
-        A0, A1, A2 = state_space(p)
-        estimates, n = np.linalg.eigvals(A0 + A1 + A2), 0
-    else:
-        n = nodes or int(min(_MAX_NODES, max(24, np.ceil(0.6 * tau * frequency_bound(p)) + 24)))
-        estimates = np.linalg.eigvals(_generator(p, d1, d2, n))
+def _refined(q, estimates: np.ndarray, d1: float, d2: float, keep: int) -> list[complex]:
+    """The `keep` rightmost estimates (Im >= 0) refined by Newton, duplicates merged."""
     estimates = estimates[estimates.imag >= -1e-9]
-    estimates = estimates[np.argsort(-estimates.real)][: max(3 * count, 12)]
-    refined = []
+    estimates = estimates[np.argsort(-estimates.real)][:keep]
+    refined: list[complex] = []
     for guess in estimates:
-        root = _newton(q, complex(guess), d1, d2) if tau > 0 else complex(guess)
+        root = _newton(q, complex(guess), d1, d2) if max(d1, d2) > 0 else complex(guess)
         if root is None:
             continue
         root = complex(root.real, abs(root.imag))
         if all(abs(root - r) > 1e-8 * max(1.0, abs(r)) for r in refined):
             refined.append(root)
-    roots = np.array(sorted(refined, key=lambda r: -r.real)[:count])
-    return Spectrum(roots, n)
+    return sorted(refined, key=lambda r: -r.real)
+
+
+def rightmost_roots(p: Mapping[str, float], d1: float, d2: float, count: int = 6,
+                    nodes: int | None = None) -> Spectrum:
+    """The `count` rightmost characteristic roots (upper half-plane) at delays (d1, d2),
+    and the number of unstable roots, cross-checked by the argument principle."""
+    q = quasi_polynomial(p)
+    tau = max(d1, d2)
+    if tau == 0.0:
+        A0, A1, A2 = state_space(p)
+        refined = _refined(q, np.linalg.eigvals(A0 + A1 + A2), d1, d2, 8)
+        unstable = _pairs_twice(refined)
+        return Spectrum(np.array(refined[:count]), 0, unstable, True)
+    counted = unstable_count_argument(p, d1, d2)
+    n = nodes or int(min(_START_NODES, max(24, np.ceil(0.6 * tau * frequency_bound(p)) + 24)))
+    while True:
+        keep = max(3 * count, 12, 2 * counted.count + 6)
+        refined = _refined(q, np.linalg.eigvals(_generator(p, d1, d2, n)), d1, d2, keep)
+        found = _pairs_twice(refined)
+        if found == counted.count or nodes or n >= _MAX_NODES:
+            break
+        n = min(_MAX_NODES, int(n * 1.6))
+    resolved = found == counted.count and counted.certain
+    return Spectrum(np.array(refined[:count]), n, counted.count, resolved)
