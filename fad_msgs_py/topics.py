@@ -48,7 +48,8 @@ def loop_publisher(node, topic: str):
 
 
 def loop_subscription(node, topic: str, callback):
-    """A raw subscription to one of the loop's topics: `callback(bytes)`."""
+    """A raw subscription to one of the loop's topics: `callback(bytes)`, or
+    `callback(bytes, message_info)` (rclpy tells them apart by the signature)."""
     return node.create_subscription(TOPICS[topic], topic, callback, DATA_QOS, raw=True)
 
 

@@ -1,11 +1,20 @@
 """Who may command the device: the one controller the plant started with, nobody else.
 
 This Fast DDS build has no DDS Security, so any process on the domain can publish motor
-commands, and rclpy does not say which writer a sample came from. What the graph does say
-is who publishes on the topic (node name and endpoint GID). So the plant trusts the first
-publisher of the controller's name that it sees alone on the topic, and treats any other
-publisher (a stray `ros2 topic pub`, a second or restarted controller) as an intrusion: it
-then refuses every motor command, since it cannot tell the samples apart, and holds the load.
+commands, and rclpy does not say which writer a sample came from (the message info that
+would number each writer's samples raises SystemError in rclpy's EventsExecutor). Two
+things do tell:
+  * the subscription's matched-publisher count, which DDS raises when a writer matches,
+    before that writer's first sample can arrive: more than one, checked on every sample,
+    is an intrusion at its first sample, before that sample is applied;
+  * the graph: who publishes on the topic (node name and endpoint GID), asked then and
+    every 100 ms. A node's name reaches the graph after its endpoints (ROS sends it on a
+    discovery topic of its own), so an intruder is named once the graph has it, by GID
+    before that, and as "a second writer" if it left before the graph showed it at all.
+So the plant trusts the first publisher of the controller's name that it sees alone on the
+topic, and treats any other writer (a stray `ros2 topic pub`, a second or restarted
+controller) as an intrusion: it then refuses every motor command, since it cannot tell the
+samples apart, and holds the load.
 """
 
 from __future__ import annotations
@@ -37,6 +46,7 @@ class CommandSource:
         self.controller_name = controller_name
         self.topic = topic
         self.trusted: str | None = None  # GID of the controller
+        self.refused = False  # an intrusion was seen: every command is refused from then on
 
     def check(self, publishers: Iterable[Endpoint]) -> str:
         """'' while only our controller publishes; else why the commands are refused."""
@@ -52,7 +62,21 @@ class CommandSource:
         strangers = [p for p in publishers if _gid(p) != self.trusted]
         return self._refuse(strangers, "") if strangers else ""
 
+    def matched(self, count: int, publishers: Iterable[Endpoint]) -> str:
+        """'' while at most one writer is matched; else why the commands are refused,
+        naming the strangers the graph lists (`publishers`), if it lists them yet."""
+        if count <= 1:
+            return ""
+        why = self.check(publishers)
+        if why:
+            return why
+        self.refused = True
+        return (f"motor commands refused: {count} writers are matched on {self.topic}, and "
+                "the graph does not name the second yet (only the controller the plant "
+                "started with may command it)")
+
     def _refuse(self, strangers: list[Endpoint], note: str) -> str:
+        self.refused = True
         names = ", ".join(_who(p) for p in strangers)
         return (f"motor commands refused: {self.topic} is also published by {names}"
                 f"{'; ' + note if note else ''} (only the controller the plant started "

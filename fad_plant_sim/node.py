@@ -27,7 +27,7 @@ from fad_core.tick import period_ns
 from fad_msgs_py.topics import (CLOCK, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES,
                                 PLANT_STATE, loop_publisher, loop_subscription)
 from fad_plant_sim.answers import Answers
-from fad_plant_sim.command_source import CommandSource
+from fad_plant_sim.command_source import UNKNOWN_NAME, CommandSource
 from fad_plant_sim.plant import Diverged, PlantModel
 
 # Realtime: how many of our newest states an answer may refer to (older answers are late).
@@ -59,6 +59,7 @@ class PlantNode(GraphNode):
         self.waited_ticks = 0
         self.late = {MOTOR_FORCE: 0, HUMAN_STATE: 0}
         self.watch_calls = 0
+        self.intruder = ""  # who the graph last showed publishing commands besides ours
         self.clock_publisher = loop_publisher(self, CLOCK) if self.lockstep else None
         self.loop = None if self.lockstep else FixedRateLoop(
             self.params["rate"], self.on_realtime_tick, self.params["realtime_priority"])
@@ -122,10 +123,22 @@ class PlantNode(GraphNode):
                             f"{self.answers.answered(k)}", topics)
 
     def check_command_source(self) -> None:
-        """Refuse every motor command once anyone but our controller publishes them."""
-        intruder = self.source.check(self.get_publishers_info_by_topic(MOTOR_FORCE))
-        if intruder:
+        """Refuse every motor command once anyone but our controller publishes them; name
+        the intruder once the graph knows its node (a report of its own, after the trip)."""
+        publishers = self.get_publishers_info_by_topic(MOTOR_FORCE)
+        intruder = (self.source.matched(self.motor_subscription.get_publisher_count(),
+                                        publishers) or self.source.check(publishers))
+        if not intruder:
+            return
+        if not self.fail_safe.tripped:
             self.enter_safe_state(intruder, self.plant.applied, self.now(), self.position())
+        elif intruder == self.intruder or (UNKNOWN_NAME in intruder
+                                           and UNKNOWN_NAME not in self.intruder):
+            return  # nothing new, or the graph forgets a name as the intruder leaves
+        elif self.source.refused:
+            self.get_logger().error(f"intruder: {intruder}")
+            self.health.publish()
+        self.intruder = intruder
 
     def now(self) -> float:
         """The fail-safe's time base (s): simulated in lockstep, monotonic in realtime."""
@@ -272,6 +285,8 @@ class PlantNode(GraphNode):
         level, message, values = super().health_report()
         contacts = self.plant.end_stop_contacts
         values["end_stop_contacts"] = str(contacts)
+        if self.intruder:
+            values["command_intruder"] = self.intruder
         if not self.lockstep:
             values["waited_ticks"] = str(self.waited_ticks)
             values["skipped_ticks"] = str(self.loop.dropped)  # more than 50 behind

@@ -76,6 +76,33 @@ def test_a_second_motor_command_publisher_is_refused(tmp_path):
     assert np.max(np.abs(y_e)) < 0.3
 
 
+def test_an_intruder_that_sends_a_handful_of_samples_and_leaves_is_caught(tmp_path):
+    """Five plausible commands (229.6 N, the controller's own at the hold) from a second
+    rclpy publisher that then exits: no sample check can refuse them and the graph may
+    never show the writer, but each sample's publication sequence number gives it away."""
+    series = tmp_path / "run.npz"
+    env = isolated_env()
+    runner = start("--duration", "600", "--no-analysis", "--series", str(series), "--json",
+                   env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/force_sensor", "1.0", "0.5", env=env)
+        sneak = probe("inject.py", "sneak", "5", env=env)
+        out, err = runner.communicate(timeout=60)
+    finally:
+        stop(runner)
+    assert runner.returncode == 1, err
+    line = one_clean_line(err)
+    assert "fad_plant reported a fault: safe state: motor commands refused" in line, line
+    assert "numbered" in line or "also published by" in line, line
+    assert [name for name, _ in sneak["faults"]] in (["fad_plant"], []), sneak
+    plant = json.loads(out.strip().splitlines()[-1])["health"]["fad_plant"]
+    assert plant["safe_state"] == "true"
+    held = float(plant["held_position"])
+    y_e = np.load(series)["fad_plant_joint_states"][:, 0]
+    assert np.all(np.isfinite(y_e))
+    assert abs(y_e[-1] - held) < 0.005, (held, y_e[-1])  # held where it tripped
+
+
 def test_graphs_in_two_domains_do_not_see_each_other():
     envs = [isolated_env(), isolated_env()]
     assert envs[0]["ROS_DOMAIN_ID"] != envs[1]["ROS_DOMAIN_ID"]

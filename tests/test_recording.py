@@ -222,7 +222,7 @@ def test_fig5_in_the_graph_diverges_and_the_report_says_why(tmp_path):
     assert report["predicted"]["continuous"]["stable"]  # Fig. 5b: stable in continuous time
     assert not report["predicted"]["sampled"]["stable"]
     assert 5e5 < report["predicted"]["sampled"]["min_stable_rate_hz"] < 1e6
-    assert "needs about" in report["verdict"]["summary"]
+    assert "stable at every rate checked from" in report["verdict"]["summary"]
     assert report["verdict"]["observed"] == "unstable"
     assert report["lift"]["final_y_e"] == 0.6  # it diverged into the upper end-stop
 

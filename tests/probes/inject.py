@@ -1,8 +1,11 @@
 """Inject faults into a running graph from a process of its own; print what was sent.
 
     inject.py bad-inputs      NaN, absurd and malformed samples on the hand and sensor topics
-    inject.py rogue SECONDS   a second publisher ("intruder") on the motor-force topic, 5 kN,
-                              until a fault is reported or SECONDS pass
+    inject.py rogue SECONDS   a second publisher ("intruder") on the motor-force topic, a
+                              plausible 229.6 N at about 1 kHz, until a fault is reported or
+                              SECONDS pass
+    inject.py sneak COUNT     COUNT plausible samples at 1 ms, then exit at once; how long
+                              after the first one the fault was seen on /diagnostics
 """
 
 import json
@@ -55,24 +58,50 @@ def bad_inputs(node) -> dict:
     return {HUMAN_STATE: len(hands), FORCE_SENSOR: len(forces)}
 
 
-def rogue(node, seconds: float) -> dict:
-    """Publish 5 kN at about 1 kHz, as a stray `ros2 topic pub` would, until a node reports
-    a fault on /diagnostics or `seconds` pass; how long the graph took to notice."""
+def plausible_command(node) -> WrenchStamped:
+    """What the controller sends at the lift's end: nothing a sample check could refuse."""
+    msg = WrenchStamped()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.header.frame_id = "fad_carriage"  # it even looks like the controller's
+    msg.wrench.force.z = 229.6
+    return msg
+
+
+def intruder(node) -> tuple[list, object]:
+    """(the faults /diagnostics reports, as they come; a motor-command publisher)."""
     faults = []
     node.create_subscription(DiagnosticArray, DIAGNOSTICS,
                              lambda array: faults.extend(faults_in(array)), DIAGNOSTICS_QOS)
     publisher = node.create_publisher(WrenchStamped, MOTOR_FORCE, DATA_QOS)
     wait_matched(node, publisher, 1)
+    return faults, publisher
+
+
+def rogue(node, seconds: float) -> dict:
+    """Publish plausible commands at about 1 kHz, as a stray `ros2 topic pub` would, until a
+    node reports a fault on /diagnostics or `seconds` pass; how long the graph took."""
+    faults, publisher = intruder(node)
     sent, start = 0, time.monotonic()
     while not faults and time.monotonic() - start < seconds:
-        msg = WrenchStamped()
-        msg.header.stamp = node.get_clock().now().to_msg()
-        msg.header.frame_id = "fad_carriage"  # it even looks like the controller's
-        msg.wrench.force.z = 5000.0
-        publisher.publish(msg)
+        publisher.publish(plausible_command(node))
         sent += 1
         rclpy.spin_once(node, timeout_sec=0.001)
     return {"sent": sent, "faults": faults,
+            "noticed_after_s": time.monotonic() - start if faults else None}
+
+
+def sneak(node, count: int, listen: float = 10.0) -> dict:
+    """`count` plausible samples 1 ms apart, then no more; listen for the fault report."""
+    faults, publisher = intruder(node)
+    start, first_publish_wall = time.monotonic(), time.time()
+    for _ in range(count):
+        publisher.publish(plausible_command(node))
+        time.sleep(0.001)
+    publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+    node.destroy_publisher(publisher)  # gone, as a short-lived `ros2 topic pub` is
+    while not faults and time.monotonic() - start < listen:
+        rclpy.spin_once(node, timeout_sec=0.001)
+    return {"sent": count, "faults": faults, "first_publish_wall": first_publish_wall,
             "noticed_after_s": time.monotonic() - start if faults else None}
 
 
@@ -82,6 +111,8 @@ def main() -> None:
     try:
         if sys.argv[1] == "bad-inputs":
             result = bad_inputs(node)
+        elif sys.argv[1] == "sneak":
+            result = sneak(node, int(sys.argv[2]))
         else:
             result = rogue(node, float(sys.argv[2]))
         print(json.dumps(result))
