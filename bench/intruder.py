@@ -35,25 +35,40 @@ def one_try(index: int, mode: str) -> dict:
                                "--duration", "600", "--no-analysis", "--logs", logs, *extra],
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                               env=env, cwd=ROOT)
+    err = ""
     try:
         probe = [sys.executable, str(ROOT / "tests" / "probes")]
         subprocess.run([probe[0], f"{probe[1]}/topic_rate.py", "/fad/plant/force_sensor",
                         "1.0", "0.5"], env=env, cwd=ROOT, capture_output=True, timeout=120)
         sneak = subprocess.run([probe[0], f"{probe[1]}/inject.py", "sneak", "5"], env=env,
                                cwd=ROOT, capture_output=True, text=True, timeout=60)
-        result = json.loads(sneak.stdout.strip().splitlines()[-1])
-        _, err = runner.communicate(timeout=60)
+        if sneak.returncode != 0:
+            lines = sneak.stderr.strip().splitlines() or ["no output"]
+            result = {"noticed_after_s": None, "first_publish_wall": None,
+                      "probe_error": lines[-1]}
+        else:
+            result = json.loads(sneak.stdout.strip().splitlines()[-1])
+        try:
+            _, err = runner.communicate(timeout=60)
+        except subprocess.TimeoutExpired:  # not caught: say so, and go on with the next try
+            err = "error: the run did not end within 60 s of the intrusion"
     finally:
         if runner.poll() is None:
             runner.terminate()
-            runner.wait(30)
+            try:
+                runner.wait(30)
+            except subprocess.TimeoutExpired:  # seen once: spinning in rclpy's teardown
+                runner.kill()
+                runner.wait()
+                err += " (and it ignored SIGTERM for 30 s: killed)"
     plant_log = (Path(logs) / "plant.log").read_text()
     shutil.rmtree(logs)
     trip = re.search(r"\[(\d+\.\d+)\] \[fad_plant\]: SAFE STATE", plant_log)
     named = re.search(r"\[(\d+\.\d+)\] \[fad_plant\]: (?:SAFE STATE|intruder):.*node "
                       r"/intruder", plant_log)
-    return {"trip_after_s": float(trip.group(1)) - result["first_publish_wall"] if trip
-            else None,
+    return {"probe_error": result.get("probe_error"),
+            "trip_after_s": float(trip.group(1)) - result["first_publish_wall"]
+            if trip and result["first_publish_wall"] else None,
             "named_after_trip_s": float(named.group(1)) - float(trip.group(1))
             if named and trip else None, "noticed_after_s": result["noticed_after_s"],
             "runner_exit": runner.returncode,

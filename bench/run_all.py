@@ -24,6 +24,11 @@ sys.path.insert(0, str(ROOT))
 from fad_msgs_py.params import defaults  # noqa: E402
 
 
+#: the heading mark of sections measured by hand (bench/edge_cases.py, bench/intruder.py):
+#: `make bench` keeps them, from the first one on, below what it writes
+BY_HAND = "(not made by `make bench`)"
+
+
 def median_time(fn, repeats: int) -> float:
     samples = []
     for _ in range(repeats):
@@ -367,7 +372,11 @@ def main() -> None:
         "| node | peak RSS (MiB) |", "|---|---|",
         *[f"| {k} | {v:g} |" for k, v in memory.items()], "",
     ]
-    (ROOT / "BENCHMARKS.md").write_text("\n".join(lines))
+    target = ROOT / "BENCHMARKS.md"
+    kept = target.read_text() if target.exists() else ""
+    by_hand = kept.find(BY_HAND) if BY_HAND in kept else len(kept)
+    kept = kept[kept.rfind("\n## ", 0, by_hand) + 1:] if by_hand < len(kept) else ""
+    target.write_text("\n".join(lines) + ("\n" + kept if kept else ""))  # keep hand-made
     print("\n".join(lines))
 
 

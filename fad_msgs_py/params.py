@@ -25,7 +25,8 @@ __all__ = [
     "validate",
     "validate_one",
     "parse_assignments",
-    "load_file", "shown",
+    "load_file",
+    "shown",
     "resolve",
     "markdown_table",
 ]
@@ -65,8 +66,8 @@ class Param:
             parts.append(f"<= {self.le:g}")
         if self.kind is bool:
             return "true or false"
-        parts.insert(0, "an integer" if self.kind is int else "a number")
-        return " ".join(parts[:1]) + (" " + " and ".join(parts[1:]) if parts[1:] else "")
+        kind = "an integer" if self.kind is int else "a number"
+        return f"{kind} {' and '.join(parts)}" if parts else kind
 
     def check(self, value: Any) -> Any:
         """Return `value` coerced to this parameter's type, or raise ParamError."""

@@ -68,12 +68,14 @@ def plausible_command(node) -> WrenchStamped:
 
 
 def intruder(node) -> tuple[list, object]:
-    """(the faults /diagnostics reports, as they come; a motor-command publisher)."""
+    """(the faults /diagnostics reports, as they come; a motor-command publisher that every
+    reader of the topic has matched: the plant and the runner's observer, or else its
+    samples might reach only the observer)."""
     faults = []
     node.create_subscription(DiagnosticArray, DIAGNOSTICS,
                              lambda array: faults.extend(faults_in(array)), DIAGNOSTICS_QOS)
     publisher = node.create_publisher(WrenchStamped, MOTOR_FORCE, DATA_QOS)
-    wait_matched(node, publisher, 1)
+    wait_matched(node, publisher, 2)
     return faults, publisher
 
 
