@@ -30,7 +30,7 @@ try:
     import yaml
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from fad_analysis.outputs import OutputError, check_file, check_folder
+    from fad_analysis.outputs import OutputError, check_file, check_folder, quiet_on_closed_pipe
     from fad_msgs_py.params import ParamError, resolve, validate
     from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
     from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
@@ -544,7 +544,9 @@ def main(argv=None) -> int:
     except ParamError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    say = (lambda text: None) if args.json else print
+    # progress lines; a reader that closes the pipe (`| head`) stops them, not the run
+    say = (lambda text: None) if args.json else (
+        lambda text: quiet_on_closed_pipe(lambda: print(text)))
     say(f"scenario {args.scenario}: {describe(args.scenario)}")
     say(f"mode {params['mode']}, {params['duration']:g} s at {params['rate']:g} Hz, "
         f"K_A = {params['KA']:g}, d1 = {params['d1']:g} s, d2 = {params['d2']:g} s")
@@ -607,10 +609,8 @@ def main(argv=None) -> int:
     if message:
         doc["error"] = message
         print(f"error: {message}", file=sys.stderr)
-    if args.json:
-        print(json.dumps(doc))
-    else:
-        print_summary(doc)
+    # a reader that closed the pipe (`| head`) gets no traceback; the exit code is the run's
+    quiet_on_closed_pipe(lambda: print(json.dumps(doc)) if args.json else print_summary(doc))
     return code
 
 

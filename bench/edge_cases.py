@@ -1,8 +1,8 @@
-"""The edge cases of issue 14, each run as a user would: exit code, first stderr line, wall
-time and peak memory (max RSS of the process started, by GNU time). Address space is capped at 4 GiB and
-each case at 40 s, so a case that would hang or eat the machine shows as such.
+"""The edge cases of issue 14, each run as a user would: exit code, last stderr line, wall
+time and peak memory (max RSS of the process started, by GNU time). Address space is
+capped at 4 GiB and each case at 40 s, so a case that would hang or eat the machine shows.
 
-    python bench/edge_cases.py [--out FILE.md]
+    python bench/edge_cases.py [--only TEXT]
 """
 
 from __future__ import annotations
@@ -82,8 +82,8 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str | None]]:
         ("launch_fad.py --bag ''", RUNNER + ["--duration", "1", "--no-analysis", "--bag", ""],
          None),
         ("fad-analysis bag B | head -1", None, "bag"),
-        ("chart --json | head -c 100", ["bash", "-c", " ".join(CLI) + " chart --json | head -c 100"],
-         None),
+        ("chart --json | head -c 100",
+         ["bash", "-c", " ".join(CLI) + " chart --json | head -c 100"], None),
     ]
 
 
@@ -118,7 +118,8 @@ def main() -> int:
     args = parser.parse_args()
     env = {**os.environ, "ROS_DOMAIN_ID": str(100 + os.getpid() % 100),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    rows = ["| case | exit | last stderr line (or the answer on stdout) | wall s | peak MiB |", "|---|---|---|---|---|"]
+    rows = ["| case | exit | last stderr line (or the answer on stdout) | wall s | peak MiB |",
+            "|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         for label, argv, special in cases(Path(tmp)):
             if args.only and args.only not in label:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -20,7 +19,7 @@ from typing import Any, Callable
 try:
     import numpy as np
 
-    from fad_analysis.outputs import OutputError, check_file, check_folder
+    from fad_analysis.outputs import OutputError, check_file, check_folder, quiet_on_closed_pipe
     from fad_analysis.theory.budget import BeyondBudget
     from fad_msgs_py.params import ParamError, defaults, resolve, shown, validate_one
 except KeyboardInterrupt:  # Ctrl-C while starting up: one line, as at any other moment
@@ -444,14 +443,9 @@ def _changed(params: dict) -> str:
 
 
 def _print(text: str) -> int:
-    """Print the answer; a reader that closed the pipe (`| head`) ends it quietly."""
-    try:
-        print(text)
-        sys.stdout.flush()
-    except BrokenPipeError:
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit
-        return 141  # 128 + SIGPIPE, what a shell reports for a Unix tool cut off so
-    return 0
+    """Print the answer; a reader that closed the pipe (`| head`) ends it quietly, with
+    128 + SIGPIPE, what a shell reports for a Unix tool cut off so."""
+    return 0 if quiet_on_closed_pipe(lambda: print(text)) else 141
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["OutputError", "check_file", "check_folder", "plot_formats"]
+__all__ = ["OutputError", "check_file", "check_folder", "plot_formats", "quiet_on_closed_pipe"]
 
 
 class OutputError(ValueError):
@@ -72,3 +72,16 @@ def check_folder(path: str | os.PathLike, option: str) -> Path:
     else:
         _writable_folder(target.parent, option, target)
     return target
+
+
+def quiet_on_closed_pipe(write) -> bool:
+    """Run `write()` (prints to stdout) and flush; False if the reader closed the pipe
+    (`| head`), after which stdout goes to /dev/null so that exit itself stays quiet."""
+    import sys
+    try:
+        write()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return False
+    return True

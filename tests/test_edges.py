@@ -256,3 +256,18 @@ def test_a_failed_save_keeps_the_summary():
     assert result.returncode == 1, result.stderr
     assert "--series /dev/full not saved" in one_clean_line(result.stderr)
     assert "human force" in result.stdout  # the run's summary is printed all the same
+
+
+def test_a_sampled_loop_beyond_the_history_budget_is_refused_at_once():
+    from fad_analysis.theory.budget import BeyondBudget
+    with pytest.raises(BeyondBudget, match="limit is 2,000,000"):
+        sampled.unstable_count_winding(defaults(), 2e6, 5.0, 5.0)
+
+
+def test_a_runner_whose_reader_closes_the_pipe_ends_without_a_traceback():
+    result = subprocess.run(["bash", "-c", f"{sys.executable} {ROOT / 'launch_fad.py'} "
+                             "--duration 0.3 --no-analysis | true; echo ${PIPESTATUS[0]}"],
+                            capture_output=True, text=True, cwd=ROOT, timeout=120,
+                            env=isolated_env())
+    assert "Traceback" not in result.stderr and "BrokenPipe" not in result.stderr, result.stderr
+    assert result.stdout.strip() == "0"  # the run's own exit code

@@ -23,6 +23,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from fad_analysis.theory.budget import BeyondBudget
 from fad_control.controller import augmenting_force
 from fad_human_model.arm import arm_dynamics
 from fad_human_model.delay_queue import WHOLE_TICK_TOLERANCE
@@ -33,6 +34,7 @@ __all__ = ["SampledResult", "transition_matrix", "sampled_stability", "growth_ra
            "unstable_count_winding", "min_stable_rate", "describe_min_rate", "max_stable_gain",
            "sampled_critical_delay"]
 
+MAX_HISTORY = 2_000_000  # past samples the winding count folds in (16 unit-circle points each)
 _DENSE_LIMIT = 2500  # beyond this many states only the winding-number verdict is computed
 _WINDING_CHUNK = 1 << 16  # unit-circle samples evaluated at once
 _EIG_VERDICT_LIMIT = 800  # states up to which a verdict uses eigenvalues
@@ -198,6 +200,10 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
     core, layout = _core_rows(p, rate, d1, d2, latency, hand_latency)
     c = layout.core
     history = layout.size - c
+    if history > MAX_HISTORY:
+        raise BeyondBudget(f"the sampled loop at {rate:g} Hz with delays of {d1:g} s and "
+                           f"{d2:g} s holds {history} past samples; the limit is "
+                           f"{MAX_HISTORY:,}: lower the rate or the delays")
     samples = max(4096, 16 * history)
     used = set(np.flatnonzero(np.any(core != 0.0, axis=0)).tolist())  # the taps read
     taps = [(column, back, core[:, start + back - 1])
@@ -265,7 +271,9 @@ def _stable(p: Mapping[str, float], rate: float, d1: float, d2: float) -> bool:
 
 
 MIN_RATE_RESOLUTION = 1e-4  # relative: min_stable_rate to 0.01 %
-_LOCAL_CHECKS = 32  # rates between the boundary and the grid rate above it
+# rates checked between the boundary and the grid rate above it; fewer where each verdict
+# needs the winding count (states beyond _EIG_VERDICT_LIMIT: seconds each at 100s of kHz)
+_LOCAL_CHECKS, _LOCAL_CHECKS_COSTLY = 32, 8
 
 
 def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float = 50.0,
@@ -274,8 +282,8 @@ def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float 
     stable. Stability need not be monotone in the rate (the delay queues' taps change with
     it), so "checked" is: a geometric grid of ratio 1.25 from `lowest`; the first grid rate
     g that is stable, as are 2g, 4g, 8g and 16g; the boundary below g bisected to 0.01 %;
-    then 32 rates evenly spaced from r to g. An unstable one among them moves the boundary
-    above it and the check repeats. None when no rate up to `highest` qualifies, and at once
+    then 32 rates evenly spaced from r to g (8 where the loop has more than 800 states).
+    An unstable one among them moves the boundary above it and the check repeats. None when no rate up to `highest` qualifies, and at once
     when the continuous loop is unstable: the sampled loop tends to it as the rate grows,
     so no rate can help.
     """
@@ -302,7 +310,9 @@ def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float 
                 good = mid
             else:
                 bad = mid
-        between = np.linspace(good, top, _LOCAL_CHECKS + 2)[1:-1]
+        costly = _layout(p, top, d1, d2, None).size > _EIG_VERDICT_LIMIT
+        between = np.linspace(good, top, (_LOCAL_CHECKS_COSTLY if costly else _LOCAL_CHECKS)
+                              + 2)[1:-1]
         unstable = [r for r in between if not _stable(p, r, d1, d2)]
         if not unstable:
             break
