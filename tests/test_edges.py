@@ -126,14 +126,18 @@ def test_chart_points_are_counted_at_the_point_not_the_nearest_cell(capsys):
     assert [points[k]["unstable_roots"] for k in ("p2", "p4", "p5", "p6", "p8")] == [2] * 5
 
 
+SAME_TICK_AS_WRITTEN = {"pipeline": 0, "zoh_lead": 0.0}
+
+
 @pytest.fixture(scope="module")
-def same_tick_as_written():
-    return {**defaults(), "pipeline": 0, "zoh_lead": 0.0}
+def lowest_rate_same_tick():
+    """(parameters, their lowest stable rate) of the same-tick loop with eq. 8 as written."""
+    p = {**defaults(), **SAME_TICK_AS_WRITTEN}
+    return p, sampled.min_stable_rate(p, 0.04, 0.04)
 
 
-def test_the_lowest_stable_rate_is_the_boundary_to_its_resolution(same_tick_as_written):
-    p = same_tick_as_written
-    rate = sampled.min_stable_rate(p, 0.04, 0.04)
+def test_the_lowest_stable_rate_is_the_boundary_to_its_resolution(lowest_rate_same_tick):
+    p, rate = lowest_rate_same_tick
     below = rate * (1 - 2 * sampled.MIN_RATE_RESOLUTION)
     assert sampled.growth_rate(p, rate, 0.04, 0.04) < 0 < sampled.growth_rate(p, below, 0.04,
                                                                               0.04)
@@ -142,11 +146,12 @@ def test_the_lowest_stable_rate_is_the_boundary_to_its_resolution(same_tick_as_w
                for r in np.arange(rate, rate + 20.0, 0.5))
 
 
-def test_every_place_that_quotes_the_lowest_rate_prints_the_same_number(capsys):
+def test_every_place_that_quotes_the_lowest_rate_prints_the_same_number(
+        capsys, lowest_rate_same_tick):
     readme = (ROOT / "README.md").read_text()
     row = next(line for line in readme.splitlines() if line.startswith("| lowest stable rate"))
-    for column, extra in ((3, {"pipeline": 0, "zoh_lead": 0.0}), (6, {})):
-        rate = sampled.min_stable_rate({**defaults(), **extra}, 0.04, 0.04)
+    paper = sampled.min_stable_rate(defaults(), 0.04, 0.04)
+    for column, rate in ((3, lowest_rate_same_tick[1]), (6, paper)):
         assert row.split("|")[column].strip().strip("*") == f"{rate:.1f} Hz", row
     code, out, _ = run_cli(capsys, "sampled", "--json")
     doc = json.loads(out)

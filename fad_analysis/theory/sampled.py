@@ -197,13 +197,14 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
     eigenvalues outside the unit circle is c minus the winding number of f around 0 on
     |lambda| = 1. Cost grows with the history length L, not L^3: it serves any rate.
     """
+    layout = _layout(p, rate, d1, d2, latency, hand_latency)
+    if layout.size - layout.core > MAX_HISTORY:  # before any row of that size is built
+        raise BeyondBudget(f"the sampled loop at {rate:g} Hz with delays of {d1:g} s and "
+                           f"{d2:g} s holds {layout.size - layout.core} past samples; the "
+                           f"limit is {MAX_HISTORY:,}: lower the rate or the delays")
     core, layout = _core_rows(p, rate, d1, d2, latency, hand_latency)
     c = layout.core
     history = layout.size - c
-    if history > MAX_HISTORY:
-        raise BeyondBudget(f"the sampled loop at {rate:g} Hz with delays of {d1:g} s and "
-                           f"{d2:g} s holds {history} past samples; the limit is "
-                           f"{MAX_HISTORY:,}: lower the rate or the delays")
     samples = max(4096, 16 * history)
     used = set(np.flatnonzero(np.any(core != 0.0, axis=0)).tolist())  # the taps read
     taps = [(column, back, core[:, start + back - 1])
