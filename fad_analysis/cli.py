@@ -400,6 +400,9 @@ def _check_sizes(args) -> None:
                           f"{MAX_RATE_SEARCHED:g} Hz (got {args.max_rate:g})")
 
 
+OUTPUT_OPTIONS = ("csv", "plot", "report", "plots", "out")
+
+
 def _check_outputs(args) -> None:
     """Every output path, before any work (OutputError)."""
     prefix = f"fad-analysis {args.command}:"
@@ -462,6 +465,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"fad-analysis {args.command}: {exc} (with {_changed(params)})",
                   file=sys.stderr)
             return 2
+        except OSError as exc:  # the paths were checked; a full disk can still refuse
+            given = [str(getattr(args, k)) for k in OUTPUT_OPTIONS
+                     if getattr(args, k, None) is not None]
+            print(f"fad-analysis {args.command}: could not write "
+                  f"{exc.filename or ', '.join(given) or 'its output'}: "
+                  f"{exc.strerror or exc}", file=sys.stderr)
+            return 1
         except (ArithmeticError, np.linalg.LinAlgError, MemoryError) as exc:
             print(f"fad-analysis {args.command}: numerical failure ({type(exc).__name__}: "
                   f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}) with "

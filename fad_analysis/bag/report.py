@@ -18,7 +18,7 @@ import yaml
 
 from fad_analysis.bag.completeness import describe_missing, expected_stamps, missing_stamps
 from fad_analysis.bag.recorder import PARAMS_FILE
-from fad_msgs_py.safe_yaml import load_path
+from fad_msgs_py.safe_yaml import MAX_FILE_BYTES, load_path
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import tick_count
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
@@ -61,6 +61,8 @@ def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
     for source in sources:
         if source.is_file():
             try:
+                if source.stat().st_size > MAX_FILE_BYTES:
+                    raise ValueError("too large")
                 return _recorded(params, json.loads(source.read_text()), data)
             except (ValueError, OSError):
                 data.problems.append(f"{source.name} unreadable; using defaults")
