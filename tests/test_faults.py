@@ -72,7 +72,7 @@ def test_a_second_motor_command_publisher_is_refused(tmp_path):
     # lockstep stamps are simulated time: the intrusion shows as the plant's safe state,
     # and the 5 kN that would throw the 23.4 kg carriage metres never moves it much
     y_e = z["fad_plant_joint_states"][:, 0]
-    assert [name for name, _ in rogue["faults"]] in (["fad_plant"], []), rogue
+    assert {name for name, _ in rogue["faults"]} <= {"fad_plant"}, rogue  # no other blamed
     assert np.max(np.abs(y_e)) < 0.3
 
 
@@ -94,7 +94,7 @@ def test_an_intruder_that_sends_a_handful_of_samples_and_leaves_is_caught(tmp_pa
     line = one_clean_line(err)
     assert "fad_plant reported a fault: safe state: motor commands refused" in line, line
     assert "numbered" in line or "also published by" in line, line
-    assert [name for name, _ in sneak["faults"]] in (["fad_plant"], []), sneak
+    assert {name for name, _ in sneak["faults"]} <= {"fad_plant"}, sneak  # trip, then named
     plant = json.loads(out.strip().splitlines()[-1])["health"]["fad_plant"]
     assert plant["safe_state"] == "true"
     held = float(plant["held_position"])
