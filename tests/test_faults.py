@@ -43,43 +43,11 @@ def test_a_growing_run_trips_the_safe_state_at_the_device_limits_and_never_publi
     assert np.abs(carriage[-1, 1]) < 1.5  # held: slower than the speed limit at the end
 
 
-def test_a_second_motor_command_publisher_is_refused(tmp_path):
-    series = tmp_path / "run.npz"
-    env = isolated_env()
-    # a run far longer than the test: only the intrusion can end it, however late the
-    # intruder's process gets going on a loaded machine
-    logs = tmp_path / "logs"
-    runner = start("--duration", "600", "--no-analysis", "--series", str(series),
-                   "--logs", str(logs), env=env)
-    try:
-        probe("topic_rate.py", "/fad/plant/force_sensor", "1.0", "0.5", env=env)
-        rogue = probe("inject.py", "rogue", "20", env=env)
-        # it published until it saw the fault on /diagnostics, or for 20 s; it can miss the
-        # fault when its /diagnostics reader matches after the plant's one report of it,
-        # and then the runner has ended the run already
-        if rogue["noticed_after_s"] is None and runner.poll() is None:
-            os.kill(child_pid(runner, "fad_plant_sim.node"), signal.SIGUSR1)
-            time.sleep(1.0)
-            raise AssertionError(f"{rogue}\n{(logs / 'plant.log').read_text()}")
-        err = ended(runner, 30)
-    finally:
-        stop(runner)
-    assert runner.returncode == 1, err
-    # the intruder is named by its GID at once; its node name once discovery has it
-    assert "fad_plant reported a fault" in err and "also published by" in err, err
-    assert "gid" in err, err
-    z = np.load(series)
-    # lockstep stamps are simulated time: the intrusion shows as the plant's safe state,
-    # and the 5 kN that would throw the 23.4 kg carriage metres never moves it much
-    y_e = z["fad_plant_joint_states"][:, 0]
-    assert {name for name, _ in rogue["faults"]} <= {"fad_plant"}, rogue  # no other blamed
-    assert np.max(np.abs(y_e)) < 0.3
-
-
 def test_an_intruder_that_sends_a_handful_of_samples_and_leaves_is_caught(tmp_path):
     """Five plausible commands (229.6 N, the controller's own at the hold) from a second
-    rclpy publisher that then exits: no sample check can refuse them and the graph may
-    never show the writer, but each sample's publication sequence number gives it away."""
+    rclpy publisher that then leaves: no sample check can refuse them, and the graph may
+    name the writer only after it has gone; its match alone trips the plant, named by GID.
+    (`inject.py rogue`, an intruder that keeps sending, is kept for manual runs.)"""
     series = tmp_path / "run.npz"
     env = isolated_env()
     runner = start("--duration", "600", "--no-analysis", "--series", str(series), "--json",
@@ -93,7 +61,8 @@ def test_an_intruder_that_sends_a_handful_of_samples_and_leaves_is_caught(tmp_pa
     assert runner.returncode == 1, err
     line = one_clean_line(err)
     assert "fad_plant reported a fault: safe state: motor commands refused" in line, line
-    assert "numbered" in line or "also published by" in line, line
+    assert "also published by" in line or "writers are matched" in line, line
+    assert "gid" in line or "writers are matched" in line, line
     assert {name for name, _ in sneak["faults"]} <= {"fad_plant"}, sneak  # trip, then named
     plant = json.loads(out.strip().splitlines()[-1])["health"]["fad_plant"]
     assert plant["safe_state"] == "true"

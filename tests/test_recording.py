@@ -101,9 +101,11 @@ def test_post_hoc_report_of_the_paper_lift(paper_bag, tmp_path):
     assert len(list((tmp_path / "plots").glob("*.png"))) == 3
 
 
-# Two points in the graph (the graph equals the per-tick scheme bit for bit, tests/
-# test_graph_lockstep.py); all eight on bags of the scheme in tests/test_verdict.py.
-@pytest.mark.parametrize("point", ["p1", "p7"])
+# One point in the graph, p7: stable in continuous time, unstable as the graph samples it
+# (the graph equals the per-tick scheme bit for bit, tests/test_graph_lockstep.py); all
+# eight on bags of the scheme in tests/test_verdict.py. p1 was dropped to keep the suite
+# under its 10 minutes.
+@pytest.mark.parametrize("point", ["p7"])
 def test_fig4_as_a_node_graph_experiment(point, tmp_path):
     """Each recorded run's identified growth matches the sampled-data prediction."""
     path = tmp_path / point
