@@ -14,13 +14,13 @@ than a quarter turn; the grid is refined until it is, or the count is reported u
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
 from fad_analysis.theory.characteristic import QuasiPolynomial, quasi_polynomial
 
-__all__ = ["ArgumentCount", "unstable_count_argument", "axis_bound"]
+__all__ = ["ArgumentCount", "unstable_count_argument", "axis_bound", "dominant_radius"]
 
 _MAX_SAMPLES = 4_000_000  # of the grid on [0, W]: about 100 MB of complex work arrays
 _CHUNK = 1 << 18
@@ -33,17 +33,27 @@ class ArgumentCount:
     samples: int
 
 
+def dominant_radius(excess: Callable[[float], float], limit: float) -> float:
+    """The first radius 1.25^k with excess(radius) > 0, or the first one >= `limit`: where
+    the leading term of a polynomial bound beats the rest (`spectrum.frequency_bound` too)."""
+    radius = 1.0
+    while radius < limit:
+        if excess(radius) > 0:
+            return radius
+        radius *= 1.25
+    return radius
+
+
 def axis_bound(q: QuasiPolynomial) -> float:
     """A frequency W beyond which |b(jw)| + |c(jw)| < |a(jw)|, from coefficient bounds."""
     lead = abs(q.a[0])
     rest = np.abs(q.a[1:])
     others = np.polyadd(np.abs(q.b), np.abs(q.c))
-    radius = 1.0
-    while radius < 1e12:
-        if lead * radius ** 4 - np.polyval(rest, radius) - np.polyval(others, radius) > 0:
-            return radius
-        radius *= 1.25
-    raise ValueError("no frequency bound below 1e12 rad/s: the coefficients are degenerate")
+    radius = dominant_radius(
+        lambda r: lead * r ** 4 - np.polyval(rest, r) - np.polyval(others, r), 1e12)
+    if radius >= 1e12:
+        raise ValueError("no frequency bound below 1e12 rad/s: the coefficients are degenerate")
+    return radius
 
 
 def _turn(q: QuasiPolynomial, d1: float, d2: float, w: np.ndarray) -> tuple[float, float]:
@@ -80,8 +90,8 @@ def unstable_count_argument(p: Mapping[str, float], d1: float, d2: float) -> Arg
     turned += tail_a - float(np.angle(1 + x_top))
     exact = (len(q.a) - 1) / 2 - turned / np.pi
     count = int(round(exact))
-    values = np.abs(q(1j * w[:: max(1, samples // 20_000)], d1, d2))
-    scale = np.abs(np.polyval(q.a, 1j * w[:: max(1, samples // 20_000)])) + 1e-300
-    on_axis = bool(np.min(values / scale) < 1e-9)
+    probe = 1j * w[:: max(1, samples // 20_000)]  # |P| against |a| on 20 000 points
+    on_axis = bool(np.min(np.abs(q(probe, d1, d2)) / (np.abs(np.polyval(q.a, probe)) + 1e-300))
+                   < 1e-9)
     certain = largest < np.pi / 2 and abs(exact - count) < 0.05 and not on_axis
     return ArgumentCount(max(count, 0), certain, samples)

@@ -284,9 +284,9 @@ def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float 
     it), so "checked" is: a geometric grid of ratio 1.25 from `lowest`; the first grid rate
     g that is stable, as are 2g, 4g, 8g and 16g; the boundary below g bisected to 0.01 %;
     then 32 rates evenly spaced from r to g (8 where the loop has more than 800 states).
-    An unstable one among them moves the boundary above it and the check repeats. None when no rate up to `highest` qualifies, and at once
-    when the continuous loop is unstable: the sampled loop tends to it as the rate grows,
-    so no rate can help.
+    An unstable one among them moves the boundary above it and the check repeats. None
+    when no rate up to `highest` qualifies, and at once when the continuous loop is
+    unstable: the sampled loop tends to it as the rate grows, so no rate can help.
     """
     from fad_analysis.theory.spectrum import rightmost_roots
     if not rightmost_roots(p, d1, d2).stable:

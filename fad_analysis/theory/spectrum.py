@@ -15,7 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
-from fad_analysis.theory.argument import unstable_count_argument
+from fad_analysis.theory.argument import dominant_radius, unstable_count_argument
 from fad_analysis.theory.characteristic import quasi_polynomial, state_space
 
 __all__ = ["Spectrum", "rightmost_roots", "chebyshev_nodes"]
@@ -83,14 +83,8 @@ def frequency_bound(p: Mapping[str, float]) -> float:
     lead = abs(q.a[0])
     others = np.abs(q.a[1:])
     rest = np.abs(np.polyadd(q.b, q.c)) * np.e
-    radius = 1.0
-    while radius < 1e7:
-        r = radius
-        lower = lead * r ** 4 - np.polyval(others, r) * 1.0 - np.polyval(rest, r)
-        if lower > 0:
-            return r
-        radius *= 1.25
-    return radius
+    return dominant_radius(
+        lambda r: lead * r ** 4 - np.polyval(others, r) * 1.0 - np.polyval(rest, r), 1e7)
 
 
 def _generator(p: Mapping[str, float], d1: float, d2: float, n: int) -> np.ndarray:
