@@ -69,13 +69,18 @@ def plausible_command(node) -> WrenchStamped:
 
 def intruder(node) -> tuple[list, object]:
     """(the faults /diagnostics reports, as they come; a motor-command publisher that every
-    reader of the topic has matched: the plant and the runner's observer, or else its
-    samples might reach only the observer)."""
+    reader of the topic has matched, the plant and the runner's observer (else its samples
+    might reach only the observer), or that has already been reported)."""
     faults = []
     node.create_subscription(DiagnosticArray, DIAGNOSTICS,
                              lambda array: faults.extend(faults_in(array)), DIAGNOSTICS_QOS)
     publisher = node.create_publisher(WrenchStamped, MOTOR_FORCE, DATA_QOS)
-    wait_matched(node, publisher, 2)
+    wait_matched(node, publisher, 1)  # the plant or the observer
+    deadline = time.monotonic() + 20.0
+    # the plant may trip at the match alone and the run end before the second reader comes
+    while (publisher.get_subscription_count() < 2 and not faults
+           and time.monotonic() < deadline):
+        rclpy.spin_once(node, timeout_sec=0.05)
     return faults, publisher
 
 
