@@ -58,6 +58,7 @@ class PlantNode(GraphNode):
         self.running = False  # our peers were ready and the first state is out
         self.waited_ticks = 0
         self.late = {MOTOR_FORCE: 0, HUMAN_STATE: 0}
+        self.first_late_tick = None  # the first tick stepped on a held answer
         self.watch_calls = 0
         self.intruder = ""  # who the graph last showed publishing commands besides ours
         self.clock_publisher = loop_publisher(self, CLOCK) if self.lockstep else None
@@ -250,7 +251,10 @@ class PlantNode(GraphNode):
         if self.start_ns is None:  # the first tick: state 0 as it starts
             self.start_ns = self.get_clock().now().nanoseconds
         else:
-            self.wait_for_answers()
+            if not self.wait_for_answers() and self.stopping is not None:
+                # the run is ending and the peers, stopping too, may no longer answer: a
+                # tick on held answers would be the teardown's, not the device's
+                return
             with self.stepping, self.answer_arrived:
                 self.step(self.latest_motor, self.latest_hand)
         # stamped with the tick's nominal time on the wall clock: stamps lie on the tick
@@ -262,7 +266,8 @@ class PlantNode(GraphNode):
                 del self.recent_states[next(iter(self.recent_states))]
         self.publish(stamp)
 
-    def wait_for_answers(self) -> None:
+    def wait_for_answers(self) -> bool:
+        """Whether every answer came in time (the late ones are counted)."""
         deadline = None
         with self.answer_arrived:
             while True:
@@ -270,15 +275,17 @@ class PlantNode(GraphNode):
                 missing = [name for name in self.answers.missing(self.plant.k)
                            if not (name == "motor force" and self.fail_safe.tripped)]
                 if not missing:
-                    return
+                    return True
                 now = time.monotonic()
                 if deadline is None:
                     self.waited_ticks += 1
                     deadline = now + self.params["answer_wait"]
                 if now >= deadline:
+                    if self.first_late_tick is None:
+                        self.first_late_tick = self.plant.k
                     for name in missing:
                         self.late[MOTOR_FORCE if name == "motor force" else HUMAN_STATE] += 1
-                    return
+                    return False
                 self.answer_arrived.wait(deadline - now)
 
     def health_report(self):
@@ -296,6 +303,8 @@ class PlantNode(GraphNode):
                 values[f"tick_lateness_{key}_us"] = str(value)
             values["late_commands"] = str(self.late[MOTOR_FORCE])
             values["late_hand_positions"] = str(self.late[HUMAN_STATE])
+            if self.first_late_tick is not None:
+                values["first_late_tick"] = str(self.first_late_tick)
         if contacts and level < WARN:
             level, message = WARN, f"the carriage hit an end-stop ({contacts} ticks)"
         return level, message, values

@@ -185,6 +185,7 @@ class GraphNode(Node):
             return
         if now - since < STOP_QUIET or self.finished:
             return
+        self.health.publish()  # the final counts, delivered before the node goes
         finish(self)
 
     def fail(self, reason: str) -> None:

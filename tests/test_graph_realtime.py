@@ -44,10 +44,11 @@ def test_realtime_stamps_are_contiguous_ticks_in_another_process():
 
 
 def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
-    """The plant waits for the answers to each state (here up to 100 ms, so that none is
-    late): then every tick is computed as in lockstep, whatever this machine's scheduling,
-    and the plant's series equals the single-process scheme's bit for bit. K_A = 125 with
-    the pipeline and its two-tick lead: the paper lift, which held commands destabilise."""
+    """The plant waits for the answers to each state (here up to 100 ms, its limit, so that
+    hardly any is late): then every tick is computed as in lockstep, whatever this
+    machine's scheduling, and the plant's series equals the single-process scheme's bit for
+    bit. K_A = 125 with the pipeline and its two-tick lead: the paper lift, which held
+    commands destabilise."""
     path = tmp_path / "paced.npz"
     early_lift = ("--set", "lift_start=0.1")  # the lift under way whatever the tick count
     summary = launch_json("--scenario", "paper", "--mode", "realtime", "--duration", "3",
@@ -56,9 +57,13 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     series = np.load(path)
     # the run is cut at its duration between the plant's two publications of a tick
     n = min(summary["messages"][t] for t in ("/fad/plant/force_sensor", "/fad/plant/joint_states"))
-    assert n > 500, summary  # 0.4 s of the lift at least, even on a starved machine
-    # (an answer late mid-run would break the equality below; one late at the very end,
-    # when the runner stops the peers first, is not in these n ticks)
+    # A held answer changes every state after it: the states up to the first one stepped
+    # on a held answer must be the scheme's (a stall of more than answer_wait, seen under
+    # a CPU hog; asked to stop, the plant publishes no tick its stopping peers left
+    # unanswered)
+    pacing = summary["health"]["fad_plant"]
+    n = min(n, int(pacing.get("first_late_tick", n)) + 1)
+    assert n > 500, (summary, pacing)  # 0.4 s of the lift at least, even on a starved machine
     scheme = run_scheme({**defaults(), **load_scenario("paper"), "lift_start": 0.1},
                         duration=n * 1e-3)
     assert np.array_equal(series["fad_plant_force_sensor"][:n], scheme.force_sensor[:n])
