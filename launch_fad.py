@@ -557,13 +557,17 @@ def main(argv=None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
     from fad_analysis.ros.observer import Observer
     from fad_ros.node_main import make_executor
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with log_folder(args.logs) as folder:
         params_file = write_ros_params(params, folder)
-        rclpy.init(args=[])
+        # Not rclpy's handlers, which shut the context down at once: interrupted, the
+        # observer still drains what it holds. SIGTERM stops the run as Ctrl-C does.
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
         observer = Observer()
         executor = make_executor("single" if args.single_threaded_executor else "events")
         executor.add_node(observer)
@@ -580,13 +584,14 @@ def main(argv=None) -> int:
         try:
             code, message, wall = supervise(params, children, observer, executor, folder,
                                             usage, health, in_force)
-        except (KeyboardInterrupt, ExternalShutdownException):  # rclpy's SIGINT handler
+        except (KeyboardInterrupt, ExternalShutdownException):
             code, message = 130, "interrupted: nodes stopped"
             wall = time.monotonic() - started
         finally:
             stop(children)
-        if code != 130:
-            drain(observer, executor, quiet=0.5)  # what the nodes sent as they stopped
+        # what the nodes sent as they stopped, and what a starved observer still holds
+        # (an interrupted run too: its summary counts accepted parameter changes)
+        drain(observer, executor, quiet=0.5)
         series = observer.series()
         active = observer.active_seconds()
         observer.destroy_node()

@@ -65,7 +65,7 @@ def ended(runner: subprocess.Popen, timeout: float) -> str:
         raise AssertionError(f"the runner still ran after {timeout:g} s:\n{stop(runner)}")
 
 
-def probe(script: str, *args: str, env, timeout: float = 60.0) -> dict:
+def probe(script: str, *args: str, env, timeout: float = 60.0):
     """Run tests/probes/SCRIPT in its own process (a separate rclpy participant)."""
     result = subprocess.run([sys.executable, str(ROOT / "tests" / "probes" / script), *args],
                             capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)

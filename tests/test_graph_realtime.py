@@ -25,17 +25,22 @@ RELAXED = ("--set", "stale_timeout=0.5")
 WIDE_MARGIN = ("--set", "KA=20")
 
 
-def test_realtime_stamps_are_contiguous_ticks_in_another_process():
+def test_realtime_stamps_are_contiguous_ticks_in_another_process_and_ctrl_c_stops_all():
     """Rates are bench's business (a loaded machine slows them); what holds under any
     load: every sample a subscriber gets is stamped on the tick grid, in order, and none
     is missing, except where the plant's loop skipped ticks to catch up (more than
     MAX_BEHIND at once, and it counts them)."""
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "9", "--no-analysis", *RELAXED, env=env)
+    runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *RELAXED,
+                   env=env)
     try:
+        nodes = [child_pid(runner, module) for module in
+                 ("fad_plant_sim.node", "fad_human_model.node", "fad_control.node")]
         seen = probe("topic_rate.py", "/fad/plant/force_sensor", "1.0", "2.0", env=env)
     finally:
-        err = stop(runner)
+        err = stop(runner)  # Ctrl-C: every node stopped, exit 130
+    assert runner.returncode == 130 and "interrupted" in err, err
+    assert not [pid for pid in nodes if os.path.exists(f"/proc/{pid}")], err
     assert seen["count"] > 0, (seen, err)
     assert seen["off_grid"] == 0, seen
     gaps = np.array(seen["tick_gaps"])
@@ -71,28 +76,17 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     assert np.array_equal(series["fad_plant_joint_states"][:n, 1], scheme.v_e[:n])
 
 
-def test_interrupt_stops_every_node_and_exits_130():
-    env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "30", "--no-analysis", *RELAXED, env=env)
-    probe("topic_rate.py", "/fad/plant/force_sensor", "0.2", "0.5", env=env)
-    runner.send_signal(signal.SIGINT)
-    _, err = runner.communicate(timeout=30)
-    assert runner.returncode == 130
-    assert "interrupted" in err
-
-
 def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
     env = isolated_env()
     # a long run, ended by the test: each probe is a process of its own whose start-up and
-    # discovery took up to 10 s on a busy machine, and a 12 s run once ended before the last
+    # discovery took up to 20 s on a busy machine
     runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *RELAXED,
                    *WIDE_MARGIN, "--json", env=env)
     try:
-        refused = probe("set_param.py", "fad_controller", "KA", "-5", env=env)
+        refused, accepted = probe("set_param.py", "fad_controller", "KA=-5", "KA=30", env=env)
         assert not refused["successful"]
         assert "KA" in refused["reason"] and "> 0" in refused["reason"]
         assert refused["value"] == 20.0
-        accepted = probe("set_param.py", "fad_controller", "KA", "30", env=env)
         assert accepted["successful"] and accepted["value"] == 30.0
         seen = probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "1.0", env=env)
         assert seen["count"] > 0 and seen["off_grid"] == 0  # still commanding the motor

@@ -1,25 +1,38 @@
-"""Set one parameter on a running node through its set_parameters service; print the answer."""
+"""Set parameters on a running node through its set_parameters service, one NAME=VALUE
+after the other (one process: each probe's start-up and discovery cost seconds on a busy
+machine); print as JSON the list of answers, with the value read back after each."""
 
 import json
 import sys
+import time
 
 import rclpy
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
 
-node_name, name, value = sys.argv[1], sys.argv[2], float(sys.argv[3])
+node_name, settings = sys.argv[1], [arg.split("=", 1) for arg in sys.argv[2:]]
 rclpy.init()
 node = rclpy.create_node("fad_param_probe")
 setter = node.create_client(SetParameters, f"/{node_name}/set_parameters")
 getter = node.create_client(GetParameters, f"/{node_name}/get_parameters")
 assert setter.wait_for_service(timeout_sec=20.0) and getter.wait_for_service(timeout_sec=20.0)
-future = setter.call_async(SetParameters.Request(
-    parameters=[Parameter(name, value=value).to_parameter_msg()]))
-rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
-result = future.result().results[0]
-future = getter.call_async(GetParameters.Request(names=[name]))
-rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
-now = future.result().values[0].double_value
-print(json.dumps({"successful": result.successful, "reason": result.reason, "value": now}))
+# the runner's observer follows /parameter_events for its summary: a change made before
+# it listens would be one the summary never heard of
+deadline = time.monotonic() + 20.0
+while not any(info.node_name == "fad_observer"
+              for info in node.get_subscriptions_info_by_topic("/parameter_events")):
+    assert time.monotonic() < deadline, "the runner's observer never followed /parameter_events"
+    rclpy.spin_once(node, timeout_sec=0.1)
+answers = []
+for name, value in settings:
+    future = setter.call_async(SetParameters.Request(
+        parameters=[Parameter(name, value=float(value)).to_parameter_msg()]))
+    rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+    result = future.result().results[0]
+    future = getter.call_async(GetParameters.Request(names=[name]))
+    rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+    now = future.result().values[0].double_value
+    answers.append({"successful": result.successful, "reason": result.reason, "value": now})
+print(json.dumps(answers))
 node.destroy_node()
 rclpy.try_shutdown()
