@@ -296,9 +296,17 @@ class NodeUsage:
             self.cpu[name] = round((int(fields[11]) + int(fields[12])) / self.clock_ticks, 2)
 
 
+def never_joined(external, node_names) -> str:
+    """'fad_human (--external) never joined the graph; ' for each node to be started
+    elsewhere that is not among the graph's `node_names`: a peer waiting for it times out
+    and, not knowing why, would be the one blamed."""
+    absent = [NODE_NAMES[role] for role in external if NODE_NAMES[role] not in node_names]
+    return "".join(f"{name} (--external) never joined the graph; " for name in absent)
+
+
 def supervise(params, children, observer, executor, logs, usage: NodeUsage,
-              health: dict[str, dict[str, str]], in_force: dict | None = None
-              ) -> tuple[int, str, float]:
+              health: dict[str, dict[str, str]], in_force: dict | None = None,
+              external=()) -> tuple[int, str, float]:
     """Spin the observer until the run ends; (exit code, message, wall seconds). `health`
     gets each node's newest health values, `in_force` the parameters as the loop's nodes
     accept changes to them.
@@ -351,7 +359,8 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
                 continue
             if role != "analysis":
                 name = NODE_NAMES.get(role, role)
-                failure = f"{name} exited with code {code}: {last_error_line(logs, role)}"
+                failure = (never_joined(external, observer.get_node_names())
+                           + f"{name} exited with code {code}: {last_error_line(logs, role)}")
                 exited = role
                 continue
             # A recording fault, not the graph's: no node is blamed. A lockstep run (which
@@ -583,7 +592,7 @@ def main(argv=None) -> int:
         started = time.monotonic()
         try:
             code, message, wall = supervise(params, children, observer, executor, folder,
-                                            usage, health, in_force)
+                                            usage, health, in_force, args.external)
         except (KeyboardInterrupt, ExternalShutdownException):
             code, message = 130, "interrupted: nodes stopped"
             wall = time.monotonic() - started

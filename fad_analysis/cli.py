@@ -326,6 +326,34 @@ def cmd_bag(p, args):
     return report, "\n".join(lines)
 
 
+def cmd_play(p, args):
+    import os
+
+    from fad_analysis.bag.report import BagError
+    from fad_analysis.ros.player import play
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # as the runner
+    try:
+        doc = play(args.path, args.rate, args.topics, args.wait_for_readers,
+                   warn=lambda line: print(line, file=sys.stderr))
+    except BagError as exc:
+        raise _UsageError(f"fad-analysis play: {exc}") from None
+    played = sum(doc["played"].values())
+    return doc, (f"played {played} messages on {len(doc['played'])} topics of {args.path}: "
+                 f"{doc['log_span_seconds']:g} s of log time in {doc['seconds']:g} s "
+                 f"(x{doc['pace']:g} of the recorded pace, asked x{args.rate:g})")
+
+
+def _replay_rate(text: str) -> float:
+    from fad_analysis.ros.player import MAX_RATE
+    try:
+        rate = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(rate) and 0 < rate <= MAX_RATE):
+        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_RATE:g} (got {text})")
+    return rate
+
+
 def _build_parser() -> _Parser:
     parser = _Parser(prog="fad-analysis", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -376,6 +404,14 @@ def _build_parser() -> _Parser:
     p.add_argument("--report", metavar="FILE.md")
     p.add_argument("--plots", metavar="DIR")
     p.set_defaults(run=cmd_bag)
+    p = sub.add_parser("play", help="replay a recorded bag onto its topics")
+    p.add_argument("path")
+    p.add_argument("--rate", type=_replay_rate, default=1.0, metavar="FACTOR",
+                   help="times the recorded pace (log time: sim time for lockstep bags)")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
+    p.add_argument("--wait-for-readers", action="store_true",
+                   help="start once every topic played has a reader (30 s at most)")
+    p.set_defaults(run=cmd_play)
     p = sub.add_parser("figures", help="Figs. 2, 3a, 3b and the stability chart as PNG")
     p.add_argument("--out", default="figures")
     p.set_defaults(run=cmd_figures)

@@ -128,7 +128,7 @@ class ControllerNode(GraphNode):
         """Stale inputs trip the safe state; while they stay stale, keep holding."""
         if self.latest_state is None:
             return
-        self.enter_safe_state(self.stale.describe(stale), self.last_command, now,
+        self.enter_safe_state(self.stale.describe(stale, now), self.last_command, now,
                               self.latest_state[0])
         if now - self.last_publish >= 1.0 / self.params["rate"]:
             # a stale carriage state gives nothing to hold or damp: gravity compensation alone

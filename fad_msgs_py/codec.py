@@ -20,6 +20,7 @@ import sys
 from typing import Callable, Sequence
 
 from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
@@ -28,7 +29,8 @@ from fad_msgs_py.conversions import (ARM_JOINTS, CARRIAGE_JOINTS, FORCE_SENSOR_F
                                      human_state_msg, plant_state_msg, stamp_ns, stamp_of_ns)
 
 __all__ = ["Malformed", "FixedLayout", "encode_clock", "encode_force", "encode_human_state",
-           "encode_plant_state", "decode_force", "decode_hand", "decode_plant_state"]
+           "encode_plant_state", "decode_clock", "decode_force", "decode_hand",
+           "decode_plant_state"]
 
 _NS = 1_000_000_000
 
@@ -224,6 +226,14 @@ def decode_force(blob: bytes) -> tuple[int, float]:
             return fast[0], fast[1][0]
     msg = _typed(blob, WrenchStamped)
     return stamp_ns(msg.header.stamp), msg.wrench.force.z
+
+
+def decode_clock(blob: bytes) -> int:
+    """The time (ns) of a rosgraph_msgs/Clock."""
+    fast = _CLOCK.decode(blob)
+    if fast is not None:
+        return fast[0]
+    return stamp_ns(_typed(blob, Clock).clock)
 
 
 def decode_hand(blob: bytes) -> tuple[int, float]:

@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 
 __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
            "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "EVENTS_QOS",
-           "DIAGNOSTICS_QOS", "NODE_NAMES", "loop_publisher", "loop_subscription",
+           "DIAGNOSTICS_QOS", "NODE_NAMES", "qos_of", "loop_publisher", "loop_subscription",
            "ros_type_name"]
 
 from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, HUMAN_STATE,  # noqa: F401
@@ -39,6 +39,14 @@ EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE)
+
+
+def qos_of(topic: str) -> QoSProfile:
+    """The QoS of one of the graph's topics, for its writers and for every reader that
+    must keep up with them (the recorder, the player)."""
+    if topic == PARAMETER_EVENTS:
+        return EVENTS_QOS
+    return DIAGNOSTICS_QOS if topic == DIAGNOSTICS else DATA_QOS
 
 
 def loop_publisher(node, topic: str):

@@ -195,7 +195,7 @@ class PlantNode(GraphNode):
             self.arrived(topic)
 
     def on_stale(self, stale, now: float) -> None:
-        self.enter_safe_state(self.stale.describe(stale), self.plant.applied, now,
+        self.enter_safe_state(self.stale.describe(stale, now), self.plant.applied, now,
                               self.position())
 
     def drive(self, commanded: float) -> float:

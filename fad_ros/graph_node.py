@@ -97,7 +97,7 @@ class GraphNode(Node):
         gap, self._last_check = now - self._last_check, now
         if gap > self.stale.timeout / 2:
             longest = self.stale.longest_starvation
-            self.stale.starved_for(gap)
+            self.stale.starved_for(gap, now)
             if gap > longest:  # logged when a new longest, counted on its health always
                 self.get_logger().warning(
                     f"this node was starved for {1e3 * gap:.0f} ms (its own checks that far "

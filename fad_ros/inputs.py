@@ -71,6 +71,10 @@ class InputCheck:
         return None
 
 
+# s after a starvation of its own in which a node's report of a silent peer says so
+STARVATION_AFTERMATH = 2.0
+
+
 class StaleInputs:
     """When each input topic last delivered, and which are older than `stale_timeout`.
 
@@ -83,23 +87,37 @@ class StaleInputs:
         self.sources: dict[str, str] = {}
         self.starved = 0  # times this node itself was starved past half the timeout
         self.longest_starvation = 0.0  # s
+        self.last_starvation = None  # (when it ended, how long it was), monotonic s
 
     def arrived(self, topic: str, now: float) -> None:
         self.last[topic] = now
 
-    def starved_for(self, gap: float) -> None:
+    def starved_for(self, gap: float, now: float) -> None:
         """This node's own checks were `gap` s apart: it was starved (the machine stalled,
         or this process), so its inputs' silence over that gap is no evidence against its
         peers. Their ages restart after it."""
         self.starved += 1
         self.longest_starvation = max(self.longest_starvation, gap)
         self.last = {topic: t + gap for topic, t in self.last.items()}
+        self.last_starvation = (now, gap)
+
+    def recently_starved(self, now: float) -> str:
+        """Why a silence right after our own starvation may be no peer's fault: peers
+        stalled with us (a whole-machine stall) are still catching up. '' otherwise."""
+        if self.last_starvation is None:
+            return ""
+        ended, gap = self.last_starvation
+        if now - ended > max(STARVATION_AFTERMATH, 5 * self.timeout):
+            return ""
+        return (f"; this node was itself starved for {1e3 * gap:.0f} ms until "
+                f"{1e3 * (now - ended):.0f} ms before: the machine, not only its peers, "
+                "may have stalled")
 
     def stale(self, now: float) -> list[tuple[str, float]]:
         """[(topic, age in s)] of the inputs older than the timeout."""
         return [(topic, now - t) for topic, t in self.last.items() if now - t > self.timeout]
 
-    def describe(self, stale: list[tuple[str, float]]) -> str:
+    def describe(self, stale: list[tuple[str, float]], now: float) -> str:
         return "; ".join(f"nothing on {topic} for {1e3 * age:.0f} ms (from "
                          f"{self.sources.get(topic, 'its publisher')}: stopped or stalled)"
-                         for topic, age in stale)
+                         for topic, age in stale) + self.recently_starved(now)

@@ -132,8 +132,21 @@ def test_stale_inputs_are_named_with_their_age():
     assert stale.stale(1.01) == []
     (topic, age), = stale.stale(1.05)
     assert topic == "/a" and age == pytest.approx(0.05)
-    assert "50 ms" in stale.describe(stale.stale(1.05)) and "publisher x" in stale.describe(
-        stale.stale(1.05))
+    described = stale.describe(stale.stale(1.05), 1.05)
+    assert "50 ms" in described and "publisher x" in described
+    assert "starved" not in described  # only the peer is silent
+
+
+def test_a_silence_right_after_our_own_starvation_says_so():
+    stale = StaleInputs(0.02)
+    stale.arrived("/a", 1.0)
+    stale.starved_for(1.5, 2.5)  # our own checks 1.5 s apart: the peer's age restarts
+    assert stale.stale(2.51) == []
+    described = stale.describe(stale.stale(2.6), 2.6)
+    assert "nothing on /a for 100 ms" in described
+    assert "itself starved for 1500 ms until 100 ms before" in described
+    # long after it, a silence is the peer's alone
+    assert "starved" not in stale.describe(stale.stale(10.0), 10.0)
 
 
 class Endpoint:

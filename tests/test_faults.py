@@ -119,6 +119,36 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     assert human.size - stalled_tick in (-1, 0, 1, latency + 1), report["topics"]
 
 
+def test_a_whole_graph_stall_is_reported_as_ours_not_blamed_on_a_peer():
+    """SIGSTOP every loop node at once for 1.5 s, as a machine stall does: each node sees
+    its own checks 1.5 s apart and reports that it was starved (WARN, with its length),
+    and its peers' silence over the stall is not a fault. Should a peer still be silent
+    once continued (catching up), a safe state that engages says the node had just been
+    starved itself. A single stalled node is blamed by name (the test below)."""
+    env = isolated_env()
+    runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *WIDE_MARGIN,
+                   "--set", "stale_timeout=0.5", "--json", env=env)
+    try:
+        loop = [child_pid(runner, module) for module in
+                ("fad_plant_sim.node", "fad_human_model.node", "fad_control.node")]
+        probe("topic_rate.py", "/fad/plant/joint_states", "1.0", "0.5", env=env)  # running
+        for pid in loop:
+            os.kill(pid, signal.SIGSTOP)
+        time.sleep(1.5)
+        for pid in loop:
+            os.kill(pid, signal.SIGCONT)
+        probe("topic_rate.py", "/fad/plant/joint_states", "0.5", "0.5", env=env)  # goes on
+    finally:
+        err = stop(runner)
+    summary = json.loads(runner.final_stdout.strip().splitlines()[-1])
+    plant = summary["health"]["fad_plant"]
+    assert int(plant["starved"]) >= 1 and int(plant["longest_starvation_ms"]) >= 1000, plant
+    if runner.returncode != 130:  # a safe state engaged after the stall: it says why
+        assert "itself starved" in err, err
+    else:
+        assert "safe state" not in err, err
+
+
 def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_path):
     env = isolated_env()
     bag = tmp_path / "safe"

@@ -98,3 +98,13 @@ def test_a_node_stuck_in_its_own_teardown_ends_itself_with_its_stacks():
                             text=True, timeout=60, cwd=ROOT, env=isolated_env())
     assert result.returncode == 1
     assert "Timeout (0:00:01)!" in result.stderr and "destroy_node" in result.stderr
+
+
+def test_an_external_node_that_never_joined_is_named_before_the_peer_that_timed_out():
+    runner = load_runner()
+    # the controller and the plant are on the graph, the human to be started elsewhere is not
+    graph = ["fad_controller", "fad_plant", "fad_observer"]
+    assert runner.never_joined(["human"], graph) == \
+        "fad_human (--external) never joined the graph; "
+    assert runner.never_joined(["human"], graph + ["fad_human"]) == ""
+    assert runner.never_joined([], graph) == ""

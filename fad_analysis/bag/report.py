@@ -11,7 +11,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import yaml
@@ -25,7 +25,8 @@ from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX
                                HUMAN_STATE as HUMAN, MOTOR_FORCE as MOTOR,
                                PARAMETER_EVENTS, PLANT_STATE as PLANT)
 
-__all__ = ["BagError", "BagData", "read_bag", "analyse", "markdown_report"]
+__all__ = ["BagError", "BagData", "bag_messages", "mcap_file", "read_bag", "analyse",
+           "markdown_report"]
 
 _HIGHEST_RATE = 2e6  # Hz: the highest rate the report searches for one that would be stable
 
@@ -46,7 +47,7 @@ class BagData:
     health: dict[str, dict[str, Any]] = field(default_factory=dict)  # per graph node
 
 
-def _mcap_file(path: Path) -> Path:
+def mcap_file(path: Path) -> Path:
     if path.is_file():
         return path
     files = sorted(path.glob("*.mcap"))
@@ -112,43 +113,56 @@ class _Bounded:
         return getattr(self.stream, name)
 
 
-def read_bag(path: str | Path) -> BagData:
-    """Every decodable message of the bag; problems are listed, not raised, where possible."""
+def bag_messages(path: str | Path, types: dict[str, str], problems: list[str]
+                 ) -> Iterator[tuple[str, int, bytes]]:
+    """(topic, log time in ns, serialized message) of every message of the bag at `path`,
+    in file order; `types` gets each topic's type name. A bag that was not closed, or is
+    damaged, is read as far as it goes, and `problems` says so."""
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
-    from rosbags.typesys import Stores, get_typestore
 
     path = Path(path)
     if not path.exists():
         raise BagError(f"no bag at {path}")
     folder = path if path.is_dir() else path.parent
-    data = BagData()
-    store = get_typestore(Stores.ROS2_JAZZY)
     schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
-    mcap_path = _mcap_file(path)
+    channels: dict[int, str] = {}
+    mcap_path = mcap_file(path)
     if not (folder / "metadata.yaml").is_file():
-        data.problems.append("no metadata.yaml: the bag was not closed (recovering the "
-                             "MCAP records written before the recorder stopped)")
+        problems.append("no metadata.yaml: the bag was not closed (recovering the "
+                        "MCAP records written before the recorder stopped)")
+    read = 0
     try:
         with open(mcap_path, "rb") as stream:
             for record in StreamReader(_Bounded(stream), validate_crcs=True).records:
                 if isinstance(record, Schema):
                     schemas[record.id] = record.name
                 elif isinstance(record, Channel):
-                    channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
-                    data.types[record.topic] = schemas.get(record.schema_id, "")
+                    channels[record.id] = record.topic
+                    types[record.topic] = schemas.get(record.schema_id, "")
                 elif isinstance(record, Message) and record.channel_id in channels:
-                    _decode(store, data, *channels[record.channel_id], record.data)
+                    read += 1
+                    yield channels[record.channel_id], record.log_time, record.data
     except Exception as exc:  # noqa: BLE001 - any parser error on damaged bytes is reported
         # (seen when fuzzing: McapError, EOFError, struct.error, zstd errors, MemoryError)
         what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        data.problems.append(f"bag ends early or is damaged ({what}); "
-                             f"kept {sum(data.counts.values())} messages read before it")
-    if not data.counts and not channels:
+        problems.append(f"bag ends early or is damaged ({what}); "
+                        f"kept {read} messages read before it")
+    if not read and not channels:
         raise BagError(f"{mcap_path} holds no readable MCAP records"
-                       + (f" ({data.problems[-1]})" if data.problems else ""))
-    data.params = _load_params(folder, data)
+                       + (f" ({problems[-1]})" if problems else ""))
+
+
+def read_bag(path: str | Path) -> BagData:
+    """Every decodable message of the bag; problems are listed, not raised, where possible."""
+    from rosbags.typesys import Stores, get_typestore
+
+    data = BagData()
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for topic, _, payload in bag_messages(path, data.types, data.problems):
+        _decode(store, data, topic, data.types[topic], payload)
+    path = Path(path)
+    data.params = _load_params(path if path.is_dir() else path.parent, data)
     for node, name, value in data.parameter_changes:
         try:
             data.params.update(validate({name: value}))

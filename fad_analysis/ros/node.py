@@ -10,6 +10,7 @@ Both computations run in a worker process: the recording callbacks never wait fo
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -21,15 +22,15 @@ from rclpy.serialization import deserialize_message
 
 from fad_analysis.ros.live import background_pool, live_margins, live_mode
 from fad_core.trajectory import input_quiet_from
-from fad_msgs_py.codec import Malformed, decode_force
+from fad_msgs_py.codec import Malformed, decode_clock, decode_force
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_ros.lockstep import finish as finish_node, steady_clock
 from fad_ros.node_main import STOP_LIMIT, run_nodes
 from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS
 from fad_msgs_py.params import ParamError
 from fad_ros.ros_params import changed_in_force, declare_all
-from fad_msgs_py.topics import (DATA_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, FORCE_SENSOR,
-                                NODE_NAMES, PARAMETER_EVENTS, TICK_TOPICS, TOPICS, ros_type_name)
+from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
+                                PARAMETER_EVENTS, TICK_TOPICS, TOPICS, qos_of, ros_type_name)
 from fad_core.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
@@ -39,12 +40,6 @@ AGREEMENT = (0.10, 0.05)
 # Asked to stop, the recorder first takes what its readers still hold: until nothing came
 # for DRAIN_QUIET seconds, for node_main.STOP_LIMIT seconds at most.
 DRAIN_QUIET = 1.0
-
-
-def _qos_of(topic: str):
-    if topic == PARAMETER_EVENTS:
-        return EVENTS_QOS
-    return DIAGNOSTICS_QOS if topic == DIAGNOSTICS else DATA_QOS
 
 
 def stamp_of(blob: bytes) -> int | None:
@@ -64,8 +59,9 @@ class AnalysisNode(Node):
         self.lockstep = self.params["mode"] == "lockstep"
         self.ticks = tick_count(self.params)
         self.recorder = None
+        self.sim_now = 0  # lockstep: the newest /clock (ns)
         if self.params["bag_path"]:
-            topics = {t: (ros_type_name(TOPICS[t]), qos_profile(_qos_of(t).depth))
+            topics = {t: (ros_type_name(TOPICS[t]), qos_profile(qos_of(t).depth))
                       for t in TOPICS}
             try:
                 self.recorder = BagRecorder(self.params["bag_path"], topics,
@@ -85,7 +81,7 @@ class AnalysisNode(Node):
         # it is over before we subscribe, so it never falls on the first ticks of the run.
         self.margins = self.pool.submit(live_margins, dict(self.in_force)).result()
         for topic, msg_type in TOPICS.items():
-            self.create_subscription(msg_type, topic, self._on_message(topic), _qos_of(topic),
+            self.create_subscription(msg_type, topic, self._on_message(topic), qos_of(topic),
                                      raw=True)
         self.last_message = time.monotonic()
         self.create_timer(1.0, self.on_second, clock=steady_clock())
@@ -94,8 +90,14 @@ class AnalysisNode(Node):
     def _on_message(self, topic: str):
         def record(blob: bytes) -> None:  # one argument: safe on the EventsExecutor
             self.last_message = time.monotonic()
+            if self.lockstep and topic == CLOCK:
+                with contextlib.suppress(Malformed):  # recorded all the same
+                    self.sim_now = decode_clock(blob)
             if self.recorder is not None:
-                self.recorder.put(topic, time.time_ns(), blob)
+                # log time: sim time in lockstep (the newest /clock, as rosbag2 records with
+                # --use-sim-time), so that a player replays the run in simulated time
+                self.recorder.put(topic, self.sim_now if self.lockstep else time.time_ns(),
+                                  blob)
             self.counts[topic] += 1
             if topic == FORCE_SENSOR:
                 self.recent_force.append(blob)
