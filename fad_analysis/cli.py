@@ -332,15 +332,41 @@ def cmd_play(p, args):
     from fad_analysis.bag.report import BagError
     from fad_analysis.ros.player import play
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # as the runner
+    remap = {}
+    for rule in args.remap:
+        source, sep, target = rule.partition(":=")
+        if not (sep and source.startswith("/") and target.startswith("/")):
+            raise _UsageError(f"fad-analysis play: --remap {rule!r}: expected /FROM:=/TO")
+        remap[source] = target
+    terminal = sys.stderr.isatty() and not args.json
     try:
         doc = play(args.path, args.rate, args.topics, args.wait_for_readers,
-                   warn=lambda line: print(line, file=sys.stderr))
+                   warn=lambda line: print(line, file=sys.stderr),
+                   start_offset=args.start_offset, loop=args.loop, remap=remap,
+                   clock_hz=args.clock,
+                   progress=(lambda line: print(f"\r{line}", end="", file=sys.stderr))
+                   if terminal else None)
     except BagError as exc:
         raise _UsageError(f"fad-analysis play: {exc}") from None
+    if terminal:
+        print(file=sys.stderr)
     played = sum(doc["played"].values())
     return doc, (f"played {played} messages on {len(doc['played'])} topics of {args.path}: "
                  f"{doc['log_span_seconds']:g} s of log time in {doc['seconds']:g} s "
                  f"(x{doc['pace']:g} of the recorded pace, asked x{args.rate:g})")
+
+
+def _bounded(low: float, high: float) -> Callable[[str], float]:
+    """An argparse type: a number in [low, high]."""
+    def read(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (math.isfinite(value) and low <= value <= high):
+            raise argparse.ArgumentTypeError(f"must be >= {low:g} and <= {high:g} (got {text})")
+        return value
+    return read
 
 
 def _replay_rate(text: str) -> float:
@@ -411,6 +437,13 @@ def _build_parser() -> _Parser:
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     p.add_argument("--wait-for-readers", action="store_true",
                    help="start once every topic played has a reader (30 s at most)")
+    p.add_argument("--start-offset", type=_bounded(0.0, 86400.0), default=0.0, metavar="S",
+                   help="skip the first S seconds of log time")
+    p.add_argument("--loop", action="store_true", help="play again until Ctrl-C")
+    p.add_argument("--remap", action="append", default=[], metavar="/FROM:=/TO",
+                   help="publish a topic under another name (repeatable)")
+    p.add_argument("--clock", type=_bounded(0.0, 10000.0), default=0.0, metavar="HZ",
+                   help="also publish /clock at HZ from the bag's log time")
     p.set_defaults(run=cmd_play)
     p = sub.add_parser("figures", help="Figs. 2, 3a, 3b and the stability chart as PNG")
     p.add_argument("--out", default="figures")

@@ -13,7 +13,7 @@ DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: margins and nod
 PARAMETER_EVENTS = "/parameter_events"  # rcl_interfaces/ParameterEvent, every node's changes
 
 NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller",
-              "analysis": "fad_analysis"}
+              "analysis": "fad_analysis", "player": "fad_player"}
 #: The loop's nodes by fully qualified name, as /parameter_events names them.
 LOOP_NODES = frozenset(f"/{NODE_NAMES[role]}" for role in ("human", "plant", "controller"))
 

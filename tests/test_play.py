@@ -57,3 +57,29 @@ def test_play_refuses_what_it_cannot_play_in_one_line(tmp_path):
     assert_error(run(str(bag), "--rate", "0"), ["--rate", "> 0"])
     assert_error(run(str(bag), "--rate", "nan"), ["--rate"])
     assert_error(run(str(bag), "--topics", "/nope"), ["no topic /nope", "/fad/plant/joint_states"])
+    assert_error(run(str(bag), "--remap", "/fad/plant/joint_states"), ["--remap", "/FROM:=/TO"])
+    assert_error(run(str(bag), "--start-offset", "1"), ["no message to play", "--start-offset"])
+    assert_error(run(str(bag), "--clock", "-1"), ["--clock", ">= 0"])
+
+
+def test_play_remaps_skips_the_start_and_adds_a_clock(tmp_path):
+    bag = tmp_path / "bag"
+    scheme_like_bag(bag, ticks=200)
+    env = isolated_env()
+    reader = subprocess.Popen([sys.executable, str(ROOT / "tests" / "probes" / "record_raw.py"),
+                               "2.0", "/fad/human/joint_states", "/clock"],
+                              stdout=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+    try:
+        played = subprocess.run([*CLI, "play", str(bag), "--topics", "/fad/plant/joint_states",
+                                 "--remap", "/fad/plant/joint_states:=/fad/human/joint_states",
+                                 "--start-offset", "0.05", "--clock", "100",
+                                 "--wait-for-readers", "--json"],
+                                capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+        out, _ = reader.communicate(timeout=60)
+    finally:
+        if reader.poll() is None:
+            reader.kill()
+    assert played.returncode == 0, played.stderr
+    got = json.loads(out)
+    assert got["/fad/human/joint_states"][0] == 150  # ticks 50..199, under the new name
+    assert got["/clock"][0] == 15  # 10 ms apart over 0.149 s of log time

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from fad_analysis.bag.report import BagError, bag_messages
-from fad_msgs_py.topics import TOPICS, qos_of, ros_type_name
+from fad_msgs_py.topics import CLOCK, NODE_NAMES, TOPICS, qos_of, ros_type_name
 
 __all__ = ["play", "MAX_RATE", "READERS_WAIT"]
 
@@ -34,11 +34,20 @@ def message_class(type_name: str):
 
 
 def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = None,
-         wait_for_readers: bool = False, warn: Callable[[str], None] = print) -> dict:
-    """Replay the bag; what was played (counts per topic, seconds, pace)."""
+         wait_for_readers: bool = False, warn: Callable[[str], None] = print,
+         start_offset: float = 0.0, loop: bool = False, remap: dict[str, str] | None = None,
+         clock_hz: float = 0.0, progress: Callable[[str], None] | None = None) -> dict:
+    """Replay the bag; what was played (counts per topic, seconds, pace).
+
+    `start_offset` s of log time are skipped; `loop` plays again until interrupted;
+    `remap` publishes a topic under another name; `clock_hz` > 0 also publishes /clock at
+    that rate from the bag's log time (for `use_sim_time` nodes; a lockstep bag carries
+    its own /clock, played as recorded)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
 
+    from fad_msgs_py.codec import encode_clock
     from fad_ros.node_main import deliver
 
     types: dict[str, str] = {}
@@ -49,40 +58,65 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
                        if wanted is None or topic in wanted), key=lambda m: m[0])
     for problem in problems:
         warn(f"warning: {problem}")
-    if wanted is not None and wanted - set(types):
-        raise BagError(f"{path} has no topic {', '.join(sorted(wanted - set(types)))} "
-                       f"(it has {', '.join(sorted(types))})")
+    for name, topics_named in (("topic", wanted), ("remapped topic", set(remap or ()))):
+        unknown = (topics_named or set()) - set(types)
+        if unknown:
+            raise BagError(f"{path} has no {name} {', '.join(sorted(unknown))} "
+                           f"(it has {', '.join(sorted(types))})")
     classes = {topic: message_class(types[topic]) for topic in {m[1] for m in messages}}
     for topic in sorted(t for t, cls in classes.items() if cls is None):
         warn(f"warning: {topic} not played: no Python message type {types[topic]} here")
-    messages = [m for m in messages if classes[m[1]] is not None]
+    if clock_hz > 0 and CLOCK in classes:
+        raise BagError(f"{path} has its own {CLOCK} (a lockstep bag): --clock would publish "
+                       "a second one; leave --clock out")
+    if messages:
+        begin = messages[0][0] + int(round(start_offset * 1e9))
+        messages = [m for m in messages if classes[m[1]] is not None and m[0] >= begin]
     if not messages:
-        raise BagError(f"{path} holds no message to play")
+        raise BagError(f"{path} holds no message to play"
+                       + (f" after --start-offset {start_offset:g} s" if start_offset else ""))
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("fad_player")
+    node = rclpy.create_node(NODE_NAMES["player"])
+    counts = {topic: 0 for topic in classes if classes[topic] is not None}
+    took, rounds = 0.0, 0
     try:
-        publishers = {topic: node.create_publisher(cls, topic, qos_of(topic))
+        publishers = {topic: node.create_publisher(cls, (remap or {}).get(topic, topic),
+                                                   qos_of(topic))
                       for topic, cls in classes.items() if cls is not None}
+        clock = node.create_publisher(Clock, CLOCK, qos_of(CLOCK)) if clock_hz > 0 else None
         if wait_for_readers:
             _wait_for_readers(publishers)
-        counts = {topic: 0 for topic in publishers}
         first = messages[0][0]
         start = time.monotonic()
-        for stamp, topic, data in messages:
-            delay = start + (stamp - first) * 1e-9 / rate - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            publishers[topic].publish(data)
-            counts[topic] += 1
-        took = time.monotonic() - start
-        deliver([node])  # the readers acknowledge the last samples before we go
+        try:
+            while True:
+                started = time.monotonic()
+                next_tick = first
+                for index, (stamp, topic, data) in enumerate(messages):
+                    delay = started + (stamp - first) * 1e-9 / rate - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                    while clock is not None and next_tick <= stamp:
+                        clock.publish(encode_clock(next_tick))
+                        next_tick += int(1e9 / clock_hz)
+                    publishers[topic].publish(data)
+                    counts[topic] += 1
+                    if progress is not None and index % 1000 == 0:
+                        progress(f"played {(stamp - first) * 1e-9:.1f} of "
+                                 f"{(messages[-1][0] - first) * 1e-9:.1f} s")
+                rounds += 1
+                if not loop:
+                    break
+        finally:
+            took = time.monotonic() - start
+            deliver([node])  # the readers acknowledge the last samples before we go
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    span = (messages[-1][0] - first) * 1e-9
+    span = (messages[-1][0] - first) * 1e-9 * rounds
     return {"bag": str(path), "played": counts, "log_span_seconds": round(span, 6),
             "seconds": round(took, 3), "pace": round(span / took, 3) if took > 0 else None,
-            "rate": rate, "problems": problems}
+            "rate": rate, "rounds": rounds, "problems": problems}
 
 
 def _wait_for_readers(publishers: dict) -> None:
