@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench figures clean
+.PHONY: run test test-all bench figures clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,8 +16,15 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/python launch_fad.py --scenario paper --duration 10
 
+# The pure tests on both cores, then the graph tests alone (a graph on the wall clock must
+# not share the CPU with other tests); `slow` ones only in test-all (docs/testing.md).
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -m "not graph and not slow" -n 2
+	$(BIN)/python -m pytest -m "graph and not slow"
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -m "not graph" -n 2
+	$(BIN)/python -m pytest -m graph
 
 $(VENV)/.bench: $(STAMP)
 	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install --quiet -e ".[test,bench]"

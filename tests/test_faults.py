@@ -9,6 +9,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from fad_msgs_py.params import defaults
 from fad_core.tick import period_ns
@@ -119,6 +120,7 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     assert human.size - stalled_tick in (-1, 0, 1, latency + 1), report["topics"]
 
 
+@pytest.mark.slow  # 68 s here: two probes around the stall
 def test_a_whole_graph_stall_is_reported_as_ours_not_blamed_on_a_peer():
     """SIGSTOP every loop node at once for 1.5 s, as a machine stall does: each node sees
     its own checks 1.5 s apart and reports that it was starved (WARN, with its length),
@@ -161,7 +163,7 @@ def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_p
     try:
         probe("topic_rate.py", "/fad/plant/joint_states", "3.0", "0.5", env=env)  # lifted
         os.kill(child_pid(runner, "fad_control.node"), signal.SIGSTOP)
-        err = ended(runner, 30)
+        err = ended(runner, 90)  # trip, linger, stop: 30 s was too short on a slow day
     finally:
         stop(runner)
     assert runner.returncode == 1, err
