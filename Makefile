@@ -18,12 +18,15 @@ run: $(STAMP)
 
 # The pure tests on both cores, then the graph tests alone (a graph on the wall clock must
 # not share the CPU with other tests); `slow` ones only in test-all (docs/testing.md).
+# One BLAS thread per worker: two workers with two threads each ran the eigenvalue-heavy
+# tests 4-7x slower than one worker alone.
+ONE_THREAD := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 test: $(STAMP)
-	$(BIN)/python -m pytest -m "not graph and not slow" -n 2
+	$(ONE_THREAD) $(BIN)/python -m pytest -m "not graph and not slow" -n 2
 	$(BIN)/python -m pytest -m "graph and not slow"
 
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -m "not graph" -n 2
+	$(ONE_THREAD) $(BIN)/python -m pytest -m "not graph" -n 2
 	$(BIN)/python -m pytest -m graph
 
 $(VENV)/.bench: $(STAMP)

@@ -37,3 +37,18 @@ def test_no_root_to_the_right_by_argument_principle(paper):
         winding = int(round((phase[-1] - phase[0]) / (2 * np.pi)))
         expected = sum(1 if abs(r.imag) < 1e-9 else 2 for r in spectrum.roots if r.real > sigma)
         assert -winding == expected  # the contour runs clockwise
+
+
+def test_a_vanishing_delay_gives_the_delay_free_roots(paper):
+    """Below TINY_DELAY the roots come from the delay-free ones refined by Newton; above it
+    from the collocation: the two methods agree across it, and with no delay at all.
+    (Fuzzing found d2 = 2e-186 s, whose collocation has entries of 1e186 and no roots.)"""
+    from fad_analysis.theory.spectrum import TINY_DELAY
+    none = rightmost_roots(paper, 0.0, 0.0)
+    below = rightmost_roots(paper, 0.0, 2e-186)
+    just_below = rightmost_roots(paper, TINY_DELAY / 2, TINY_DELAY / 2)
+    above = rightmost_roots(paper, 2 * TINY_DELAY, 2 * TINY_DELAY)
+    assert below.nodes == just_below.nodes == 0 and above.nodes > 0
+    for spectrum in (below, just_below, above):
+        assert spectrum.stable and spectrum.unstable == 0
+        assert np.allclose(spectrum.roots[:3], none.roots[:3], rtol=1e-9)

@@ -24,6 +24,11 @@ _START_NODES = 160  # the largest order tried first; raised only if the counts d
 _MAX_NODES = 480  # 1924 x 1924 generator, a few seconds of eig
 
 
+# s: below this longest delay the spectrum is found from the delay-free roots (a tick of
+# even 1 MHz is 1e-6 s; the roots then differ from the delay-free ones by about s * tau)
+TINY_DELAY = 1e-12
+
+
 @dataclass(frozen=True)
 class Spectrum:
     roots: np.ndarray  # the requested number of refined roots with Im >= 0, rightmost first
@@ -129,9 +134,14 @@ def rightmost_roots(p: Mapping[str, float], d1: float, d2: float, count: int = 6
     and the number of unstable roots, cross-checked by the argument principle."""
     q = quasi_polynomial(p)
     tau = max(d1, d2)
-    if tau == 0.0:
+    if tau < TINY_DELAY:
+        # the delay-free roots, refined at these delays: a collocation over so short an
+        # interval has entries of 1 / tau (1e186 at 2e-186 s: fuzzing found it) and no roots
         A0, A1, A2 = state_space(p)
         refined = _refined(q, np.linalg.eigvals(A0 + A1 + A2), d1, d2, 8)
+        if not refined:
+            raise ArithmeticError(f"no characteristic root converged at d1 = {d1:g} s, "
+                                  f"d2 = {d2:g} s")
         unstable = _pairs_twice(refined)
         return Spectrum(np.array(refined[:count]), 0, unstable, True)
     counted = unstable_count_argument(p, d1, d2)
@@ -143,5 +153,8 @@ def rightmost_roots(p: Mapping[str, float], d1: float, d2: float, count: int = 6
         if found == counted.count or nodes or n >= _MAX_NODES:
             break
         n = min(_MAX_NODES, int(n * 1.6))
+    if not refined:
+        raise ArithmeticError(f"no characteristic root converged at d1 = {d1:g} s, "
+                              f"d2 = {d2:g} s")
     resolved = found == counted.count and counted.certain
     return Spectrum(np.array(refined[:count]), n, counted.count, resolved)
