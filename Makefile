@@ -16,18 +16,19 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/python launch_fad.py --scenario paper --duration 10
 
-# The pure tests on both cores, then the graph tests alone (a graph on the wall clock must
-# not share the CPU with other tests); `slow` ones only in test-all (docs/testing.md).
-# One BLAS thread per worker: two workers with two threads each ran the eigenvalue-heavy
-# tests 4-7x slower than one worker alone.
+# Most tests on both cores (a file's tests on one worker, so that its module fixtures run
+# once), then the `wall` ones alone: a graph on the wall clock must not share the CPU with
+# other tests. `slow` ones only in test-all (docs/testing.md).
+# One BLAS thread per process: two workers with two threads each ran the eigenvalue-heavy
+# tests 4-7x slower than one worker alone (the runner gives its nodes one thread too).
 ONE_THREAD := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 test: $(STAMP)
-	$(ONE_THREAD) $(BIN)/python -m pytest -m "not graph and not slow" -n 2
-	$(BIN)/python -m pytest -m "graph and not slow"
+	$(ONE_THREAD) $(BIN)/python -m pytest -m "not wall and not slow" -n 2 --dist loadfile
+	$(ONE_THREAD) $(BIN)/python -m pytest -m "wall and not slow"
 
 test-all: $(STAMP)
-	$(ONE_THREAD) $(BIN)/python -m pytest -m "not graph" -n 2
-	$(BIN)/python -m pytest -m graph
+	$(ONE_THREAD) $(BIN)/python -m pytest -m "not wall" -n 2 --dist loadfile
+	$(ONE_THREAD) $(BIN)/python -m pytest -m wall
 
 $(VENV)/.bench: $(STAMP)
 	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install --quiet -e ".[test,bench]"

@@ -207,6 +207,10 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
     lockstep = params["mode"] == "lockstep"
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # The nodes' matrices are 4 x 4: a BLAS thread pool only competes with the tick thread
+    # (and the recorder's margins worker) for the two cores.
+    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(variable, "1")
     if args.compose:
         plan = {"composed": [sys.executable, str(Path(__file__).resolve()), "--composed-child",
                              *(["--single-threaded-executor"] if args.single_threaded_executor else []),

@@ -23,17 +23,17 @@ def _clean_zombie_shared_memory() -> None:
         subprocess.run([tool, "shm", "clean"], capture_output=True, timeout=60)
 
 
-# Files whose tests start ROS graphs (runner, nodes, probes): `make test` runs them on
-# their own, after the rest has run on both cores, so that no other test takes CPU from
-# a graph on the wall clock.
-GRAPH_FILES = {"test_faults.py", "test_graph_lockstep.py", "test_graph_realtime.py",
-               "test_recording.py", "test_two_hosts.py", "test_play.py"}
+# Tests whose graph runs on the wall clock (realtime mode, a stall timed against a short
+# timeout) are marked `wall`: `make test` runs them on their own, after the rest has run
+# on both cores, so that no other test takes CPU from them. Lockstep graphs do not
+# depend on the machine's speed and run beside the rest.
+WALL_FILES = {"test_graph_realtime.py"}
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if item.path.name in GRAPH_FILES:
-            item.add_marker(pytest.mark.graph)
+        if item.path.name in WALL_FILES:
+            item.add_marker(pytest.mark.wall)
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -88,6 +88,7 @@ def test_graphs_in_two_domains_do_not_see_each_other():
         assert set(counts.values()) == {2000}, counts
 
 
+@pytest.mark.wall
 def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     env = isolated_env()
     bag = tmp_path / "stalled"
@@ -120,6 +121,7 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     assert human.size - stalled_tick in (-1, 0, 1, latency + 1), report["topics"]
 
 
+@pytest.mark.wall
 @pytest.mark.slow  # 68 s here: two probes around the stall
 def test_a_whole_graph_stall_is_reported_as_ours_not_blamed_on_a_peer():
     """SIGSTOP every loop node at once for 1.5 s, as a machine stall does: each node sees
@@ -151,6 +153,7 @@ def test_a_whole_graph_stall_is_reported_as_ours_not_blamed_on_a_peer():
         assert "safe state" not in err, err
 
 
+@pytest.mark.wall
 def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_path):
     env = isolated_env()
     bag = tmp_path / "safe"

@@ -159,6 +159,7 @@ def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
     assert report["params"]["KA"] == 125.0  # from the side file written at start
 
 
+@pytest.mark.wall
 def test_a_realtime_run_outlives_its_recorder(tmp_path):
     """A device in use is not stopped because its recording failed: the run goes to its
     end, then exits 1 saying the recording failed."""
@@ -247,6 +248,7 @@ def test_fig5_with_motor_saturation_stays_bounded(tmp_path):
     assert summary["max_abs_y_e"] < 0.5  # the paper's explanation of its stable prototype
 
 
+@pytest.mark.wall
 @pytest.mark.slow  # load-bound: on a machine 2x slower than usual the recorder lost samples
 def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
     """Stopped for the last seconds of a realtime run, the recorder is continued by the
