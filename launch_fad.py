@@ -35,7 +35,7 @@ try:
     from fad_msgs_py.scenarios import describe, scenario_names, scenario_path
     from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
     from fad_core.tick import tick_count
-    from fad_ros.health import faults_in, health_values_in
+    from fad_ros.health import changed_params_in, faults_in, health_values_in
     from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
     from fad_ros.ros_params import changed_in_force
     from fad_msgs_py.conversions import tick_of_stamp
@@ -329,7 +329,15 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
-        health.update(health_values_in(msg))
+        reported = health_values_in(msg)
+        health.update(reported)
+        for name, values in reported.items():  # a missed /parameter_events is caught here
+            if f"/{name}" in LOOP_NODES:
+                changes = changed_params_in(values)
+                if changes and any(in_force.get(k) != v for k, v in changes.items()):
+                    with contextlib.suppress(ParamError):  # as changed_in_force does
+                        validate({**in_force, **changes})
+                        in_force.update(changes)
 
     def on_parameter_event(event) -> None:
         changed = changed_in_force(event, in_force, LOOP_NODES)

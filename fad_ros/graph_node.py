@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import threading
 import time
@@ -9,7 +10,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from fad_ros.health import ERROR, OK, WARN, Health
+from fad_ros.health import CHANGED_PARAM, ERROR, OK, WARN, Health
 from fad_ros.inputs import InputCheck, StaleInputs
 from fad_ros.node_main import NodeFailure
 from fad_ros.lockstep import Watchdog, finish, publisher_names, steady_clock
@@ -40,6 +41,7 @@ class GraphNode(Node):
         super().__init__(NODE_NAMES[role])
         self.finished, self.exit_code = False, 0
         self.params: dict[str, Any] = declare_all(self)
+        self.start_params = dict(self.params)  # health reports what changed since
         self.lockstep = self.params["mode"] == "lockstep"
         self.ticks = tick_count(self.params)
         self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
@@ -197,6 +199,9 @@ class GraphNode(Node):
     def health_report(self):
         rejected = self.inputs.rejected
         values = {f"rejected {topic}": str(n) for topic, n in rejected.items()}
+        values.update({CHANGED_PARAM + name: json.dumps(value)
+                       for name, value in self.params.items()
+                       if self.start_params.get(name) != value})
         level, message = OK, "running"
         if rejected:
             level = WARN
