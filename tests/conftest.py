@@ -27,13 +27,6 @@ def _clean_zombie_shared_memory() -> None:
 # timeout) are marked `wall`: `make test` runs them on their own, after the rest has run
 # on both cores, so that no other test takes CPU from them. Lockstep graphs do not
 # depend on the machine's speed and run beside the rest.
-WALL_FILES = {"test_graph_realtime.py"}
-
-
-def pytest_collection_modifyitems(config, items):
-    for item in items:
-        if item.path.name in WALL_FILES:
-            item.add_marker(pytest.mark.wall)
 
 
 @pytest.fixture(scope="session", autouse=True)

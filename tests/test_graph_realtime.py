@@ -25,6 +25,7 @@ RELAXED = ("--set", "stale_timeout=0.5")
 WIDE_MARGIN = ("--set", "KA=20")
 
 
+@pytest.mark.wall
 def test_realtime_stamps_are_contiguous_ticks_in_another_process_and_ctrl_c_stops_all():
     """Rates are bench's business (a loaded machine slows them); what holds under any
     load: every sample a subscriber gets is stamped on the tick grid, in order, and none
@@ -48,6 +49,7 @@ def test_realtime_stamps_are_contiguous_ticks_in_another_process_and_ctrl_c_stop
     assert np.all((gaps == 1) | (gaps > MAX_BEHIND)), seen
 
 
+@pytest.mark.wall
 def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     """The plant waits for the answers to each state (here up to 100 ms, its limit, so that
     hardly any is late): then every tick is computed as in lockstep, whatever this
@@ -76,24 +78,30 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     assert np.array_equal(series["fad_plant_joint_states"][:n, 1], scheme.v_e[:n])
 
 
-def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running():
+@pytest.mark.wall
+def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running(tmp_path):
     env = isolated_env()
-    # a long run, ended by the test: each probe is a process of its own whose start-up and
+    # a long run, ended by the test: a probe is a process of its own whose start-up and
     # discovery took up to 20 s on a busy machine
+    path = tmp_path / "retuned.npz"
     runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *RELAXED,
-                   *WIDE_MARGIN, "--json", env=env)
+                   *WIDE_MARGIN, "--json", "--series", str(path), env=env)
     try:
         refused, accepted = probe("set_param.py", "fad_controller", "KA=-5", "KA=30", env=env)
+        set_at = time.time_ns()  # realtime stamps are wall-clock time
         assert not refused["successful"]
         assert "KA" in refused["reason"] and "> 0" in refused["reason"]
         assert refused["value"] == 20.0
         assert accepted["successful"] and accepted["value"] == 30.0
-        seen = probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "1.0", env=env)
-        assert seen["count"] > 0 and seen["off_grid"] == 0  # still commanding the motor
+        time.sleep(1.0)
         assert runner.poll() is None
     finally:
         err = stop(runner)
     assert runner.returncode == 130 and "interrupted" in err, err  # stopped by us, no fault
+    # still commanding the motor after both sets, every command on the tick grid
+    commands = np.load(path)["fad_controller_motor_force_stamp_ns"]
+    assert commands[-1] > set_at + 0.5e9, (commands[-1] - set_at) * 1e-9
+    assert np.all((commands - commands[0]) % 1_000_000 == 0)
     # the summary expects what the parameters in force at the end give, not the start's
     summary = json.loads(runner.final_stdout.strip().splitlines()[-1])
     assert summary["parameter_changes"] == {"KA": 30.0}

@@ -31,7 +31,9 @@ def envelope_growth(run, start, stop):
     return np.log(np.max(np.abs(y[last])) / np.max(np.abs(y[first]))) / (stop - start - 1.0)
 
 
-@pytest.mark.parametrize("gv,unstable", [(1.11, True), (0.3, False)])
+# the stable case is `slow` (29 s on a slow day); the unstable one checks the growth
+@pytest.mark.parametrize("gv,unstable", [(1.11, True),
+                                         pytest.param(0.3, False, marks=pytest.mark.slow)])
 def test_fig5_by_simulation(paper, gv, unstable):
     p = {**paper, "KA": 1e5, "Gv": gv, "lift_height": 0.0, "pulse_force": 20.0,
          "pulse_start": 0.1, "pulse_duration": 0.02}
