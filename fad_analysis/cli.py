@@ -353,7 +353,7 @@ def cmd_play(p, args):
     played = sum(doc["played"].values())
     return doc, (f"played {played} messages on {len(doc['played'])} topics of {args.path}: "
                  f"{doc['log_span_seconds']:g} s of log time in {doc['seconds']:g} s "
-                 f"(x{doc['pace']:g} of the recorded pace, asked x{args.rate:g})")
+                 f"(x{doc['pace'] or 0:g} of the recorded pace, asked x{args.rate:g})")
 
 
 def _bounded(low: float, high: float) -> Callable[[str], float]:

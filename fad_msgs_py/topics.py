@@ -14,7 +14,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
-           "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "EVENTS_QOS",
+           "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "RECORDING_QOS", "EVENTS_QOS",
            "DIAGNOSTICS_QOS", "NODE_NAMES", "qos_of", "loop_publisher", "loop_subscription",
            "ros_type_name"]
 
@@ -33,6 +33,14 @@ TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE, CLOCK)
 DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+# The runner's observer and the recorder read every tick topic with 60 s of slack of their
+# own: the samples a reader has received but not yet taken sit in its history, and in
+# lockstep a starved observer 5000 behind lost samples from a history of 5000 (a composed
+# run beside another test, 2026-12-16). The writers keep DATA_QOS.
+RECORDING_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=60000,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)
 
 # rclpy's own /parameter_events profile (depth 1000, reliable) and a small one for /diagnostics.
 EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,

@@ -30,7 +30,8 @@ from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS
 from fad_msgs_py.params import ParamError
 from fad_ros.ros_params import changed_in_force, declare_all
 from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
-                                PARAMETER_EVENTS, TICK_TOPICS, TOPICS, qos_of, ros_type_name)
+                                PARAMETER_EVENTS, RECORDING_QOS, TICK_TOPICS, TOPICS, qos_of,
+                                ros_type_name)
 from fad_core.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
@@ -81,7 +82,8 @@ class AnalysisNode(Node):
         # it is over before we subscribe, so it never falls on the first ticks of the run.
         self.margins = self.pool.submit(live_margins, dict(self.in_force)).result()
         for topic, msg_type in TOPICS.items():
-            self.create_subscription(msg_type, topic, self._on_message(topic), qos_of(topic),
+            reading = RECORDING_QOS if topic in TICK_TOPICS else qos_of(topic)
+            self.create_subscription(msg_type, topic, self._on_message(topic), reading,
                                      raw=True)
         self.last_message = time.monotonic()
         self.create_timer(1.0, self.on_second, clock=steady_clock())

@@ -16,8 +16,8 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from fad_msgs_py.conversions import force_of, stamp_ns
-from fad_msgs_py.topics import (DATA_QOS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
-                                TOPICS)
+from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
+                                RECORDING_QOS, TOPICS)
 
 __all__ = ["Observer", "Series", "RECORDED", "record_for"]
 
@@ -43,7 +43,7 @@ class Observer(Node):
         self.arrivals: dict[str, list[int]] = {}
         for topic in topics:
             self.raw[topic], self.arrivals[topic] = [], []
-            self.create_subscription(TOPICS[topic], topic, self._recorder(topic), DATA_QOS,
+            self.create_subscription(TOPICS[topic], topic, self._recorder(topic), RECORDING_QOS,
                                      raw=True)
 
     def _recorder(self, topic: str):
