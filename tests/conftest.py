@@ -23,10 +23,11 @@ def _clean_zombie_shared_memory() -> None:
         subprocess.run([tool, "shm", "clean"], capture_output=True, timeout=60)
 
 
-# Tests whose graph runs on the wall clock (realtime mode, a stall timed against a short
-# timeout) are marked `wall`: `make test` runs them on their own, after the rest has run
-# on both cores, so that no other test takes CPU from them. Lockstep graphs do not
-# depend on the machine's speed and run beside the rest.
+# Markers (pyproject.toml): a test whose graph runs on the wall clock (realtime mode, a
+# stall timed against a short timeout) carries @pytest.mark.wall, and `make test` runs it
+# on its own after the rest has run on both cores, so that no other test takes CPU from
+# it; lockstep graphs do not depend on the machine's speed and run beside the rest.
+# @pytest.mark.slow: left to `make test-all` (docs/testing.md).
 
 
 @pytest.fixture(scope="session", autouse=True)
