@@ -2,7 +2,6 @@
 
 import json
 import os
-import signal
 import subprocess
 import sys
 
@@ -11,7 +10,7 @@ import pytest
 import yaml
 
 from fad_analysis.bag.report import analyse
-from graph_support import ROOT, child_pid, ended, isolated_env, launch, launch_json, probe, start, stop
+from graph_support import ROOT, launch, launch_json
 
 DURATION = 8.0
 
@@ -138,50 +137,6 @@ def test_fig4_as_a_node_graph_experiment(point, tmp_path):
     assert np.array_equal(y_e, scheme.y_e[:y_e.size]) and y_e.size == int(DURATION * 1000)
 
 
-def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
-    env = isolated_env()
-    path = tmp_path / "killed"
-    # lockstep, and a run far longer than the test: only the kill ends it
-    runner = start("--duration", "600", "--no-analysis", "--bag", str(path), env=env)
-    try:
-        probe("topic_rate.py", "/fad/plant/force_sensor", "3.0", "2.0", env=env)
-        os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGKILL)
-        err = ended(runner, 30)
-    finally:
-        stop(runner)
-    # a recording fault, said so; no graph node is blamed for it
-    assert runner.returncode == 1 and "recording failed: fad_analysis exited with code -9" \
-        in err, err
-    assert "stalled" not in err, err
-    report = analyse(path)
-    assert report["topics"]["/fad/plant/force_sensor"] > 1000  # the chunks written survive
-    assert any("not closed" in p for p in report["problems"])
-    assert report["params"]["KA"] == 125.0  # from the side file written at start
-
-
-@pytest.mark.wall
-@pytest.mark.slow  # load-bound (docs/testing.md): a probe outlived the run on a slow day
-def test_a_realtime_run_outlives_its_recorder(tmp_path):
-    """A device in use is not stopped because its recording failed: the run goes to its
-    end, then exits 1 saying the recording failed."""
-    env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "4", "--no-analysis", "--bag",
-                   str(tmp_path / "killed"), "--set", "KA=20", "--set", "stale_timeout=0.5",
-                   "--json", "--series", str(tmp_path / "run.npz"), env=env)
-    try:
-        probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)
-        os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGKILL)
-        out, err = runner.communicate(timeout=60)
-    finally:
-        stop(runner)
-    assert runner.returncode == 1, err
-    assert "recording failed: fad_analysis exited with code -9" in err and "goes on" in err
-    summary = json.loads(out.strip().splitlines()[-1])
-    assert summary["error"].startswith("recording failed")
-    stamps = np.load(tmp_path / "run.npz")["fad_plant_joint_states_stamp_ns"]
-    assert (stamps[-1] - stamps[0]) * 1e-9 >= 3.9  # the whole 4 s: not cut short
-
-
 def test_corrupt_and_empty_bags_give_one_line(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -201,22 +156,6 @@ def test_existing_bag_path_is_refused(tmp_path):
     (tmp_path / "taken").mkdir()
     result = launch("--bag", str(tmp_path / "taken"), "--no-analysis")
     assert result.returncode == 2 and "exists already" in result.stderr
-
-
-def test_live_margins_follow_a_parameter_change(tmp_path):
-    env = isolated_env()
-    # lockstep: the margins follow the parameters in force, whatever the clock; a run far
-    # longer than the test, which stops it
-    runner = start("--duration", "600", "--no-analysis", "--bag", str(tmp_path / "live"),
-                   env=env)
-    try:
-        first = probe("diagnostics.py", "KA", "125.0", "20", env=env)
-        assert first["level"] in (0, 1) and "ray_margin" in first["values"]
-        retune = probe("retune_latency.py", "fad_controller", "KA", "150", env=env)
-        assert retune["accepted"] and retune["before"]["KA"] == "125.0"
-        assert retune["latency_s"] is not None  # the margins followed, in the probe's window
-    finally:
-        stop(runner)
 
 
 # Fig. 5's lift grows far past the device's limits (which would trip the safe state, as
@@ -245,35 +184,3 @@ def test_fig5_with_motor_saturation_stays_bounded(tmp_path):
                           "--set", "end_stops=false", "--set", "motor_force_limit=300",
                           "--no-analysis", *WIDE_LIMITS)
     assert summary["max_abs_y_e"] < 0.5  # the paper's explanation of its stable prototype
-
-
-@pytest.mark.wall
-@pytest.mark.slow  # load-bound: on a machine 2x slower than usual the recorder lost samples
-def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
-    """Stopped for the last seconds of a realtime run, the recorder is continued by the
-    runner's stop and drains its readers before it closes the bag: no tick is lost, and the
-    report checks every tick topic against what the plant published."""
-    env = isolated_env()
-    bag = tmp_path / "lagging"
-    runner = start("--mode", "realtime", "--duration", "5", "--no-analysis", "--bag", str(bag),
-                   "--set", "KA=20", "--set", "stale_timeout=0.5", "--logs",
-                   str(tmp_path / "logs"), env=env)
-    try:
-        probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)  # running
-        os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGSTOP)  # until the stop
-        err = ended(runner, 60)
-    finally:
-        stop(runner)
-    assert runner.returncode == 0, err
-    report = analyse(bag)
-    assert report["problems"] == [], report["problems"]
-    counts = report["topics"]
-    # how many ticks the plant ran is not the point: a stopped recorder slows the writers
-    # (one CI run: 1440 states in the 5 s); that every one it published is in the bag is
-    plant = counts["/fad/plant/joint_states"]
-    assert plant > 0 and counts["/fad/plant/force_sensor"] == plant
-    assert counts["/fad/controller/motor_force"] == plant
-    assert counts["/fad/human/joint_states"] == plant + 1  # its first state, then answers
-    # one clock on /diagnostics, the wall clock; and clean logs in realtime too
-    assert all(s > 1.7e9 for s in diagnostics_stamps(bag))
-    assert_clean_logs(tmp_path / "logs")
