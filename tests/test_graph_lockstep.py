@@ -10,7 +10,7 @@ from fad_msgs_py.scenarios import load_scenario
 from graph_support import launch_json
 from reference_dde import solve_reference
 
-DURATION = 10.0
+DURATION = 6.0  # the lift ends at 2.5 s; y_e is within 3e-8 of its target by 6 s
 
 
 @pytest.fixture(scope="module")
