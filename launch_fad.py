@@ -37,7 +37,7 @@ try:
     from fad_core.tick import tick_count
     from fad_ros.health import changed_params_in, faults_in, health_values_in
     from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
-    from fad_ros.ros_params import changed_in_force
+    from fad_ros.ros_params import changed_in_force, with_changes
     from fad_msgs_py.conversions import tick_of_stamp
     from fad_msgs_py.names import LOOP_NODES
     from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
@@ -333,11 +333,9 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         health.update(reported)
         for name, values in reported.items():  # a missed /parameter_events is caught here
             if f"/{name}" in LOOP_NODES:
-                changes = changed_params_in(values)
-                if changes and any(in_force.get(k) != v for k, v in changes.items()):
-                    with contextlib.suppress(ParamError):  # as changed_in_force does
-                        validate({**in_force, **changes})
-                        in_force.update(changes)
+                changed = with_changes(in_force, changed_params_in(values))
+                if changed is not None:
+                    in_force.update(changed)
 
     def on_parameter_event(event) -> None:
         changed = changed_in_force(event, in_force, LOOP_NODES)

@@ -49,6 +49,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
 MAX_SIMULATE_STEPS = 2_000_000  # RK4 steps of `simulate`: 8 floats each, two arrays
 MAX_RATE_SEARCHED = 2e6  # Hz: the highest `sampled --max-rate`
 MIN_CHART_GRID = 20  # points per axis below which a chart cannot show the curves
+MAX_REPLAY_RATE = 1000.0  # fastest `play --rate`, times the recorded pace
 
 
 def _ruled(name: str) -> Callable[[str], float]:
@@ -356,28 +357,19 @@ def cmd_play(p, args):
                  f"(x{doc['pace'] or 0:g} of the recorded pace, asked x{args.rate:g})")
 
 
-def _bounded(low: float, high: float) -> Callable[[str], float]:
-    """An argparse type: a number in [low, high]."""
+def _bounded(low: float, high: float, above: bool = False) -> Callable[[str], float]:
+    """An argparse type: a number in [low, high] (in (low, high] when `above`)."""
     def read(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not (math.isfinite(value) and low <= value <= high):
-            raise argparse.ArgumentTypeError(f"must be >= {low:g} and <= {high:g} (got {text})")
+        if not (math.isfinite(value) and (value > low if above else value >= low)
+                and value <= high):
+            raise argparse.ArgumentTypeError(
+                f"must be {'>' if above else '>='} {low:g} and <= {high:g} (got {text})")
         return value
     return read
-
-
-def _replay_rate(text: str) -> float:
-    from fad_analysis.ros.player import MAX_RATE
-    try:
-        rate = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(rate) and 0 < rate <= MAX_RATE):
-        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_RATE:g} (got {text})")
-    return rate
 
 
 def _build_parser() -> _Parser:
@@ -432,7 +424,8 @@ def _build_parser() -> _Parser:
     p.set_defaults(run=cmd_bag)
     p = sub.add_parser("play", help="replay a recorded bag onto its topics")
     p.add_argument("path")
-    p.add_argument("--rate", type=_replay_rate, default=1.0, metavar="FACTOR",
+    p.add_argument("--rate", type=_bounded(0.0, MAX_REPLAY_RATE, above=True), default=1.0,
+                   metavar="FACTOR",
                    help="times the recorded pace (log time: sim time for lockstep bags)")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     p.add_argument("--wait-for-readers", action="store_true",

@@ -43,6 +43,12 @@ def changed_in_force(event, in_force: dict[str, Any], nodes) -> dict[str, Any] |
     changes = {p.name: parameter_value_to_python(p.value)
                for p in list(event.new_parameters) + list(event.changed_parameters)
                if p.name in SCHEMA}
+    return with_changes(in_force, changes)
+
+
+def with_changes(in_force: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any] | None:
+    """`in_force` with `changes`, when they change anything and the set stays valid (the
+    node itself refused it otherwise); else None."""
     if not changes or all(in_force.get(k) == v for k, v in changes.items()):
         return None
     try:

@@ -15,9 +15,8 @@ from typing import Callable, Iterable
 from fad_analysis.bag.report import BagError, bag_messages
 from fad_msgs_py.topics import CLOCK, NODE_NAMES, TOPICS, qos_of, ros_type_name
 
-__all__ = ["play", "MAX_RATE", "READERS_WAIT"]
+__all__ = ["play", "READERS_WAIT"]
 
-MAX_RATE = 1000.0  # fastest replay, times the recorded pace
 READERS_WAIT = 30.0  # s `--wait-for-readers` waits for a reader on every topic played
 
 
