@@ -316,12 +316,12 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     accept changes to them.
 
     A failure (a node exits non-zero, or reports ERROR health: its safe state) ends the run
-    after `fault_linger` more seconds, so that the recording shows the safe state take over.
+    once the `FaultLinger` is over, so that the recording shows the safe state take over.
     """
     lockstep = params["mode"] == "lockstep"
     in_force = dict(params) if in_force is None else in_force
     start = time.monotonic()
-    failure, failed_at = "", 0.0
+    failure, linger = "", None
     exited = ""  # the role whose exit is the failure
     completed_at = None  # lockstep: when the observer had every tick
     ticks = tick_count(params)
@@ -358,7 +358,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         usage.sample()
         now = time.monotonic()
         if failure:
-            if now - failed_at >= fault_linger(params):
+            if linger.over(now):
                 if lockstep and exited:
                     failure = blame_stall(params, observer, children, exited, logs) + failure
                 return ended(1, failure)
@@ -385,7 +385,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             name, message = faults[0]
             failure = f"{name} reported a fault: {message}"
         if failure:
-            failed_at = now
+            linger = FaultLinger(params, observer, now)
             continue
         if lockstep and all(c.poll() == 0 for c in watched.values()):
             drain(observer, executor, ticks)
@@ -451,9 +451,34 @@ def blame_stall(params, observer, children, exited: str, logs: Path) -> str:
     return f"{NODE_NAMES[role]} stalled: it never sent its {missing}; "
 
 
-def fault_linger(params: dict) -> float:
-    """Seconds the graph runs on after a fault: the safe state's ramp, and some hold."""
-    return params["safe_ramp"] + 0.3
+class FaultLinger:
+    """After a fault the graph runs on for the safe state's ramp and 0.3 s of its hold, so
+    that the recording shows the safe state take over: seconds of wall time in realtime;
+    in lockstep, of simulated time (a loaded machine steps far slower than the wall
+    clock) as the observer's newest carriage stamp tells, or to the run's last tick, or
+    until the graph made no step for that long (a node that exited stalls it)."""
+
+    def __init__(self, params: dict, observer, now: float):
+        self.seconds = params["safe_ramp"] + 0.3
+        self.lockstep = params["mode"] == "lockstep"
+        self.ticks = tick_count(params)
+        self.observer = observer
+        self.started_at = self.stepped_at = now
+        self.count = observer.count(PLANT_STATE)
+        self.sim_start = self.sim_now = self.newest_stamp()
+
+    def newest_stamp(self) -> float:
+        stamp = self.observer.last_stamp(PLANT_STATE)
+        return 0.0 if stamp is None else stamp.sec + stamp.nanosec * 1e-9
+
+    def over(self, now: float) -> bool:
+        if not self.lockstep:
+            return now - self.started_at >= self.seconds
+        count = self.observer.count(PLANT_STATE)
+        if count != self.count:
+            self.count, self.stepped_at, self.sim_now = count, now, self.newest_stamp()
+        return (count >= self.ticks or now - self.stepped_at >= self.seconds
+                or self.sim_now - self.sim_start >= self.seconds)
 
 
 def summarise(params, series, wall: float, active: float, in_force: dict | None = None
@@ -577,7 +602,8 @@ def main(argv=None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
-    from fad_analysis.ros.observer import Observer
+    from fad_analysis.ros.observer import RECORDED, Observer
+    from fad_msgs_py.topics import TICK_TOPICS
     from fad_ros.node_main import make_executor
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -587,7 +613,8 @@ def main(argv=None) -> int:
         # observer still drains what it holds. SIGTERM stops the run as Ctrl-C does.
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         signal.signal(signal.SIGTERM, signal.default_int_handler)
-        observer = Observer()
+        # in lockstep it reads /clock too: the plant waits for every observer to hear it
+        observer = Observer(topics=TICK_TOPICS if params["mode"] == "lockstep" else RECORDED)
         executor = make_executor("single" if args.single_threaded_executor else "events")
         executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)

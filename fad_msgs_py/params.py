@@ -177,7 +177,8 @@ _TABLE = (
           choices=("lockstep", "realtime")),
     Param("duration", 10.0, "s", "run length; the plant ends a lockstep run there", gt=0,
           le=86400),
-    Param("observers", 0, "", "recorders a run waits for before its first tick",
+    Param("observers", 0, "", "readers beside the loop's own (recorders) that every tick "
+          "topic, /clock too, must have before the first tick",
           ge=0, le=16),
     Param("lockstep_timeout", 5.0, "s", "wall time a lockstep node waits for an input",
           gt=0, le=600),

@@ -81,16 +81,21 @@ class PlantNode(GraphNode):
         return self.plant.k
 
     def peers_ready(self) -> bool:
-        """Human, controller and recorders hear us, and every reader hears the human and
-        the controller: the human's first state is in (it publishes it once its readers
-        match), and the controller has subscribed (it does once its readers match).
+        """Human, controller and recorders hear us (recorders our /clock too), and every
+        reader hears the human and the controller: the human's first state is in (it
+        publishes it once its readers match), and the controller has subscribed (it does
+        once its readers match).
 
         Our readers are counted, and another reader (a probe, `ros2 topic echo`) counts
         too: the graph must also show the controller's reader of our state."""
         readers = 1 + self.params["observers"]
         controller = NODE_NAMES["controller"]
+        # /clock has no reader in the loop: a recorder's reader, matched after its others,
+        # would miss the first ticks
+        clock_heard = (self.clock_publisher is None or
+                       self.clock_publisher.get_subscription_count() >= self.params["observers"])
         return (self.force_publisher.get_subscription_count() >= 1 + readers
-                and self.state_publisher.get_subscription_count() >= readers
+                and self.state_publisher.get_subscription_count() >= readers and clock_heard
                 and self.hand_heard and self.motor_subscription.get_publisher_count() >= 1
                 and any(info.node_name == controller
                         for info in self.get_subscriptions_info_by_topic(PLANT_STATE)))

@@ -154,11 +154,10 @@ class GraphNode(Node):
 
     def rejected(self) -> None:
         """An input was refused by `self.inputs`: warn once per reason, report it."""
-        reason = self.inputs.last_reason
-        kind = reason.split(" on ")[0]
+        kind = self.inputs.last_kind  # once per kind and topic, not once per value
         if kind not in self._warned:
             self._warned.add(kind)
-            self.get_logger().warning(f"{reason}; not integrated (every "
+            self.get_logger().warning(f"{self.inputs.last_reason}; not integrated (every "
                                       "rejection is counted on /diagnostics)")
         self.health.changed()
 

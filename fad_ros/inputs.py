@@ -31,6 +31,7 @@ class InputCheck:
         self.limits: dict[str, float] = {}
         self.rejected: Counter[str] = Counter()
         self.last_reason = ""
+        self.last_kind = ""  # the reason without its value: 'out-of-range force on /topic'
         self.read = 0  # samples read: a node asked to stop waits for this to stand still
         self.retune(params)
 
@@ -56,18 +57,21 @@ class InputCheck:
         try:
             stamp, *values = decode(blob)
         except Malformed as exc:
-            return exc.stamp, self._reject(topic, str(exc))
+            return exc.stamp, self._reject(topic, str(exc), "malformed")
         for value, kind in zip(values, kinds):
             if not math.isfinite(value):
-                return stamp, self._reject(topic, f"a non-finite {kind} ({value})")
+                return stamp, self._reject(topic, f"a non-finite {kind} ({value})",
+                                           f"non-finite {kind}")
             if abs(value) > self.limits[kind]:
                 return stamp, self._reject(topic, f"an out-of-range {kind} ({value:.6g}, "
-                                                  f"limit {self.limits[kind]:g})")
+                                                  f"limit {self.limits[kind]:g})",
+                                           f"out-of-range {kind}")
         return stamp, (tuple(values) if len(values) > 1 else values[0])
 
-    def _reject(self, topic: str, what: str) -> None:
+    def _reject(self, topic: str, what: str, kind: str) -> None:
         self.rejected[topic] += 1
         self.last_reason = f"rejected {what} on {topic}"
+        self.last_kind = f"{kind} on {topic}"
         return None
 
 

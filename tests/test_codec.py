@@ -109,4 +109,8 @@ def test_wrong_joints_nan_and_out_of_range_are_refused_with_their_stamp():
     far = codec.encode_plant_state(9, 2e6, 0.0, 0.0)
     assert check.plant_state("/p", far) == (9, None)
     assert "out-of-range position" in check.last_reason
-    assert check.rejected == {"/h": 2, "/p": 1}
+    assert check.last_kind == "out-of-range position on /p"
+    # a node warns once per kind: a second, different value is the same kind
+    check.plant_state("/p", codec.encode_plant_state(10, 3e6, 0.0, 0.0))
+    assert check.last_kind == "out-of-range position on /p" and "3e+06" in check.last_reason
+    assert check.rejected == {"/h": 2, "/p": 2}

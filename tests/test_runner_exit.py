@@ -108,3 +108,38 @@ def test_an_external_node_that_never_joined_is_named_before_the_peer_that_timed_
         "fad_human (--external) never joined the graph; "
     assert runner.never_joined(["human"], graph + ["fad_human"]) == ""
     assert runner.never_joined([], graph) == ""
+
+
+class SteppingObserver:
+    """The plant's samples so far, stamped at 1 kHz from 0."""
+
+    def __init__(self):
+        self.ticks = 1
+
+    def count(self, topic):
+        return self.ticks
+
+    def last_stamp(self, topic):
+        from builtin_interfaces.msg import Time
+        ns = (self.ticks - 1) * 1_000_000
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def test_after_a_fault_a_lockstep_run_lingers_in_simulated_time():
+    """The safe state's ramp and hold (0.5 s) must be in the recording however slowly a
+    loaded machine steps: 0.5 s of simulated time, not of wall time; a graph that stops
+    stepping (a node exited) ends the linger after 0.5 s of wall time."""
+    runner = load_runner()
+    params = {**defaults(), "duration": 3.0, "safe_ramp": 0.2}
+    observer = SteppingObserver()
+    observer.ticks = 100  # the fault at 0.099 s
+    linger = runner.FaultLinger(params, observer, now=0.0)
+    for wall, ticks in ((10.0, 300), (20.0, 598), (30.0, 599)):  # 0.05 s of sim per 10 s
+        observer.ticks = ticks
+        assert not linger.over(wall), (wall, ticks)
+    observer.ticks = 600  # 0.599 s: 0.5 s after the fault
+    assert linger.over(40.0)
+    stalled = runner.FaultLinger(params, observer, now=50.0)
+    assert not stalled.over(50.4) and stalled.over(50.5)
+    realtime = runner.FaultLinger({**params, "mode": "realtime"}, observer, now=0.0)
+    assert not realtime.over(0.49) and realtime.over(0.5)

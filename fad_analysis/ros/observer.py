@@ -16,7 +16,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from fad_msgs_py.conversions import force_of, stamp_ns
-from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
+from fad_msgs_py.topics import (CLOCK, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
                                 RECORDING_QOS, TOPICS)
 
 __all__ = ["Observer", "Series", "RECORDED", "record_for"]
@@ -71,8 +71,11 @@ class Observer(Node):
         stamps, values = {}, {}
         for topic, blobs in self.raw.items():
             messages = [deserialize_message(b, TOPICS[topic]) for b in blobs]
-            stamps[topic] = np.array([stamp_ns(m.header.stamp) for m in messages], dtype=np.int64)
-            if topic in (FORCE_SENSOR, MOTOR_FORCE):
+            stamps[topic] = np.array([stamp_ns(m.clock if topic == CLOCK else m.header.stamp)
+                                      for m in messages], dtype=np.int64)
+            if topic == CLOCK:  # the simulated time (s)
+                values[topic] = stamps[topic] * 1e-9
+            elif topic in (FORCE_SENSOR, MOTOR_FORCE):
                 values[topic] = np.array([force_of(m) for m in messages])
             else:  # position, velocity, effort of every joint, side by side
                 rows = [list(m.position) + list(m.velocity) + list(m.effort) for m in messages]
