@@ -226,6 +226,25 @@ _TABLE = (
           ge=-1e4, le=1e4),
     Param("pulse_start", 5.0, "s", "time the disturbance pulse begins", ge=0, le=86400),
     Param("pulse_duration", 0.01, "s", "duration of the disturbance pulse", gt=0, le=86400),
+    # The identification experiment (fad_core.perturbation, `fad-analysis identify`).
+    Param("perturb_rms", 0.0, "N", "rms of the multisine perturbation force the drive adds "
+          "on the carriage; 0 = none", ge=0, le=1e3),
+    Param("perturb_start", 5.0, "s", "time the perturbation begins (its first period is "
+          "the transient the identification skips)", ge=0, le=86400),
+    Param("perturb_period", 10.0, "s", "period of the multisine: its lines are multiples "
+          "of 1 / period", gt=0.1, le=600),
+    Param("perturb_low_hz", 0.5, "Hz", "lowest line of the multisine", gt=0, le=1e3),
+    Param("perturb_high_hz", 20.0, "Hz", "highest line of the multisine", gt=0, le=1e3),
+    Param("perturb_lines", 30, "", "number of log-spaced lines of the multisine", ge=1,
+          le=1000),
+    Param("perturb_seed", 1, "", "seed of the multisine's random phases", ge=0, le=2**31),
+    Param("noise_force", 0.0, "N", "rms of the white noise on the published force sensor",
+          ge=0, le=1e3),
+    Param("noise_position", 0.0, "m", "rms of the white noise on the published carriage "
+          "position", ge=0, le=1),
+    Param("noise_velocity", 0.0, "m/s", "rms of the white noise on the published carriage "
+          "velocity", ge=0, le=10),
+    Param("noise_seed", 1, "", "seed of the sensor noise", ge=0, le=2**31),
 )
 
 SCHEMA: dict[str, Param] = {p.name: p for p in _TABLE}
@@ -254,6 +273,10 @@ def validate(values: Mapping[str, Any]) -> dict[str, Any]:
         raise ParamError(
             f"parameter 'travel_min' must be < travel_max "
             f"(got {merged['travel_min']} >= {merged['travel_max']})")
+    if merged["perturb_low_hz"] > merged["perturb_high_hz"]:
+        raise ParamError(
+            f"parameter 'perturb_low_hz' must be <= perturb_high_hz "
+            f"(got {merged['perturb_low_hz']} > {merged['perturb_high_hz']})")
     return checked
 
 

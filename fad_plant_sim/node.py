@@ -69,7 +69,7 @@ class PlantNode(GraphNode):
         self.plant.retune(params)
 
     def publish(self, stamp: int) -> None:
-        state = self.plant.state()
+        state = self.plant.reading()  # what the sensors measure
         if self.lockstep:
             self.clock_publisher.publish(encode_clock(stamp))
         self.state_publisher.publish(encode_plant_state(stamp, state.y_e, state.v_e,

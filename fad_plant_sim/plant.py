@@ -5,7 +5,9 @@
 One tick goes from t_k to t_k + h: the motor force F_A_k is held (the drive's zero-order
 hold), the hand position ramps linearly from y_h(t_k) to y_h(t_k + h) (both are known in
 lockstep), and the carriage with the flesh spring is integrated exactly.
-Options (off by default): motor force saturation, travel end-stops, a disturbance pulse.
+Options (off by default): motor force saturation, travel end-stops, a disturbance pulse,
+the identification experiment's multisine perturbation (`fad_core.perturbation`) and
+sensor noise on what the plant publishes (`reading`, `sensor_noise`).
 The device's limits (`max_position`, `max_velocity`, `max_force`) are checked after every
 tick: `past_limits` says which one the state went beyond (the node then puts the drive in
 its safe state). The divergence guard (always on) raises `Diverged` once the state is
@@ -20,8 +22,10 @@ from typing import Mapping
 
 import numpy as np
 
+from fad_core.perturbation import multisine_for
 from fad_core.trajectory import equilibrium_angles
 from fad_core.tick import HoldDiscretization, period_ns
+from fad_plant_sim.sensor_noise import SensorNoise
 
 __all__ = ["PlantState", "PlantModel", "plant_dynamics", "Diverged", "DIVERGENCE_FACTOR"]
 
@@ -69,6 +73,8 @@ class PlantModel:
         self.params = dict(params)
         self.h = period_ns(params["rate"]) * 1e-9
         self.hold = HoldDiscretization.of(*plant_dynamics(params), self.h)
+        self.perturbation = multisine_for(params)
+        self.noise = SensorNoise(params)
 
     def force_sensor(self) -> float:
         return self.params["E"] * (self.y_h - self.x[0])
@@ -80,6 +86,15 @@ class PlantModel:
         return PlantState(self.k, float(self.x[0]), float(self.x[1]), float(fe),
                           float(total), float(self.applied))
 
+    def reading(self) -> PlantState:
+        """The state as the device's sensors measure it: what the plant publishes."""
+        state = self.state()
+        if not self.noise.on:
+            return state
+        n_y, n_v, n_f = self.noise.at(self.k)
+        return PlantState(state.k, state.y_e + n_y, state.v_e + n_v, state.force_sensor + n_f,
+                          state.total_force, state.motor_force)
+
     def saturate(self, motor_force: float) -> float:
         limit = self.params["motor_force_limit"]
         return float(np.clip(motor_force, -limit, limit)) if limit > 0 else motor_force
@@ -89,7 +104,8 @@ class PlantModel:
         t = k * self.h
         active = p["pulse_force"] != 0.0 and p["pulse_start"] <= t < p["pulse_start"] + \
             p["pulse_duration"]
-        return p["pulse_force"] if active else 0.0
+        pulse = p["pulse_force"] if active else 0.0
+        return pulse + (self.perturbation(t) if self.perturbation is not None else 0.0)
 
     def step(self, motor_force: float, y_h_next: float) -> PlantState:
         """Advance one tick: F_A held, y_h ramping to `y_h_next`; return the new state."""

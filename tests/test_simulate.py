@@ -10,9 +10,9 @@ from reference_dde import solve_reference
 
 
 def test_rk4_matches_method_of_steps_solver(paper):
-    run = simulate(paper, duration=4.0, step=1e-4)
+    run = simulate(paper, duration=2.6, step=1e-4)  # the whole lift (0.5 to 2.5 s)
     samples = run.t[::50]
-    reference = solve_reference(paper, 4.0, samples)
+    reference = solve_reference(paper, 2.6, samples)
     assert np.max(np.abs(run.x[::50] - reference), axis=0)[2] < 1e-7  # y_e, m
     assert np.max(np.abs(run.x[::50, 0] - reference[:, 0])) < 1e-6  # theta_h, rad
 

@@ -1,11 +1,11 @@
 """The node graph's per-tick scheme in one process: the three models, called as the nodes call them.
 
-Tick k: the plant publishes y_e, y_e', F_e at t_k; the human steps with F_e_k and publishes
-y_h at t_{k+1}; the controller turns the t_k samples into F_A_k. With `pipeline` L the plant
-then steps from t_k to t_{k+1} with the answers to its state k - L: F_A_{k-L} held, y_h
-ramping from the hand position answering state k-L-1 to the one answering k-L (before the
-first answers: the values at rest). This is the reference the graph must match bit for
-bit, and the oracle of the sampled-data analysis.
+Tick k: the plant publishes y_e, y_e', F_e at t_k (as its sensors read them); the human
+steps with F_e_k and publishes y_h at t_{k+1}; the controller turns the t_k samples into
+F_A_k. With `pipeline` L the plant then steps from t_k to t_{k+1} with the answers to its
+state k - L: F_A_{k-L} held, y_h ramping from the hand position answering state k-L-1 to
+the one answering k-L (before the first answers: the values at rest). This is the
+reference the graph must match bit for bit, and the oracle of the sampled-data analysis.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class Loop:
 
     def tick(self) -> tuple[float, float]:
         """One tick; returns (F_e_k, F_A_k)."""
-        sample = self.plant.state()
+        sample = self.plant.reading()
         arm_next = self.arm.step(sample.force_sensor)
         motor = self.controller.motor_force(sample.force_sensor, sample.y_e, sample.v_e)
         self.in_flight.append((motor, arm_next.y_h))
@@ -65,7 +65,7 @@ def run_scheme(params: Mapping[str, float], duration: float | None = None) -> Sc
     loop = Loop(params)
     out = np.zeros((7, n + 1))
     for k in range(n + 1):
-        plant, arm = loop.plant.state(), loop.arm.state()
+        plant, arm = loop.plant.reading(), loop.arm.state()
         out[:, k] = (k * h, plant.y_e, plant.v_e, plant.force_sensor, 0.0, arm.theta, arm.y_h)
         if k < n:
             out[4, k] = loop.tick()[1]

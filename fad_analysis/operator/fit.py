@@ -1,0 +1,186 @@
+"""Fit the arm's impedance to the line spectra: a global grid over the delays, then the
+sample maximum-likelihood refinement, its covariance and what the data cannot separate.
+
+The equation error at line i, e_i = la F_i + Z_m(s_i) Theta_i (`arm_impedance`), has the
+variance v_i = [la, Z_m] C_i [la, Z_m]^H from the measured noise covariance C_i of the two
+spectra there; sum |e_i|^2 / v_i is the sample maximum-likelihood cost of Pintelon and
+Schoukens ("System Identification: A Frequency Domain Approach", 2012, ch. 10): consistent
+with noise on both the force and the position, and chi-square with 2 lines - 7 degrees of
+freedom at the truth, which is the fit's residual test. For fixed delays Z_m is linear in
+(J, B, K, K Gp, K Gv), so the whole (d1, d2) grid is solved in closed form (weights at the
+nonparametric impedance); every local minimum of that grid is refined, so a wrong phase
+wrap of a delay is never returned silently.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+from fad_analysis.operator.arm_impedance import (NAMES, impedance_jacobian, measured_impedance,
+                                                 regressors)
+from fad_analysis.operator.spectra import LineSpectra
+
+__all__ = ["ArmFit", "fit_arm", "cost", "LOWER", "UPPER", "GRID_DELAYS"]
+
+LOWER = np.array([1e-4, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0])
+UPPER = np.array([100.0, 1e4, 1e5, 1e3, 100.0, 0.5, 0.5])
+GRID_DELAYS = np.arange(0.0, 0.2501, 0.002)  # s: the grid over d1 and over d2
+STARTS = 6  # grid minima refined
+# a parameter is determined when its 1 sigma is within these (relative for the gains)
+DETERMINED_RELATIVE, DETERMINED_DELAY = 0.15, 0.003
+CONFOUNDED_CORRELATION = 0.95
+
+
+@dataclass(frozen=True)
+class ArmFit:
+    theta: np.ndarray  # J, B, K, Gp, Gv, d1, d2
+    covariance: np.ndarray  # 7 x 7, scaled by max(1, cost / dof)
+    cost: float  # sum |e|^2 / v at theta
+    dof: int
+    p_value: float  # of the cost under chi2(dof)
+    alternatives: list = field(default_factory=list)  # (theta, cost) of other grid minima
+    la: float = 0.0
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+
+    def determined(self) -> dict[str, bool]:
+        """Per parameter: is its 1 sigma small enough to call the value an estimate?"""
+        out = {}
+        for i, name in enumerate(NAMES):
+            if name.startswith("d"):
+                out[name] = bool(self.sigma[i] <= DETERMINED_DELAY)
+            else:
+                out[name] = bool(self.sigma[i] <= DETERMINED_RELATIVE * abs(self.theta[i]))
+        return out
+
+    def correlation(self) -> np.ndarray:
+        sigma = np.where(self.sigma > 0, self.sigma, 1.0)
+        return self.covariance / np.outer(sigma, sigma)
+
+    def confounded(self) -> list[tuple[str, str, float]]:
+        """Pairs the data move together (|correlation| > 0.95), one of them undetermined:
+        (name, name, correlation)."""
+        rho, ok = self.correlation(), self.determined()
+        return [(NAMES[i], NAMES[j], float(rho[i, j]))
+                for i in range(7) for j in range(i + 1, 7)
+                if abs(rho[i, j]) > CONFOUNDED_CORRELATION and not (ok[NAMES[i]] and ok[NAMES[j]])]
+
+
+def _variance(spectra: LineSpectra, z: np.ndarray, la: float) -> np.ndarray:
+    c = spectra.noise
+    return (la**2 * c[:, 0, 0].real + 2 * la * np.real(z * c[:, 1, 0])
+            + np.abs(z)**2 * c[:, 1, 1].real)
+
+
+def _residuals(theta: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray:
+    z = measured_impedance(theta, spectra.s, spectra.h, spectra.lag_ticks)
+    e = la * spectra.force + z * spectra.theta
+    scale = np.sqrt(2.0 / _variance(spectra, z, la))
+    return np.concatenate([e.real * scale, e.imag * scale])
+
+
+def _jacobian(theta: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray:
+    """d residuals / d theta with the weights held (the Gauss-Newton Fisher matrix)."""
+    z = measured_impedance(theta, spectra.s, spectra.h, spectra.lag_ticks)
+    de = impedance_jacobian(theta, spectra.s, spectra.h, spectra.lag_ticks) * spectra.theta[:, None]
+    scale = np.sqrt(2.0 / _variance(spectra, z, la))[:, None]
+    return np.concatenate([de.real * scale, de.imag * scale])
+
+
+def cost(theta, spectra: LineSpectra, la: float) -> float:
+    """The sample maximum-likelihood cost at `theta`."""
+    return float(np.sum(_residuals(np.asarray(theta, dtype=float), spectra, la)**2))
+
+
+def _grid(spectra: LineSpectra, la: float, delays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cost and linear parameters (J, B, K, K Gp, K Gv) at every (d1, d2) of the grid."""
+    nonparametric = -la * spectra.force / spectra.theta
+    w = 1.0 / _variance(spectra, nonparametric, la)
+    fixed, position, velocity = regressors(spectra.s, spectra.h, spectra.lag_ticks,
+                                           delays, delays)
+    a = fixed * spectra.theta[:, None]  # lines x 3
+    b1 = position * spectra.theta  # n x lines
+    b2 = velocity * spectra.theta
+    y = -la * spectra.force
+
+    def inner(x, v):  # Re sum w conj(x) v over the lines (the last axis)
+        return np.real(np.einsum("...i,...i->...", np.conj(x) * w, v))
+
+    n = delays.size
+    gram = np.empty((n, n, 5, 5))
+    gram[:, :, :3, :3] = np.real((np.conj(a) * w[:, None]).T @ a)
+    g13 = np.real(b1.conj() * w @ a)  # n x 3: <b1, a>
+    g23 = np.real(b2.conj() * w @ a)
+    gram[:, :, 3, :3] = gram[:, :, :3, 3] = g13[:, None, :]
+    gram[:, :, 4, :3] = gram[:, :, :3, 4] = g23[None, :, :]
+    gram[:, :, 3, 3] = inner(b1, b1)[:, None]
+    gram[:, :, 4, 4] = inner(b2, b2)[None, :]
+    gram[:, :, 3, 4] = gram[:, :, 4, 3] = np.real((b1.conj() * w) @ b2.T)
+    rhs = np.empty((n, n, 5))
+    rhs[:, :, :3] = inner(a.T, y)
+    rhs[:, :, 3] = inner(b1, y)[:, None]
+    rhs[:, :, 4] = inner(b2, y)[None, :]
+    beta = np.linalg.solve(gram + 1e-12 * np.eye(5) * np.trace(gram, axis1=2, axis2=3)[..., None, None],
+                           rhs[..., None])[..., 0]
+    costs = 2.0 * (inner(y, y) - np.einsum("...i,...i->...", rhs, beta))
+    return costs, beta
+
+
+def _grid_minima(costs: np.ndarray, count: int) -> list[tuple[int, int]]:
+    padded = np.pad(costs, 1, constant_values=np.inf)
+    centre = padded[1:-1, 1:-1]
+    local = np.ones_like(centre, dtype=bool)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di or dj:
+                local &= centre <= padded[1 + di:padded.shape[0] - 1 + di,
+                                          1 + dj:padded.shape[1] - 1 + dj]
+    found = np.argwhere(local)
+    order = np.argsort(costs[local])[:count]
+    return [tuple(found[k]) for k in order]
+
+
+def _start(beta: np.ndarray, d1: float, d2: float) -> np.ndarray:
+    J, B, K, a, b = beta
+    K = max(K, 1e-2)
+    theta = np.array([J, B, K, a / K, b / K, d1, d2])
+    return np.clip(theta, LOWER + 1e-9, UPPER - 1e-9)
+
+
+def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = None) -> ArmFit:
+    """The best fit of the seven parameters (those in `fixed` held at their values)."""
+    fixed = dict(fixed or {})
+    free = np.array([name not in fixed for name in NAMES])
+    costs, beta = _grid(spectra, la, GRID_DELAYS)
+    solutions = []
+    for i, j in _grid_minima(costs, STARTS):
+        start = _start(beta[i, j], GRID_DELAYS[i], GRID_DELAYS[j])
+        for name, value in fixed.items():
+            start[NAMES.index(name)] = value
+
+        def full(x, start=start):
+            theta = start.copy()
+            theta[free] = x
+            return theta
+        result = optimize.least_squares(
+            lambda x: _residuals(full(x), spectra, la), start[free],
+            jac=lambda x: _jacobian(full(x), spectra, la)[:, free],
+            bounds=(LOWER[free], UPPER[free]), x_scale="jac", xtol=1e-12, ftol=1e-12,
+            gtol=1e-12, max_nfev=200)
+        solutions.append((full(result.x), 2.0 * result.cost))
+    solutions.sort(key=lambda s: s[1])
+    theta, best = solutions[0]
+    dof = 2 * spectra.frequencies.size - int(free.sum())
+    jac = _jacobian(theta, spectra, la)[:, free]
+    scale = max(1.0, best / max(dof, 1))
+    covariance = np.zeros((7, 7))
+    covariance[np.ix_(free, free)] = scale * np.linalg.pinv(jac.T @ jac, rcond=1e-14)
+    distinct = [(t, c) for t, c in solutions[1:]
+                if np.max(np.abs(t[5:] - theta[5:])) > DETERMINED_DELAY]
+    return ArmFit(theta, covariance, best, dof, float(stats.chi2.sf(best, max(dof, 1))),
+                  distinct, la)
