@@ -357,6 +357,62 @@ def cmd_play(p, args):
                  f"(x{doc['pace'] or 0:g} of the recorded pace, asked x{args.rate:g})")
 
 
+def cmd_identify(p, args):
+    from fad_analysis.bag.report import BagError
+    from fad_analysis.operator.arm_impedance import NAMES
+    from fad_analysis.operator.report import identify_bag
+    fixed = {}
+    for rule in args.fix:
+        name, sep, value = rule.partition("=")
+        if not sep or name not in NAMES:
+            raise _UsageError(f"fad-analysis identify: --fix {rule!r}: expected NAME=VALUE "
+                              f"with NAME one of {', '.join(NAMES)}")
+        fixed[name] = float(validate_one(name, _float(value, f"--fix {name}")))
+    try:
+        doc = identify_bag(args.path, fixed, args.KA, args.draws)
+    except BagError as exc:
+        raise _UsageError(f"fad-analysis identify: {exc}") from None
+    if args.plot and doc.get("identifiable"):
+        from fad_analysis.operator.plot import plot_identification
+        doc["plot"] = str(plot_identification(args.path, doc, fixed, args.plot))
+    return doc, _identify_text(doc)
+
+
+def _float(text: str, what: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise _UsageError(f"fad-analysis identify: {what}: {shown(text)} is not a number") from None
+
+
+def _identify_text(doc: dict) -> str:
+    if not doc["identifiable"]:
+        return doc["reason"]
+    lines = ["operator (95 % interval; '-' where this record cannot tell):"]
+    for name, value in doc["best_fit"].items():
+        low, high = doc["ci95"][name]
+        shown_value = "-" if doc["estimate"][name] is None else f"{value:.4g}"
+        lines.append(f"  {name:3s} {shown_value:>9s} {doc['units'][name]:10s} "
+                     f"[{low:.4g}, {high:.4g}]")
+    if doc["reason"]:
+        lines.append("  " + doc["reason"])
+    m = doc["margins"]
+    ray = m["ci95"]["ray_margin"]
+    lines.append(f"margins at K_A = {m['KA']:g}, {m['rate']:g} Hz: ray margin "
+                 f"{_fmt(m['ray_margin'])} [{_fmt(ray and ray[0])}, {_fmt(ray and ray[1])}], "
+                 f"d_c (equal delays) {_fmt(m['d_c'])} s; continuous "
+                 f"{'stable' if m['continuous_stable'] else 'unstable'}, sampled "
+                 f"{'stable' if m['sampled_stable'] else 'unstable'} (probability "
+                 f"{_fmt(m['stable_probability'])}); largest stable K_A "
+                 f"{_fmt(m['max_stable_KA']['continuous'])} continuous, "
+                 f"{_fmt(m['max_stable_KA']['sampled'])} sampled")
+    return "\n".join(lines)
+
+
+def _fmt(x) -> str:
+    return "none" if x is None else f"{x:.4g}"
+
+
 def _bounded(low: float, high: float, above: bool = False) -> Callable[[str], float]:
     """An argparse type: a number in [low, high] (in (low, high] when `above`)."""
     def read(text: str) -> float:
@@ -438,6 +494,16 @@ def _build_parser() -> _Parser:
     p.add_argument("--clock", type=_bounded(0.0, 10000.0), default=0.0, metavar="HZ",
                    help="also publish /clock at HZ from the bag's log time")
     p.set_defaults(run=cmd_play)
+    p = sub.add_parser("identify", help="the operator's reflexes and margins from a "
+                       "recorded perturbation run (the `identify` scenario)")
+    p.add_argument("path")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold an arm parameter (J, B, K, Gp, Gv, d1, d2) at a known value")
+    p.add_argument("--KA", type=_ruled("KA"), help="margins at this K_A (default: the run's)")
+    p.add_argument("--draws", type=int, default=100,
+                   help="draws of the confidence region for the margins' spread")
+    p.add_argument("--plot", metavar="FILE.png", help="FRF, coherence and residuals")
+    p.set_defaults(run=cmd_identify)
     p = sub.add_parser("figures", help="Figs. 2, 3a, 3b and the stability chart as PNG")
     p.add_argument("--out", default="figures")
     p.set_defaults(run=cmd_figures)
@@ -447,7 +513,7 @@ def _build_parser() -> _Parser:
 
 
 def _check_sizes(args) -> None:
-    for name in ("num", "n1", "n2", "count"):
+    for name in ("num", "n1", "n2", "count", "draws"):
         value = getattr(args, name, None)
         if value is not None and not 1 <= value <= 2000:
             raise _UsageError(f"fad-analysis: --{name} must be between 1 and 2000 (got {value})")

@@ -21,8 +21,8 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["NAMES", "UNITS", "sampling_factor", "measured_impedance", "impedance_jacobian",
-           "regressors", "params_with"]
+__all__ = ["NAMES", "UNITS", "sampling_factor", "measured_impedance", "linear_jacobian",
+           "regressors", "params_with", "to_linear", "from_linear", "gains_jacobian"]
 
 NAMES = ("J", "B", "K", "Gp", "Gv", "d1", "d2")
 UNITS = {"J": "kg m^2", "B": "N m s/rad", "K": "N m/rad", "Gp": "1", "Gv": "s", "d1": "s",
@@ -43,13 +43,37 @@ def measured_impedance(theta: np.ndarray, s: np.ndarray, h: float, lag_ticks: in
     return z * sampling_factor(s, h, lag_ticks)
 
 
-def impedance_jacobian(theta: np.ndarray, s: np.ndarray, h: float, lag_ticks: int
-                       ) -> np.ndarray:
-    """d(measured impedance)/d(theta): one column per parameter, complex."""
+def to_linear(theta: np.ndarray) -> np.ndarray:
+    """(J, B, K, K Gp, K Gv, d1, d2): the coordinates the fit works in. The impedance is
+    linear in them but for the delays, so that K traded against K Gp (the arm's stiffness
+    against its position reflex, which a record often cannot separate) is a straight
+    valley of the cost, not a curved one running off to Gp = 1000."""
     J, B, K, Gp, Gv, d1, d2 = theta
+    return np.array([J, B, K, K * Gp, K * Gv, d1, d2])
+
+
+def from_linear(phi: np.ndarray) -> np.ndarray:
+    """The inverse of `to_linear`, for one point or rows of points."""
+    J, B, K, a, b, d1, d2 = np.asarray(phi, dtype=float).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([J, B, K, a / K, b / K, d1, d2], axis=-1)
+
+
+def gains_jacobian(phi: np.ndarray) -> np.ndarray:
+    """d theta / d phi at `phi` (Gp = a / K, Gv = b / K)."""
+    K, a, b = phi[2], phi[3], phi[4]
+    out = np.eye(7)
+    out[3, 2], out[3, 3] = -a / K**2, 1.0 / K
+    out[4, 2], out[4, 4] = -b / K**2, 1.0 / K
+    return out
+
+
+def linear_jacobian(phi: np.ndarray, s: np.ndarray, h: float, lag_ticks: int) -> np.ndarray:
+    """d(measured impedance)/d(phi): one complex column per coordinate of `to_linear`."""
+    a, b, d1, d2 = phi[3], phi[4], phi[5], phi[6]
     e1, e2 = np.exp(-s * d1), np.exp(-s * d2)
-    columns = np.stack([s**2, s, 1.0 + Gp * e1 + Gv * s * e2, K * e1, K * s * e2,
-                        -s * K * Gp * e1, -s**2 * K * Gv * e2], axis=1)
+    columns = np.stack([s**2, s, np.ones_like(s), e1, s * e2, -s * a * e1, -s**2 * b * e2],
+                       axis=1)
     return columns * sampling_factor(s, h, lag_ticks)[:, None]
 
 

@@ -19,14 +19,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
-from fad_analysis.operator.arm_impedance import (NAMES, impedance_jacobian, measured_impedance,
-                                                 regressors)
-from fad_analysis.operator.spectra import LineSpectra
+from fad_analysis.operator.arm_impedance import (NAMES, from_linear, gains_jacobian,
+                                                 linear_jacobian, measured_impedance,
+                                                 regressors, to_linear)
+from fad_analysis.operator.spectra import NEIGHBOURS, LineSpectra
 
-__all__ = ["ArmFit", "fit_arm", "cost", "LOWER", "UPPER", "GRID_DELAYS"]
+__all__ = ["ArmFit", "fit_arm", "cost", "error_variance", "LOWER", "UPPER", "GRID_DELAYS"]
 
-LOWER = np.array([1e-4, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0])
+LOWER = np.array([1e-4, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0])  # of theta, as the parameter table
 UPPER = np.array([100.0, 1e4, 1e5, 1e3, 100.0, 0.5, 0.5])
+PHI_LOWER = LOWER.copy()  # of (J, B, K, K Gp, K Gv, d1, d2)
+PHI_UPPER = np.array([100.0, 1e4, 1e5, 1e6, 1e6, 0.5, 0.5])
 GRID_DELAYS = np.arange(0.0, 0.2501, 0.002)  # s: the grid over d1 and over d2
 STARTS = 6  # grid minima refined
 # a parameter is determined when its 1 sigma is within these (relative for the gains)
@@ -37,12 +40,14 @@ CONFOUNDED_CORRELATION = 0.95
 @dataclass(frozen=True)
 class ArmFit:
     theta: np.ndarray  # J, B, K, Gp, Gv, d1, d2
-    covariance: np.ndarray  # 7 x 7, scaled by max(1, cost / dof)
+    covariance: np.ndarray  # 7 x 7 of theta (first order), scaled by max(1, cost / mean)
+    phi_covariance: np.ndarray  # the same of (J, B, K, K Gp, K Gv, d1, d2)
     cost: float  # sum |e|^2 / v at theta
     dof: int
     p_value: float  # of the cost under chi2(dof)
-    alternatives: list = field(default_factory=list)  # (theta, cost) of other grid minima
+    alternatives: list = field(default_factory=list)  # (theta, cost) of other minima
     la: float = 0.0
+    inflation: float = 1.0  # the cost's mean over its dof at the truth
 
     @property
     def sigma(self) -> np.ndarray:
@@ -71,7 +76,7 @@ class ArmFit:
                 if abs(rho[i, j]) > CONFOUNDED_CORRELATION and not (ok[NAMES[i]] and ok[NAMES[j]])]
 
 
-def _variance(spectra: LineSpectra, z: np.ndarray, la: float) -> np.ndarray:
+def error_variance(spectra: LineSpectra, z: np.ndarray, la: float) -> np.ndarray:
     c = spectra.noise
     return (la**2 * c[:, 0, 0].real + 2 * la * np.real(z * c[:, 1, 0])
             + np.abs(z)**2 * c[:, 1, 1].real)
@@ -80,15 +85,15 @@ def _variance(spectra: LineSpectra, z: np.ndarray, la: float) -> np.ndarray:
 def _residuals(theta: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray:
     z = measured_impedance(theta, spectra.s, spectra.h, spectra.lag_ticks)
     e = la * spectra.force + z * spectra.theta
-    scale = np.sqrt(2.0 / _variance(spectra, z, la))
+    scale = np.sqrt(2.0 / error_variance(spectra, z, la))
     return np.concatenate([e.real * scale, e.imag * scale])
 
 
-def _jacobian(theta: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray:
-    """d residuals / d theta with the weights held (the Gauss-Newton Fisher matrix)."""
-    z = measured_impedance(theta, spectra.s, spectra.h, spectra.lag_ticks)
-    de = impedance_jacobian(theta, spectra.s, spectra.h, spectra.lag_ticks) * spectra.theta[:, None]
-    scale = np.sqrt(2.0 / _variance(spectra, z, la))[:, None]
+def _jacobian(phi: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray:
+    """d residuals / d phi with the weights held (the Gauss-Newton Fisher matrix)."""
+    z = measured_impedance(from_linear(phi), spectra.s, spectra.h, spectra.lag_ticks)
+    de = linear_jacobian(phi, spectra.s, spectra.h, spectra.lag_ticks) * spectra.theta[:, None]
+    scale = np.sqrt(2.0 / error_variance(spectra, z, la))[:, None]
     return np.concatenate([de.real * scale, de.imag * scale])
 
 
@@ -100,7 +105,7 @@ def cost(theta, spectra: LineSpectra, la: float) -> float:
 def _grid(spectra: LineSpectra, la: float, delays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Cost and linear parameters (J, B, K, K Gp, K Gv) at every (d1, d2) of the grid."""
     nonparametric = -la * spectra.force / spectra.theta
-    w = 1.0 / _variance(spectra, nonparametric, la)
+    w = 1.0 / error_variance(spectra, nonparametric, la)
     fixed, position, velocity = regressors(spectra.s, spectra.h, spectra.lag_ticks,
                                            delays, delays)
     a = fixed * spectra.theta[:, None]  # lines x 3
@@ -146,41 +151,67 @@ def _grid_minima(costs: np.ndarray, count: int) -> list[tuple[int, int]]:
 
 
 def _start(beta: np.ndarray, d1: float, d2: float) -> np.ndarray:
-    J, B, K, a, b = beta
-    K = max(K, 1e-2)
-    theta = np.array([J, B, K, a / K, b / K, d1, d2])
-    return np.clip(theta, LOWER + 1e-9, UPPER - 1e-9)
+    phi = np.array([*beta, d1, d2])
+    return np.clip(phi, PHI_LOWER + 1e-9, PHI_UPPER - 1e-9)
 
 
 def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = None) -> ArmFit:
-    """The best fit of the seven parameters (those in `fixed` held at their values)."""
+    """The best fit of the seven parameters (those in `fixed` held at their values: the
+    fit then runs in theta, where a fixed gain is a fixed coordinate)."""
     fixed = dict(fixed or {})
+    gains_fixed = bool({"Gp", "Gv"} & set(fixed))
     free = np.array([name not in fixed for name in NAMES])
     costs, beta = _grid(spectra, la, GRID_DELAYS)
     solutions = []
     for i, j in _grid_minima(costs, STARTS):
-        start = _start(beta[i, j], GRID_DELAYS[i], GRID_DELAYS[j])
-        for name, value in fixed.items():
+        phi0 = _start(beta[i, j], GRID_DELAYS[i], GRID_DELAYS[j])
+        if gains_fixed:  # in theta
+            start = np.clip(from_linear(phi0), LOWER + 1e-9, UPPER - 1e-9)
+            low, high, to_theta = LOWER, UPPER, (lambda x: x)
+        else:
+            start, low, high, to_theta = phi0, PHI_LOWER, PHI_UPPER, from_linear
+        for name, value in fixed.items():  # J, B, K and the delays are both coordinates
             start[NAMES.index(name)] = value
 
         def full(x, start=start):
-            theta = start.copy()
-            theta[free] = x
-            return theta
+            point = start.copy()
+            point[free] = x
+            return point
+
+        def jac(x, full=full):
+            point = full(x)
+            if gains_fixed:
+                return _jacobian(to_linear(point), spectra, la) @ np.linalg.inv(
+                    gains_jacobian(to_linear(point)))
+            return _jacobian(point, spectra, la)
         result = optimize.least_squares(
-            lambda x: _residuals(full(x), spectra, la), start[free],
-            jac=lambda x: _jacobian(full(x), spectra, la)[:, free],
-            bounds=(LOWER[free], UPPER[free]), x_scale="jac", xtol=1e-12, ftol=1e-12,
-            gtol=1e-12, max_nfev=200)
-        solutions.append((full(result.x), 2.0 * result.cost))
+            lambda x: _residuals(to_theta(full(x)), spectra, la), start[free],
+            jac=lambda x: jac(x)[:, free], bounds=(low[free], high[free]), x_scale="jac",
+            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
+        solutions.append((to_theta(full(result.x)), 2.0 * result.cost))
     solutions.sort(key=lambda s: s[1])
     theta, best = solutions[0]
+    phi = to_linear(theta)
     dof = 2 * spectra.frequencies.size - int(free.sum())
-    jac = _jacobian(theta, spectra, la)[:, free]
-    scale = max(1.0, best / max(dof, 1))
-    covariance = np.zeros((7, 7))
-    covariance[np.ix_(free, free)] = scale * np.linalg.pinv(jac.T @ jac, rcond=1e-14)
+    # each term's variance is estimated from NEIGHBOURS complex bins, so a term is
+    # 2 F(2, 2 NEIGHBOURS) rather than chi2(2): its mean is larger by M / (M - 1)
+    inflation = NEIGHBOURS / (NEIGHBOURS - 1.0)
+    scale = max(1.0, best / (inflation * max(dof, 1)))
+    T = gains_jacobian(phi)
+    jac_phi = _jacobian(phi, spectra, la)
+    # the free coordinates: in phi unless a gain is fixed (then in theta)
+    basis = jac_phi @ np.linalg.inv(T) if gains_fixed else jac_phi
+    inner = np.zeros((7, 7))
+    inner[np.ix_(free, free)] = scale * np.linalg.pinv(
+        basis[:, free].T @ basis[:, free], rcond=1e-14)
+    if gains_fixed:
+        covariance, phi_covariance = inner, np.linalg.inv(T) @ inner @ np.linalg.inv(T).T
+    else:
+        covariance, phi_covariance = T @ inner @ T.T, inner
+    # another minimum is a rival only outside the best one's confidence region: points
+    # along a valley the data do not pin down (equal delays) are the same answer
+    sigma = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
     distinct = [(t, c) for t, c in solutions[1:]
-                if np.max(np.abs(t[5:] - theta[5:])) > DETERMINED_DELAY]
-    return ArmFit(theta, covariance, best, dof, float(stats.chi2.sf(best, max(dof, 1))),
-                  distinct, la)
+                if np.any(np.abs(t[5:] - theta[5:]) > np.maximum(3.0 * sigma[5:], DETERMINED_DELAY))]
+    p_value = float(stats.chi2.sf(best / inflation, max(dof, 1)))
+    return ArmFit(theta, covariance, phi_covariance, best, dof, p_value, distinct, la, inflation)

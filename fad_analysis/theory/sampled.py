@@ -32,7 +32,7 @@ from fad_core.tick import HoldDiscretization, period_ns
 
 __all__ = ["SampledResult", "transition_matrix", "sampled_stability", "growth_rate",
            "unstable_count_winding", "min_stable_rate", "describe_min_rate", "max_stable_gain",
-           "sampled_critical_delay"]
+           "sampled_critical_delay", "largest_stable"]
 
 MAX_HISTORY = 2_000_000  # past samples the winding count folds in (16 unit-circle points each)
 _DENSE_LIMIT = 2500  # beyond this many states only the winding-number verdict is computed
@@ -329,15 +329,15 @@ def describe_min_rate(rate: float | None, highest: float) -> str:
     return f"stable at every rate checked from {rate:.1f} Hz up to {highest:g} Hz"
 
 
-def max_stable_gain(p: Mapping[str, float], rate: float, d1: float, d2: float,
-                    highest: float = 1e6, tolerance: float = 0.001) -> float | None:
-    """Largest K_A such that every K_A in [1, K_A] gives a stable sampled loop."""
-    def stable(gain):
-        return _stable({**p, "KA": gain}, rate, d1, d2)
-    if not stable(1.0):
+def largest_stable(stable: Callable[[float], bool], lowest: float = 1.0,
+                   highest: float = 1e6, tolerance: float = 0.001) -> float | None:
+    """Largest gain g such that `stable` holds for every gain checked in [lowest, g]:
+    doubling from `lowest`, then bisection to `tolerance` (relative). None when `lowest`
+    itself is unstable."""
+    if not stable(lowest):
         return None
-    good, bad = 1.0, None
-    gain = 2.0
+    good, bad = lowest, None
+    gain = 2.0 * lowest
     while gain <= highest:
         if not stable(gain):
             bad = gain
@@ -352,6 +352,14 @@ def max_stable_gain(p: Mapping[str, float], rate: float, d1: float, d2: float,
         else:
             bad = mid
     return float(good)
+
+
+def max_stable_gain(p: Mapping[str, float], rate: float, d1: float, d2: float,
+                    highest: float = 1e6, tolerance: float = 0.001, lowest: float = 1.0
+                    ) -> float | None:
+    """Largest K_A such that every K_A in [lowest, K_A] gives a stable sampled loop."""
+    return largest_stable(lambda gain: _stable({**p, "KA": gain}, rate, d1, d2), lowest,
+                          highest, tolerance)
 
 
 def sampled_critical_delay(p: Mapping[str, float], rate: float, max_delay: float = 0.5,

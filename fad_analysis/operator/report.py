@@ -1,0 +1,129 @@
+"""`fad-analysis identify`: a recorded perturbation run in, the operator and margins out.
+
+Only what a real device records is read: the force sensor and the carriage position
+(`/fad/plant/force_sensor`, `/fad/plant/joint_states`) and the bag's parameters, from which
+the perturbation is re-derived; never `/fad/human/joint_states`. The JSON contract is
+`identify` below; a record that cannot tell says "identifiable": false and why, and
+presents no number as an estimate.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from fad_analysis.operator.arm_impedance import NAMES, UNITS, measured_impedance
+from fad_analysis.operator.fit import LOWER, UPPER, ArmFit, fit_arm
+from fad_analysis.operator.margins import operator_margins
+from fad_analysis.operator.spectra import LineSpectra, NotIdentifiable, line_spectra
+from fad_msgs_py.names import FORCE_SENSOR, PLANT_STATE
+
+__all__ = ["identify", "identify_bag", "bag_series", "MIN_SNR", "P_VALUE_FLOOR"]
+
+MIN_SNR = 10.0  # median power signal-to-noise ratio over the lines, below: no excitation
+P_VALUE_FLOOR = 1e-3  # of the residual test: below, the arm model does not explain the data
+AMBIGUITY = 5.99  # cost within chi2(2) 95 % of the best at other delays: ambiguous delays
+
+
+def bag_series(path: str | Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
+    """(parameters, t s, F_e N, y_e m) of a bag, on the ticks both topics hold (BagError)."""
+    from fad_analysis.bag.report import read_bag
+    data = read_bag(path)
+    force = dict(zip(data.stamps.get(FORCE_SENSOR, []), data.values.get(FORCE_SENSOR, [])))
+    carriage = dict(zip(data.stamps.get(PLANT_STATE, []), data.values.get(PLANT_STATE, [])))
+    stamps = np.array(sorted(set(force) & set(carriage)), dtype=np.int64)
+    return (data.params, stamps * 1e-9, np.array([force[s] for s in stamps], dtype=float),
+            np.array([carriage[s][0] for s in stamps], dtype=float))
+
+
+def _fit_summary(spectra: LineSpectra, fit: ArmFit | None) -> dict[str, Any]:
+    out: dict[str, Any] = {"lines": int(spectra.frequencies.size), "periods": spectra.periods,
+                           "window_s": list(spectra.window),
+                           "median_snr": float(np.median(spectra.snr()))}
+    if fit is None:
+        return out
+    # the share of the force's power at the lines the fitted arm accounts for
+    model = measured_impedance(fit.theta, spectra.s, spectra.h, spectra.lag_ticks)
+    error = fit.la * spectra.force + model * spectra.theta
+    vaf = 1.0 - np.sum(np.abs(error)**2) / np.sum(np.abs(fit.la * spectra.force)**2)
+    out.update({"vaf": float(vaf), "cost": fit.cost, "dof": fit.dof, "p_value": fit.p_value,
+                "sigma": dict(zip(NAMES, map(float, fit.sigma))),
+                "determined": fit.determined(),
+                "confounded": [list(c) for c in fit.confounded()],
+                "other_minima": [{"d1": float(t[5]), "d2": float(t[6]), "cost": float(c)}
+                                 for t, c in fit.alternatives[:5]]})
+    return out
+
+
+def _not_identifiable(reason: str, fit: dict | None = None) -> dict[str, Any]:
+    return {"identifiable": False, "reason": reason, "estimate": {n: None for n in NAMES},
+            "ci95": {}, "fit": fit or {}, "margins": None, "units": UNITS}
+
+
+def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
+             fixed: Mapping[str, float] | None = None, KA: float | None = None,
+             draws: int = 100) -> dict[str, Any]:
+    """The JSON contract for a run with parameters `p` and its recorded samples."""
+    try:
+        spectra = line_spectra(p, t, force, y_e)
+    except NotIdentifiable as exc:
+        return _not_identifiable(f"not identifiable: {exc}")
+    snr = float(np.median(spectra.snr()))
+    if not snr >= MIN_SNR:
+        return _not_identifiable(
+            f"not identifiable: no excitation above the noise (median SNR {snr:.2g} over "
+            f"{spectra.frequencies.size} lines; at least {MIN_SNR:g} needed)",
+            _fit_summary(spectra, None))
+    fit = fit_arm(spectra, p["la"], fixed)
+    summary = _fit_summary(spectra, fit)
+    if fit.p_value < P_VALUE_FLOOR:
+        return _not_identifiable(
+            f"not identifiable: the arm model leaves structured residuals (cost "
+            f"{fit.cost:.1f} for {fit.dof} degrees of freedom, p = {fit.p_value:.1e})", summary)
+    rivals = [(t_, c) for t_, c in fit.alternatives if c - fit.cost < AMBIGUITY]
+    if rivals:
+        other = rivals[0][0]
+        return _not_identifiable(
+            f"not identifiable: the delays are ambiguous (d1 = {fit.theta[5]:.4f}, d2 = "
+            f"{fit.theta[6]:.4f} s and d1 = {other[5]:.4f}, d2 = {other[6]:.4f} s fit "
+            "equally well)", summary)
+    determined = fit.determined()
+    for name in fixed or {}:
+        determined[name] = True
+    low = np.maximum(fit.theta - 1.96 * fit.sigma, LOWER)
+    high = np.minimum(fit.theta + 1.96 * fit.sigma, UPPER)
+    pairs = ", ".join(f"{a} with {b} (correlation {r:+.3f})" for a, b, r in fit.confounded())
+    undetermined = [n for n in NAMES if not determined[n]]
+    reason = ("" if not undetermined else
+              f"not determined by this record: {', '.join(undetermined)}"
+              + (f"; confounded: {pairs}" if pairs else ""))
+    margins = operator_margins(p, fit, spectra, KA, draws)
+    return {"identifiable": True, "reason": reason,
+            "estimate": {n: float(v) if determined[n] else None
+                         for n, v in zip(NAMES, fit.theta)},
+            "best_fit": dict(zip(NAMES, map(float, fit.theta))),
+            "ci95": {n: [float(a), float(b)] for n, a, b in zip(NAMES, low, high)},
+            "fixed": dict(fixed or {}), "fit": summary, "margins": _finite(margins),
+            "units": UNITS}
+
+
+def _finite(value):
+    """JSON has no infinity: an unbounded end is null."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def identify_bag(path: str | Path, fixed: Mapping[str, float] | None = None,
+                 KA: float | None = None, draws: int = 100) -> dict[str, Any]:
+    p, t, force, y_e = bag_series(path)
+    if t.size == 0:
+        return _not_identifiable("not identifiable: the bag holds no force-sensor and "
+                                 "carriage samples of the same ticks")
+    return {"bag": str(path), **identify(p, t, force, y_e, fixed, KA, draws)}

@@ -1,0 +1,22 @@
+description: "Identification experiment: after the paper's lift the operator holds while the drive adds a 20 N rms multisine (30 lines, 0.5-20 Hz, 10 s period) for 60 s; sensor noise 0.05 N and 10 um; an operator with unequal delays (d1 = 90, d2 = 70 ms); `fad-analysis identify BAG`"
+KA: 125.0
+pipeline: 1
+zoh_lead: 2.0
+J: 0.1
+B: 0.7
+K: 3.0
+Gp: 2.5
+Gv: 0.25
+d1: 0.09
+d2: 0.07
+duration: 65.0
+perturb_rms: 20.0
+perturb_start: 5.0
+perturb_period: 10.0
+perturb_low_hz: 0.5
+perturb_high_hz: 20.0
+perturb_lines: 30
+perturb_seed: 1
+noise_force: 0.05
+noise_position: 0.00001
+noise_seed: 1

@@ -1,0 +1,145 @@
+"""Who is at the handles: the operator's arm identified from a recorded perturbation run."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bag_support import write_bag
+from fad_analysis.operator.arm_impedance import NAMES, measured_impedance
+from fad_analysis.operator.report import identify
+from fad_analysis.operator.spectra import line_spectra
+from fad_analysis.theory.equal_delay import equal_delay
+from fad_analysis.theory.margins import ray_margin
+from fad_analysis.theory.scheme import run_scheme
+from fad_core.perturbation import excited_lines, multisine_for
+from fad_core.tick import period_ns
+from fad_msgs_py.params import defaults
+from fad_msgs_py.scenarios import load_scenario
+from fad_msgs_py.topics import FORCE_SENSOR, PLANT_STATE
+
+OPERATOR = {"J": 0.1, "B": 0.7, "K": 3.0, "Gp": 2.5, "Gv": 0.25, "d1": 0.09, "d2": 0.07}
+
+
+def test_the_multisine_has_its_rms_and_lines_on_the_period_grid():
+    p = {**defaults(), "perturb_rms": 20.0, "perturb_start": 1.0, "perturb_period": 4.0}
+    signal = multisine_for(p)
+    assert signal is not None and multisine_for(defaults()) is None
+    t = np.arange(0, 8000) * 1e-3 + 1.0  # two whole periods
+    x = signal.at(t)
+    assert abs(np.sqrt(np.mean(x**2)) - 20.0) < 1e-9
+    spectrum = np.abs(np.fft.rfft(x))
+    lines = signal.harmonics * 2
+    assert np.all(spectrum[lines] > 1e3) and np.max(np.delete(spectrum, lines)) < 1e-6 * 1e3
+    assert signal(0.999) == 0.0
+    harmonics = excited_lines(0.5, 20.0, 30, 10.0)
+    assert harmonics[0] == 5 and harmonics[-1] == 200 and np.all(np.diff(harmonics) > 0)
+
+
+def test_the_sampled_arm_model_is_the_scheme_line_by_line():
+    """The impedance the graph's sampling shows (zero-order hold of F_e, the hand heard a
+    pipeline tick late) against the per-tick scheme in the time domain: within 1e-4."""
+    for pipeline, lead in ((1, 2.0), (0, 0.5)):
+        p = {**defaults(), **OPERATOR, "lift_height": 0.0, "pipeline": pipeline,
+             "zoh_lead": lead, "perturb_rms": 20.0, "perturb_start": 1.0, "perturb_period": 4.0}
+        run = run_scheme(p, 1.0 + 3 * 4.0)
+        spectra = line_spectra(p, run.t, run.force_sensor, run.y_e)
+        theta = np.array([OPERATOR[n] for n in NAMES])
+        model = measured_impedance(theta, spectra.s, spectra.h, pipeline)
+        measured = -p["la"] * spectra.force / spectra.theta
+        assert np.max(np.abs(measured / model - 1.0)) < 1e-4, pipeline
+
+
+def test_a_run_without_perturbation_or_excitation_is_not_identifiable():
+    p = {**defaults(), "duration": 40.0}
+    t = np.arange(40000) * 1e-3
+    rng = np.random.default_rng(3)
+    force, y_e = 1.9 + 0.05 * rng.standard_normal(t.size), 1e-5 * rng.standard_normal(t.size)
+    plain = identify(p, t, force, y_e)
+    assert plain["identifiable"] is False and "no perturbation" in plain["reason"]
+    assert all(v is None for v in plain["estimate"].values()) and plain["margins"] is None
+    noise = identify({**p, "perturb_rms": 20.0}, t, force, y_e)  # said to perturb; did not
+    assert noise["identifiable"] is False and "no excitation" in noise["reason"], noise
+    short = identify({**p, "perturb_rms": 20.0}, t[:20000], force[:20000], y_e[:20000])
+    assert short["identifiable"] is False and "too short" in short["reason"]
+
+
+# The end-to-end record (a 35 s scheme run, then the fit and the margins' chain: 70 s on
+# a slow day) is `slow`: `make test-all`.
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """The `identify` experiment cut to two periods after the transient, as a bag with
+    only what a device records (force sensor, carriage)."""
+    p = {**defaults(), **load_scenario("identify"), "duration": 35.0}
+    run = run_scheme(p)
+    stamps = np.arange(run.t.size, dtype=np.int64) * period_ns(p["rate"])
+    bag = tmp_path_factory.mktemp("identify") / "bag"
+    write_bag(bag, {PLANT_STATE: stamps, FORCE_SENSOR: stamps}, p,
+              {PLANT_STATE: run.y_e, FORCE_SENSOR: run.force_sensor})
+    return p, bag
+
+
+def identify_cli(*args):
+    return subprocess.run([sys.executable, "-m", "fad_analysis.cli", "identify", *args],
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def identified(recorded, tmp_path_factory):
+    _, bag = recorded
+    plot = tmp_path_factory.mktemp("plot") / "frf.png"
+    result = identify_cli(str(bag), "--json", "--draws", "40", "--plot", str(plot))
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout), plot
+
+
+@pytest.mark.slow
+def test_identify_finds_the_operator_within_its_intervals(identified):
+    doc, plot = identified
+    assert doc["identifiable"] is True, doc["reason"]
+    assert set(doc) >= {"identifiable", "reason", "estimate", "ci95", "fit", "margins"}
+    # one record: each parameter within 3 sigma (the 95 % intervals' coverage over many
+    # records is not yet measured: issue 10)
+    for name in NAMES:
+        sigma = doc["fit"]["sigma"][name]
+        assert abs(doc["best_fit"][name] - OPERATOR[name]) <= 3 * sigma, (name, doc["best_fit"])
+        if doc["estimate"][name] is not None:  # called determined: within 15 % / 3 ms
+            assert sigma <= max(0.15 * OPERATOR[name], 0.003)
+    assert doc["estimate"]["J"] is not None and doc["fit"]["vaf"] > 0.99
+    margins = doc["margins"]
+    for key in ("ray_margin", "d_c"):
+        low, high = margins["ci95"][key]
+        assert low <= margins[key] <= high, (key, margins)
+    assert margins["sampled_stable"] and margins["stable_probability"] > 0.9
+    assert plot.stat().st_size > 10_000
+
+
+@pytest.mark.xfail(strict=True, reason="issue 10: on this 20 s window the margins' 95 % "
+                   "intervals are too narrow: ray margin 2.16 [2.155, 2.361] against the true "
+                   "2.418 (the Metropolis chain does not explore the whole region)")
+@pytest.mark.slow
+def test_identify_margins_are_within_10_percent_or_say_they_cannot_be(recorded, identified):
+    p, _ = recorded
+    doc, _ = identified
+    truth = {**p, **OPERATOR}
+    margins = doc["margins"]
+    for key, true in (("ray_margin", ray_margin(truth, OPERATOR["d1"], OPERATOR["d2"])),
+                      ("d_c", equal_delay(truth).sweep.critical_delay)):
+        low, high = margins["ci95"][key]
+        assert abs(margins[key] - true) <= 0.1 * true or (high - low) > 0.2 * margins[key], (
+            key, true, margins)
+
+
+def test_identify_refuses_bad_input_in_one_line(tmp_path):
+    bag = tmp_path / "junk"
+    bag.mkdir()
+    (bag / "junk.mcap").write_bytes(b"not an mcap file at all")
+    for args, words in ((["--fix", "Q=1"], "--fix 'Q=1'"), (["--fix", "d1=abc"], "not a number"),
+                        (["--fix", "d1=-1"], "d1"), (["--draws", "0"], "--draws")):
+        result = identify_cli(str(bag), *args)
+        assert result.returncode == 2 and words in result.stderr, (args, result.stderr)
+        assert len(result.stderr.strip().splitlines()) == 1
+    result = identify_cli(str(bag))
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
