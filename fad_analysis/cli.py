@@ -361,6 +361,11 @@ def cmd_identify(p, args):
     from fad_analysis.bag.report import BagError
     from fad_analysis.operator.arm_impedance import NAMES
     from fad_analysis.operator.report import identify_bag
+    if args.design:
+        return _identify_design(args)
+    if args.path is None:
+        raise _UsageError("fad-analysis identify: give a BAG, or --design (with --set/--params "
+                          "for the prior operator and the experiment)")
     fixed = {}
     for rule in args.fix:
         name, sep, value = rule.partition("=")
@@ -369,13 +374,36 @@ def cmd_identify(p, args):
                               f"with NAME one of {', '.join(NAMES)}")
         fixed[name] = float(validate_one(name, _float(value, f"--fix {name}")))
     try:
-        doc = identify_bag(args.path, fixed, args.KA, args.draws)
+        doc = identify_bag(args.path, fixed, args.KA)
     except BagError as exc:
         raise _UsageError(f"fad-analysis identify: {exc}") from None
     if args.plot and doc.get("identifiable"):
         from fad_analysis.operator.plot import plot_identification
         doc["plot"] = str(plot_identification(args.path, doc, fixed, args.plot))
     return doc, _identify_text(doc)
+
+
+def _identify_design(args):
+    from fad_analysis.operator.design import design
+    from fad_msgs_py.scenarios import scenario_path
+    if args.path is not None or args.fix or args.plot:
+        raise _UsageError("fad-analysis identify --design: takes no BAG, --fix or --plot; "
+                          "the experiment and the prior operator come from --set/--params")
+    params = resolve([scenario_path("identify"), *args.params], args.set)
+    try:
+        doc = design(params, args.KA)
+    except ValueError as exc:
+        raise _UsageError(f"fad-analysis identify --design: {exc}") from None
+    lines = [f"predicted 1 sigma for this operator with this experiment "
+             f"({doc['lines']} lines, window {doc['window_s'][0]:g}-{doc['window_s'][1]:g} s):"]
+    for name, sigma in doc["sigma"].items():
+        relative = doc["relative_sigma"][name]
+        lines.append(f"  {name:3s} {doc['operator'][name]:<8.4g} +- {sigma:.3g}"
+                     + (f" ({100 * relative:.3g} %)" if relative is not None else ""))
+    ray = doc["margins"]["ci95"]["ray_margin"]
+    lines.append(f"ray margin {_fmt(doc['margins']['ray_margin'])}, predicted 95 % "
+                 f"[{_fmt(ray and ray[0])}, {_fmt(ray and ray[1])}]")
+    return doc, "\n".join(lines)
 
 
 def _float(text: str, what: str) -> float:
@@ -496,12 +524,13 @@ def _build_parser() -> _Parser:
     p.set_defaults(run=cmd_play)
     p = sub.add_parser("identify", help="the operator's reflexes and margins from a "
                        "recorded perturbation run (the `identify` scenario)")
-    p.add_argument("path")
+    p.add_argument("path", nargs="?")
+    p.add_argument("--design", action="store_true",
+                   help="no bag: the bound a planned experiment (the identify scenario with "
+                   "--set/--params) puts on a prior operator's parameters and margins")
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                    help="hold an arm parameter (J, B, K, Gp, Gv, d1, d2) at a known value")
     p.add_argument("--KA", type=_ruled("KA"), help="margins at this K_A (default: the run's)")
-    p.add_argument("--draws", type=int, default=100,
-                   help="draws of the confidence region for the margins' spread")
     p.add_argument("--plot", metavar="FILE.png", help="FRF, coherence and residuals")
     p.set_defaults(run=cmd_identify)
     p = sub.add_parser("figures", help="Figs. 2, 3a, 3b and the stability chart as PNG")
@@ -513,7 +542,7 @@ def _build_parser() -> _Parser:
 
 
 def _check_sizes(args) -> None:
-    for name in ("num", "n1", "n2", "count", "draws"):
+    for name in ("num", "n1", "n2", "count"):
         value = getattr(args, name, None)
         if value is not None and not 1 <= value <= 2000:
             raise _UsageError(f"fad-analysis: --{name} must be between 1 and 2000 (got {value})")

@@ -11,6 +11,9 @@ from graph_support import launch_json
 from reference_dde import solve_reference
 
 DURATION = 6.0  # the lift ends at 2.5 s; y_e is within 3e-8 of its target by 6 s
+EXPERIMENT = ("--set", "perturb_rms=20", "--set", "perturb_start=3", "--set",
+              "perturb_period=2", "--set", "noise_force=0.05", "--set", "noise_position=1e-5",
+              "--set", "noise_velocity=1e-4")
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +25,9 @@ def paper_params():
 def runs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("lockstep")
     out = {}
-    for name, extra in (("separate", []), ("composed", ["--compose"])):
+    # the composed run also perturbs the carriage and adds sensor noise, as the `identify`
+    # scenario does: the graph must publish exactly what the scheme computes for both
+    for name, extra in (("separate", []), ("composed", ["--compose", *EXPERIMENT])):
         path = folder / f"{name}.npz"
         summary = launch_json("--scenario", "paper", "--duration", str(DURATION),
                               "--series", str(path), *extra)
@@ -50,12 +55,24 @@ def test_paper_lift_reaches_target_with_about_two_newtons(runs, paper_params):
     assert abs(summary["steady_force"] - expected) < 0.01 * expected
 
 
-def test_two_runs_separate_and_composed_are_bit_identical(runs):
-    (_, first), (_, second) = runs["separate"], runs["composed"]
-    assert first.keys() == second.keys()
-    for key in first:
-        if not key.endswith("_arrival_ns"):  # when the runner received them: wall clock
-            assert np.array_equal(first[key], second[key]), key
+def test_the_composed_experiment_equals_its_scheme_exactly(runs, paper_params):
+    """Separate processes and one composed process each equal their per-tick scheme bit for
+    bit: the composed run with the multisine and the sensor noise, tick-indexed draws."""
+    _, series = runs["composed"]
+    experiment = {**paper_params, "perturb_rms": 20.0, "perturb_start": 3.0,
+                  "perturb_period": 2.0, "noise_force": 0.05, "noise_position": 1e-5,
+                  "noise_velocity": 1e-4}
+    scheme = run_scheme(experiment)
+    n = int(DURATION * 1000)
+    assert np.array_equal(series["fad_plant_joint_states"][:, 0], scheme.y_e[:n])
+    assert np.array_equal(series["fad_plant_joint_states"][:, 1], scheme.v_e[:n])
+    assert np.array_equal(series["fad_plant_force_sensor"], scheme.force_sensor[:n])
+    assert np.array_equal(series["fad_controller_motor_force"], scheme.motor_force[:n])
+    assert np.array_equal(series["fad_human_joint_states"][:, 0], scheme.theta_h[:n])
+    # and the experiment is in the data: noise on the sensor, the multisine after 3 s
+    clean = run_scheme(paper_params)
+    assert 0.02 < np.std(scheme.force_sensor[:2900] - clean.force_sensor[:2900]) < 0.08
+    assert np.ptp(scheme.y_e[3000:n] - clean.y_e[3000:n]) > 1e-4
 
 
 def test_graph_equals_the_single_process_scheme_exactly(runs, paper_params):

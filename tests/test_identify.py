@@ -90,7 +90,7 @@ def identify_cli(*args):
 def identified(recorded, tmp_path_factory):
     _, bag = recorded
     plot = tmp_path_factory.mktemp("plot") / "frf.png"
-    result = identify_cli(str(bag), "--json", "--draws", "40", "--plot", str(plot))
+    result = identify_cli(str(bag), "--json", "--plot", str(plot))
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout), plot
 
@@ -101,7 +101,7 @@ def test_identify_finds_the_operator_within_its_intervals(identified):
     assert doc["identifiable"] is True, doc["reason"]
     assert set(doc) >= {"identifiable", "reason", "estimate", "ci95", "fit", "margins"}
     # one record: each parameter within 3 sigma (the 95 % intervals' coverage over many
-    # records is not yet measured: issue 10)
+    # records: test_identify_calibration.py)
     for name in NAMES:
         sigma = doc["fit"]["sigma"][name]
         assert abs(doc["best_fit"][name] - OPERATOR[name]) <= 3 * sigma, (name, doc["best_fit"])
@@ -116,9 +116,6 @@ def test_identify_finds_the_operator_within_its_intervals(identified):
     assert plot.stat().st_size > 10_000
 
 
-@pytest.mark.xfail(strict=True, reason="issue 10: on this 20 s window the margins' 95 % "
-                   "intervals are too narrow: ray margin 2.16 [2.155, 2.361] against the true "
-                   "2.418 (the Metropolis chain does not explore the whole region)")
 @pytest.mark.slow
 def test_identify_margins_are_within_10_percent_or_say_they_cannot_be(recorded, identified):
     p, _ = recorded
@@ -137,7 +134,7 @@ def test_identify_refuses_bad_input_in_one_line(tmp_path):
     bag.mkdir()
     (bag / "junk.mcap").write_bytes(b"not an mcap file at all")
     for args, words in ((["--fix", "Q=1"], "--fix 'Q=1'"), (["--fix", "d1=abc"], "not a number"),
-                        (["--fix", "d1=-1"], "d1"), (["--draws", "0"], "--draws")):
+                        (["--fix", "d1=-1"], "d1"), (["--KA", "-3"], "KA")):
         result = identify_cli(str(bag), *args)
         assert result.returncode == 2 and words in result.stderr, (args, result.stderr)
         assert len(result.stderr.strip().splitlines()) == 1

@@ -37,8 +37,9 @@ def sampling_factor(s: np.ndarray, h: float, lag_ticks: int) -> np.ndarray:
 
 def measured_impedance(theta: np.ndarray, s: np.ndarray, h: float, lag_ticks: int
                        ) -> np.ndarray:
-    """Z(s) e^{sLh} / Zoh(s) for parameters `theta` (J, B, K, Gp, Gv, d1, d2)."""
-    J, B, K, Gp, Gv, d1, d2 = theta
+    """Z(s) e^{sLh} / Zoh(s) for parameters `theta` (J, B, K, Gp, Gv, d1, d2), or for
+    each row of an n x 7 `theta` (then n x lines)."""
+    J, B, K, Gp, Gv, d1, d2 = np.moveaxis(np.asarray(theta, dtype=float), -1, 0)[..., None]
     z = J * s**2 + B * s + K + K * Gp * np.exp(-s * d1) + K * Gv * s * np.exp(-s * d2)
     return z * sampling_factor(s, h, lag_ticks)
 

@@ -24,7 +24,8 @@ from fad_analysis.operator.arm_impedance import (NAMES, from_linear, gains_jacob
                                                  regressors, to_linear)
 from fad_analysis.operator.spectra import NEIGHBOURS, LineSpectra
 
-__all__ = ["ArmFit", "fit_arm", "cost", "error_variance", "LOWER", "UPPER", "GRID_DELAYS"]
+__all__ = ["ArmFit", "fit_arm", "cost", "error_variance", "jacobian", "LOWER", "UPPER",
+           "GRID_DELAYS"]
 
 LOWER = np.array([1e-4, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0])  # of theta, as the parameter table
 UPPER = np.array([100.0, 1e4, 1e5, 1e3, 100.0, 0.5, 0.5])
@@ -89,7 +90,7 @@ def _residuals(theta: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray
     return np.concatenate([e.real * scale, e.imag * scale])
 
 
-def _jacobian(phi: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray:
+def jacobian(phi: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray:
     """d residuals / d phi with the weights held (the Gauss-Newton Fisher matrix)."""
     z = measured_impedance(from_linear(phi), spectra.s, spectra.h, spectra.lag_ticks)
     de = linear_jacobian(phi, spectra.s, spectra.h, spectra.lag_ticks) * spectra.theta[:, None]
@@ -97,9 +98,12 @@ def _jacobian(phi: np.ndarray, spectra: LineSpectra, la: float) -> np.ndarray:
     return np.concatenate([de.real * scale, de.imag * scale])
 
 
-def cost(theta, spectra: LineSpectra, la: float) -> float:
-    """The sample maximum-likelihood cost at `theta`."""
-    return float(np.sum(_residuals(np.asarray(theta, dtype=float), spectra, la)**2))
+def cost(theta, spectra: LineSpectra, la: float):
+    """The sample maximum-likelihood cost at `theta`, or at each row of an n x 7 one."""
+    z = measured_impedance(theta, spectra.s, spectra.h, spectra.lag_ticks)
+    e = la * spectra.force + z * spectra.theta
+    total = 2.0 * np.sum(np.abs(e)**2 / error_variance(spectra, z, la), axis=-1)
+    return float(total) if np.ndim(total) == 0 else total
 
 
 def _grid(spectra: LineSpectra, la: float, delays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -181,9 +185,9 @@ def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = No
         def jac(x, full=full):
             point = full(x)
             if gains_fixed:
-                return _jacobian(to_linear(point), spectra, la) @ np.linalg.inv(
+                return jacobian(to_linear(point), spectra, la) @ np.linalg.inv(
                     gains_jacobian(to_linear(point)))
-            return _jacobian(point, spectra, la)
+            return jacobian(point, spectra, la)
         result = optimize.least_squares(
             lambda x: _residuals(to_theta(full(x)), spectra, la), start[free],
             jac=lambda x: jac(x)[:, free], bounds=(low[free], high[free]), x_scale="jac",
@@ -198,7 +202,7 @@ def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = No
     inflation = NEIGHBOURS / (NEIGHBOURS - 1.0)
     scale = max(1.0, best / (inflation * max(dof, 1)))
     T = gains_jacobian(phi)
-    jac_phi = _jacobian(phi, spectra, la)
+    jac_phi = jacobian(phi, spectra, la)
     # the free coordinates: in phi unless a gain is fixed (then in theta)
     basis = jac_phi @ np.linalg.inv(T) if gains_fixed else jac_phi
     inner = np.zeros((7, 7))

@@ -1,79 +1,63 @@
 """That operator's stability margins on this device at its rate, with what certainty.
 
 The point values are the analysis of `fad_analysis.theory` for the device's parameters
-with the fitted arm in place. Their spread comes from the fit's confidence region, sampled
-by a Metropolis chain over the likelihood (`weighted_draws`), so that a direction the data
-do not pin down (equal delays: d1 with G_v) is explored as far as the data allow and no
-further. The ray margin, the equal-delay d_c and the sampled verdict are computed for
-every draw (`stable_probability` is the weighted share of stable draws); the largest stable
-K_A, a search of its own, gets a first-order interval from the implicit function theorem
-at the boundary (dK/dtheta = -(dg/dtheta) / (dg/dK), g the growth rate there).
+with the fitted arm in place; their 95 % intervals are first order, from the fit's
+covariance in the coordinates (J, B, K, K Gp, K Gv, d1, d2) and each margin's gradient
+there (`_spread`). A direction the record cannot pin down (equal delays: d1 with G_v; a
+short record: K with K Gp) has a large variance but, for a margin set by the arm's
+impedance near the crossing frequency, which the record does measure, a small gradient.
+Tried first and dropped: Gaussian draws importance-weighted by the likelihood (1-5
+effective draws of 22-52) and Metropolis chains (R-hat 1.2-1.3 after 16 x 16 000 steps in
+the curved K - K Gp valley of a 30 s record): both too slow to be trusted here. The
+largest stable K_A gets its interval from the implicit function theorem at the boundary.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping
 
 import numpy as np
 
-from fad_analysis.operator.arm_impedance import NAMES, from_linear, params_with, to_linear
-from fad_analysis.operator.fit import LOWER, UPPER, ArmFit, cost
-from fad_analysis.operator.spectra import LineSpectra
+from fad_analysis.operator.arm_impedance import from_linear, params_with, to_linear
+from fad_analysis.operator.fit import ArmFit
 from fad_analysis.theory.equal_delay import equal_delay
 from fad_analysis.theory.margins import ray_margin
 from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
 
-__all__ = ["operator_margins", "weighted_draws"]
+__all__ = ["operator_margins"]
 
 GAIN_TOLERANCE = 0.002  # relative, of the largest stable K_A
 HIGHEST_GAIN = 1e6  # searched up to; beyond, "no bound found" (null)
 
 
-CHAIN_STEPS, BURN_IN = 30000, 5000  # Metropolis steps over the cost (about 50 us each)
+def _gradient(value, phi: np.ndarray, base: float) -> np.ndarray:
+    """d value / d phi by forward differences (1e-4 s for a delay, 1e-3 relative else)."""
+    gradient = np.zeros(7)
+    for i in range(7):
+        step = 1e-4 if i >= 5 else 1e-3 * max(abs(phi[i]), 1e-6)
+        moved = phi.copy()
+        moved[i] += step
+        changed = value(from_linear(moved))
+        gradient[i] = np.nan if changed is None or base is None else (changed - base) / step
+    return gradient
 
 
-def weighted_draws(fit: ArmFit, spectra: LineSpectra, count: int, seed: int = 0
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """(draws x 7, equal weights summing to 1) of the confidence region: a random-walk
-    Metropolis chain over exp(-cost / 2) (flat within the physical bounds), in the
-    coordinates of `to_linear`, its steps shaped by the fit's covariance and their size
-    tuned during the burn-in to accept about a quarter; thinned to `count` draws. The
-    delays' phase makes the likelihood far from Gaussian where the record is short: a
-    chain follows its true shape, which draws from the Gaussian (importance-weighted,
-    tried first) did not (2 effective draws of 40)."""
-    rng = np.random.default_rng(seed)
-    covariance = fit.phi_covariance
-    values, vectors = np.linalg.eigh(0.5 * (covariance + covariance.T))
-    root = vectors * np.sqrt(np.clip(values, 0.0, None))
-    scale = max(1.0, fit.cost / (fit.inflation * max(fit.dof, 1)))
-    here, here_cost = to_linear(fit.theta), fit.cost
-    step, accepted, kept = 2.38 / np.sqrt(7), 0, []
-    for k in range(CHAIN_STEPS):
-        trial = here + step * (root @ rng.standard_normal(7))
-        theta = from_linear(trial)
-        if np.all((theta >= LOWER) & (theta <= UPPER)):
-            trial_cost = cost(theta, spectra, fit.la)
-            if np.log(rng.uniform()) < -(trial_cost - here_cost) / (2 * scale):
-                here, here_cost = trial, trial_cost
-                accepted += 1
-        if k < BURN_IN and k % 100 == 99:  # aim at a quarter accepted
-            step *= np.exp(accepted / 100 - 0.25)
-            accepted = 0
-        elif k >= BURN_IN:
-            kept.append(here)
-    chosen = np.array(kept)[np.linspace(0, len(kept) - 1, count).astype(int)]
-    return from_linear(chosen), np.full(count, 1.0 / count)
-
-
-def _quantiles(values: np.ndarray, weights: np.ndarray, qs=(0.025, 0.975)) -> list | None:
-    ok = np.isfinite(values)
-    if not np.any(ok):
+def _spread(value, fit: ArmFit, base: float | None) -> float | None:
+    """First-order 1 sigma of `value(theta)` from the fit's covariance in (J, B, K, K Gp,
+    K Gv, d1, d2): the directions the record cannot tell apart carry a large variance but,
+    for a margin that depends on the arm's impedance near the crossing, a small gradient."""
+    if base is None:
         return None
-    order = np.argsort(values[ok])
-    v, w = values[ok][order], weights[ok][order]
-    cumulative = np.cumsum(w) / np.sum(w)
-    return [float(v[min(np.searchsorted(cumulative, q), v.size - 1)]) for q in qs]
+    gradient = _gradient(value, to_linear(fit.theta), base)
+    if not np.all(np.isfinite(gradient)):
+        return None
+    return float(np.sqrt(max(gradient @ fit.phi_covariance @ gradient, 0.0)))
+
+
+def _interval(base: float | None, sigma: float | None) -> list | None:
+    return None if base is None or sigma is None else [base - 1.96 * sigma, base + 1.96 * sigma]
 
 
 def _bounded_gain(stable, lowest: float) -> float | None:
@@ -93,8 +77,9 @@ def _sampled_gain(q: Mapping[str, float], lowest: float) -> float | None:
 
 
 def _gain_interval(q: Mapping[str, float], fit: ArmFit, gain: float | None, growth) -> list | None:
-    """First-order 95 % interval of the largest stable K_A from the growth rate's gradient
-    at the boundary; None when there is no boundary (stable to the search's end)."""
+    """First-order 95 % interval of the largest stable K_A from the implicit function
+    theorem at the boundary (g, the growth rate there, stays 0): dK = -(dg/dphi) dphi /
+    (dg/dK). None when there is no boundary (stable to the search's end)."""
     if gain is None:
         return None
     at = {**q, "KA": gain}
@@ -102,16 +87,14 @@ def _gain_interval(q: Mapping[str, float], fit: ArmFit, gain: float | None, grow
     d_gain = (growth({**at, "KA": gain * 1.01}) - base) / (0.01 * gain)
     if not np.isfinite(d_gain) or d_gain <= 0:
         return None
-    gradient = np.zeros(7)
-    for i, name in enumerate(NAMES):
-        step = 1e-4 if name.startswith("d") else 1e-3 * max(abs(fit.theta[i]), 1e-6)
-        gradient[i] = (growth({**at, name: at[name] + step}) - base) / step
-    sigma = float(np.sqrt(gradient @ fit.covariance @ gradient)) / d_gain
+    sigma = _spread(lambda theta: growth(params_with(at, theta)), fit, base)
+    if sigma is None:
+        return None
+    sigma /= d_gain
     return [max(q["KA"], gain - 1.96 * sigma), gain + 1.96 * sigma]
 
 
-def operator_margins(p: Mapping[str, float], fit: ArmFit, spectra: LineSpectra,
-                     KA: float | None = None, draws: int = 100, seed: int = 0
+def operator_margins(p: Mapping[str, float], fit: ArmFit, KA: float | None = None
                      ) -> dict[str, Any]:
     """The margins of the JSON contract for the device `p` (the bag's parameters) with the
     fitted arm, at `KA` (default: the run's). The largest stable K_A is searched upward
@@ -122,30 +105,37 @@ def operator_margins(p: Mapping[str, float], fit: ArmFit, spectra: LineSpectra,
         q["KA"] = float(KA)
     rate = q["rate"]
 
-    def point(r):
-        return (ray_margin(r, r["d1"], r["d2"]), equal_delay(r).sweep.critical_delay,
-                bool(sampled_stability(r, rate, r["d1"], r["d2"]).stable))
+    def margin_of(theta):
+        r = params_with(q, theta)
+        return ray_margin(r, r["d1"], r["d2"])
 
-    margin, d_c, sampled_ok = point(q)
+    def critical_of(theta):
+        return equal_delay(params_with(q, theta)).sweep.critical_delay
+
+    def growth_of(theta):
+        r = params_with(q, theta)
+        return sampled_stability(r, rate, r["d1"], r["d2"]).growth_rate
+
+    margin, d_c, growth = margin_of(fit.theta), critical_of(fit.theta), growth_of(fit.theta)
+    sampled_ok = bool(sampled_stability(q, rate, q["d1"], q["d2"]).stable)
     continuous_ok = bool(rightmost_roots(q, q["d1"], q["d2"]).stable)
-    samples, weights = weighted_draws(fit, spectra, draws, seed)
-    per_draw = [point(params_with(q, d)) for d in samples]
-    margins_ = np.array([np.nan if m is None else m for m, _, _ in per_draw], dtype=float)
-    criticals = np.array([np.nan if c is None else c for _, c, _ in per_draw], dtype=float)
-    stable = np.array([s for _, _, s in per_draw], dtype=float)
+    growth_sigma = _spread(growth_of, fit, growth)
+    probability = (None if growth is None or not growth_sigma else
+                   float(0.5 * math.erfc(growth / (growth_sigma * math.sqrt(2.0)))))
     gains = {"continuous": _continuous_gain(q, run_gain), "sampled": _sampled_gain(q, run_gain)}
-    growth = {"continuous": lambda r: rightmost_roots(r, r["d1"], r["d2"]).spectral_abscissa,
-              "sampled": lambda r: sampled_stability(r, rate, r["d1"], r["d2"]).growth_rate}
+    growth_at = {"continuous": lambda r: rightmost_roots(r, r["d1"], r["d2"]).spectral_abscissa,
+                 "sampled": lambda r: sampled_stability(r, rate, r["d1"], r["d2"]).growth_rate}
     return {
         "KA": q["KA"], "rate": rate,
         "d_c": d_c, "ray_margin": margin,
         "continuous_stable": continuous_ok, "sampled_stable": sampled_ok,
+        "sampled_growth_rate": growth,
         "max_stable_KA": gains, "max_stable_KA_searched_to": HIGHEST_GAIN,
-        "stable_probability": float(np.sum(weights * stable)) if samples.size else None,
-        "ci95": {"d_c": _quantiles(criticals, weights),
-                 "ray_margin": _quantiles(margins_, weights),
-                 "max_stable_KA": {k: _gain_interval(q, fit, g, growth[k])
+        # P(sampled growth rate < 0) under the first-order spread of the growth rate
+        "stable_probability": probability if probability is not None else float(sampled_ok),
+        "ci95": {"d_c": _interval(d_c, _spread(critical_of, fit, d_c)),
+                 "ray_margin": _interval(margin, _spread(margin_of, fit, margin)),
+                 "sampled_growth_rate": _interval(growth, growth_sigma),
+                 "max_stable_KA": {k: _gain_interval(q, fit, g, growth_at[k])
                                    for k, g in gains.items()}},
-        "draws": int(samples.shape[0]),
-        "effective_draws": float(1.0 / np.sum(weights**2)) if samples.size else 0.0,
     }

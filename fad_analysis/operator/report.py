@@ -9,6 +9,7 @@ presents no number as an estimate.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -63,8 +64,8 @@ def _not_identifiable(reason: str, fit: dict | None = None) -> dict[str, Any]:
 
 
 def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
-             fixed: Mapping[str, float] | None = None, KA: float | None = None,
-             draws: int = 100) -> dict[str, Any]:
+             fixed: Mapping[str, float] | None = None, KA: float | None = None
+             ) -> dict[str, Any]:
     """The JSON contract for a run with parameters `p` and its recorded samples."""
     try:
         spectra = line_spectra(p, t, force, y_e)
@@ -82,31 +83,48 @@ def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.nda
         return _not_identifiable(
             f"not identifiable: the arm model leaves structured residuals (cost "
             f"{fit.cost:.1f} for {fit.dof} degrees of freedom, p = {fit.p_value:.1e})", summary)
-    rivals = [(t_, c) for t_, c in fit.alternatives if c - fit.cost < AMBIGUITY]
-    if rivals:
-        other = rivals[0][0]
-        return _not_identifiable(
-            f"not identifiable: the delays are ambiguous (d1 = {fit.theta[5]:.4f}, d2 = "
-            f"{fit.theta[6]:.4f} s and d1 = {other[5]:.4f}, d2 = {other[6]:.4f} s fit "
-            "equally well)", summary)
+    rivals = [t_ for t_, c in fit.alternatives if c - fit.cost < AMBIGUITY]
     determined = fit.determined()
     for name in fixed or {}:
         determined[name] = True
     low = np.maximum(fit.theta - 1.96 * fit.sigma, LOWER)
     high = np.minimum(fit.theta + 1.96 * fit.sigma, UPPER)
+    notes = []
+    if rivals:  # other delays fit as well: neither is an estimate; the intervals hold both
+        for key in (5, 6):
+            determined[NAMES[key]] = False
+        for rival in rivals:
+            low, high = np.minimum(low, rival), np.maximum(high, rival)
+        notes.append("the delays are ambiguous: " + " and ".join(
+            f"d1 = {t_[5]:.4f}, d2 = {t_[6]:.4f} s" for t_ in [fit.theta, *rivals])
+            + " fit equally well (the margins' intervals hold every one)")
     pairs = ", ".join(f"{a} with {b} (correlation {r:+.3f})" for a, b, r in fit.confounded())
     undetermined = [n for n in NAMES if not determined[n]]
-    reason = ("" if not undetermined else
-              f"not determined by this record: {', '.join(undetermined)}"
-              + (f"; confounded: {pairs}" if pairs else ""))
-    margins = operator_margins(p, fit, spectra, KA, draws)
-    return {"identifiable": True, "reason": reason,
+    if undetermined:
+        notes.append(f"not determined by this record: {', '.join(undetermined)}"
+                     + (f"; confounded: {pairs}" if pairs else ""))
+    margins = operator_margins(p, fit, KA)
+    for rival in rivals:
+        _widen(margins, operator_margins(p, replace(fit, theta=rival), KA))
+    return {"identifiable": True, "reason": "; ".join(notes),
             "estimate": {n: float(v) if determined[n] else None
                          for n, v in zip(NAMES, fit.theta)},
             "best_fit": dict(zip(NAMES, map(float, fit.theta))),
             "ci95": {n: [float(a), float(b)] for n, a, b in zip(NAMES, low, high)},
             "fixed": dict(fixed or {}), "fit": summary, "margins": _finite(margins),
             "units": UNITS}
+
+
+def _widen(margins: dict, other: dict) -> None:
+    """Stretch each interval of `margins` to hold `other`'s (a rival fit's) interval."""
+    for key, interval in margins["ci95"].items():
+        if isinstance(interval, dict):
+            _widen({"ci95": interval}, {"ci95": other["ci95"][key]})
+            continue
+        theirs = other["ci95"][key] or ([other[key]] * 2 if other.get(key) is not None else None)
+        if interval is None or theirs is None:
+            continue
+        margins["ci95"][key] = [min(interval[0], theirs[0]), max(interval[1], theirs[1])]
 
 
 def _finite(value):
@@ -121,9 +139,9 @@ def _finite(value):
 
 
 def identify_bag(path: str | Path, fixed: Mapping[str, float] | None = None,
-                 KA: float | None = None, draws: int = 100) -> dict[str, Any]:
+                 KA: float | None = None) -> dict[str, Any]:
     p, t, force, y_e = bag_series(path)
     if t.size == 0:
         return _not_identifiable("not identifiable: the bag holds no force-sensor and "
                                  "carriage samples of the same ticks")
-    return {"bag": str(path), **identify(p, t, force, y_e, fixed, KA, draws)}
+    return {"bag": str(path), **identify(p, t, force, y_e, fixed, KA)}
