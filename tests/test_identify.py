@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from bag_support import write_bag
+from interval_support import close_or_wide, holds
 from fad_analysis.operator.arm_impedance import NAMES, measured_impedance
+from fad_analysis.operator.margins import D_C_LIMIT, RAY_LIMIT
 from fad_analysis.operator.report import identify
 from fad_analysis.operator.spectra import line_spectra
 from fad_analysis.theory.equal_delay import equal_delay
@@ -100,18 +102,16 @@ def test_identify_finds_the_operator_within_its_intervals(identified):
     doc, plot = identified
     assert doc["identifiable"] is True, doc["reason"]
     assert set(doc) >= {"identifiable", "reason", "estimate", "ci95", "fit", "margins"}
-    # one record: each parameter within 3 sigma (the 95 % intervals' coverage over many
-    # records: test_identify_calibration.py)
+    # one record: each parameter in its interval (their coverage over many records:
+    # test_identify_calibration.py)
     for name in NAMES:
-        sigma = doc["fit"]["sigma"][name]
-        assert abs(doc["best_fit"][name] - OPERATOR[name]) <= 3 * sigma, (name, doc["best_fit"])
+        assert holds(doc["ci95"][name], OPERATOR[name]), (name, doc["ci95"][name])
         if doc["estimate"][name] is not None:  # called determined: within 15 % / 3 ms
-            assert sigma <= max(0.15 * OPERATOR[name], 0.003)
+            assert doc["fit"]["sigma"][name] <= max(0.15 * OPERATOR[name], 0.003)
     assert doc["estimate"]["J"] is not None and doc["fit"]["vaf"] > 0.99
     margins = doc["margins"]
     for key in ("ray_margin", "d_c"):
-        low, high = margins["ci95"][key]
-        assert low <= margins[key] <= high, (key, margins)
+        assert holds(margins["ci95"][key], margins[key]), (key, margins)
     assert margins["sampled_stable"] and margins["stable_probability"] > 0.9
     assert plot.stat().st_size > 10_000
 
@@ -122,11 +122,10 @@ def test_identify_margins_are_within_10_percent_or_say_they_cannot_be(recorded, 
     doc, _ = identified
     truth = {**p, **OPERATOR}
     margins = doc["margins"]
-    for key, true in (("ray_margin", ray_margin(truth, OPERATOR["d1"], OPERATOR["d2"])),
-                      ("d_c", equal_delay(truth).sweep.critical_delay)):
-        low, high = margins["ci95"][key]
-        assert abs(margins[key] - true) <= 0.1 * true or (high - low) > 0.2 * margins[key], (
-            key, true, margins)
+    for key, true in (("ray_margin", ray_margin(truth, OPERATOR["d1"], OPERATOR["d2"], RAY_LIMIT)),
+                      ("d_c", equal_delay(truth, D_C_LIMIT).sweep.critical_delay)):
+        assert holds(margins["ci95"][key], true), (key, true, margins)
+        assert close_or_wide(margins[key], true, margins["ci95"][key]), (key, true, margins)
 
 
 def test_identify_refuses_bad_input_in_one_line(tmp_path):
@@ -140,3 +139,16 @@ def test_identify_refuses_bad_input_in_one_line(tmp_path):
         assert len(result.stderr.strip().splitlines()) == 1
     result = identify_cli(str(bag))
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_fixing_what_is_known_narrows_the_rest(recorded, identified):
+    """--fix holds a parameter: the delays known, the arm's stiffness K is pinned far
+    better than when the record must also tell the delays."""
+    _, bag = recorded
+    free, _ = identified
+    result = identify_cli(str(bag), "--json", "--fix", "d1=0.09", "--fix", "d2=0.07")
+    assert result.returncode == 0, result.stderr
+    fixed = json.loads(result.stdout)
+    assert fixed["best_fit"]["d1"] == 0.09 and fixed["fixed"] == {"d1": 0.09, "d2": 0.07}
+    assert fixed["fit"]["sigma"]["K"] < 0.7 * free["fit"]["sigma"]["K"]

@@ -8,6 +8,7 @@ import pytest
 
 from fad_analysis.operator.arm_impedance import NAMES
 from fad_analysis.operator.design import design
+from fad_analysis.operator.margins import D_C_LIMIT, RAY_LIMIT
 from fad_analysis.operator.report import identify
 from fad_analysis.theory.equal_delay import equal_delay
 from fad_analysis.theory.margins import ray_margin
@@ -15,6 +16,7 @@ from fad_analysis.theory.sampled import sampled_stability
 from fad_analysis.theory.scheme import run_scheme
 from fad_msgs_py.params import defaults
 from fad_msgs_py.scenarios import load_scenario
+from interval_support import close_or_wide, holds
 
 pytestmark = pytest.mark.slow
 
@@ -49,8 +51,8 @@ def results():
 def true_margins(name: str) -> dict:
     arm, _ = OPERATORS[name]
     truth = {**experiment(name, 1), **arm, "KA": 125.0}
-    return {"ray_margin": ray_margin(truth, arm["d1"], arm["d2"]),
-            "d_c": equal_delay(truth).sweep.critical_delay,
+    return {"ray_margin": ray_margin(truth, arm["d1"], arm["d2"], RAY_LIMIT),
+            "d_c": equal_delay(truth, D_C_LIMIT).sweep.critical_delay,
             "sampled_stable": bool(sampled_stability(truth, 1000.0, arm["d1"], arm["d2"]).stable)}
 
 
@@ -66,8 +68,7 @@ def test_every_record_is_identifiable_and_the_intervals_cover_the_truth(results)
         for key, true in true_margins(name).items():
             if key == "sampled_stable":
                 continue
-            low, high = doc["margins"]["ci95"][key]
-            inside += low <= true <= high
+            inside += holds(doc["margins"]["ci95"][key], true)
             total += 1
     assert inside >= 0.9 * total, f"{inside} of {total} intervals hold the truth"
 
@@ -92,10 +93,8 @@ def test_the_margins_are_within_10_percent_or_the_interval_says_they_cannot_be(r
         for key, true in true_margins(name).items():
             if key == "sampled_stable":
                 continue
-            low, high = doc["margins"]["ci95"][key]
-            value = doc["margins"][key]
-            assert abs(value - true) <= 0.1 * true or (high - low) > 0.2 * abs(value), (
-                name, key, true, value, low, high)
+            interval, value = doc["margins"]["ci95"][key], doc["margins"][key]
+            assert close_or_wide(value, true, interval), (name, key, true, value, interval)
 
 
 def test_the_design_bound_predicts_the_spread_of_the_estimates(results):

@@ -33,6 +33,7 @@ PHI_LOWER = LOWER.copy()  # of (J, B, K, K Gp, K Gv, d1, d2)
 PHI_UPPER = np.array([100.0, 1e4, 1e5, 1e6, 1e6, 0.5, 0.5])
 GRID_DELAYS = np.arange(0.0, 0.2501, 0.002)  # s: the grid over d1 and over d2
 STARTS = 6  # grid minima refined
+PLAUSIBLE = 24  # parameter sets the intervals are widened to hold
 # a parameter is determined when its 1 sigma is within these (relative for the gains)
 DETERMINED_RELATIVE, DETERMINED_DELAY = 0.15, 0.003
 CONFOUNDED_CORRELATION = 0.95
@@ -49,6 +50,7 @@ class ArmFit:
     alternatives: list = field(default_factory=list)  # (theta, cost) of other minima
     la: float = 0.0
     inflation: float = 1.0  # the cost's mean over its dof at the truth
+    plausible: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # see below
 
     @property
     def sigma(self) -> np.ndarray:
@@ -159,63 +161,97 @@ def _start(beta: np.ndarray, d1: float, d2: float) -> np.ndarray:
     return np.clip(phi, PHI_LOWER + 1e-9, PHI_UPPER - 1e-9)
 
 
+def _refine(phi0: np.ndarray, spectra: LineSpectra, la: float, fixed: dict[str, float],
+            free: np.ndarray, gains_fixed: bool) -> tuple[np.ndarray, float]:
+    """(theta, cost) of the local minimum from a grid point. In (J, B, K, K Gp, K Gv, d1,
+    d2), or in theta when a gain is held (then it is a coordinate to hold)."""
+    if gains_fixed:
+        start = np.clip(from_linear(phi0), LOWER + 1e-9, UPPER - 1e-9)
+        low, high, to_theta = LOWER, UPPER, (lambda x: x)
+    else:
+        start, low, high, to_theta = phi0, PHI_LOWER, PHI_UPPER, from_linear
+    for name, value in fixed.items():  # J, B, K and the delays are both coordinates
+        start[NAMES.index(name)] = value
+
+    def full(x):
+        point = start.copy()
+        point[free] = x
+        return point
+
+    def jac(x):
+        point = full(x)
+        if gains_fixed:
+            phi = to_linear(point)
+            return (jacobian(phi, spectra, la) @ np.linalg.inv(gains_jacobian(phi)))[:, free]
+        return jacobian(point, spectra, la)[:, free]
+    result = optimize.least_squares(
+        lambda x: _residuals(to_theta(full(x)), spectra, la), start[free], jac=jac,
+        bounds=(low[free], high[free]), x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12,
+        max_nfev=200)
+    return to_theta(full(result.x)), 2.0 * result.cost
+
+
+def _covariances(theta: np.ndarray, spectra: LineSpectra, la: float, free: np.ndarray,
+                 gains_fixed: bool, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """(of theta, of phi) from the Gauss-Newton Fisher matrix of the free coordinates."""
+    phi = to_linear(theta)
+    T = gains_jacobian(phi)
+    jac_phi = jacobian(phi, spectra, la)
+    basis = jac_phi @ np.linalg.inv(T) if gains_fixed else jac_phi
+    inner = np.zeros((7, 7))
+    inner[np.ix_(free, free)] = scale * np.linalg.pinv(basis[:, free].T @ basis[:, free],
+                                                       rcond=1e-14)
+    if gains_fixed:
+        return inner, np.linalg.inv(T) @ inner @ np.linalg.inv(T).T
+    return T @ inner @ T.T, inner
+
+
 def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = None) -> ArmFit:
-    """The best fit of the seven parameters (those in `fixed` held at their values: the
-    fit then runs in theta, where a fixed gain is a fixed coordinate)."""
+    """The best fit of the seven parameters, those in `fixed` held at their values."""
     fixed = dict(fixed or {})
     gains_fixed = bool({"Gp", "Gv"} & set(fixed))
     free = np.array([name not in fixed for name in NAMES])
     costs, beta = _grid(spectra, la, GRID_DELAYS)
-    solutions = []
-    for i, j in _grid_minima(costs, STARTS):
-        phi0 = _start(beta[i, j], GRID_DELAYS[i], GRID_DELAYS[j])
-        if gains_fixed:  # in theta
-            start = np.clip(from_linear(phi0), LOWER + 1e-9, UPPER - 1e-9)
-            low, high, to_theta = LOWER, UPPER, (lambda x: x)
-        else:
-            start, low, high, to_theta = phi0, PHI_LOWER, PHI_UPPER, from_linear
-        for name, value in fixed.items():  # J, B, K and the delays are both coordinates
-            start[NAMES.index(name)] = value
-
-        def full(x, start=start):
-            point = start.copy()
-            point[free] = x
-            return point
-
-        def jac(x, full=full):
-            point = full(x)
-            if gains_fixed:
-                return jacobian(to_linear(point), spectra, la) @ np.linalg.inv(
-                    gains_jacobian(to_linear(point)))
-            return jacobian(point, spectra, la)
-        result = optimize.least_squares(
-            lambda x: _residuals(to_theta(full(x)), spectra, la), start[free],
-            jac=lambda x: jac(x)[:, free], bounds=(low[free], high[free]), x_scale="jac",
-            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
-        solutions.append((to_theta(full(result.x)), 2.0 * result.cost))
-    solutions.sort(key=lambda s: s[1])
+    solutions = sorted((_refine(_start(beta[i, j], GRID_DELAYS[i], GRID_DELAYS[j]), spectra,
+                                la, fixed, free, gains_fixed)
+                        for i, j in _grid_minima(costs, STARTS)), key=lambda s: s[1])
     theta, best = solutions[0]
-    phi = to_linear(theta)
     dof = 2 * spectra.frequencies.size - int(free.sum())
     # each term's variance is estimated from NEIGHBOURS complex bins, so a term is
     # 2 F(2, 2 NEIGHBOURS) rather than chi2(2): its mean is larger by M / (M - 1)
     inflation = NEIGHBOURS / (NEIGHBOURS - 1.0)
     scale = max(1.0, best / (inflation * max(dof, 1)))
-    T = gains_jacobian(phi)
-    jac_phi = jacobian(phi, spectra, la)
-    # the free coordinates: in phi unless a gain is fixed (then in theta)
-    basis = jac_phi @ np.linalg.inv(T) if gains_fixed else jac_phi
-    inner = np.zeros((7, 7))
-    inner[np.ix_(free, free)] = scale * np.linalg.pinv(
-        basis[:, free].T @ basis[:, free], rcond=1e-14)
-    if gains_fixed:
-        covariance, phi_covariance = inner, np.linalg.inv(T) @ inner @ np.linalg.inv(T).T
-    else:
-        covariance, phi_covariance = T @ inner @ T.T, inner
+    covariance, phi_covariance = _covariances(theta, spectra, la, free, gains_fixed, scale)
     # another minimum is a rival only outside the best one's confidence region: points
     # along a valley the data do not pin down (equal delays) are the same answer
     sigma = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    distinct = [(t, c) for t, c in solutions[1:]
-                if np.any(np.abs(t[5:] - theta[5:]) > np.maximum(3.0 * sigma[5:], DETERMINED_DELAY))]
+    apart = np.maximum(3.0 * sigma[5:], DETERMINED_DELAY)
+    distinct = [(t, c) for t, c in solutions[1:] if np.any(np.abs(t[5:] - theta[5:]) > apart)]
     p_value = float(stats.chi2.sf(best / inflation, max(dof, 1)))
-    return ArmFit(theta, covariance, phi_covariance, best, dof, p_value, distinct, la, inflation)
+    return ArmFit(theta, covariance, phi_covariance, best, dof, p_value, distinct, la, inflation,
+                  _plausible(costs, beta, [t for t, _ in solutions], scale * inflation))
+
+
+def _plausible(costs: np.ndarray, beta: np.ndarray, refined: list, scale: float,
+               count: int = PLAUSIBLE) -> np.ndarray:
+    """Parameter sets the record cannot reject: the grid's closed-form fits whose cost is
+    within the chi-square 95 % quantile of 7 dof of the grid's best (physical ones only),
+    and the refined minima; at most `count`, the extremes of each delay first. Where the
+    best fit sits on a bound (Gp = 0) or in a curved valley, its Fisher matrix knows
+    nothing of the far side; these sets do, and the intervals are widened to hold them."""
+    threshold = costs.min() + scale * stats.chi2.ppf(0.95, 7)
+    i, j = np.nonzero(costs <= threshold)
+    b = beta[i, j]
+    ok = (b[:, 0] > 0) & (b[:, 1] >= 0) & (b[:, 2] > 0) & (b[:, 3] >= 0) & (b[:, 4] >= 0)
+    phi = np.column_stack([b[ok], GRID_DELAYS[i[ok]], GRID_DELAYS[j[ok]]])
+    theta = from_linear(phi) if phi.size else np.zeros((0, 7))
+    theta = theta[np.all((theta >= LOWER) & (theta <= UPPER), axis=1)]
+    if theta.shape[0] > count:
+        d1, d2 = theta[:, 5], theta[:, 6]
+        extremes = {int(np.argmin(x)) for x in (d1, d2, d1 + d2, d1 - d2)} | \
+                   {int(np.argmax(x)) for x in (d1, d2, d1 + d2, d1 - d2)}
+        rest = [k for k in np.linspace(0, theta.shape[0] - 1, count).astype(int)
+                if k not in extremes][:max(0, count - len(extremes))]
+        theta = theta[sorted(extremes) + rest]
+    refined = [t for t in refined if np.all((t >= LOWER) & (t <= UPPER))]
+    return np.vstack([theta, *refined]) if refined else theta

@@ -26,9 +26,11 @@ from fad_analysis.theory.margins import ray_margin
 from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
 
-__all__ = ["operator_margins"]
+__all__ = ["operator_margins", "point_margins"]
 
 GAIN_TOLERANCE = 0.002  # relative, of the largest stable K_A
+RAY_LIMIT = 10.0  # the ray margin is searched up to this factor; beyond, None
+D_C_LIMIT = 2.0  # s, equal_delay's search for d_c
 HIGHEST_GAIN = 1e6  # searched up to; beyond, "no bound found" (null)
 
 
@@ -56,8 +58,16 @@ def _spread(value, fit: ArmFit, base: float | None) -> float | None:
     return float(np.sqrt(max(gradient @ fit.phi_covariance @ gradient, 0.0)))
 
 
-def _interval(base: float | None, sigma: float | None) -> list | None:
-    return None if base is None or sigma is None else [base - 1.96 * sigma, base + 1.96 * sigma]
+def _interval(base: float | None, sigma: float | None, floor: float | None = None,
+              limit: float | None = None) -> list | None:
+    """base -+ 1.96 sigma, the lower end no lower than `floor` (a margin is never negative);
+    [limit, inf] when there is no base because the search found nothing up to `limit`."""
+    if base is None:
+        return None if limit is None else [limit, math.inf]
+    if sigma is None:  # no gradient (a search's end nearby): the plausible sets widen it
+        return [base, base]
+    low = base - 1.96 * sigma
+    return [low if floor is None else max(floor, low), base + 1.96 * sigma]
 
 
 def _bounded_gain(stable, lowest: float) -> float | None:
@@ -94,6 +104,18 @@ def _gain_interval(q: Mapping[str, float], fit: ArmFit, gain: float | None, grow
     return [max(q["KA"], gain - 1.96 * sigma), gain + 1.96 * sigma]
 
 
+def point_margins(p: Mapping[str, float], theta: np.ndarray, KA: float | None = None
+                  ) -> dict[str, Any]:
+    """The ray margin, d_c and sampled verdict and growth rate of one parameter set."""
+    q = params_with(p, theta)
+    if KA is not None:
+        q["KA"] = float(KA)
+    sampled = sampled_stability(q, q["rate"], q["d1"], q["d2"])
+    return {"ray_margin": ray_margin(q, q["d1"], q["d2"], RAY_LIMIT),
+            "d_c": equal_delay(q, D_C_LIMIT).sweep.critical_delay,
+            "sampled_stable": bool(sampled.stable), "sampled_growth_rate": sampled.growth_rate}
+
+
 def operator_margins(p: Mapping[str, float], fit: ArmFit, KA: float | None = None
                      ) -> dict[str, Any]:
     """The margins of the JSON contract for the device `p` (the bag's parameters) with the
@@ -107,10 +129,10 @@ def operator_margins(p: Mapping[str, float], fit: ArmFit, KA: float | None = Non
 
     def margin_of(theta):
         r = params_with(q, theta)
-        return ray_margin(r, r["d1"], r["d2"])
+        return ray_margin(r, r["d1"], r["d2"], RAY_LIMIT)
 
     def critical_of(theta):
-        return equal_delay(params_with(q, theta)).sweep.critical_delay
+        return equal_delay(params_with(q, theta), D_C_LIMIT).sweep.critical_delay
 
     def growth_of(theta):
         r = params_with(q, theta)
@@ -129,12 +151,15 @@ def operator_margins(p: Mapping[str, float], fit: ArmFit, KA: float | None = Non
         "KA": q["KA"], "rate": rate,
         "d_c": d_c, "ray_margin": margin,
         "continuous_stable": continuous_ok, "sampled_stable": sampled_ok,
+        "verdict_certain": True,  # False when a plausible parameter set disagrees
         "sampled_growth_rate": growth,
         "max_stable_KA": gains, "max_stable_KA_searched_to": HIGHEST_GAIN,
+        "ray_margin_searched_to": RAY_LIMIT, "d_c_searched_to": D_C_LIMIT,
         # P(sampled growth rate < 0) under the first-order spread of the growth rate
         "stable_probability": probability if probability is not None else float(sampled_ok),
-        "ci95": {"d_c": _interval(d_c, _spread(critical_of, fit, d_c)),
-                 "ray_margin": _interval(margin, _spread(margin_of, fit, margin)),
+        "ci95": {"d_c": _interval(d_c, _spread(critical_of, fit, d_c), 0.0, D_C_LIMIT),
+                 "ray_margin": _interval(margin, _spread(margin_of, fit, margin), 0.0,
+                                         RAY_LIMIT),
                  "sampled_growth_rate": _interval(growth, growth_sigma),
                  "max_stable_KA": {k: _gain_interval(q, fit, g, growth_at[k])
                                    for k, g in gains.items()}},

@@ -9,15 +9,16 @@ presents no number as an estimate.
 
 from __future__ import annotations
 
-from dataclasses import replace
+import math
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
 from fad_analysis.operator.arm_impedance import NAMES, UNITS, measured_impedance
-from fad_analysis.operator.fit import LOWER, UPPER, ArmFit, fit_arm
-from fad_analysis.operator.margins import operator_margins
+from fad_analysis.operator.fit import (DETERMINED_DELAY, DETERMINED_RELATIVE, LOWER, UPPER,
+                                      ArmFit, fit_arm)
+from fad_analysis.operator.margins import operator_margins, point_margins
 from fad_analysis.operator.spectra import LineSpectra, NotIdentifiable, line_spectra
 from fad_msgs_py.names import FORCE_SENSOR, PLANT_STATE
 
@@ -89,6 +90,15 @@ def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.nda
         determined[name] = True
     low = np.maximum(fit.theta - 1.96 * fit.sigma, LOWER)
     high = np.minimum(fit.theta + 1.96 * fit.sigma, UPPER)
+    # the intervals hold every parameter set the record cannot reject (fit.plausible)
+    if fit.plausible.size:
+        low = np.minimum(low, fit.plausible.min(axis=0))
+        high = np.maximum(high, fit.plausible.max(axis=0))
+    for k, name in enumerate(NAMES):
+        wide = (high[k] - low[k]) / 2
+        if name not in (fixed or {}) and wide > (DETERMINED_DELAY * 1.96 if k >= 5 else
+                                                 1.96 * DETERMINED_RELATIVE * abs(fit.theta[k])):
+            determined[name] = False
     notes = []
     if rivals:  # other delays fit as well: neither is an estimate; the intervals hold both
         for key in (5, 6):
@@ -104,8 +114,8 @@ def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.nda
         notes.append(f"not determined by this record: {', '.join(undetermined)}"
                      + (f"; confounded: {pairs}" if pairs else ""))
     margins = operator_margins(p, fit, KA)
-    for rival in rivals:
-        _widen(margins, operator_margins(p, replace(fit, theta=rival), KA))
+    for other in fit.plausible:
+        _widen(margins, point_margins(p, other, KA))
     return {"identifiable": True, "reason": "; ".join(notes),
             "estimate": {n: float(v) if determined[n] else None
                          for n, v in zip(NAMES, fit.theta)},
@@ -116,15 +126,18 @@ def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.nda
 
 
 def _widen(margins: dict, other: dict) -> None:
-    """Stretch each interval of `margins` to hold `other`'s (a rival fit's) interval."""
-    for key, interval in margins["ci95"].items():
-        if isinstance(interval, dict):
-            _widen({"ci95": interval}, {"ci95": other["ci95"][key]})
+    """Stretch the intervals of `margins` to hold `other`'s values (another plausible
+    parameter set's point margins); a margin None there (no crossing up to 4 times the
+    delays, no bound up to the search's end) opens the interval upward."""
+    for key in ("ray_margin", "d_c", "sampled_growth_rate"):
+        interval = margins["ci95"][key]
+        if interval is None:
             continue
-        theirs = other["ci95"][key] or ([other[key]] * 2 if other.get(key) is not None else None)
-        if interval is None or theirs is None:
-            continue
-        margins["ci95"][key] = [min(interval[0], theirs[0]), max(interval[1], theirs[1])]
+        value = other[key]
+        margins["ci95"][key] = ([interval[0], math.inf] if value is None else
+                                [min(interval[0], value), max(interval[1], value)])
+    if other["sampled_stable"] != margins["sampled_stable"]:
+        margins["verdict_certain"] = False
 
 
 def _finite(value):
