@@ -122,7 +122,8 @@ def test_identify_margins_are_within_10_percent_or_say_they_cannot_be(recorded, 
     doc, _ = identified
     truth = {**p, **OPERATOR}
     margins = doc["margins"]
-    for key, true in (("ray_margin", ray_margin(truth, OPERATOR["d1"], OPERATOR["d2"], RAY_LIMIT)),
+    d1, d2 = OPERATOR["d1"], OPERATOR["d2"]
+    for key, true in (("ray_margin", ray_margin(truth, d1, d2, RAY_LIMIT)),
                       ("d_c", equal_delay(truth, D_C_LIMIT).sweep.critical_delay)):
         assert holds(margins["ci95"][key], true), (key, true, margins)
         assert close_or_wide(margins[key], true, margins["ci95"][key]), (key, true, margins)

@@ -136,8 +136,8 @@ def _grid(spectra: LineSpectra, la: float, delays: np.ndarray) -> tuple[np.ndarr
     rhs[:, :, :3] = inner(a.T, y)
     rhs[:, :, 3] = inner(b1, y)[:, None]
     rhs[:, :, 4] = inner(b2, y)[None, :]
-    beta = np.linalg.solve(gram + 1e-12 * np.eye(5) * np.trace(gram, axis1=2, axis2=3)[..., None, None],
-                           rhs[..., None])[..., 0]
+    ridge = 1e-12 * np.trace(gram, axis1=2, axis2=3)[..., None, None] * np.eye(5)
+    beta = np.linalg.solve(gram + ridge, rhs[..., None])[..., 0]
     costs = 2.0 * (inner(y, y) - np.einsum("...i,...i->...", rhs, beta))
     return costs, beta
 
