@@ -425,16 +425,24 @@ def _identify_text(doc: dict) -> str:
     if doc["reason"]:
         lines.append("  " + doc["reason"])
     m = doc["margins"]
-    ray = m["ci95"]["ray_margin"]
-    lines.append(f"margins at K_A = {m['KA']:g}, {m['rate']:g} Hz: ray margin "
-                 f"{_fmt(m['ray_margin'])} [{_fmt(ray and ray[0])}, {_fmt(ray and ray[1])}], "
-                 f"d_c (equal delays) {_fmt(m['d_c'])} s; continuous "
-                 f"{'stable' if m['continuous_stable'] else 'unstable'}, sampled "
-                 f"{'stable' if m['sampled_stable'] else 'unstable'} (probability "
-                 f"{_fmt(m['stable_probability'])}); largest stable K_A "
-                 f"{_fmt(m['max_stable_KA']['continuous'])} continuous, "
-                 f"{_fmt(m['max_stable_KA']['sampled'])} sampled")
+    gains = m["max_stable_KA"]
+    lines.append(f"margins at K_A = {m['KA']:g}, {m['rate']:g} Hz (95 % intervals):")
+    lines.append(f"  ray margin {_fmt(m['ray_margin'])} {_span(m['ci95']['ray_margin'])}, "
+                 f"equal-delay d_c {_fmt(m['d_c'])} s {_span(m['ci95']['d_c'])}")
+    lines.append(f"  continuous {'stable' if m['continuous_stable'] else 'unstable'}, sampled "
+                 f"{'stable' if m['sampled_stable'] else 'unstable'} (growth rate "
+                 f"{_fmt(m['sampled_growth_rate'])} 1/s {_span(m['ci95']['sampled_growth_rate'])}"
+                 f"{'' if m['verdict_certain'] else '; a plausible fit disagrees'})")
+    lines.append("  largest stable K_A from the run's: " + ", ".join(
+        f"{kind} {_fmt(gains[kind]) if gains[kind] else 'none below %g' % m['max_stable_KA_searched_to']}"
+        for kind in ("continuous", "sampled")))
     return "\n".join(lines)
+
+
+def _span(interval) -> str:
+    if interval is None:
+        return "[unknown]"
+    return f"[{_fmt(interval[0])}, {'open' if interval[1] is None else _fmt(interval[1])}]"
 
 
 def _fmt(x) -> str:

@@ -84,35 +84,7 @@ def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.nda
         return _not_identifiable(
             f"not identifiable: the arm model leaves structured residuals (cost "
             f"{fit.cost:.1f} for {fit.dof} degrees of freedom, p = {fit.p_value:.1e})", summary)
-    rivals = [t_ for t_, c in fit.alternatives if c - fit.cost < AMBIGUITY]
-    determined = fit.determined()
-    for name in fixed or {}:
-        determined[name] = True
-    low = np.maximum(fit.theta - 1.96 * fit.sigma, LOWER)
-    high = np.minimum(fit.theta + 1.96 * fit.sigma, UPPER)
-    # the intervals hold every parameter set the record cannot reject (fit.plausible)
-    if fit.plausible.size:
-        low = np.minimum(low, fit.plausible.min(axis=0))
-        high = np.maximum(high, fit.plausible.max(axis=0))
-    for k, name in enumerate(NAMES):
-        wide = (high[k] - low[k]) / 2
-        if name not in (fixed or {}) and wide > (DETERMINED_DELAY * 1.96 if k >= 5 else
-                                                 1.96 * DETERMINED_RELATIVE * abs(fit.theta[k])):
-            determined[name] = False
-    notes = []
-    if rivals:  # other delays fit as well: neither is an estimate; the intervals hold both
-        for key in (5, 6):
-            determined[NAMES[key]] = False
-        for rival in rivals:
-            low, high = np.minimum(low, rival), np.maximum(high, rival)
-        notes.append("the delays are ambiguous: " + " and ".join(
-            f"d1 = {t_[5]:.4f}, d2 = {t_[6]:.4f} s" for t_ in [fit.theta, *rivals])
-            + " fit equally well (the margins' intervals hold every one)")
-    pairs = ", ".join(f"{a} with {b} (correlation {r:+.3f})" for a, b, r in fit.confounded())
-    undetermined = [n for n in NAMES if not determined[n]]
-    if undetermined:
-        notes.append(f"not determined by this record: {', '.join(undetermined)}"
-                     + (f"; confounded: {pairs}" if pairs else ""))
+    low, high, determined, notes = _intervals(fit, dict(fixed or {}))
     margins = operator_margins(p, fit, KA)
     for other in fit.plausible:
         _widen(margins, point_margins(p, other, KA))
@@ -125,10 +97,38 @@ def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.nda
             "units": UNITS}
 
 
+def _intervals(fit: ArmFit, fixed: dict) -> tuple[np.ndarray, np.ndarray, dict, list]:
+    """(low, high, determined, notes): the Fisher intervals widened to hold every parameter
+    set the record cannot reject (`fit.plausible`); a parameter is an estimate when its
+    interval's half-width is within 1.96 x 15 % (1.96 x 3 ms for a delay)."""
+    low = np.maximum(fit.theta - 1.96 * fit.sigma, LOWER)
+    high = np.minimum(fit.theta + 1.96 * fit.sigma, UPPER)
+    if fit.plausible.size:
+        low = np.minimum(low, fit.plausible.min(axis=0))
+        high = np.maximum(high, fit.plausible.max(axis=0))
+    allowed = 1.96 * np.where(np.arange(7) >= 5, DETERMINED_DELAY,
+                              DETERMINED_RELATIVE * np.abs(fit.theta))
+    determined = {name: name in fixed or (fit.determined()[name] and (high[k] - low[k]) / 2
+                                          <= allowed[k]) for k, name in enumerate(NAMES)}
+    notes = []
+    rivals = [t for t, c in fit.alternatives if c - fit.cost < AMBIGUITY]
+    if rivals:  # other delays fit as well: neither is an estimate; the intervals hold both
+        determined["d1"] = determined["d2"] = False
+        notes.append("the delays are ambiguous: " + " and ".join(
+            f"d1 = {t[5]:.4f}, d2 = {t[6]:.4f} s" for t in [fit.theta, *rivals])
+            + " fit equally well (every interval holds each)")
+    pairs = ", ".join(f"{a} with {b} (correlation {r:+.3f})" for a, b, r in fit.confounded())
+    undetermined = [n for n in NAMES if not determined[n]]
+    if undetermined:
+        notes.append(f"not determined by this record: {', '.join(undetermined)}"
+                     + (f"; confounded: {pairs}" if pairs else ""))
+    return low, high, determined, notes
+
+
 def _widen(margins: dict, other: dict) -> None:
     """Stretch the intervals of `margins` to hold `other`'s values (another plausible
-    parameter set's point margins); a margin None there (no crossing up to 4 times the
-    delays, no bound up to the search's end) opens the interval upward."""
+    parameter set's point margins); a margin None there (its search found nothing up to
+    its limit) opens the interval upward."""
     for key in ("ray_margin", "d_c", "sampled_growth_rate"):
         interval = margins["ci95"][key]
         if interval is None:
