@@ -153,3 +153,21 @@ def test_fixing_what_is_known_narrows_the_rest(recorded, identified):
     fixed = json.loads(result.stdout)
     assert fixed["best_fit"]["d1"] == 0.09 and fixed["fixed"] == {"d1": 0.09, "d2": 0.07}
     assert fixed["fit"]["sigma"]["K"] < 0.7 * free["fit"]["sigma"]["K"]
+
+
+@pytest.mark.slow
+def test_the_graphs_own_bag_gives_the_same_identification(recorded, identified, tmp_path):
+    """The experiment run by the node graph and recorded by its analysis node gives the
+    very answer the scheme's record gives (the graph equals the scheme bit for bit; the
+    bag adds /fad/human/joint_states, which identify never reads)."""
+    from graph_support import launch
+    bag = tmp_path / "graph"
+    run = launch("--scenario", "identify", "--duration", "35", "--bag", str(bag),
+                 timeout=600)
+    assert run.returncode == 0, run.stderr
+    result = identify_cli(str(bag), "--json")
+    assert result.returncode == 0, result.stderr
+    from_graph, (from_scheme, _) = json.loads(result.stdout), identified
+    for doc in (from_graph, from_scheme):
+        doc.pop("bag"), doc.pop("plot", None)
+    assert from_graph == from_scheme
