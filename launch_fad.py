@@ -50,6 +50,7 @@ except KeyboardInterrupt:  # Ctrl-C while starting up: one line, as at any other
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
 STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
+KILL_WAIT = 30.0  # seconds a SIGKILLed node may take to be gone
 # Seconds a lockstep node may take to exit once every tick is in. Fast DDS 2.14.5 (the
 # only one these wheels offer) can livelock destroying a participant while others leave
 # at the same moment: the node spins at 85 % CPU in rmw destroy_participant ->
@@ -254,20 +255,26 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
 
 def signal_until_gone(children: dict[str, subprocess.Popen], grace: float) -> None:
     """SIGINT, then `grace` seconds for the nodes to finish their work and go; then
-    SIGTERM (which a node takes as "at once") and SIGKILL, STOP_GRACE seconds apart."""
+    SIGTERM (which a node takes as "at once") and SIGKILL, STOP_GRACE seconds apart. A
+    node SIGKILL had to end is waited for until it is gone (KILL_WAIT at most: a process
+    tearing down its shared-memory segments can take seconds) and named on stderr."""
     for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, STOP_GRACE),
-                      (signal.SIGKILL, STOP_GRACE)):
-        alive = [c for c in children.values() if c.poll() is None]
+                      (signal.SIGKILL, KILL_WAIT)):
+        alive = {r: c for r, c in children.items() if c.poll() is None}
         if not alive:
             return
-        for child in alive:
+        for child in alive.values():
             try:
                 child.send_signal(sig)
             except ProcessLookupError:
                 pass
         deadline = time.monotonic() + wait
-        while time.monotonic() < deadline and any(c.poll() is None for c in alive):
+        while time.monotonic() < deadline and any(c.poll() is None for c in alive.values()):
             time.sleep(0.02)
+    for role, child in alive.items():
+        state = "was killed" if child.poll() is not None else "is still not gone"
+        print(f"warning: {NODE_NAMES.get(role, role)} (pid {child.pid}) ignored SIGINT and "
+              f"SIGTERM and {state} after SIGKILL", file=sys.stderr)
 
 
 class NodeUsage:

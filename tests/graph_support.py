@@ -47,8 +47,8 @@ def stop(runner: subprocess.Popen) -> str:
     (its stdout is kept as `runner.final_stdout`)."""
     if runner.poll() is None:
         runner.send_signal(signal.SIGINT)
-    try:
-        out, err = runner.communicate(timeout=30)
+    try:  # the runner's own ladder (SIGINT, SIGTERM, SIGKILL to a node) takes 46 s at most
+        out, err = runner.communicate(timeout=60)
     except subprocess.TimeoutExpired:
         runner.kill()
         out, err = runner.communicate()
