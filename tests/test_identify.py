@@ -129,17 +129,22 @@ def test_identify_margins_are_within_10_percent_or_say_they_cannot_be(recorded, 
         assert close_or_wide(margins[key], true, margins["ci95"][key]), (key, true, margins)
 
 
-def test_identify_refuses_bad_input_in_one_line(tmp_path):
+def test_identify_refuses_bad_input_in_one_line(tmp_path, capsys):
+    """In process (each subprocess costs seconds of imports); the CLI's own subprocess
+    path is the slow end-to-end test's."""
+    from fad_analysis.cli import main
     bag = tmp_path / "junk"
     bag.mkdir()
     (bag / "junk.mcap").write_bytes(b"not an mcap file at all")
     for args, words in ((["--fix", "Q=1"], "--fix 'Q=1'"), (["--fix", "d1=abc"], "not a number"),
-                        (["--fix", "d1=-1"], "d1"), (["--KA", "-3"], "KA")):
-        result = identify_cli(str(bag), *args)
-        assert result.returncode == 2 and words in result.stderr, (args, result.stderr)
-        assert len(result.stderr.strip().splitlines()) == 1
-    result = identify_cli(str(bag))
-    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+                        (["--fix", "d1=-1"], "d1"), (["--KA", "-3"], "KA"), ([], "identify"),
+                        (["--design", "--fix", "d1=0.1"], "--design")):
+        code = main(["identify", *([] if not args or args[0] == "--design" else [str(bag)]),
+                     *args])
+        err = capsys.readouterr().err
+        assert code == 2 and words in err and len(err.strip().splitlines()) == 1, (args, err)
+    assert main(["identify", str(bag)]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
 @pytest.mark.slow

@@ -37,8 +37,8 @@ def envelope_growth(run, start, stop):
 def test_fig5_by_simulation(paper, gv, unstable):
     p = {**paper, "KA": 1e5, "Gv": gv, "lift_height": 0.0, "pulse_force": 20.0,
          "pulse_start": 0.1, "pulse_duration": 0.02}
-    run = simulate(p, duration=14.0, step=1e-4)
-    growth = envelope_growth(run, 4.0, 14.0)
+    run = simulate(p, duration=9.0, step=1e-4)  # 9 s: the growth within 0.8 % of Re s
+    growth = envelope_growth(run, 3.0, 9.0)
     abscissa = rightmost_roots(p, 0.04, 0.04).spectral_abscissa
     assert bool(growth > 0) is unstable
     if unstable:
