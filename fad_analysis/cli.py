@@ -366,6 +366,9 @@ def cmd_identify(p, args):
     if args.path is None:
         raise _UsageError("fad-analysis identify: give a BAG, or --design (with --set/--params "
                           "for the prior operator and the experiment)")
+    if args.set or args.params:
+        raise _UsageError("fad-analysis identify: --set and --params are for --design; a "
+                          "bag's parameters are the ones it was recorded with")
     fixed = {}
     for rule in args.fix:
         name, sep, value = rule.partition("=")
@@ -394,15 +397,18 @@ def _identify_design(args):
         doc = design(params, args.KA)
     except ValueError as exc:
         raise _UsageError(f"fad-analysis identify --design: {exc}") from None
+    except ArithmeticError as exc:  # the plant's divergence guard: the loop grows
+        raise _UsageError(f"fad-analysis identify --design: the experiment's loop is unstable "
+                          f"for this operator at K_A = {params['KA']:g} ({exc}); plan it at a "
+                          "K_A where it is stable") from None
     lines = [f"predicted 1 sigma for this operator with this experiment "
              f"({doc['lines']} lines, window {doc['window_s'][0]:g}-{doc['window_s'][1]:g} s):"]
     for name, sigma in doc["sigma"].items():
         relative = doc["relative_sigma"][name]
         lines.append(f"  {name:3s} {doc['operator'][name]:<8.4g} +- {sigma:.3g}"
                      + (f" ({100 * relative:.3g} %)" if relative is not None else ""))
-    ray = doc["margins"]["ci95"]["ray_margin"]
     lines.append(f"ray margin {_fmt(doc['margins']['ray_margin'])}, predicted 95 % "
-                 f"[{_fmt(ray and ray[0])}, {_fmt(ray and ray[1])}]")
+                 f"{_span(doc['margins']['ci95']['ray_margin'])}")
     return doc, "\n".join(lines)
 
 

@@ -138,7 +138,8 @@ def test_identify_refuses_bad_input_in_one_line(tmp_path, capsys):
     (bag / "junk.mcap").write_bytes(b"not an mcap file at all")
     for args, words in ((["--fix", "Q=1"], "--fix 'Q=1'"), (["--fix", "d1=abc"], "not a number"),
                         (["--fix", "d1=-1"], "d1"), (["--KA", "-3"], "KA"), ([], "identify"),
-                        (["--design", "--fix", "d1=0.1"], "--design")):
+                        (["--design", "--fix", "d1=0.1"], "--design"),
+                        (["--set", "KA=3"], "--set and --params are for --design")):
         code = main(["identify", *([] if not args or args[0] == "--design" else [str(bag)]),
                      *args])
         err = capsys.readouterr().err

@@ -19,6 +19,7 @@ import numpy as np
 from fad_analysis.operator.arm_impedance import NAMES, gains_jacobian, to_linear
 from fad_analysis.operator.fit import ArmFit, jacobian
 from fad_analysis.operator.margins import operator_margins
+from fad_analysis.operator.report import finite
 from fad_analysis.operator.spectra import line_spectra
 from fad_analysis.theory.scheme import run_scheme
 from fad_core.tick import period_ns
@@ -58,4 +59,4 @@ def design(p: Mapping[str, Any], KA: float | None = None) -> dict[str, Any]:
                                for n, v in zip(NAMES, theta)},
             "determined": fit.determined(),
             "confounded": [list(c) for c in fit.confounded()],
-            "margins": operator_margins(p, fit, KA)}
+            "margins": finite(operator_margins(p, fit, KA))}

@@ -22,7 +22,7 @@ from fad_analysis.operator.margins import operator_margins, point_margins
 from fad_analysis.operator.spectra import LineSpectra, NotIdentifiable, line_spectra
 from fad_msgs_py.names import FORCE_SENSOR, PLANT_STATE
 
-__all__ = ["identify", "identify_bag", "bag_series", "MIN_SNR", "P_VALUE_FLOOR"]
+__all__ = ["identify", "identify_bag", "bag_series", "finite", "MIN_SNR", "P_VALUE_FLOOR"]
 
 MIN_SNR = 10.0  # median power signal-to-noise ratio over the lines, below: no excitation
 P_VALUE_FLOOR = 1e-3  # of the residual test: below, the arm model does not explain the data
@@ -93,7 +93,7 @@ def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.nda
                          for n, v in zip(NAMES, fit.theta)},
             "best_fit": dict(zip(NAMES, map(float, fit.theta))),
             "ci95": {n: [float(a), float(b)] for n, a, b in zip(NAMES, low, high)},
-            "fixed": dict(fixed or {}), "fit": summary, "margins": _finite(margins),
+            "fixed": dict(fixed or {}), "fit": summary, "margins": finite(margins),
             "units": UNITS}
 
 
@@ -140,12 +140,12 @@ def _widen(margins: dict, other: dict) -> None:
         margins["verdict_certain"] = False
 
 
-def _finite(value):
+def finite(value):
     """JSON has no infinity: an unbounded end is null."""
     if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
+        return {k: finite(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_finite(v) for v in value]
+        return [finite(v) for v in value]
     if isinstance(value, float) and not np.isfinite(value):
         return None
     return value
