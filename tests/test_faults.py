@@ -157,12 +157,13 @@ def test_a_whole_graph_stall_is_reported_as_ours_not_blamed_on_a_peer():
 def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_path):
     env = isolated_env()
     bag = tmp_path / "safe"
-    # 500 ms: a scheduling gap (not injected) was the first input to go stale in 1 of 3
-    # runs at 100 ms, and once in 3 runs of this file at 250 ms (the plant, 253 ms; cause
-    # not shown, perhaps the previous graph's teardown); the fault under test must be the
-    # one injected
+    # 1 s: a scheduling gap (not injected) was the first input to go stale in 1 of 3
+    # runs at 100 ms, once in 3 runs of this file at 250 ms (the plant, 253 ms; cause
+    # not shown, perhaps the previous graph's teardown), and once in 6 CI runs at 500 ms
+    # (the hand alone, 500 ms, before the stopped controller's command: 2026-12-16); the
+    # fault under test must be the one injected, which lasts until the end
     runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", "--bag",
-                   str(bag), *WIDE_MARGIN, "--set", "stale_timeout=0.5", env=env)
+                   str(bag), *WIDE_MARGIN, "--set", "stale_timeout=1.0", env=env)
     try:
         probe("topic_rate.py", "/fad/plant/joint_states", "3.0", "0.5", env=env)  # lifted
         os.kill(child_pid(runner, "fad_control.node"), signal.SIGSTOP)
