@@ -17,7 +17,10 @@ from fad_msgs_py.params import defaults
 from fad_msgs_py.scenarios import load_scenario
 from graph_support import ROOT, isolated_env, stop
 
-pytestmark = pytest.mark.skipif(bool(netns.available()), reason=netns.available())
+# `slow` (33 s on a slow day): CI's 10 minutes were reached on 2026-12-16; the absent
+# --external node's message is checked without a second host (test_runner_exit.py)
+pytestmark = [pytest.mark.skipif(bool(netns.available()), reason=netns.available()),
+              pytest.mark.slow]
 
 DURATION = "3"
 
