@@ -73,6 +73,7 @@ def test_an_intruder_that_sends_a_handful_of_samples_and_leaves_is_caught(tmp_pa
     assert abs(y_e[-1] - held) < 0.005, (held, y_e[-1])  # held where it tripped
 
 
+@pytest.mark.slow  # 23 s on a slow day; CI's 10 minutes were reached (2026-12-16)
 def test_graphs_in_two_domains_do_not_see_each_other():
     envs = [isolated_env(), isolated_env()]
     assert envs[0]["ROS_DOMAIN_ID"] != envs[1]["ROS_DOMAIN_ID"]

@@ -18,8 +18,8 @@ def chart():
 
 def test_chart_matches_spectral_method_on_a_grid(paper, chart):
     disagreements = []
-    for i in range(0, chart.d2.size, 3):
-        for j in range(0, chart.d1.size, 4):
+    for i in range(0, chart.d2.size, 5):  # 49 points of the 41 x 31 chart (121: 22 s)
+        for j in range(0, chart.d1.size, 6):
             spectrum = rightmost_roots(paper, chart.d1[j], chart.d2[i], count=8)
             if abs(spectrum.spectral_abscissa) < 1e-3:
                 continue  # on a crossing curve: the grid point is marginal

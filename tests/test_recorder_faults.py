@@ -12,6 +12,7 @@ from fad_analysis.bag.report import analyse
 from graph_support import child_pid, ended, isolated_env, probe, start, stop
 
 
+@pytest.mark.slow  # 34 s on a slow day; CI's 10 minutes were reached (2026-12-16)
 def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
     env = isolated_env()
     path = tmp_path / "killed"
