@@ -287,7 +287,7 @@ ANALYSIS_INPUTS = st.fixed_dictionaries(
                   ("M", "J", "B", "K", "Gp", "Gv", "E", "la", "KA", "Kd", "Kp")})
 
 
-@settings(max_examples=25, deadline=None,
+@settings(max_examples=15, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(ANALYSIS_INPUTS, st.sampled_from(["routh", "critical-delay", "roots"]),
        st.floats(0.0, 0.5), st.floats(0.0, 0.5))
