@@ -375,7 +375,10 @@ def cmd_identify(p, args):
         if not sep or name not in NAMES:
             raise _UsageError(f"fad-analysis identify: --fix {rule!r}: expected NAME=VALUE "
                               f"with NAME one of {', '.join(NAMES)}")
-        fixed[name] = float(validate_one(name, _float(value, f"--fix {name}")))
+        try:  # the parameter table's rule, as for --d1 and --rate
+            fixed[name] = _ruled(name)(value)
+        except argparse.ArgumentTypeError as exc:
+            raise _UsageError(f"fad-analysis identify: --fix {name}: {exc}") from None
     try:
         doc = identify_bag(args.path, fixed, args.KA)
     except BagError as exc:
@@ -410,13 +413,6 @@ def _identify_design(args):
     lines.append(f"ray margin {_fmt(doc['margins']['ray_margin'])}, predicted 95 % "
                  f"{_span(doc['margins']['ci95']['ray_margin'])}")
     return doc, "\n".join(lines)
-
-
-def _float(text: str, what: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise _UsageError(f"fad-analysis identify: {what}: {shown(text)} is not a number") from None
 
 
 def _identify_text(doc: dict) -> str:
