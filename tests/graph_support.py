@@ -2,23 +2,55 @@
 
 from __future__ import annotations
 
+import collections
+import fcntl
 import itertools
 import json
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 _counter = itertools.count()
+# ROS domains 1-101 (0 is everyone's default; above 101 the ports reach Linux's ephemeral
+# range), each claimed by an exclusive lock file, so that two test processes (xdist's
+# workers, or a second suite beside this one) never share one: a pid-derived number alone
+# collided, and a test's graph then saw the other's controller as an intruder.
+DOMAINS = range(1, 102)
+DOMAIN_LOCKS = Path(tempfile.gettempdir()) / "fad-test-ros-domains"
+HELD_DOMAINS = 4  # a test uses at most two at once; older claims are released
+_held: collections.deque[int] = collections.deque()
+
+
+def claim_domain() -> int:
+    """A ROS domain no other test process holds; this process keeps it for its next few
+    claims (its graph is stopped by then)."""
+    DOMAIN_LOCKS.mkdir(exist_ok=True)
+    first = os.getpid() * 7 + next(_counter) * 13
+    for offset in range(len(DOMAINS)):
+        domain = DOMAINS[(first + offset) % len(DOMAINS)]
+        fd = os.open(DOMAIN_LOCKS / f"{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        _held.append(fd)
+        while len(_held) > HELD_DOMAINS:
+            os.close(_held.popleft())
+        return domain
+    raise RuntimeError(f"every test ROS domain ({DOMAINS.start}-{DOMAINS.stop - 1}) is "
+                       f"held by another test process ({DOMAIN_LOCKS})")
 
 
 def isolated_env() -> dict[str, str]:
-    """A ROS domain of this test's own (from the pid) on the local host only."""
+    """A ROS domain of this test's own (`claim_domain`) on the local host only."""
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str((os.getpid() * 7 + next(_counter) * 13) % 100 + 1)
+    env["ROS_DOMAIN_ID"] = str(claim_domain())
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONPATH"] = str(ROOT)
     return env
