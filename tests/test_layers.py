@@ -11,7 +11,7 @@ from pathlib import Path
 from graph_support import ROOT
 
 PACKAGES = ("fad_core", "fad_msgs_py", "fad_ros", "fad_human_model", "fad_plant_sim",
-            "fad_control", "fad_analysis")
+            "fad_control", "fad_analysis", "fad_runner")
 MODEL_PACKAGES = ("fad_human_model", "fad_plant_sim", "fad_control")
 # Third-party roots a pure module must never reach, even through another fad module.
 ROS_ROOTS = ("rclpy", "rosidl_runtime_py", "rosbags", "mcap", "builtin_interfaces",

@@ -1,25 +1,18 @@
 """The runner's end of a lockstep run: a node that will not exit (Fast DDS's teardown
 livelock ignores SIGINT and SIGTERM) is stopped once every tick is in, never waited for."""
 
-import importlib.util
 import signal
 import subprocess
 import sys
 
 from fad_msgs_py.params import defaults
+from fad_runner import processes, supervisor
 from graph_support import ROOT
 
 STUCK = ("import signal, time\n"
          "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
          "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
          "time.sleep(600)\n")
-
-
-def load_runner():
-    spec = importlib.util.spec_from_file_location("launch_fad", ROOT / "launch_fad.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 class CompleteObserver:
@@ -45,9 +38,8 @@ class Idle:
 
 
 def test_a_node_stuck_after_the_last_tick_is_stopped_and_the_run_succeeds(monkeypatch, capsys):
-    runner = load_runner()
-    monkeypatch.setattr(runner, "EXIT_GRACE", 0.5)
-    monkeypatch.setattr(runner, "STOP_GRACE", 0.2)
+    monkeypatch.setattr(supervisor, "EXIT_GRACE", 0.5)
+    monkeypatch.setattr(processes, "STOP_GRACE", 0.2)
     params = {**defaults(), "duration": 0.01}
     stuck = subprocess.Popen([sys.executable, "-c", STUCK])
     done = subprocess.Popen([sys.executable, "-c", "pass"])
@@ -58,8 +50,9 @@ def test_a_node_stuck_after_the_last_tick_is_stopped_and_the_run_succeeds(monkey
     signal.signal(signal.SIGALRM, waited_forever)
     signal.alarm(30)
     try:
-        code, message, wall = runner.supervise(params, {"plant": stuck, "human": done},
-                                               CompleteObserver(10), Idle(), None, Idle(), {})
+        code, message, wall = supervisor.supervise(params, {"plant": stuck, "human": done},
+                                                   CompleteObserver(10), Idle(), None, Idle(),
+                                                   {})
     finally:
         signal.alarm(0)
         if stuck.poll() is None:
@@ -101,13 +94,12 @@ def test_a_node_stuck_in_its_own_teardown_ends_itself_with_its_stacks():
 
 
 def test_an_external_node_that_never_joined_is_named_before_the_peer_that_timed_out():
-    runner = load_runner()
     # the controller and the plant are on the graph, the human to be started elsewhere is not
     graph = ["fad_controller", "fad_plant", "fad_observer"]
-    assert runner.never_joined(["human"], graph) == \
+    assert supervisor.never_joined(["human"], graph) == \
         "fad_human (--external) never joined the graph; "
-    assert runner.never_joined(["human"], graph + ["fad_human"]) == ""
-    assert runner.never_joined([], graph) == ""
+    assert supervisor.never_joined(["human"], graph + ["fad_human"]) == ""
+    assert supervisor.never_joined([], graph) == ""
 
 
 class SteppingObserver:
@@ -129,17 +121,16 @@ def test_after_a_fault_a_lockstep_run_lingers_in_simulated_time():
     """The safe state's ramp and hold (0.5 s) must be in the recording however slowly a
     loaded machine steps: 0.5 s of simulated time, not of wall time; a graph that stops
     stepping (a node exited) ends the linger after 0.5 s of wall time."""
-    runner = load_runner()
     params = {**defaults(), "duration": 3.0, "safe_ramp": 0.2}
     observer = SteppingObserver()
     observer.ticks = 100  # the fault at 0.099 s
-    linger = runner.FaultLinger(params, observer, now=0.0)
+    linger = supervisor.FaultLinger(params, observer, now=0.0)
     for wall, ticks in ((10.0, 300), (20.0, 598), (30.0, 599)):  # 0.05 s of sim per 10 s
         observer.ticks = ticks
         assert not linger.over(wall), (wall, ticks)
     observer.ticks = 600  # 0.599 s: 0.5 s after the fault
     assert linger.over(40.0)
-    stalled = runner.FaultLinger(params, observer, now=50.0)
+    stalled = supervisor.FaultLinger(params, observer, now=50.0)
     assert not stalled.over(50.4) and stalled.over(50.5)
-    realtime = runner.FaultLinger({**params, "mode": "realtime"}, observer, now=0.0)
+    realtime = supervisor.FaultLinger({**params, "mode": "realtime"}, observer, now=0.0)
     assert not realtime.over(0.49) and realtime.over(0.5)

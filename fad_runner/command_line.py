@@ -1,0 +1,86 @@
+"""The runner's command line: options, the parameters they resolve to, the outputs."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fad_analysis.outputs import OutputError, check_file, check_folder
+from fad_msgs_py.params import ParamError, resolve, validate
+from fad_msgs_py.scenarios import scenario_names, scenario_path
+from fad_runner.processes import NODE_MODULES
+
+DESCRIPTION = ("Run the FAD node graph: human, plant and controller nodes, then print a short "
+               "summary.")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ParamError(f"launch_fad.py: {message}")
+
+
+def parse_args(argv):
+    parser = _Parser(prog="launch_fad.py", description=DESCRIPTION)
+    parser.add_argument("--scenario", default="paper",
+                        help="one of: " + ", ".join(scenario_names()))
+    parser.add_argument("--duration", type=float, help="seconds of simulated (lockstep) or "
+                        "wall (realtime) time")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"))
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--params", action="append", default=[], metavar="FILE")
+    parser.add_argument("--bag", metavar="PATH", help="record the run as a rosbag2 MCAP bag "
+                        "(a new folder) with the analysis node, which also reports margins")
+    parser.add_argument("--compose", action="store_true",
+                        help="all nodes in one process on one executor")
+    parser.add_argument("--single-threaded-executor", action="store_true",
+                        help="spin with SingleThreadedExecutor instead of the EventsExecutor")
+    parser.add_argument("--series", metavar="FILE.npz", help="save every recorded sample")
+    parser.add_argument("--logs", metavar="DIR", help="keep each node's log as DIR/ROLE.log "
+                        "(by default they go to a temporary folder, removed at the end)")
+    parser.add_argument("--external", action="append", default=[], choices=tuple(NODE_MODULES),
+                        metavar="ROLE", help="do not start this node (human, plant or "
+                        "controller): it runs on another host, started there with the "
+                        "parameter file this run writes to the --logs folder")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--no-analysis", action="store_true",
+                        help="skip the stability prediction printed before the run")
+    parser.add_argument("--composed-child", action="store_true", help=argparse.SUPPRESS)
+    return parser.parse_known_args(argv)
+
+
+def resolve_params(args) -> dict:
+    files = [scenario_path(args.scenario), *args.params]
+    params = resolve(files, args.set)
+    if params["observers"] != 0:
+        raise ParamError("launch_fad.py: 'observers' is the runner's to set (1, or 2 with "
+                         f"--bag), not a --set or --params value (got {params['observers']})")
+    if args.duration is not None:
+        params["duration"] = args.duration
+    if args.mode is not None:
+        params["mode"] = args.mode
+    params["observers"] = 2 if args.bag else 1  # the runner's observer, the recorder
+    if args.bag:
+        params["bag_path"] = str(Path(args.bag).resolve())
+    return {**params, **validate(params)}
+
+
+def check_outputs(args) -> None:
+    """Every output path before the run (ParamError): a run never ends in a failed save."""
+    try:
+        if args.bag is not None:
+            check_folder(args.bag, "--bag")
+            if Path(args.bag).exists():
+                raise OutputError(f"--bag {args.bag} exists already; pick a new path")
+        if args.series is not None:
+            check_file(args.series, "--series")
+        if args.logs is not None:
+            check_folder(args.logs, "--logs")
+    except OutputError as exc:
+        raise ParamError(f"launch_fad.py: {exc}") from None
+
+
+def make_folder(path: str) -> None:
+    try:
+        Path(path).mkdir(exist_ok=True)  # only the folder asked for: its parent exists
+    except OSError as exc:
+        raise ParamError(f"launch_fad.py: --logs {path}: {exc.strerror or exc}") from None

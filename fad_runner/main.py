@@ -1,0 +1,134 @@
+"""The whole run: parameters, prediction, nodes, supervision, stop, summary."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+
+from fad_analysis.outputs import quiet_on_closed_pipe
+from fad_msgs_py.params import ParamError
+from fad_msgs_py.scenarios import describe
+from fad_msgs_py.topics import NODE_NAMES
+from fad_runner.command_line import check_outputs, make_folder, parse_args, resolve_params
+from fad_runner.prediction import describe_prediction, prediction
+from fad_runner.processes import (NodeUsage, log_folder, loop_node_command, start_nodes,
+                                  stop, write_ros_params)
+from fad_runner.summary import print_summary, save_series, summarise
+from fad_runner.supervisor import drain, supervise
+
+
+def run_composed(ros_args: list[str], single_threaded: bool) -> int:
+    from fad_control.node import ControllerNode
+    from fad_human_model.node import HumanNode
+    from fad_ros.node_main import run_nodes
+    from fad_plant_sim.node import PlantNode
+    argv = [sys.argv[0], *(["--single-threaded-executor"] if single_threaded else []), *ros_args]
+    return run_nodes([PlantNode, HumanNode, ControllerNode], argv)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args, rest = parse_args(argv)
+        if args.composed_child:
+            return run_composed(rest, args.single_threaded_executor)
+        if rest:
+            raise ParamError(f"launch_fad.py: unrecognized arguments: {' '.join(rest)}")
+        check_outputs(args)
+        if args.external and (args.compose or not args.logs):
+            raise ParamError("launch_fad.py: --external needs --logs DIR (where the other "
+                             "host reads the parameter file) and no --compose")
+        if args.logs:
+            make_folder(args.logs)
+        params = resolve_params(args)
+    except ParamError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    # progress lines; a reader that closes the pipe (`| head`) stops them, not the run
+    say = (lambda text: None) if args.json else (
+        lambda text: quiet_on_closed_pipe(lambda: print(text)))
+    say(f"scenario {args.scenario}: {describe(args.scenario)}")
+    say(f"mode {params['mode']}, {params['duration']:g} s at {params['rate']:g} Hz, "
+        f"K_A = {params['KA']:g}, d1 = {params['d1']:g} s, d2 = {params['d2']:g} s")
+    pred = None
+    if not args.no_analysis:
+        pred = prediction(params)
+        say(describe_prediction(params, pred))
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+    from fad_analysis.ros.observer import RECORDED, Observer
+    from fad_msgs_py.topics import TICK_TOPICS
+    from fad_ros.node_main import make_executor
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    with log_folder(args.logs) as folder:
+        params_file = write_ros_params(params, folder)
+        # Not rclpy's handlers, which shut the context down at once: interrupted, the
+        # observer still drains what it holds. SIGTERM stops the run as Ctrl-C does.
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
+        # in lockstep it reads /clock too: the plant waits for every observer to hear it
+        observer = Observer(topics=TICK_TOPICS if params["mode"] == "lockstep" else RECORDED)
+        executor = make_executor("single" if args.single_threaded_executor else "events")
+        executor.add_node(observer)
+        children = start_nodes(params, params_file, args, folder)
+        for role in args.external:
+            command = loop_node_command(role, params, params_file, args)
+            say(f"waiting for {NODE_NAMES[role]}, to be started elsewhere with: "
+                f"{' '.join(command)}")
+        code, message = 0, ""
+        usage = NodeUsage(children)
+        health: dict[str, dict[str, str]] = {}
+        in_force = dict(params)
+        started = time.monotonic()
+        try:
+            code, message, wall = supervise(params, children, observer, executor, folder,
+                                            usage, health, in_force, args.external)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            code, message = 130, "interrupted: nodes stopped"
+            wall = time.monotonic() - started
+        finally:
+            stop(children)
+        # what the nodes sent as they stopped, and what a starved observer still holds
+        # (an interrupted run too: its summary counts accepted parameter changes)
+        drain(observer, executor, quiet=0.5)
+        series = observer.series()
+        active = observer.active_seconds()
+        observer.destroy_node()
+        rclpy.try_shutdown()
+
+    doc = summarise(params, series, wall, active, in_force)
+    doc["peak_rss_mib"] = usage.mib
+    doc["cpu_seconds"] = usage.cpu  # start-up and run, up to the last reading
+    doc["health"] = health
+    if pred:
+        doc["prediction"] = pred
+    if args.series:
+        try:
+            save_series(series, args.series)
+            doc["series"] = args.series
+        except OSError as exc:  # checked before the run, yet the disk can still fill up
+            failed = f"--series {args.series} not saved: {exc.strerror or exc}"
+            message = f"{message}; {failed}" if message else failed
+            code = code or 1
+    if message:
+        doc["error"] = message
+        print(f"error: {message}", file=sys.stderr)
+    # a reader that closed the pipe (`| head`) gets no traceback; the exit code is the run's
+    quiet_on_closed_pipe(lambda: print(json.dumps(doc)) if args.json else print_summary(doc))
+    return code
+
+
+def entry() -> int:
+    """`launch_fad.py` and `python -m fad_runner`: main, and Ctrl-C before any node started
+    or after all stopped is one line and exit 130."""
+    try:
+        return main()
+    except KeyboardInterrupt:
+        print("launch_fad.py: interrupted", file=sys.stderr)
+        return 130

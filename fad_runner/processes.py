@@ -1,0 +1,157 @@
+"""The nodes as processes: their commands, their start, their stop ladder, their usage."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from fad_msgs_py.topics import NODE_NAMES
+from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
+
+NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
+                "controller": "fad_control.node"}  # the analysis node joins them with --bag
+STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
+KILL_WAIT = 30.0  # seconds a SIGKILLed node may take to be gone
+
+
+@contextlib.contextmanager
+def log_folder(kept: str | None):
+    """The folder of the nodes' logs and parameter file: `kept`, or a temporary one."""
+    if kept:
+        yield Path(kept)
+        return
+    with tempfile.TemporaryDirectory(prefix="fad_run_") as folder:
+        yield Path(folder)
+
+
+def write_ros_params(params: dict, folder: Path) -> Path:
+    path = folder / "fad_params.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
+    return path
+
+
+def node_command(module: str, params_file: Path, args, use_sim_time: bool) -> list[str]:
+    command = [sys.executable, "-m", module]
+    if args.single_threaded_executor:
+        command.append("--single-threaded-executor")
+    command += ["--ros-args", "--params-file", str(params_file)]
+    if use_sim_time:
+        command += ["-p", "use_sim_time:=true"]
+    return command
+
+
+def loop_node_command(role: str, params: dict, params_file: Path, args) -> list[str]:
+    """How to start the human, plant or controller. None follows /clock: each counts the
+    plant's ticks by stamp, and a /clock subscription would cost each a message a tick."""
+    return node_command(NODE_MODULES[role], params_file, args, False)
+
+
+def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, subprocess.Popen]:
+    lockstep = params["mode"] == "lockstep"
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # The nodes' matrices are 4 x 4: a BLAS thread pool only competes with the tick thread
+    # (and the recorder's margins worker) for the two cores.
+    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(variable, "1")
+    if args.compose:
+        plan = {"composed": [sys.executable, "-m", "fad_runner", "--composed-child",
+                             *(["--single-threaded-executor"] if args.single_threaded_executor else []),
+                             "--ros-args", "--params-file", str(params_file)]}
+    else:
+        plan = {role: loop_node_command(role, params, params_file, args)
+                for role in NODE_MODULES if role not in args.external}
+    if args.bag:  # the recorder always runs in a process of its own
+        plan["analysis"] = node_command("fad_analysis.ros.node", params_file, args, lockstep)
+    children = {}
+    for role, command in plan.items():
+        log = open(logs / f"{role}.log", "wb")
+        # Orphaned, the recorder closes its bag (SIGTERM); a loop node has nothing to save
+        # and must not linger: one caught in the teardown livelock (EXIT_GRACE) ignores
+        # SIGTERM, and one left spinning at 85 % CPU starved the runs after it.
+        orphaned = signal.SIGTERM if role == "analysis" else signal.SIGKILL
+        children[role] = subprocess.Popen(
+            command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+            preexec_fn=lambda sig=orphaned: die_with_parent(sig))
+    return children
+
+
+def last_error_line(logs: Path, role: str) -> str:
+    lines = (logs / f"{role}.log").read_text(errors="replace").strip().splitlines()
+    errors = [line for line in lines if "error" in line.lower()] or lines
+    return errors[-1].strip() if errors else "(no output)"
+
+
+def stop(children: dict[str, subprocess.Popen]) -> None:
+    """The loop nodes first, then the recorder, which drains its readers before it closes
+    the bag (within node_main.STOP_LIMIT): nothing it was sent is lost. All are continued
+    first: a stalled reader would not acknowledge what the loop nodes wait to deliver."""
+    for child in children.values():
+        if child.poll() is None:
+            child.send_signal(signal.SIGCONT)
+    loop = {r: c for r, c in children.items() if r != "analysis"}
+    signal_until_gone(loop, DELIVERY_WAIT + STOP_GRACE)
+    signal_until_gone({r: c for r, c in children.items() if r == "analysis"},
+                      STOP_LIMIT + DELIVERY_WAIT + STOP_GRACE)
+
+
+def signal_until_gone(children: dict[str, subprocess.Popen], grace: float) -> None:
+    """SIGINT, then `grace` seconds for the nodes to finish their work and go; then
+    SIGTERM (which a node takes as "at once") and SIGKILL, STOP_GRACE seconds apart. A
+    node SIGKILL had to end is waited for until it is gone (KILL_WAIT at most: a process
+    tearing down its shared-memory segments can take seconds) and named on stderr."""
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, STOP_GRACE),
+                      (signal.SIGKILL, KILL_WAIT)):
+        alive = {r: c for r, c in children.items() if c.poll() is None}
+        if not alive:
+            return
+        for child in alive.values():
+            try:
+                child.send_signal(sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline and any(c.poll() is None for c in alive.values()):
+            time.sleep(0.02)
+    for role, child in alive.items():
+        state = "was killed" if child.poll() is not None else "is still not gone"
+        print(f"warning: {NODE_NAMES.get(role, role)} (pid {child.pid}) ignored SIGINT and "
+              f"SIGTERM and {state} after SIGKILL", file=sys.stderr)
+
+
+class NodeUsage:
+    """Each node's peak resident memory (VmHWM, MiB) and CPU time (s), read while it runs."""
+
+    def __init__(self, children: dict[str, subprocess.Popen]):
+        self.children = children
+        self.mib: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
+        self.next_at = 0.0
+        self.clock_ticks = os.sysconf("SC_CLK_TCK")
+
+    def sample(self) -> None:
+        """At most twice a second: the runner's loop must keep up with 4 kHz of samples."""
+        now = time.monotonic()
+        if now < self.next_at:
+            return
+        self.next_at = now + 0.5
+        for role, child in self.children.items():
+            name = NODE_NAMES.get(role, role)
+            try:
+                status = Path(f"/proc/{child.pid}/status").read_text()
+                stat = Path(f"/proc/{child.pid}/stat").read_text()
+            except OSError:
+                continue  # gone: its last reading stands
+            for line in status.splitlines():
+                if line.startswith("VmHWM:"):
+                    self.mib[name] = round(int(line.split()[1]) / 1024, 1)
+            fields = stat.rsplit(")", 1)[1].split()  # utime, stime are fields 14, 15
+            self.cpu[name] = round((int(fields[11]) + int(fields[12])) / self.clock_ticks, 2)

@@ -1,0 +1,209 @@
+"""The run's end: every tick in, a node's fault or exit, and which node to blame."""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray
+
+from fad_core.tick import tick_count
+from fad_msgs_py.conversions import tick_of_stamp
+from fad_msgs_py.names import LOOP_NODES
+from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
+                                MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE,
+                                TOPICS)
+from fad_ros.health import changed_params_in, faults_in, health_values_in
+from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
+from fad_ros.ros_params import changed_in_force, with_changes
+from fad_runner.processes import NodeUsage, last_error_line, stop
+
+# Seconds a lockstep node may take to exit once every tick is in. Fast DDS 2.14.5 (the
+# only one these wheels offer) can livelock destroying a participant while others leave
+# at the same moment: the node spins in rmw destroy_participant ->
+# DomainParticipant::set_listener while its discovery threads wait on the same mutex
+# (docs/faults.md). It is stopped rather than waited for forever.
+EXIT_GRACE = 5.0
+
+
+def never_joined(external, node_names) -> str:
+    """'fad_human (--external) never joined the graph; ' for each node to be started
+    elsewhere that is not among the graph's `node_names`: a peer waiting for it times out
+    and, not knowing why, would be the one blamed."""
+    absent = [NODE_NAMES[role] for role in external if NODE_NAMES[role] not in node_names]
+    return "".join(f"{name} (--external) never joined the graph; " for name in absent)
+
+
+def supervise(params, children, observer, executor, logs, usage: NodeUsage,
+              health: dict[str, dict[str, str]], in_force: dict | None = None,
+              external=()) -> tuple[int, str, float]:
+    """Spin the observer until the run ends; (exit code, message, wall seconds). `health`
+    gets each node's newest health values, `in_force` the parameters as the loop's nodes
+    accept changes to them.
+
+    A failure (a node exits non-zero, or reports ERROR health: its safe state) ends the run
+    once the `FaultLinger` is over, so that the recording shows the safe state take over.
+    """
+    lockstep = params["mode"] == "lockstep"
+    in_force = dict(params) if in_force is None else in_force
+    start = time.monotonic()
+    failure, linger = "", None
+    exited = ""  # the role whose exit is the failure
+    completed_at = None  # lockstep: when the observer had every tick
+    ticks = tick_count(params)
+    faults: list[tuple[str, str]] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        faults.extend(faults_in(msg))
+        reported = health_values_in(msg)
+        health.update(reported)
+        for name, values in reported.items():  # a missed /parameter_events is caught here
+            if f"/{name}" in LOOP_NODES:
+                changed = with_changes(in_force, changed_params_in(values))
+                if changed is not None:
+                    in_force.update(changed)
+
+    def on_parameter_event(event) -> None:
+        changed = changed_in_force(event, in_force, LOOP_NODES)
+        if changed is not None:
+            in_force.update(changed)
+
+    observer.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diagnostics, DIAGNOSTICS_QOS)
+    observer.create_subscription(TOPICS[PARAMETER_EVENTS], PARAMETER_EVENTS, on_parameter_event,
+                                 EVENTS_QOS)
+    recording = ""  # why the recorder failed: a recording fault, not the graph's
+    watched = dict(children)
+
+    def ended(code: int, message: str):
+        if recording:
+            code, message = 1, "; then ".join(m for m in (recording, message) if m)
+        return code, message, now - start  # the run's wall time, before any stop
+
+    while True:
+        executor.spin_once(timeout_sec=0.05)
+        usage.sample()
+        now = time.monotonic()
+        if failure:
+            if linger.over(now):
+                if lockstep and exited:
+                    failure = blame_stall(params, observer, children, exited, logs) + failure
+                return ended(1, failure)
+            continue
+        for role, child in list(watched.items()):
+            code = child.poll()
+            if code in (None, 0):
+                continue
+            if role != "analysis":
+                name = NODE_NAMES.get(role, role)
+                failure = (never_joined(external, observer.get_node_names())
+                           + f"{name} exited with code {code}: {last_error_line(logs, role)}")
+                exited = role
+                continue
+            # A recording fault, not the graph's: no node is blamed. A lockstep run (which
+            # can be rerun) ends now; a realtime one, a device in use, runs on to its end.
+            del watched[role]
+            recording = (f"recording failed: fad_analysis exited with code {code}: "
+                         f"{last_error_line(logs, role)}; the bag holds what it wrote before")
+            if lockstep:
+                return ended(1, "")
+            print(f"warning: {recording}; the run goes on", file=sys.stderr)
+        if not failure and faults:
+            name, message = faults[0]
+            failure = f"{name} reported a fault: {message}"
+        if failure:
+            linger = FaultLinger(params, observer, now)
+            continue
+        if lockstep and all(c.poll() == 0 for c in watched.values()):
+            drain(observer, executor, ticks)
+            return ended(0, "")
+        if lockstep and completed_at is None and all(
+                observer.count(t) >= ticks for t in observer.raw):
+            completed_at = now
+        if completed_at is not None and now - completed_at > EXIT_GRACE:
+            stuck = [NODE_NAMES.get(r, r) for r, c in children.items() if c.poll() is None]
+            stop(children)
+            print(f"warning: {', '.join(stuck)} did not exit within {EXIT_GRACE:g} s of the "
+                  "last tick and was stopped (a Fast DDS teardown livelock; the run's data "
+                  "are complete)", file=sys.stderr)
+            return ended(0, "")
+        first = observer.arrivals[PLANT_STATE][:1]
+        if not lockstep and first and time.time_ns() - first[0] >= params["duration"] * 1e9:
+            return ended(0, "")
+        if not lockstep and not first and now - start > STARTUP_LIMIT:
+            return ended(1, "no plant sample arrived: the graph did not start")
+
+
+def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> None:
+    """Take what the observer's readers still hold: until each topic has its `ticks`
+    samples (None: no limit), or nothing came for `quiet` seconds. The nodes have gone once
+    every reader acknowledged their samples, but the observer may lag thousands behind."""
+    last, seen = time.monotonic(), -1
+    while ticks is None or any(observer.count(t) < ticks for t in observer.raw):
+        executor.spin_once(timeout_sec=0.05)
+        total = sum(observer.count(t) for t in observer.raw)
+        if total != seen:
+            last, seen = time.monotonic(), total
+        elif time.monotonic() - last > quiet:
+            return
+
+
+def blame_stall(params, observer, children, exited: str, logs: Path) -> str:
+    """'fad_human stalled at ...; ' when a lockstep node that is still running (stalled,
+    stopped) held the run up and `exited` only timed out waiting for it; else ''.
+
+    The plant's own timeout says what it waited for; without it, the observer's last
+    samples do. (A node stopped inside a publish can hand its last sample to the observer
+    and not to the plant: then only the plant knows.)"""
+    blamed = None
+    plant = children.get("plant")
+    if plant is not None and plant.poll() not in (None, 0):  # it timed out itself
+        waited = re.search(r"no (hand position|motor force) answering state (-?\d+)",
+                           last_error_line(logs, "plant"))
+        if waited:
+            state = int(waited[2])
+            blamed = ("human", f"hand position for tick {state + 1}") \
+                if waited[1] == "hand position" else \
+                ("controller", f"motor force for tick {state}")
+    if blamed is None:
+        stamps = {topic: observer.last_stamp(topic) for topic in (PLANT_STATE, HUMAN_STATE,
+                                                                   MOTOR_FORCE)}
+        ticks = {topic: None if stamp is None else tick_of_stamp(stamp, params["rate"])
+                 for topic, stamp in stamps.items()}
+        blamed = stalled_role(ticks, params["pipeline"])
+    if blamed is None or blamed[0] == exited or blamed[0] not in children \
+            or children[blamed[0]].poll() is not None:
+        return ""
+    role, missing = blamed
+    return f"{NODE_NAMES[role]} stalled: it never sent its {missing}; "
+
+
+class FaultLinger:
+    """After a fault the graph runs on for the safe state's ramp and 0.3 s of its hold, so
+    that the recording shows the safe state take over: seconds of wall time in realtime;
+    in lockstep, of simulated time (a loaded machine steps far slower than the wall
+    clock) as the observer's newest carriage stamp tells, or to the run's last tick, or
+    until the graph made no step for that long (a node that exited stalls it)."""
+
+    def __init__(self, params: dict, observer, now: float):
+        self.seconds = params["safe_ramp"] + 0.3
+        self.lockstep = params["mode"] == "lockstep"
+        self.ticks = tick_count(params)
+        self.observer = observer
+        self.started_at = self.stepped_at = now
+        self.count = observer.count(PLANT_STATE)
+        self.sim_start = self.sim_now = self.newest_stamp()
+
+    def newest_stamp(self) -> float:
+        stamp = self.observer.last_stamp(PLANT_STATE)
+        return 0.0 if stamp is None else stamp.sec + stamp.nanosec * 1e-9
+
+    def over(self, now: float) -> bool:
+        if not self.lockstep:
+            return now - self.started_at >= self.seconds
+        count = self.observer.count(PLANT_STATE)
+        if count != self.count:
+            self.count, self.stepped_at, self.sim_now = count, now, self.newest_stamp()
+        return (count >= self.ticks or now - self.stepped_at >= self.seconds
+                or self.sim_now - self.sim_start >= self.seconds)
