@@ -73,8 +73,10 @@ class FixedRateLoop:
         self._thread.start()
 
     def stop(self) -> None:
+        """Idempotent, and safe before `start` (a node stopped before its peers appeared)."""
         self._stop.set()
-        self._thread.join(timeout=1.0)
+        if self._thread.ident is not None:
+            self._thread.join(timeout=1.0)
 
     def _run(self) -> None:
         self.scheduling = raise_priority(self.priority)

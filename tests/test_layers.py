@@ -50,7 +50,9 @@ def layer(module: str) -> str:
     if module.startswith("fad_msgs_py"):
         return "interface"
     if module.startswith(MODEL_PACKAGES):
-        return "node" if module.endswith(".node") else "model"
+        # a model package's rclpy side: its node, and modules named node_* beside it
+        last = module.rsplit(".", 1)[-1]
+        return "node" if last == "node" or last.startswith("node_") else "model"
     if module.startswith("fad_analysis.theory"):
         return "theory"
     if module.startswith("fad_analysis.bag"):

@@ -1,6 +1,7 @@
 """Set parameters on a running node through its set_parameters service, one NAME=VALUE
 after the other (one process: each probe's start-up and discovery cost seconds on a busy
-machine); print as JSON the list of answers, with the value read back after each."""
+machine), once the loop runs (a motor command has come); print as JSON the list of
+answers, with the value read back after each."""
 
 import json
 import sys
@@ -9,6 +10,8 @@ import time
 import rclpy
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
+
+from fad_msgs_py.topics import DATA_QOS, MOTOR_FORCE, TOPICS
 
 node_name, settings = sys.argv[1], [arg.split("=", 1) for arg in sys.argv[2:]]
 rclpy.init()
@@ -22,6 +25,13 @@ deadline = time.monotonic() + 20.0
 while not any(info.node_name == "fad_observer"
               for info in node.get_subscriptions_info_by_topic("/parameter_events")):
     assert time.monotonic() < deadline, "the runner's observer never followed /parameter_events"
+    rclpy.spin_once(node, timeout_sec=0.1)
+# the loop runs: a change made before the plant's first tick proves nothing of a running node
+commands = []
+node.create_subscription(TOPICS[MOTOR_FORCE], MOTOR_FORCE, commands.append, DATA_QOS, raw=True)
+deadline = time.monotonic() + 30.0
+while not commands:
+    assert time.monotonic() < deadline, "no motor command within 30 s: the loop never ran"
     rclpy.spin_once(node, timeout_sec=0.1)
 answers = []
 for name, value in settings:
