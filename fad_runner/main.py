@@ -20,6 +20,16 @@ from fad_runner.summary import print_summary, save_series, summarise
 from fad_runner.supervisor import drain, supervise
 
 
+def finish_uninterrupted() -> None:
+    """From here on a further Ctrl-C or SIGTERM changes nothing: the nodes' stop ladder is
+    bounded, and cut short it would leave them running, or raise inside rclpy's C++ code
+    (a TypeError out of deserialising the observer's samples) instead of the summary.
+    Ignored by the kernel, not by a Python handler: one landing as the interpreter exits
+    would otherwise end it by the signal (exit -2) after its summary."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+
 def run_composed(ros_args: list[str], single_threaded: bool) -> int:
     from fad_control.node import ControllerNode
     from fad_human_model.node import HumanNode
@@ -93,6 +103,7 @@ def main(argv=None) -> int:
             code, message = 130, "interrupted: nodes stopped"
             wall = time.monotonic() - started
         finally:
+            finish_uninterrupted()
             stop(children)
         # what the nodes sent as they stopped, and what a starved observer still holds
         # (an interrupted run too: its summary counts accepted parameter changes)

@@ -20,7 +20,7 @@ from fad_analysis.theory.simulate import rk4_step_limit, simulate
 from fad_msgs_py import safe_yaml
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, load_file, parse_assignments
 from fad_msgs_py.scenarios import load_scenario
-from graph_support import ROOT, assert_error, isolated_env, launch, one_clean_line
+from graph_support import ROOT, assert_error, isolated_env, launch, one_clean_line, stop
 
 #: 427 bytes that expand to 9^7 values the moment anything walks them
 ALIAS_BOMB = "[" + ", ".join(
@@ -240,6 +240,26 @@ def test_ctrl_c_at_any_moment_is_exit_130_and_one_line(tmp_path, command):
             child.kill()
     assert child.returncode == 130, stderr
     assert "interrupted" in one_clean_line(stderr)
+
+
+def test_ctrl_c_again_while_the_nodes_stop_is_still_one_line():
+    """Asked again and again to stop while it stops its nodes and drains its observer,
+    the runner finishes its stop and its summary: before, a second signal raised inside
+    rclpy's deserialisation and ended in a TypeError traceback."""
+    child = subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), "--duration", "600",
+                              "--no-analysis"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, cwd=ROOT, env=isolated_env())
+    try:
+        time.sleep(4.0)
+        for _ in range(8):
+            child.send_signal(signal.SIGINT)
+            time.sleep(0.25)
+        out, err = child.communicate(timeout=120)
+    finally:
+        stop(child)
+    assert child.returncode == 130, err
+    assert "interrupted" in one_clean_line(err)
+    assert "messages:" in out  # the summary
 
 
 # --- the runner -------------------------------------------------------------------------------
