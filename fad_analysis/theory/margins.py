@@ -42,9 +42,7 @@ def ray_margin(p: Mapping[str, float], d1: float, d2: float, limit: float = 4.0,
         points = branch[:, :2]
         side = points @ normal  # signed distance from the ray's line
         along = points @ direction
-        step = np.hypot(*np.diff(points, axis=0).T)
-        # a branch jumps where an angle wraps by 2 pi: those segments are not on a curve
-        ok = np.isfinite(step) & (step < 0.02 * limit * np.hypot(d1, d2))
+        ok = np.all(np.isfinite(points[:-1] + points[1:]), axis=1)  # NaN: out of the window
         cut = ok & (np.sign(side[:-1]) * np.sign(side[1:]) <= 0) & (side[:-1] != side[1:])
         for i in np.nonzero(cut)[0]:
             w = side[i] / (side[i] - side[i + 1])
