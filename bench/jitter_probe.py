@@ -13,7 +13,10 @@ from fad_msgs_py.topics import FORCE_SENSOR
 
 seconds = float(sys.argv[1])
 rclpy.init()
-series = record_for(FORCE_SENSOR, seconds + 1.0, "fad_jitter_probe")
+# give_up counts from this probe's start, and the graph's start-up (discovery, the plant
+# waiting for its peers) takes seconds: with record_for's default of 60 s a 60 s window
+# lost its last ~5 s, which read as 930 ticks/s (BENCHMARKS.md of 2026-12-15)
+series = record_for(FORCE_SENSOR, seconds + 1.0, "fad_jitter_probe", give_up=seconds + 60.0)
 rclpy.try_shutdown()
 arrived = series.arrivals[FORCE_SENSOR][500:]  # skip the first half second
 stamps = series.stamps[FORCE_SENSOR][500:]

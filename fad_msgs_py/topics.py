@@ -36,8 +36,8 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
 
 # The runner's observer and the recorder read every tick topic with 60 s of slack of their
 # own: the samples a reader has received but not yet taken sit in its history, and in
-# lockstep a starved observer 5000 behind lost samples from a history of 5000 (a composed
-# run beside another test, 2026-12-16). The writers keep DATA_QOS.
+# lockstep a starved observer 5000 behind lost samples from a history of 5000. The
+# writers keep DATA_QOS.
 RECORDING_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=60000,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.VOLATILE)

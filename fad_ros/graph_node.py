@@ -67,7 +67,7 @@ class GraphNode(Node):
             period = min(0.005, max(0.001, self.params["stale_timeout"] / 10))
             self._last_check = time.monotonic()
             self.create_timer(period, self._check_stale, clock=steady_clock())
-        # also warms up rcutils logging: a node's first log line costs 15-90 ms here, which
+        # also warms up rcutils logging: a node's first log line costs tens of ms, which
         # must not fall on the first fault report
         self.get_logger().info(
             f"{self.params['mode']} at {self.params['rate']:g} Hz; inputs beyond "
