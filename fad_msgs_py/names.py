@@ -12,6 +12,13 @@ CLOCK = "/clock"  # rosgraph_msgs/Clock, lockstep mode only
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: margins and node health
 PARAMETER_EVENTS = "/parameter_events"  # rcl_interfaces/ParameterEvent, every node's changes
 
+#: Each topic's ROS type, by name (fad_msgs_py.topics has the classes; a test ties the two).
+TYPE_NAMES = {HUMAN_STATE: "sensor_msgs/msg/JointState", PLANT_STATE: "sensor_msgs/msg/JointState",
+              FORCE_SENSOR: "geometry_msgs/msg/WrenchStamped",
+              MOTOR_FORCE: "geometry_msgs/msg/WrenchStamped", CLOCK: "rosgraph_msgs/msg/Clock",
+              DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+              PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent"}
+
 NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller",
               "analysis": "fad_analysis", "player": "fad_player"}
 #: The loop's nodes by fully qualified name, as /parameter_events names them.

@@ -114,3 +114,11 @@ def test_wrong_joints_nan_and_out_of_range_are_refused_with_their_stamp():
     check.plant_state("/p", codec.encode_plant_state(10, 3e6, 0.0, 0.0))
     assert check.last_kind == "out-of-range position on /p" and "3e+06" in check.last_reason
     assert check.rejected == {"/h": 2, "/p": 2}
+
+
+def test_the_type_names_of_the_pure_interface_are_the_topics_classes():
+    """fad_msgs_py.names.TYPE_NAMES (read by the rclpy-free bag report) names the classes
+    of fad_msgs_py.topics.TOPICS: one definition each, tied here."""
+    from fad_msgs_py.names import TYPE_NAMES
+    from fad_msgs_py.topics import TOPICS, ros_type_name
+    assert TYPE_NAMES == {topic: ros_type_name(kind) for topic, kind in TOPICS.items()}

@@ -1,7 +1,8 @@
 """A rosbag2 bag (MCAP storage, ros2msg schemas, CDR, zstd chunks) written off the hot path.
 
 rosbags' rosbag2 Writer writes what Jazzy's own recorder writes: metadata.yaml version 9
-with `offered_qos_profiles` as a list, and `<bag>/<bag>.mcap` with the `ros2` profile. A
+with `offered_qos_profiles` as a list, and `<bag>/<bag>.mcap` with the `ros2` profile, here
+through `mcap_storage` (chunk CRCs, rosbag2's channel metadata). A
 writer thread takes serialized messages from a queue, so that a subscription callback only
 appends bytes and lockstep never waits for the disk.
 """
@@ -15,9 +16,10 @@ from typing import Mapping
 
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime
-from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.typesys import Stores, get_typestore
+
+from fad_analysis.bag.mcap_storage import BagWriter
 
 __all__ = ["BagRecorder", "qos_profile", "PARAMS_FILE"]
 
@@ -43,7 +45,7 @@ class BagRecorder:
         if self.path.exists():
             raise FileExistsError(f"bag {self.path} exists already; pick a new path")
         store = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer = BagWriter(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         for key, value in dict(custom_data).items():
             self.writer.set_custom_data(key, value)

@@ -8,7 +8,6 @@ CDR payloads are decoded with rosbags' Jazzy type store. No rclpy.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -17,13 +16,14 @@ import numpy as np
 import yaml
 
 from fad_analysis.bag.completeness import describe_missing, expected_stamps, missing_stamps
+from fad_analysis.bag.mcap_reading import mcap_records
 from fad_analysis.bag.recorder import PARAMS_FILE
 from fad_msgs_py.safe_yaml import MAX_FILE_BYTES, load_path
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import tick_count
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
                                HUMAN_STATE as HUMAN, MOTOR_FORCE as MOTOR,
-                               PARAMETER_EVENTS, PLANT_STATE as PLANT)
+                               PARAMETER_EVENTS, PLANT_STATE as PLANT, TYPE_NAMES)
 
 __all__ = ["BagError", "BagData", "bag_messages", "mcap_file", "read_bag", "analyse",
            "markdown_report"]
@@ -45,6 +45,7 @@ class BagData:
     problems: list[str] = field(default_factory=list)
     params: dict[str, Any] = field(default_factory=dict)
     health: dict[str, dict[str, Any]] = field(default_factory=dict)  # per graph node
+    foreign: dict[str, str] = field(default_factory=dict)  # not fad's topics: topic -> type
 
 
 def mcap_file(path: Path) -> Path:
@@ -97,29 +98,12 @@ def _recorded(params: dict[str, Any], stored: Any, data: BagData) -> dict[str, A
     return params
 
 
-class _Bounded:
-    """A file whose reads never ask for more than is left: a damaged length field in a
-    record would otherwise make the MCAP reader allocate gigabytes."""
-
-    def __init__(self, stream):
-        self.stream = stream
-        self.size = os.fstat(stream.fileno()).st_size
-
-    def read(self, n: int = -1) -> bytes:
-        left = self.size - self.stream.tell()
-        return self.stream.read(left if n is None or n < 0 else min(n, left))
-
-    def __getattr__(self, name):  # seek, tell, ... of the file
-        return getattr(self.stream, name)
-
-
 def bag_messages(path: str | Path, types: dict[str, str], problems: list[str]
                  ) -> Iterator[tuple[str, int, bytes]]:
     """(topic, log time in ns, serialized message) of every message of the bag at `path`,
     in file order; `types` gets each topic's type name. A bag that was not closed, or is
     damaged, is read as far as it goes, and `problems` says so."""
     from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
 
     path = Path(path)
     if not path.exists():
@@ -132,22 +116,15 @@ def bag_messages(path: str | Path, types: dict[str, str], problems: list[str]
         problems.append("no metadata.yaml: the bag was not closed (recovering the "
                         "MCAP records written before the recorder stopped)")
     read = 0
-    try:
-        with open(mcap_path, "rb") as stream:
-            for record in StreamReader(_Bounded(stream), validate_crcs=True).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record.name
-                elif isinstance(record, Channel):
-                    channels[record.id] = record.topic
-                    types[record.topic] = schemas.get(record.schema_id, "")
-                elif isinstance(record, Message) and record.channel_id in channels:
-                    read += 1
-                    yield channels[record.channel_id], record.log_time, record.data
-    except Exception as exc:  # noqa: BLE001 - any parser error on damaged bytes is reported
-        # (seen when fuzzing: McapError, EOFError, struct.error, zstd errors, MemoryError)
-        what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        problems.append(f"bag ends early or is damaged ({what}); "
-                        f"kept {read} messages read before it")
+    for record in mcap_records(mcap_path, problems):
+        if isinstance(record, Schema):
+            schemas[record.id] = record.name
+        elif isinstance(record, Channel):
+            channels[record.id] = record.topic
+            types[record.topic] = schemas.get(record.schema_id, "")
+        elif isinstance(record, Message) and record.channel_id in channels:
+            read += 1
+            yield channels[record.channel_id], record.log_time, record.data
     if not read and not channels:
         raise BagError(f"{mcap_path} holds no readable MCAP records"
                        + (f" ({problems[-1]})" if problems else ""))
@@ -159,8 +136,16 @@ def read_bag(path: str | Path) -> BagData:
 
     data = BagData()
     store = get_typestore(Stores.ROS2_JAZZY)
+    undecodable: dict[str, int] = {}
     for topic, _, payload in bag_messages(path, data.types, data.problems):
-        _decode(store, data, topic, data.types[topic], payload)
+        if TYPE_NAMES.get(topic) != data.types[topic]:  # another writer's topic (or a fad
+            # name with another type): listed and counted, not read
+            data.foreign[topic] = data.types[topic]
+            data.counts[topic] = data.counts.get(topic, 0) + 1
+        elif not _decode(store, data, topic, data.types[topic], payload):
+            undecodable[topic] = undecodable.get(topic, 0) + 1
+    data.problems.extend(f"{n} undecodable message(s) on {topic}"
+                         for topic, n in undecodable.items())
     path = Path(path)
     data.params = _load_params(path if path.is_dir() else path.parent, data)
     for node, name, value in data.parameter_changes:
@@ -171,12 +156,12 @@ def read_bag(path: str | Path) -> BagData:
     return data
 
 
-def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> None:
+def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> bool:
+    """Take one message of fad's topics into `data`; False if it cannot be decoded."""
     try:
         msg = store.deserialize_cdr(payload, msgtype)
     except Exception:  # one damaged message does not end the report
-        data.problems.append(f"undecodable message on {topic}")
-        return
+        return False
     data.counts[topic] = data.counts.get(topic, 0) + 1
     if topic == DIAGNOSTICS:
         _health(data, msg)
@@ -185,16 +170,17 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> N
             value = _parameter_value(p.value)
             if p.name in SCHEMA and value is not None:
                 data.parameter_changes.append((msg.node, p.name, value))
-        return
+        return True
     header = getattr(msg, "header", None)
     if header is None:
-        return
+        return True
     data.stamps.setdefault(topic, []).append(header.stamp.sec * 1_000_000_000 +
                                              header.stamp.nanosec)
     if topic in (FORCE, MOTOR):
         data.values.setdefault(topic, []).append(msg.wrench.force.z)
     elif topic in (PLANT, HUMAN):
         data.values.setdefault(topic, []).append(list(msg.position) + list(msg.velocity))
+    return True
 
 
 LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
@@ -320,7 +306,7 @@ def analyse(path: str | Path) -> dict[str, Any]:
                               "params": {k: p[k] for k in ("KA", "Kd", "Kp", "zoh_lead", "d1",
                                                            "d2", "Gp", "Gv", "rate", "mode")},
                               "parameter_changes": [list(c) for c in data.parameter_changes],
-                              "health": data.health}
+                              "health": data.health, "foreign_topics": data.foreign}
     # In lockstep a stamp is a tick index, so a gap is a lost message; in realtime stamps
     # are wall-clock times and a gap is a late tick (the next ones catch up).
     # (the human's first state, stamped 0, comes before a realtime run's first tick)
@@ -433,6 +419,9 @@ def markdown_report(report: dict[str, Any]) -> str:
         gap = report["gaps"].get(topic, {})
         lines.append(f"| {topic} | {count} | {gap.get('gaps', '')} | "
                      f"{gap.get('missing_ticks', gap.get('late_ticks', ''))} |")
+    if report.get("foreign_topics"):
+        lines += ["", "Not fad's topics (counted, not analysed): " + ", ".join(
+            f"{topic} ({kind})" for topic, kind in report["foreign_topics"].items())]
     lines += ["", "## Parameters in force", "",
               ", ".join(f"{k} = {v}" for k, v in report["params"].items())]
     if report.get("effort"):

@@ -1,0 +1,68 @@
+"""The MCAP file of a fad bag, written as rosbag2's own MCAP storage plugin writes it.
+
+rosbags' rosbag2 Writer writes metadata.yaml exactly as Jazzy does, but its MCAP storage
+writes every chunk with CRC 0 (a flipped byte goes unnoticed) and gives each channel only
+`offered_qos_profiles`. This storage, plugged into that Writer, writes the file with the
+`mcap` library instead: zstd chunks with their CRCs, schemas and channels repeated in the
+summary (a reader can decode the chunks after a damaged first one), and each channel's
+metadata as rosbag2_storage_mcap sets it, `offered_qos_profiles` and `topic_type_hash`
+(the type's RIHS01 hash), so that a reader of the .mcap alone finds the QoS and the type.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer as McapFileWriter
+from rosbags.interfaces import MessageDefinitionFormat
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.enums import CompressionMode, StoragePlugin
+
+__all__ = ["CheckedMcapStorage", "BagWriter"]
+
+
+class CheckedMcapStorage:
+    """rosbags' StorageWriter protocol over the `mcap` library's writer."""
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        self.path = path / f"{path.name}.mcap"
+        self.stream = self.path.open("xb")
+        self.mcap = McapFileWriter(
+            self.stream, compression=CompressionType.ZSTD
+            if compression == CompressionMode.STORAGE else CompressionType.NONE,
+            enable_crcs=True)
+        self.mcap.start(profile="ros2", library="fad (mcap-python)")
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[int, int] = {}  # rosbags connection id -> MCAP channel id
+
+    def add_msgtype(self, connection) -> None:
+        encoding = ("ros2msg" if connection.msgdef.format == MessageDefinitionFormat.MSG
+                    else "ros2idl")
+        self.schemas[connection.msgtype] = self.mcap.register_schema(
+            connection.msgtype, encoding, connection.msgdef.data.encode())
+
+    def add_connection(self, connection, offered_qos_profiles: str) -> None:
+        self.channels[connection.id] = self.mcap.register_channel(
+            connection.topic, connection.ext.serialization_format,
+            self.schemas[connection.msgtype],
+            {"offered_qos_profiles": offered_qos_profiles, "topic_type_hash": connection.digest})
+
+    def write(self, connection, timestamp: int, data: bytes | memoryview) -> None:
+        self.mcap.add_message(self.channels[connection.id], log_time=timestamp,
+                              data=bytes(data), publish_time=timestamp)
+
+    def close(self, version: int, metadata: str) -> None:
+        """The summary (with chunk indexes and CRCs), and metadata.yaml's text as rosbag2
+        keeps it in the file: a metadata record `rosbag2`, key `serialized_metadata`."""
+        self.mcap.add_metadata("rosbag2", {"serialized_metadata": metadata})
+        self.mcap.finish()
+        self.stream.close()
+
+    def abort(self) -> None:
+        self.stream.close()
+
+
+class BagWriter(Writer):
+    """rosbags' rosbag2 Writer with `CheckedMcapStorage` as its MCAP storage."""
+
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: CheckedMcapStorage}
