@@ -150,6 +150,37 @@ def bench_memory(duration: float) -> dict:
         return _launch(["--duration", str(duration), "--bag", f"{folder}/m"], 70)["peak_rss_mib"]
 
 
+def bench_play(repeats: int, duration: float) -> dict[str, list[dict]]:
+    """`fad-analysis play` of a lockstep `paper` bag (5 topics at 1 kHz) at --rate 1 and 2,
+    nobody listening: its pace and how late each message went out against the bag."""
+    import tempfile
+    out: dict[str, list[dict]] = {}
+    with tempfile.TemporaryDirectory() as folder:
+        _launch(["--duration", str(duration), "--bag", f"{folder}/p"], 90)
+        for rate in ("1", "2"):
+            runs = []
+            for r in range(repeats):
+                played = subprocess.run(
+                    [sys.executable, "-m", "fad_analysis.cli", "play", f"{folder}/p",
+                     "--rate", rate, "--json"], capture_output=True, text=True, timeout=600,
+                    cwd=ROOT, env=_env(91 + r))
+                if played.returncode != 0:
+                    raise RuntimeError(played.stderr)
+                runs.append(json.loads(played.stdout))
+            out[rate] = runs
+    return out
+
+
+def _play_rows(play: dict[str, list[dict]]) -> list[str]:
+    rows = ["| --rate | wall s per log s (ideal 1/rate) | late p50 (us) | late p99 (us) | "
+            "late max (us) |", "|---|---|---|---|---|"]
+    for rate, runs in play.items():
+        rows.append(f"| {rate} | {spread([r['seconds'] / r['log_span_seconds'] for r in runs])} | "
+                    + " | ".join(f"{spread([r['lateness_us'][k] for r in runs])}"
+                                 for k in ("p50", "p99", "max")) + " |")
+    return rows
+
+
 def bench_reference(duration: float) -> float:
     from fad_analysis.theory.scheme import run_scheme
     return median_time(lambda: run_scheme({**defaults(), "duration": duration}), 3)
@@ -330,6 +361,7 @@ def main() -> None:
     hops = bench_hops(5.0 if args.quick else 20.0)
     profile = bench_profile(3.0 if args.quick else 8.0)
     memory = bench_memory(duration)
+    play = bench_play(repeats, duration)
     typed = statistics.median(ping["reliable5000, typed"] + ping_after["reliable5000, typed"])
     factors = {name: [run["real_time_factor"] for run in runs] for name, runs in lockstep.items()}
     lines = [
@@ -371,6 +403,9 @@ def main() -> None:
         f"## Memory: peak resident set per node (lockstep, {duration:g} s, `--bag`)", "",
         "| node | peak RSS (MiB) |", "|---|---|",
         *[f"| {k} | {v:g} |" for k, v in memory.items()], "",
+        f"## Replay: `fad-analysis play` of a {duration:g} s lockstep bag (five 1 kHz topics, "
+        "nobody listening; lateness = publish time against the bag's log time / rate)", "",
+        *_play_rows(play), "",
     ]
     target = ROOT / "BENCHMARKS.md"
     kept = target.read_text() if target.exists() else ""

@@ -352,15 +352,17 @@ def cmd_play(p, args):
     if terminal:
         print(file=sys.stderr)
     played = sum(doc["played"].values())
+    late = doc["lateness_us"]
     return doc, (f"played {played} messages on {len(doc['played'])} topics of {args.path}: "
                  f"{doc['log_span_seconds']:g} s of log time in {doc['seconds']:g} s "
-                 f"(x{doc['pace'] or 0:g} of the recorded pace, asked x{args.rate:g})")
+                 f"(x{doc['pace'] or 0:g} of the recorded pace, asked x{args.rate:g}); "
+                 f"late against the bag's timing: p50 {late['p50']} us, p99 {late['p99']} us")
 
 
 def cmd_identify(p, args):
     from fad_analysis.bag.report import BagError
     from fad_analysis.operator.arm_impedance import NAMES
-    from fad_analysis.operator.report import identify_bag
+    from fad_analysis.operator.report import identification_of_bag
     if args.design:
         return _identify_design(args)
     if args.path is None:
@@ -380,12 +382,13 @@ def cmd_identify(p, args):
         except argparse.ArgumentTypeError as exc:
             raise _UsageError(f"fad-analysis identify: --fix {name}: {exc}") from None
     try:
-        doc = identify_bag(args.path, fixed, args.KA)
+        found = identification_of_bag(args.path, fixed, args.KA)
     except BagError as exc:
         raise _UsageError(f"fad-analysis identify: {exc}") from None
+    doc = found.doc
     if args.plot and doc.get("identifiable"):
         from fad_analysis.operator.plot import plot_identification
-        doc["plot"] = str(plot_identification(args.path, doc, fixed, args.plot))
+        doc["plot"] = str(plot_identification(found, args.plot))
     return doc, _identify_text(doc)
 
 

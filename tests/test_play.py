@@ -44,6 +44,8 @@ def test_play_publishes_every_recorded_message_byte_for_byte(tmp_path):
     doc = json.loads(played.stdout)
     assert doc["played"] == {t: 400 for t in TICK_TOPICS}
     assert doc["log_span_seconds"] == 0.399  # stamps = log times in this bag
+    late = doc["lateness_us"]  # measured, and ordered (rates and jitter belong in bench)
+    assert 0 <= late["p50"] <= late["p99"] <= late["max"]
     got = json.loads(out)
     assert got == {t: [n, digest.hexdigest()] for t, (n, digest) in expected.items()}
 

@@ -8,20 +8,19 @@ import numpy as np
 
 from fad_analysis.operator.arm_impedance import NAMES, measured_impedance
 from fad_analysis.operator.fit import error_variance
-from fad_analysis.operator.report import bag_series
-from fad_analysis.operator.spectra import line_spectra
+from fad_analysis.operator.report import Identification
 
 __all__ = ["plot_identification"]
 
 
-def plot_identification(bag, doc: dict, fixed: dict, path) -> Path:
+def plot_identification(found: Identification, path) -> Path:
     """Magnitude and phase of -la F_e / theta_h at the lines (with 95 % bars from the
-    measured noise), the fitted model, the coherence and the normalised residuals."""
+    measured noise), the fitted model, the coherence and the normalised residuals, from
+    the line spectra the identification fitted."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    p, t, force, y_e = bag_series(bag)
-    spectra = line_spectra(p, t, force, y_e)
+    doc, p, spectra = found.doc, found.params, found.spectra
     theta = np.array([doc["best_fit"][n] for n in NAMES])
     la = p["la"]
     measured = -la * spectra.force / spectra.theta

@@ -10,6 +10,7 @@ presents no number as an estimate.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -22,7 +23,8 @@ from fad_analysis.operator.margins import operator_margins, point_margins
 from fad_analysis.operator.spectra import LineSpectra, NotIdentifiable, line_spectra
 from fad_msgs_py.names import FORCE_SENSOR, PLANT_STATE
 
-__all__ = ["identify", "identify_bag", "bag_series", "finite", "MIN_SNR", "P_VALUE_FLOOR"]
+__all__ = ["identify", "identify_bag", "Identification", "identification",
+           "identification_of_bag", "bag_series", "finite", "MIN_SNR", "P_VALUE_FLOOR"]
 
 MIN_SNR = 10.0  # median power signal-to-noise ratio over the lines, below: no excitation
 P_VALUE_FLOOR = 1e-3  # of the residual test: below, the arm model does not explain the data
@@ -64,37 +66,55 @@ def _not_identifiable(reason: str, fit: dict | None = None) -> dict[str, Any]:
             "ci95": {}, "fit": fit or {}, "margins": None, "units": UNITS}
 
 
+@dataclass(frozen=True)
+class Identification:
+    """What the identification decided (`doc`, the JSON contract of `identify`) and what
+    it decided it from, so that a plot need not read and transform the record again."""
+
+    doc: dict[str, Any]
+    params: Mapping[str, Any] | None = None
+    spectra: LineSpectra | None = None  # None: the record gave no line spectra
+
+
 def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
              fixed: Mapping[str, float] | None = None, KA: float | None = None
              ) -> dict[str, Any]:
     """The JSON contract for a run with parameters `p` and its recorded samples."""
+    return identification(p, t, force, y_e, fixed, KA).doc
+
+
+def identification(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
+                   fixed: Mapping[str, float] | None = None, KA: float | None = None
+                   ) -> Identification:
+    """`identify`, with the line spectra it fitted."""
     try:
         spectra = line_spectra(p, t, force, y_e)
     except NotIdentifiable as exc:
-        return _not_identifiable(f"not identifiable: {exc}")
+        return Identification(_not_identifiable(f"not identifiable: {exc}"), p)
     snr = float(np.median(spectra.snr()))
     if not snr >= MIN_SNR:
-        return _not_identifiable(
+        return Identification(_not_identifiable(
             f"not identifiable: no excitation above the noise (median SNR {snr:.2g} over "
             f"{spectra.frequencies.size} lines; at least {MIN_SNR:g} needed)",
-            _fit_summary(spectra, None))
+            _fit_summary(spectra, None)), p, spectra)
     fit = fit_arm(spectra, p["la"], fixed)
     summary = _fit_summary(spectra, fit)
     if fit.p_value < P_VALUE_FLOOR:
-        return _not_identifiable(
+        return Identification(_not_identifiable(
             f"not identifiable: the arm model leaves structured residuals (cost "
-            f"{fit.cost:.1f} for {fit.dof} degrees of freedom, p = {fit.p_value:.1e})", summary)
+            f"{fit.cost:.1f} for {fit.dof} degrees of freedom, p = {fit.p_value:.1e})",
+            summary), p, spectra)
     low, high, determined, notes = _intervals(fit, dict(fixed or {}))
     margins = operator_margins(p, fit, KA)
     for other in fit.plausible:
         _widen(margins, point_margins(p, other, KA))
-    return {"identifiable": True, "reason": "; ".join(notes),
+    return Identification({"identifiable": True, "reason": "; ".join(notes),
             "estimate": {n: float(v) if determined[n] else None
                          for n, v in zip(NAMES, fit.theta)},
             "best_fit": dict(zip(NAMES, map(float, fit.theta))),
             "ci95": {n: [float(a), float(b)] for n, a, b in zip(NAMES, low, high)},
             "fixed": dict(fixed or {}), "fit": summary, "margins": finite(margins),
-            "units": UNITS}
+            "units": UNITS}, p, spectra)
 
 
 def _intervals(fit: ArmFit, fixed: dict) -> tuple[np.ndarray, np.ndarray, dict, list]:
@@ -153,8 +173,16 @@ def finite(value):
 
 def identify_bag(path: str | Path, fixed: Mapping[str, float] | None = None,
                  KA: float | None = None) -> dict[str, Any]:
+    """`identify` of a bag (BagError if it cannot be read)."""
+    return identification_of_bag(path, fixed, KA).doc
+
+
+def identification_of_bag(path: str | Path, fixed: Mapping[str, float] | None = None,
+                          KA: float | None = None) -> Identification:
     p, t, force, y_e = bag_series(path)
     if t.size == 0:
-        return _not_identifiable("not identifiable: the bag holds no force-sensor and "
-                                 "carriage samples of the same ticks")
-    return {"bag": str(path), **identify(p, t, force, y_e, fixed, KA)}
+        return Identification(_not_identifiable(
+            "not identifiable: the bag holds no force-sensor and carriage samples of the "
+            "same ticks"), p)
+    found = identification(p, t, force, y_e, fixed, KA)
+    return Identification({"bag": str(path), **found.doc}, p, found.spectra)

@@ -12,6 +12,8 @@ import time
 from pathlib import Path
 from typing import Callable, Iterable
 
+import numpy as np
+
 from fad_analysis.bag.report import BagError, bag_messages
 from fad_msgs_py.topics import CLOCK, NODE_NAMES, TOPICS, qos_of, ros_type_name
 
@@ -87,14 +89,18 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
             _wait_for_readers(publishers)
         first = messages[0][0]
         start = time.monotonic()
+        lateness = np.zeros(len(messages))  # s past each message's time, first round
         try:
             while True:
                 started = time.monotonic()
                 next_tick = first
                 for index, (stamp, topic, data) in enumerate(messages):
-                    delay = started + (stamp - first) * 1e-9 / rate - time.monotonic()
+                    due = started + (stamp - first) * 1e-9 / rate
+                    delay = due - time.monotonic()
                     if delay > 0:
                         time.sleep(delay)
+                    if not rounds:
+                        lateness[index] = time.monotonic() - due
                     while clock is not None and next_tick <= stamp:
                         clock.publish(encode_clock(next_tick))
                         next_tick += int(1e9 / clock_hz)
@@ -113,9 +119,14 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
         node.destroy_node()
         rclpy.try_shutdown()
     span = (messages[-1][0] - first) * 1e-9 * rounds
+    late_us = 1e6 * lateness[:sum(counts.values()) if not rounds else len(messages)]
     return {"bag": str(path), "played": counts, "log_span_seconds": round(span, 6),
             "seconds": round(took, 3), "pace": round(span / took, 3) if took > 0 else None,
-            "rate": rate, "rounds": rounds, "problems": problems}
+            "rate": rate, "rounds": rounds, "problems": problems,
+            # how late each message of the first round went out against its time in the
+            # bag scaled by `rate` (publish call start; a reader sees the transport on top)
+            "lateness_us": {key: round(float(np.percentile(late_us, q)), 1) if late_us.size
+                            else None for key, q in (("p50", 50), ("p99", 99), ("max", 100))}}
 
 
 def _wait_for_readers(publishers: dict) -> None:
