@@ -2,15 +2,17 @@
 
 import hashlib
 import json
+import signal
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from bag_support import TICK_TOPICS, write_bag
 from fad_analysis.bag.report import bag_messages
 from fad_msgs_py.params import defaults
-from graph_support import ROOT, assert_error, isolated_env
+from graph_support import ROOT, assert_error, isolated_env, launch
 
 CLI = [sys.executable, "-m", "fad_analysis.cli"]
 
@@ -85,3 +87,68 @@ def test_play_remaps_skips_the_start_and_adds_a_clock(tmp_path):
     got = json.loads(out)
     assert got["/fad/human/joint_states"][0] == 150  # ticks 50..199, under the new name
     assert got["/clock"][0] == 15  # 10 ms apart over 0.149 s of log time
+
+
+@pytest.mark.slow  # a lockstep run, its replay and a second recorder: about 40 s
+def test_a_replayed_lockstep_bag_recorded_again_is_the_same_run(tmp_path):
+    """`play` into a second `fad-analysis-node`: every tick topic holds the same bytes in
+    the same order as the original bag, and the second bag's report identifies the same
+    mode as the original's."""
+    import yaml
+    from fad_analysis.bag.report import analyse
+    from fad_msgs_py.topics import TICK_TOPICS as RECORDED_TICKS
+    env = isolated_env()
+    original, copy = tmp_path / "original", tmp_path / "copy"
+    result = launch("--duration", "8", "--no-analysis", "--bag", str(original), env=env)
+    assert result.returncode == 0, result.stderr
+    params = json.loads((original / "fad_params.json").read_text())
+    params_file = tmp_path / "params.yaml"
+    params_file.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
+        **params, "bag_path": str(copy)}}}))
+    recorder = subprocess.Popen([sys.executable, "-m", "fad_analysis.ros.node", "--ros-args",
+                                 "--params-file", str(params_file), "-p", "use_sim_time:=true"],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                cwd=ROOT, env=env)
+    try:
+        played = subprocess.run([*CLI, "play", str(original), "--wait-for-readers", "--json"],
+                                capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+        assert played.returncode == 0, played.stderr
+        log, _ = recorder.communicate(timeout=120)  # lockstep: it ends with the last tick
+    finally:
+        if recorder.poll() is None:
+            recorder.send_signal(signal.SIGINT)
+            recorder.communicate(timeout=60)
+    assert recorder.returncode == 0, log
+
+    def per_topic(bag):
+        out = {topic: [] for topic in RECORDED_TICKS}
+        for topic, _, data in bag_messages(bag, {}, []):
+            if topic in out:
+                out[topic].append(data)
+        return out
+    before, after = per_topic(original), per_topic(copy)
+    assert all(len(before[t]) == 8000 for t in RECORDED_TICKS)
+    assert after == before
+    identified = analyse(original)["identified"]
+    assert identified["growth_rate"] is not None
+    assert analyse(copy)["identified"] == identified
+
+
+def test_the_player_offers_the_qos_the_bag_recorded():
+    """rosbag2's offered_qos_profiles (strings since Jazzy's version 9, numbers before)
+    become rclpy profiles; anything else is None, and the player falls back to fad's."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+    from fad_analysis.ros.player import recorded_qos
+    jazzy = ("- history: keep_last\n  depth: 7\n  reliability: best_effort\n"
+             "  durability: transient_local\n")
+    humble = "- history: 1\n  depth: 100\n  reliability: 1\n  durability: 2\n"
+    qos = recorded_qos({"offered_qos_profiles": jazzy})
+    assert (qos.history, qos.depth, qos.reliability, qos.durability) == (
+        HistoryPolicy.KEEP_LAST, 7, ReliabilityPolicy.BEST_EFFORT,
+        DurabilityPolicy.TRANSIENT_LOCAL)
+    qos = recorded_qos({"offered_qos_profiles": humble})
+    assert (qos.depth, qos.reliability, qos.durability) == (
+        100, ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)
+    for text in ("", "[]", "[[[", "- {history: 7}", "- depth: -1", "just words", "- 3"):
+        assert recorded_qos({"offered_qos_profiles": text}) is None, text
+    assert recorded_qos({}) is None

@@ -98,11 +98,13 @@ def _recorded(params: dict[str, Any], stored: Any, data: BagData) -> dict[str, A
     return params
 
 
-def bag_messages(path: str | Path, types: dict[str, str], problems: list[str]
+def bag_messages(path: str | Path, types: dict[str, str], problems: list[str],
+                 channel_metadata: dict[str, dict[str, str]] | None = None
                  ) -> Iterator[tuple[str, int, bytes]]:
     """(topic, log time in ns, serialized message) of every message of the bag at `path`,
-    in file order; `types` gets each topic's type name. A bag that was not closed, or is
-    damaged, is read as far as it goes, and `problems` says so."""
+    in file order; `types` gets each topic's type name, `channel_metadata` (if given) each
+    topic's MCAP channel metadata (rosbag2: offered_qos_profiles, topic_type_hash). A bag
+    that was not closed, or is damaged, is read as far as it goes, and `problems` says so."""
     from mcap.records import Channel, Message, Schema
 
     path = Path(path)
@@ -122,6 +124,8 @@ def bag_messages(path: str | Path, types: dict[str, str], problems: list[str]
         elif isinstance(record, Channel):
             channels[record.id] = record.topic
             types[record.topic] = schemas.get(record.schema_id, "")
+            if channel_metadata is not None:
+                channel_metadata[record.topic] = dict(record.metadata)
         elif isinstance(record, Message) and record.channel_id in channels:
             read += 1
             yield channels[record.channel_id], record.log_time, record.data

@@ -1,7 +1,8 @@
 """`fad-analysis play`: a recorded bag back onto its topics, as `ros2 bag play` would.
 
-Each message is published as the bytes recorded (raw CDR), with the topic's QoS from
-fad_msgs_py, at its log time scaled by `rate`: simulated time for a lockstep bag (its log
+Each message is published as the bytes recorded (raw CDR), with the QoS the bag recorded
+as offered on its topic (fad_msgs_py's for a topic whose bag says none), at its log time
+scaled by `rate`: simulated time for a lockstep bag (its log
 time is the run's /clock), the wall clock of the recording for a realtime one.
 """
 
@@ -53,9 +54,10 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
 
     types: dict[str, str] = {}
     problems: list[str] = []
+    metadata: dict[str, dict[str, str]] = {}
     wanted = None if topics is None else set(topics)
     messages = sorted(((stamp, topic, data) for topic, stamp, data
-                       in bag_messages(path, types, problems)
+                       in bag_messages(path, types, problems, metadata)
                        if wanted is None or topic in wanted), key=lambda m: m[0])
     for problem in problems:
         warn(f"warning: {problem}")
@@ -81,8 +83,9 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
     counts = {topic: 0 for topic in classes if classes[topic] is not None}
     took, rounds = 0.0, 0
     try:
-        publishers = {topic: node.create_publisher(cls, (remap or {}).get(topic, topic),
-                                                   qos_of(topic))
+        publishers = {topic: node.create_publisher(
+                          cls, (remap or {}).get(topic, topic),
+                          recorded_qos(metadata.get(topic, {})) or qos_of(topic))
                       for topic, cls in classes.items() if cls is not None}
         clock = node.create_publisher(Clock, CLOCK, qos_of(CLOCK)) if clock_hz > 0 else None
         if wait_for_readers:
@@ -127,6 +130,34 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
             # bag scaled by `rate` (publish call start; a reader sees the transport on top)
             "lateness_us": {key: round(float(np.percentile(late_us, q)), 1) if late_us.size
                             else None for key, q in (("p50", 50), ("p99", 99), ("max", 100))}}
+
+
+def recorded_qos(channel_metadata: dict[str, str]):
+    """The first QoS profile a bag recorded as offered on a topic (rosbag2's
+    `offered_qos_profiles`, YAML) as rclpy's QoSProfile: history, depth, reliability and
+    durability, as `ros2 bag play` adapts them; None where the bag says none or nonsense."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from fad_msgs_py.safe_yaml import load_text
+    try:
+        profiles = load_text(channel_metadata.get("offered_qos_profiles", "") or "[]")
+        first = profiles[0] if isinstance(profiles, list) and profiles else None
+        if not isinstance(first, dict):
+            return None
+        history = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL,
+                   1: HistoryPolicy.KEEP_LAST, 2: HistoryPolicy.KEEP_ALL}[first["history"]]
+        reliability = {"reliable": ReliabilityPolicy.RELIABLE, 1: ReliabilityPolicy.RELIABLE,
+                       "best_effort": ReliabilityPolicy.BEST_EFFORT,
+                       2: ReliabilityPolicy.BEST_EFFORT}[first["reliability"]]
+        durability = {"volatile": DurabilityPolicy.VOLATILE, 2: DurabilityPolicy.VOLATILE,
+                      "transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
+                      1: DurabilityPolicy.TRANSIENT_LOCAL}[first["durability"]]
+        depth = int(first.get("depth", 1))
+        if not 0 <= depth <= 1_000_000:
+            return None
+        return QoSProfile(history=history, depth=max(depth, 1), reliability=reliability,
+                          durability=durability)
+    except Exception:  # noqa: BLE001 - a foreign bag's text: any shape, any value
+        return None
 
 
 def _wait_for_readers(publishers: dict) -> None:
