@@ -30,7 +30,7 @@ from fad_msgs_py.conversions import (ARM_JOINTS, CARRIAGE_JOINTS, FORCE_SENSOR_F
 
 __all__ = ["Malformed", "FixedLayout", "encode_clock", "encode_force", "encode_human_state",
            "encode_plant_state", "decode_clock", "decode_force", "decode_hand",
-           "decode_plant_state"]
+           "decode_plant_state", "leading_time"]
 
 _NS = 1_000_000_000
 
@@ -226,6 +226,17 @@ def decode_force(blob: bytes) -> tuple[int, float]:
             return fast[0], fast[1][0]
     msg = _typed(blob, WrenchStamped)
     return stamp_ns(msg.header.stamp), msg.wrench.force.z
+
+
+def leading_time(blob: bytes) -> int | None:
+    """The builtin_interfaces/Time (ns) a serialized message begins with: a std_msgs/Header's
+    stamp (JointState, WrenchStamped, DiagnosticArray) or a Clock's time. It sits right
+    after the 4-byte CDR encapsulation, unaligned by anything before it, in either byte
+    order; None for a blob too short, of another encapsulation, or with nanosec >= 1e9."""
+    if len(blob) < 12 or blob[0] != 0 or blob[1] not in (0, 1):
+        return None
+    sec, nanosec = struct.unpack_from("<iI" if blob[1] else ">iI", blob, 4)
+    return sec * _NS + nanosec if nanosec < _NS else None
 
 
 def decode_clock(blob: bytes) -> int:

@@ -122,3 +122,27 @@ def test_the_type_names_of_the_pure_interface_are_the_topics_classes():
     from fad_msgs_py.names import TYPE_NAMES
     from fad_msgs_py.topics import TOPICS, ros_type_name
     assert TYPE_NAMES == {topic: ros_type_name(kind) for topic, kind in TOPICS.items()}
+
+
+@given(st.integers(0, 2**31 - 1), st.integers(0, 999_999_999))
+def test_the_leading_time_is_the_header_stamp_or_the_clock(sec, nanosec):
+    """What the recorder takes as a lockstep message's log time, read from the bytes."""
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray
+    stamp = Time(sec=sec, nanosec=nanosec)
+    ns = sec * 1_000_000_000 + nanosec
+    force = WrenchStamped()
+    force.header.stamp = stamp
+    joints = JointState(name=["a"], position=[1.0])
+    joints.header.stamp = stamp
+    diagnostics = DiagnosticArray()
+    diagnostics.header.stamp = stamp
+    for msg in (force, joints, diagnostics, Clock(clock=stamp)):
+        assert codec.leading_time(serialize_message(msg)) == ns
+
+
+def test_a_blob_without_a_leading_time_gives_none():
+    assert codec.leading_time(b"") is None
+    assert codec.leading_time(b"\x00\x01\x00\x00" + b"\x00" * 4) is None  # too short
+    assert codec.leading_time(b"\x00\x07\x00\x00" + b"\x00" * 12) is None  # not CDR
+    assert codec.leading_time(b"\x00\x01\x00\x00\x00\x00\x00\x00\xff\xff\xff\xff") is None

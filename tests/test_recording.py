@@ -46,12 +46,20 @@ def test_a_lockstep_run_has_one_clock_and_clean_logs(paper_bag):
     stamps = diagnostics_stamps(paper_bag)
     assert len(stamps) >= 4 and all(0.0 <= s <= DURATION for s in stamps), stamps  # sim time
     assert_clean_logs(paper_bag.parent / "logs")
-    # and its bag's log time is that clock (the newest /clock when each message came), so
-    # that a player replays it in simulated time, not at the pace this machine recorded it
+    # and its bag's log time is sim time, so that a player replays it in simulated time,
+    # not at the pace this machine recorded it: a stamped message's own stamp (the tick's)
     from fad_analysis.bag.report import bag_messages
-    log_times = np.array([t for _, t, _ in bag_messages(paper_bag, {}, [])]) * 1e-9
-    assert np.all(np.diff(log_times) >= 0), "log time went back"
-    assert log_times[0] >= 0.0 and DURATION - 0.01 <= log_times[-1] <= DURATION
+    from fad_msgs_py.codec import leading_time
+    from fad_msgs_py.topics import TICK_TOPICS
+    log_times: dict[str, list[int]] = {}
+    for topic, log_time, data in bag_messages(paper_bag, {}, []):
+        log_times.setdefault(topic, []).append(log_time)
+        if topic in TICK_TOPICS:
+            assert log_time == leading_time(data), topic
+    for topic in TICK_TOPICS:  # one writer each: in order (/diagnostics has several)
+        assert np.all(np.diff(log_times[topic]) >= 0), f"log time went back on {topic}"
+    every = np.concatenate([np.array(t) for t in log_times.values()]) * 1e-9
+    assert every.min() >= 0.0 and DURATION - 0.01 <= every.max() <= DURATION
 
 
 def test_bag_is_rosbag2_mcap_that_rosbags_reads(paper_bag):

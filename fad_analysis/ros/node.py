@@ -22,7 +22,7 @@ from rclpy.serialization import deserialize_message
 
 from fad_analysis.ros.live import background_pool, live_margins, live_mode
 from fad_core.trajectory import input_quiet_from
-from fad_msgs_py.codec import Malformed, decode_clock, decode_force
+from fad_msgs_py.codec import Malformed, decode_clock, decode_force, leading_time
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_ros.lockstep import finish as finish_node, steady_clock
 from fad_ros.node_main import STOP_LIMIT, run_nodes
@@ -36,6 +36,8 @@ from fad_core.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
           "ERROR": DiagnosticStatus.ERROR}
+# Lockstep topics whose messages begin with a sim-time stamp (the tick's, or /clock's own).
+STAMPED_IN_SIM_TIME = frozenset(TICK_TOPICS) | {DIAGNOSTICS}
 # Agreement between the identified and the predicted growth rate (1/s): 10 % or 0.05.
 AGREEMENT = (0.10, 0.05)
 # Asked to stop, the recorder first takes what its readers still hold: until nothing came
@@ -89,6 +91,21 @@ class AnalysisNode(Node):
         self.create_timer(1.0, self.on_second, clock=steady_clock())
 
     # --- recording -----------------------------------------------------------------------
+    def log_time(self, topic: str, blob: bytes) -> int:
+        """When the bag says a message was recorded (ns). Realtime: the wall clock at
+        receipt. Lockstep: sim time, so that a player replays the run in simulated time;
+        for a stamped message its own stamp (the tick's sim time), since the newest /clock
+        at receipt (what rosbag2 records with --use-sim-time) runs ahead of a reader that
+        lags: one such bag gave 5420 messages the same millisecond of log time; for the
+        rest (/parameter_events, whose stamps are wall time) the newest /clock."""
+        if not self.lockstep:
+            return time.time_ns()
+        if topic in STAMPED_IN_SIM_TIME:
+            stamp = leading_time(blob)
+            if stamp is not None:
+                return stamp
+        return self.sim_now
+
     def _on_message(self, topic: str):
         def record(blob: bytes) -> None:  # one argument: safe on the EventsExecutor
             self.last_message = time.monotonic()
@@ -96,10 +113,7 @@ class AnalysisNode(Node):
                 with contextlib.suppress(Malformed):  # recorded all the same
                     self.sim_now = decode_clock(blob)
             if self.recorder is not None:
-                # log time: sim time in lockstep (the newest /clock, as rosbag2 records with
-                # --use-sim-time), so that a player replays the run in simulated time
-                self.recorder.put(topic, self.sim_now if self.lockstep else time.time_ns(),
-                                  blob)
+                self.recorder.put(topic, self.log_time(topic, blob), blob)
             self.counts[topic] += 1
             if topic == FORCE_SENSOR:
                 self.recent_force.append(blob)

@@ -8,6 +8,7 @@ time is the run's /clock), the wall clock of the recording for a realtime one.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import time
 from pathlib import Path
@@ -90,6 +91,10 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
         clock = node.create_publisher(Clock, CLOCK, qos_of(CLOCK)) if clock_hz > 0 else None
         if wait_for_readers:
             _wait_for_readers(publishers)
+        # the bag's messages live as long as the replay: out of the collector's sight, a
+        # full collection no longer stops the replay mid-way (as run_nodes does for a node)
+        gc.collect()
+        gc.freeze()
         first = messages[0][0]
         start = time.monotonic()
         lateness = np.zeros(len(messages))  # s past each message's time, first round
