@@ -2,10 +2,10 @@
 
 The `mcap` library's readers stop at the first bad byte. Here the file's top-level records
 are framed by hand (opcode, length, body) and each is parsed on its own by the library's
-record classes, chunks broken up with their CRCs checked: a chunk that fails (CRC, compression, a length that runs
-past the end) is skipped and named in `problems`, and reading goes on at the next record,
-or, when the framing itself is damaged, at the next byte run that is a well-formed chunk
-header. The summary's schemas and channels come first when the footer can be read, so
+record classes, chunks broken up with their CRCs checked: a chunk that fails (CRC,
+compression, a length that runs past the end) is skipped and named in `problems`, and
+reading goes on at the next record, or, when the framing itself is damaged, at the next
+byte run that is a well-formed chunk header. The summary's schemas and channels come first when the footer can be read, so
 that the chunks after a damaged first one (which held them) still decode.
 """
 

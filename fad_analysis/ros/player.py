@@ -2,8 +2,8 @@
 
 Each message is published as the bytes recorded (raw CDR), with the QoS the bag recorded
 as offered on its topic (fad_msgs_py's for a topic whose bag says none), at its log time
-scaled by `rate`: simulated time for a lockstep bag (its log
-time is the run's /clock), the wall clock of the recording for a realtime one.
+scaled by `rate`: simulated time for a lockstep bag (each tick's sim time), the wall clock
+of the recording for a realtime one.
 """
 
 from __future__ import annotations
@@ -122,6 +122,7 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
                     break
         finally:
             took = time.monotonic() - start
+            gc.unfreeze()  # play() may be called again in this process
             deliver([node])  # the readers acknowledge the last samples before we go
     finally:
         node.destroy_node()
