@@ -72,3 +72,20 @@ def test_another_writers_bag_is_analysed_and_its_own_topics_listed(tmp_path):
     assert report["steady_force"] is not None
     assert np.isclose(report["steady_force"], np.mean(run.force_sensor[-1000:]), rtol=1e-9)
     assert "Not fad's topics" in markdown_report(report) and CUSTOM in markdown_report(report)
+
+
+def test_another_writers_bag_is_played_and_a_type_this_python_lacks_is_named(tmp_path):
+    import subprocess
+    import sys
+    from graph_support import ROOT, isolated_env
+    params = {**defaults(), **load_scenario("paper"), "duration": 0.3}
+    write_foreign_bag(tmp_path / "lab", params, run_scheme(params))
+    played = subprocess.run([sys.executable, "-m", "fad_analysis.cli", "play",
+                             str(tmp_path / "lab"), "--rate", "4", "--json"],
+                            capture_output=True, text=True, timeout=120, cwd=ROOT,
+                            env=isolated_env())
+    assert played.returncode == 0, played.stderr
+    doc = json.loads(played.stdout)
+    assert doc["played"]["/lab/notes"] == 4 and doc["played"][PLANT_STATE] == 301
+    assert "/lab/grip" not in doc["played"]
+    assert f"/lab/grip not played: no Python message type {CUSTOM}" in played.stderr
