@@ -39,7 +39,7 @@ class PlantNode(GraphNode):
         self.hand_subscription = loop_subscription(self, HUMAN_STATE, self.on_human)
         self.source = CommandSource(NODE_NAMES["controller"], MOTOR_FORCE)
         self.answers = Answers(self.params["pipeline"], self.plant.applied, self.plant.y_h)
-        self.period = period_ns(self.params["rate"])
+        self.period = period_ns(self.params["rate"])  # ns; the steppers stamp with it too
         self.hand_heard = False  # the human's first state is in
         self.running = False  # our peers were ready and the first state is out
         self.watch_calls = 0

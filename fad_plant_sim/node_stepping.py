@@ -12,7 +12,6 @@ from __future__ import annotations
 import threading
 import time
 
-from fad_core.tick import period_ns
 from fad_msgs_py.codec import encode_clock
 from fad_msgs_py.conversions import tick_of_ns
 from fad_msgs_py.topics import CLOCK, HUMAN_STATE, MOTOR_FORCE, loop_publisher
@@ -34,7 +33,6 @@ class LockstepStepping:
 
     def __init__(self, node):
         self.node = node
-        self.period = period_ns(node.params["rate"])
         self.clock_publisher = loop_publisher(node, CLOCK)
 
     def clock_heard(self) -> bool:
@@ -91,7 +89,7 @@ class LockstepStepping:
                 node.step(node.plant.applied, node.plant.y_h)
             except Diverged as exc:
                 node.fail(str(exc))
-            node.publish((k + 1) * self.period)
+            node.publish((k + 1) * node.period)
             node.watchdog.progress()
 
     def health(self, values: dict[str, str]) -> None:
@@ -109,7 +107,6 @@ class RealtimeStepping:
 
     def __init__(self, node):
         self.node = node
-        self.period = period_ns(node.params["rate"])
         self.loop = FixedRateLoop(node.params["rate"], self.on_tick,
                                   node.params["realtime_priority"])
         # the newest inputs (held when an answer is late), and the tick of each recent
@@ -171,7 +168,7 @@ class RealtimeStepping:
                 node.step(self.latest_motor, self.latest_hand)
         # stamped with the tick's nominal time on the wall clock: stamps lie on the tick
         # grid, so a subscriber sees any missing tick, and arrival - stamp is the latency
-        stamp = self.start_ns + index * self.period
+        stamp = self.start_ns + index * node.period
         with self.answer_arrived:  # before publishing: an answer may come back at once
             self.recent_states[stamp] = node.plant.k
             if len(self.recent_states) > RECENT_STATES:

@@ -119,7 +119,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     """Build the nodes and spin them on one executor until they finish, fail or are stopped.
 
     The executor is rclpy's experimental EventsExecutor (cheaper per message than
-    SingleThreadedExecutor: BENCHMARKS.md); `--single-threaded-executor` (before `--ros-args`) picks SingleThreadedExecutor.
+    SingleThreadedExecutor: BENCHMARKS.md); `--single-threaded-executor` (before
+    `--ros-args`) picks SingleThreadedExecutor.
     """
     argv = sys.argv if args is None else args
     # `kill -USR1 <pid>` writes every thread's Python stack to the node's log: where a

@@ -82,7 +82,7 @@ def _data_records(data, size: int, problems: list[str]) -> Iterator:
             return
         opcode, length = _FRAME.unpack_from(data, position)
         end = position + _FRAME.size + length
-        if end > size or not 0x01 <= opcode <= 0x10:
+        if not _plausible_record(data, position, size):
             where = (f"a record at byte {position} runs past the end of the file"
                      if end > size else f"no MCAP record at byte {position} (opcode "
                      f"0x{opcode:02x})")
