@@ -28,3 +28,9 @@ LOOP_NODES = frozenset(f"/{NODE_NAMES[role]}" for role in ("human", "plant", "co
 HEALTH_SUFFIX = ": health"
 #: The analysis node's live stability margins on /diagnostics.
 MARGINS_STATUS = "fad: stability margins"
+#: A recorder's progress on /diagnostics in lockstep ("<node>: recording", the value
+#: RECORDED_TICKS): the plant runs at most `topics.RECORDER_SLACK` ticks ahead of it.
+RECORDING_SUFFIX = ": recording"
+RECORDED_TICKS = "recorded_ticks"
+#: The plant's health value while a lockstep run waits for a recorder (what it waits for).
+RECORDER_HOLD = "waiting_for_recorder"

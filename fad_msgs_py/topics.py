@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 
 __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
            "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "RECORDING_QOS", "EVENTS_QOS",
-           "DIAGNOSTICS_QOS", "NODE_NAMES", "qos_of", "loop_publisher", "loop_subscription",
+           "DIAGNOSTICS_QOS", "RECORDER_SLACK", "NODE_NAMES", "qos_of", "loop_publisher", "loop_subscription",
            "ros_type_name"]
 
 from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, HUMAN_STATE,  # noqa: F401
@@ -33,6 +33,13 @@ TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE, CLOCK)
 DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+#: Lockstep: how many ticks the plant may run ahead of a recorder that reports its progress
+#: (names.RECORDING_SUFFIX). A recorder that stops taking data (stopped, its disk stalled)
+#: then holds the run, where it would otherwise lose the samples the writers' DATA_QOS
+#: history no longer holds; the rest of that history covers the peers' ticks in flight and
+#: a progress report up to a tenth of a second old.
+RECORDER_SLACK = DATA_QOS.depth * 4 // 5
 
 # The runner's observer and the recorder read every tick topic with 60 s of slack of their
 # own: the samples a reader has received but not yet taken sit in its history, and in

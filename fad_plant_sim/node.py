@@ -17,6 +17,7 @@ from fad_core.fail_safe import FailSafe
 from fad_core.tick import period_ns
 from fad_msgs_py.codec import encode_force, encode_plant_state
 from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
+from fad_msgs_py.names import RECORDER_HOLD
 from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES,
                                 PLANT_STATE, loop_publisher, loop_subscription)
 from fad_plant_sim.answers import Answers
@@ -175,6 +176,8 @@ class PlantNode(GraphNode):
         self.stepper.health(values)
         if contacts and level < WARN:
             level, message = WARN, f"the carriage hit an end-stop ({contacts} ticks)"
+        if RECORDER_HOLD in values and level < WARN:
+            level, message = WARN, values[RECORDER_HOLD]
         return level, message, values
 
 

@@ -12,10 +12,15 @@ from __future__ import annotations
 import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
+
 from fad_msgs_py.codec import encode_clock
 from fad_msgs_py.conversions import tick_of_ns
-from fad_msgs_py.topics import CLOCK, HUMAN_STATE, MOTOR_FORCE, loop_publisher
+from fad_msgs_py.names import RECORDER_HOLD
+from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE, MOTOR_FORCE,
+                                RECORDER_SLACK, loop_publisher)
 from fad_plant_sim.plant import Diverged
+from fad_ros.health import recorded_ticks_in
 from fad_ros.lockstep import finish
 from fad_ros.realtime import FixedRateLoop
 
@@ -27,13 +32,33 @@ RECENT_STATES = 64
 
 class LockstepStepping:
     """Simulated time: tick k + 1 follows as soon as the answers to state k - `pipeline`
-    are in; the plant's stamps are /clock."""
+    are in, and no recorder is `RECORDER_SLACK` ticks behind; the plant's stamps are
+    /clock."""
 
     loop = None  # no thread of its own
 
     def __init__(self, node):
         self.node = node
         self.clock_publisher = loop_publisher(node, CLOCK)
+        self.recorded: dict[str, int] = {}  # ticks each reporting recorder has recorded
+        self.held_since: float | None = None  # when the run began to wait for one
+        if node.params["observers"]:
+            node.create_subscription(DiagnosticArray, DIAGNOSTICS, self.on_diagnostics,
+                                     DIAGNOSTICS_QOS)
+
+    def on_diagnostics(self, array: DiagnosticArray) -> None:
+        self.recorded.update(recorded_ticks_in(array))
+        if self.held_since is not None and not self.behind_recorder():
+            self.held_since = None
+            self.node.watchdog.progress()  # the hold was not the peers' doing
+            self.node.health.changed()
+            self.advance()
+
+    def behind_recorder(self) -> bool:
+        """Would our next step take us more than `RECORDER_SLACK` ticks ahead of a
+        recorder? (One that never reported, e.g. `ros2 bag record`, is not waited for.)"""
+        return bool(self.recorded) and \
+            self.node.plant.k + 1 - min(self.recorded.values()) > RECORDER_SLACK
 
     def clock_heard(self) -> bool:
         """/clock has no reader in the loop: a recorder's reader, matched after its others,
@@ -65,8 +90,8 @@ class LockstepStepping:
     def watch(self) -> None:
         """The watchdog: an answer the next step needs that does not come in time."""
         node = self.node
-        if node.finished:
-            return
+        if node.finished or self.held_since is not None:
+            return  # a long hold is the recorder's fault: the runner says so
         k = node.plant.k
         missing = node.answers.missing(k)
         topics = tuple(t for name, t in (("motor force", MOTOR_FORCE),
@@ -85,6 +110,11 @@ class LockstepStepping:
                 return
             if node.answers.missing(k):
                 return
+            if self.behind_recorder():
+                if self.held_since is None:
+                    self.held_since = time.monotonic()
+                    node.health.changed()
+                return
             try:
                 node.step(node.plant.applied, node.plant.y_h)
             except Diverged as exc:
@@ -93,7 +123,12 @@ class LockstepStepping:
             node.watchdog.progress()
 
     def health(self, values: dict[str, str]) -> None:
-        pass
+        if self.held_since is not None:
+            name, ticks = min(self.recorded.items(), key=lambda item: item[1])
+            values[RECORDER_HOLD] = (
+                f"tick {self.node.plant.k + 1} waits for {name}, which has recorded "
+                f"{ticks} ticks (the run keeps within {RECORDER_SLACK} of it, so that the "
+                "bag loses none)")
 
 
 class RealtimeStepping:

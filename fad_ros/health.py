@@ -16,11 +16,11 @@ from rclpy.node import Node
 
 from fad_msgs_py.conversions import stamp_of_ns
 from fad_ros.lockstep import steady_clock
-from fad_msgs_py.names import HEALTH_SUFFIX
+from fad_msgs_py.names import HEALTH_SUFFIX, RECORDED_TICKS, RECORDING_SUFFIX
 from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS
 
 __all__ = ["Health", "HEALTH_SUFFIX", "CHANGED_PARAM", "changed_params_in", "faults_in",
-           "health_values_in", "OK", "WARN", "ERROR"]
+           "health_values_in", "recorded_ticks_in", "OK", "WARN", "ERROR"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 HARDWARE_ID = "fad"
@@ -77,3 +77,14 @@ def health_values_in(array: DiagnosticArray) -> dict[str, dict[str, str]]:
     """{node name: {key: value}} of the health statuses in a /diagnostics message."""
     return {s.name[:-len(HEALTH_SUFFIX)]: {kv.key: kv.value for kv in s.values}
             for s in array.status if s.name.endswith(HEALTH_SUFFIX)}
+
+
+def recorded_ticks_in(array: DiagnosticArray) -> dict[str, int]:
+    """{recorder node: ticks it has recorded} of the recording progress statuses in a
+    /diagnostics message (lockstep recorders report it: `RECORDING_SUFFIX`)."""
+    progress = {}
+    for s in array.status:
+        ticks = {kv.key: kv.value for kv in s.values}.get(RECORDED_TICKS, "")
+        if s.name.endswith(RECORDING_SUFFIX) and ticks.isdigit():
+            progress[s.name[:-len(RECORDING_SUFFIX)]] = int(ticks)
+    return progress

@@ -11,11 +11,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_core.tick import tick_count
 from fad_msgs_py.conversions import tick_of_stamp
-from fad_msgs_py.names import LOOP_NODES
+from fad_msgs_py.names import LOOP_NODES, RECORDER_HOLD
 from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
                                 MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE,
                                 TOPICS)
-from fad_ros.health import changed_params_in, faults_in, health_values_in
+from fad_ros.health import changed_params_in, faults_in, health_values_in, recorded_ticks_in
 from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
 from fad_ros.ros_params import changed_in_force, with_changes
 from fad_runner.processes import NodeUsage, last_error_line, stop
@@ -26,6 +26,8 @@ from fad_runner.processes import NodeUsage, last_error_line, stop
 # DomainParticipant::set_listener while its discovery threads wait on the same mutex
 # (docs/faults.md). It is stopped rather than waited for forever.
 EXIT_GRACE = 5.0
+# Ticks behind the plant at a lockstep run's end that mark a recorder as its stall.
+RECORDER_LAG = 1000
 
 
 def never_joined(external, node_names) -> str:
@@ -34,6 +36,23 @@ def never_joined(external, node_names) -> str:
     and, not knowing why, would be the one blamed."""
     absent = [NODE_NAMES[role] for role in external if NODE_NAMES[role] not in node_names]
     return "".join(f"{name} (--external) never joined the graph; " for name in absent)
+
+
+def recording_stall(health: dict[str, dict[str, str]], recorded: dict[str, int],
+                    plant_ticks: int) -> str:
+    """'recording stalled: ...' when a lockstep run waited for a recorder: the plant's newest
+    health says so, or a recorder that reported its progress was still RECORDER_LAG or more
+    of the plant's `plant_ticks` states behind once the run had ended (a live one would
+    have caught up while the graph stood still). The plant's health may not have come:
+    a stopped reader holds up Fast DDS's shared-memory delivery of the other traffic too.
+    A peer that timed out waiting for the plant waited for that recorder."""
+    hold = health.get(NODE_NAMES["plant"], {}).get(RECORDER_HOLD)
+    if not hold and recorded:
+        name, ticks = min(recorded.items(), key=lambda item: item[1])
+        if plant_ticks - ticks >= RECORDER_LAG:
+            hold = f"{name} had recorded {ticks} ticks of the {plant_ticks} published"
+    return (f"recording stalled: {hold}; the run held there, so that the bag loses no "
+            "tick, until its nodes' lockstep_timeout ended it") if hold else ""
 
 
 def supervise(params, children, observer, executor, logs, usage: NodeUsage,
@@ -54,9 +73,11 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     completed_at = None  # lockstep: when the observer had every tick
     ticks = tick_count(params)
     faults: list[tuple[str, str]] = []
+    recorded: dict[str, int] = {}  # lockstep: each recorder's progress
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
+        recorded.update(recorded_ticks_in(msg))
         reported = health_values_in(msg)
         health.update(reported)
         for name, values in reported.items():  # a missed /parameter_events is caught here
@@ -87,6 +108,10 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         now = time.monotonic()
         if failure:
             if linger.over(now):
+                stall = lockstep and recording_stall(health, recorded,
+                                                     observer.count(PLANT_STATE))
+                if stall:
+                    return ended(1, stall)
                 if lockstep and exited:
                     failure = blame_stall(params, observer, children, exited, logs) + failure
                 return ended(1, failure)

@@ -34,3 +34,22 @@ def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
                 msg = force_msg(stamp, value if column is not None else 1.9, "s")
             recorder.put(topic, int(ns), serialize_message(msg))
     recorder.close()
+
+
+def diagnostics_stamps(bag) -> list[float]:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        wanted = [c for c in reader.connections if c.topic == "/diagnostics"]
+        return [(m := reader.deserialize(raw, c.msgtype)).header.stamp.sec
+                + m.header.stamp.nanosec * 1e-9 for c, _, raw in reader.messages(wanted)]
+
+
+def assert_clean_logs(folder) -> None:
+    """A normal run's node logs: no exception, no FATAL line, no traceback."""
+    logs = sorted(folder.glob("*.log"))
+    assert len(logs) >= 4, logs
+    for log in logs:
+        text = log.read_text(errors="replace")
+        for word in ("Exception", "FATAL", "Traceback"):
+            assert word not in text, f"{log.name}: {text}"

@@ -4,11 +4,15 @@ that outlives its recorder, and margins that follow a parameter change."""
 import json
 import os
 import signal
+import time
 
 import numpy as np
 import pytest
 
-from fad_analysis.bag.report import analyse
+from bag_support import assert_clean_logs, diagnostics_stamps
+from fad_analysis.bag.report import analyse, read_bag
+from fad_core.tick import period_ns
+from fad_msgs_py.params import defaults
 from graph_support import child_pid, ended, isolated_env, probe, start, stop
 
 
@@ -101,3 +105,39 @@ def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
     # one clock on /diagnostics, the wall clock; and clean logs in realtime too
     assert all(s > 1.7e9 for s in diagnostics_stamps(bag))
     assert_clean_logs(tmp_path / "logs")
+
+
+@pytest.mark.wall
+def test_a_stopped_recorder_holds_a_lockstep_run_and_its_bag_loses_no_tick(tmp_path):
+    """SIGSTOPped for 8 s, longer than the writers' 5000-sample history lasts at 1 kHz
+    (a 7 s stop lost ticks 2637-3854 before the hold), the recorder holds the lockstep run
+    RECORDER_SLACK ticks ahead of it. Continued, it records every state the plant
+    published: the run goes on, or, if the hold outlasted the nodes' lockstep_timeout,
+    ends saying the recording stalled, with no graph node blamed."""
+    env = isolated_env()
+    bag = tmp_path / "held"
+    runner = start("--duration", "600", "--no-analysis", "--bag", str(bag), env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)  # running
+        recorder = child_pid(runner, "fad_analysis.ros.node")
+        os.kill(recorder, signal.SIGSTOP)
+        time.sleep(8.0)
+        os.kill(recorder, signal.SIGCONT)
+        time.sleep(1.0)
+    finally:
+        err = stop(runner)
+    if runner.returncode == 1:
+        assert "Traceback" not in err and "\nerror: recording stalled: " in f"\n{err}", err
+    else:
+        assert runner.returncode == 130, err
+    assert "stalled: it never sent" not in err, err
+    data = read_bag(bag)
+    period = period_ns(defaults()["rate"])
+    for topic in ("/fad/plant/joint_states", "/fad/plant/force_sensor"):
+        stamps = np.array(data.stamps[topic])
+        assert np.array_equal(stamps, np.arange(stamps.size) * period), topic
+    published = len(data.stamps["/fad/plant/joint_states"])
+    for topic in ("/fad/controller/motor_force", "/fad/human/joint_states"):
+        stamps = np.array(data.stamps[topic])  # contiguous, up to the answers in flight
+        assert np.array_equal(stamps, np.arange(stamps.size) * period), topic
+        assert stamps.size >= published - 1 - defaults()["pipeline"], (topic, stamps.size)

@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from fad_analysis.bag.report import analyse
+from bag_support import assert_clean_logs, diagnostics_stamps
 from graph_support import ROOT, launch, launch_json
 
 DURATION = 8.0
@@ -21,25 +22,6 @@ def paper_bag(tmp_path_factory):
     launch_json("--scenario", "paper", "--duration", str(DURATION), "--bag", str(path),
                 "--logs", str(path.parent / "logs"))
     return path
-
-
-def diagnostics_stamps(bag) -> list[float]:
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        wanted = [c for c in reader.connections if c.topic == "/diagnostics"]
-        return [(m := reader.deserialize(raw, c.msgtype)).header.stamp.sec
-                + m.header.stamp.nanosec * 1e-9 for c, _, raw in reader.messages(wanted)]
-
-
-def assert_clean_logs(folder) -> None:
-    """A normal run's node logs: no exception, no FATAL line, no traceback."""
-    logs = sorted(folder.glob("*.log"))
-    assert len(logs) >= 4, logs
-    for log in logs:
-        text = log.read_text(errors="replace")
-        for word in ("Exception", "FATAL", "Traceback"):
-            assert word not in text, f"{log.name}: {text}"
 
 
 def test_a_lockstep_run_has_one_clock_and_clean_logs(paper_bag):

@@ -134,3 +134,18 @@ def test_after_a_fault_a_lockstep_run_lingers_in_simulated_time():
     assert not stalled.over(50.4) and stalled.over(50.5)
     realtime = supervisor.FaultLinger({**params, "mode": "realtime"}, observer, now=0.0)
     assert not realtime.over(0.49) and realtime.over(0.5)
+
+
+def test_a_recorder_far_behind_at_the_end_is_named_as_the_stall_not_a_graph_node():
+    plant = {"fad_plant": {"safe_state": "false"}}
+    # the plant's health said it waited: that is the message
+    held = {"fad_plant": {"waiting_for_recorder": "tick 5001 waits for fad_analysis"}}
+    assert supervisor.recording_stall(held, {}, 5001).startswith(
+        "recording stalled: tick 5001 waits for fad_analysis; the run held there")
+    # its health held up too: the recorder's own progress, far behind, tells
+    line = supervisor.recording_stall(plant, {"fad_analysis": 2602}, 5545)
+    assert line.startswith("recording stalled: fad_analysis had recorded 2602 ticks of the "
+                           "5545 published"), line
+    # a recorder that caught up (a graph node stalled), or none reporting: not the recorder
+    assert supervisor.recording_stall(plant, {"fad_analysis": 5540}, 5545) == ""
+    assert supervisor.recording_stall(plant, {}, 5545) == ""

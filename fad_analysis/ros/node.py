@@ -26,7 +26,7 @@ from fad_msgs_py.codec import Malformed, decode_clock, decode_force, leading_tim
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_ros.lockstep import finish as finish_node, steady_clock
 from fad_ros.node_main import STOP_LIMIT, run_nodes
-from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS
+from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS, RECORDED_TICKS, RECORDING_SUFFIX
 from fad_msgs_py.params import ParamError
 from fad_ros.ros_params import changed_in_force, declare_all
 from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
@@ -43,6 +43,8 @@ AGREEMENT = (0.10, 0.05)
 # Asked to stop, the recorder first takes what its readers still hold: until nothing came
 # for DRAIN_QUIET seconds, for node_main.STOP_LIMIT seconds at most.
 DRAIN_QUIET = 1.0
+# Lockstep: how often (s) the recorder says how far it has got, when that changed.
+PROGRESS_PERIOD = 0.1
 
 
 def stamp_of(blob: bytes) -> int | None:
@@ -87,8 +89,11 @@ class AnalysisNode(Node):
             reading = RECORDING_QOS if topic in TICK_TOPICS else qos_of(topic)
             self.create_subscription(msg_type, topic, self._on_message(topic), reading,
                                      raw=True)
-        self.last_message = time.monotonic()
+        self.last_message = self.last_second = time.monotonic()
         self.create_timer(1.0, self.on_second, clock=steady_clock())
+        self.reported_ticks = -1
+        if self.lockstep and self.recorder is not None:
+            self.create_timer(PROGRESS_PERIOD, self.report_progress, clock=steady_clock())
 
     # --- recording -----------------------------------------------------------------------
     def log_time(self, topic: str, blob: bytes) -> int:
@@ -124,6 +129,19 @@ class AnalysisNode(Node):
             if self.lockstep and all(self.counts[t] >= self.ticks for t in TICK_TOPICS):
                 self.finish()
         return record
+
+    def report_progress(self) -> None:
+        """Lockstep: the ticks every tick topic has recorded, on /diagnostics when that
+        changed: the plant runs no further than `RECORDER_SLACK` ticks ahead of it, so a
+        recorder that stops taking data holds the run instead of losing samples."""
+        ticks = min(self.counts[t] for t in TICK_TOPICS)
+        if ticks == self.reported_ticks:
+            return
+        self.reported_ticks = ticks
+        self.publish_status(DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=self.get_name() + RECORDING_SUFFIX,
+            message=f"{ticks} ticks recorded", hardware_id="fad",
+            values=[KeyValue(key=RECORDED_TICKS, value=str(ticks))]))
 
     def request_stop(self) -> None:
         """SIGINT / SIGTERM (run_nodes): drain the readers, then finish."""
@@ -178,7 +196,11 @@ class AnalysisNode(Node):
         In lockstep, a graph that has gone silent before every tick arrived means lost
         messages: the bag is closed and the node fails loudly instead of waiting forever.
         """
-        silent = time.monotonic() - self.last_message
+        now = time.monotonic()
+        if now - self.last_second > 2.0:  # this 1 s timer was held up: we were stopped or
+            self.last_message = now       # starved, and the graph's silence is not a fault
+        self.last_second = now
+        silent = now - self.last_message
         if self.lockstep and self.counts[TICK_TOPICS[0]] and silent > self.params[
                 "lockstep_timeout"]:
             lost = {t: self.ticks - self.counts[t] for t in TICK_TOPICS
@@ -236,9 +258,11 @@ class AnalysisNode(Node):
             if mode.growth_rate > AGREEMENT[1]:
                 message += f"; oscillation at {mode.frequency_hz:.2f} Hz grows"
                 level = "ERROR" if level == "ERROR" else "WARN"
-        status = DiagnosticStatus(level=LEVELS[level], name=MARGINS_STATUS,
-                                  message=message, hardware_id="fad",
-                                  values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        self.publish_status(DiagnosticStatus(
+            level=LEVELS[level], name=MARGINS_STATUS, message=message, hardware_id="fad",
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
+
+    def publish_status(self, status: DiagnosticStatus) -> None:
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.publisher.publish(array)
