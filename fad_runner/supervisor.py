@@ -26,8 +26,9 @@ from fad_runner.processes import NodeUsage, last_error_line, stop
 # DomainParticipant::set_listener while its discovery threads wait on the same mutex
 # (docs/faults.md). It is stopped rather than waited for forever.
 EXIT_GRACE = 5.0
-# Ticks behind the plant at a lockstep run's end that mark a recorder as its stall.
-RECORDER_LAG = 1000
+# Ticks behind the plant at a lockstep run's end that mark a recorder as its stall, once
+# it has had RECORDER_CATCH_UP more seconds to catch up with a graph that stands still.
+RECORDER_LAG, RECORDER_CATCH_UP = 1000, 3.0
 
 
 def never_joined(external, node_names) -> str:
@@ -42,8 +43,8 @@ def recording_stall(health: dict[str, dict[str, str]], recorded: dict[str, int],
                     plant_ticks: int) -> str:
     """'recording stalled: ...' when a lockstep run waited for a recorder: the plant's newest
     health says so, or a recorder that reported its progress was still RECORDER_LAG or more
-    of the plant's `plant_ticks` states behind once the run had ended (a live one would
-    have caught up while the graph stood still). The plant's health may not have come:
+    of the plant's `plant_ticks` states behind once the run had ended (`supervise` gives a
+    live one RECORDER_CATCH_UP seconds to catch up with the graph standing still). The plant's health may not have come:
     a stopped reader holds up Fast DDS's shared-memory delivery of the other traffic too.
     A peer that timed out waiting for the plant waited for that recorder."""
     hold = health.get(NODE_NAMES["plant"], {}).get(RECORDER_HOLD)
@@ -74,6 +75,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     ticks = tick_count(params)
     faults: list[tuple[str, str]] = []
     recorded: dict[str, int] = {}  # lockstep: each recorder's progress
+    catch_up_from = None  # lockstep: when a recorder behind at the end was given time
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
@@ -110,6 +112,10 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             if linger.over(now):
                 stall = lockstep and recording_stall(health, recorded,
                                                      observer.count(PLANT_STATE))
+                if stall and RECORDER_HOLD not in health.get(NODE_NAMES["plant"], {}):
+                    catch_up_from = catch_up_from or now  # a live one catches up meanwhile
+                    if now - catch_up_from < RECORDER_CATCH_UP:
+                        continue
                 if stall:
                     return ended(1, stall)
                 if lockstep and exited:
