@@ -8,6 +8,7 @@ import signal
 import sys
 import time
 
+from fad_analysis.bag.report import recording_problems
 from fad_analysis.outputs import quiet_on_closed_pipe
 from fad_msgs_py.params import ParamError
 from fad_msgs_py.scenarios import describe
@@ -73,6 +74,7 @@ def main(argv=None) -> int:
     from rclpy.signals import SignalHandlerOptions
     from fad_analysis.ros.observer import RECORDED, Observer
     from fad_msgs_py.topics import TICK_TOPICS
+    from fad_ros.dds_profile import use_fad_profile
     from fad_ros.node_main import make_executor
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -80,6 +82,7 @@ def main(argv=None) -> int:
         params_file = write_ros_params(params, folder)
         # Not rclpy's handlers, which shut the context down at once: interrupted, the
         # observer still drains what it holds. SIGTERM stops the run as Ctrl-C does.
+        use_fad_profile()  # the nodes it starts inherit it
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         signal.signal(signal.SIGTERM, signal.default_int_handler)
         # in lockstep it reads /clock too: the plant waits for every observer to hear it
@@ -127,6 +130,12 @@ def main(argv=None) -> int:
             failed = f"--series {args.series} not saved: {exc.strerror or exc}"
             message = f"{message}; {failed}" if message else failed
             code = code or 1
+    if args.bag and code == 0:  # lost samples are said, never left for a report to find
+        lost = recording_problems(args.bag)
+        if lost:
+            code, message = 1, f"recording incomplete: {lost[0]}" + (
+                f" (and {len(lost) - 1} more: fad-analysis bag {args.bag})"
+                if len(lost) > 1 else "")
     if message:
         doc["error"] = message
         print(f"error: {message}", file=sys.stderr)

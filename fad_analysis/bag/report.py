@@ -26,7 +26,7 @@ from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX
                                PARAMETER_EVENTS, PLANT_STATE as PLANT, TYPE_NAMES)
 
 __all__ = ["BagError", "BagData", "bag_messages", "mcap_file", "read_bag", "analyse",
-           "markdown_report"]
+           "recording_problems", "markdown_report"]
 
 _HIGHEST_RATE = 2e6  # Hz: the highest rate the report searches for one that would be stable
 
@@ -236,6 +236,14 @@ def _completeness(data: BagData, p: dict[str, Any], period: int) -> list[str]:
     if lockstep and expected and expected[PLANT].size < ticks:
         problems.append(f"the run stopped at tick {expected[PLANT].size - 1} of 0..{ticks - 1}")
     return problems
+
+
+def recording_problems(path: str | Path) -> list[str]:
+    """What `analyse` would list as the bag's problems about its recording alone (damage,
+    parameters, missing ticks), without the analysis: the runner's check at a run's end."""
+    data = read_bag(path)
+    period = int(round(1e9 / data.params["rate"]))
+    return data.problems + _completeness(data, data.params, period)
 
 
 #: The shortest free response the mode identification reads: this long, and 2 periods of
