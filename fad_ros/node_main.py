@@ -18,7 +18,6 @@ from rclpy.signals import SignalHandlerOptions
 
 from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.params import ParamError
-from fad_ros.dds_profile import use_fad_profile
 
 __all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent", "STOP_LIMIT"]
 
@@ -128,7 +127,6 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     # stalled node is stuck
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     executor_kind = "single" if "--single-threaded-executor" in argv else "events"
-    use_fad_profile()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stops = StopRequests()
     nodes: list[Node] = []

@@ -74,7 +74,6 @@ def main(argv=None) -> int:
     from rclpy.signals import SignalHandlerOptions
     from fad_analysis.ros.observer import RECORDED, Observer
     from fad_msgs_py.topics import TICK_TOPICS
-    from fad_ros.dds_profile import use_fad_profile
     from fad_ros.node_main import make_executor
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -82,7 +81,6 @@ def main(argv=None) -> int:
         params_file = write_ros_params(params, folder)
         # Not rclpy's handlers, which shut the context down at once: interrupted, the
         # observer still drains what it holds. SIGTERM stops the run as Ctrl-C does.
-        use_fad_profile()  # the nodes it starts inherit it
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         signal.signal(signal.SIGTERM, signal.default_int_handler)
         # in lockstep it reads /clock too: the plant waits for every observer to hear it

@@ -302,18 +302,3 @@ def test_a_save_the_disk_refuses_is_one_line(capsys):
     assert_one_line(*run_cli(capsys, "simulate", "--duration", "0.1", "--csv",
                              "/dev/full")[::2], 1, "could not write", "/dev/full")
 
-
-def test_every_fad_process_loads_the_fad_dds_profile_unless_the_user_names_one(monkeypatch):
-    """The shared-memory sizes of fastdds_profile.xml (why: its comment, docs/faults.md)
-    reach Fast DDS through the variable rmw_fastrtps reads; a user's own profile wins."""
-    import xml.etree.ElementTree as ElementTree
-    from fad_ros import dds_profile
-    monkeypatch.delenv(dds_profile.PROFILE_VARIABLE, raising=False)
-    dds_profile.use_fad_profile()
-    assert os.environ[dds_profile.PROFILE_VARIABLE] == str(dds_profile.PROFILE)
-    monkeypatch.setenv(dds_profile.PROFILE_VARIABLE, "/elsewhere/mine.xml")
-    dds_profile.use_fad_profile()
-    assert os.environ[dds_profile.PROFILE_VARIABLE] == "/elsewhere/mine.xml"
-    shm = ElementTree.parse(dds_profile.PROFILE).getroot().find(
-        ".//{*}transport_descriptor[{*}type='SHM']")
-    assert int(shm.find("{*}healthy_check_timeout_ms").text) == 60000

@@ -1,4 +1,4 @@
-"""A non-editable install holds every package, the scenarios' data and the DDS profile."""
+"""A non-editable install holds every package and the scenarios' data."""
 
 import subprocess
 import sys
@@ -24,14 +24,12 @@ def test_a_built_wheel_holds_every_package_and_finds_the_scenarios(tmp_path):
     # imported from the unpacked wheel, away from the source tree
     code = ("from fad_msgs_py.scenarios import scenario_names, scenario_path; "
             "import fad_msgs_py; print(fad_msgs_py.__file__); "
-            "print(len(scenario_names()), scenario_path('paper').is_file()); "
-            "from fad_ros.dds_profile import PROFILE; print(PROFILE.is_file())")
+            "print(len(scenario_names()), scenario_path('paper').is_file())")
     found = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            cwd=tmp_path, env={"PYTHONPATH": str(tmp_path / "site")},
                            timeout=60)
     assert found.returncode == 0, found.stderr
-    where, result, profile = found.stdout.strip().splitlines()
-    assert profile == "True"  # the Fast DDS profile every node loads (fad_ros/dds_profile.py)
+    where, result = found.stdout.strip().splitlines()
     assert where.startswith(str(tmp_path / "site"))
     count, exists = result.split()
     assert int(count) == len(list((ROOT / "fad_msgs_py" / "scenarios").glob("*.yaml")))

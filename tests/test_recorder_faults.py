@@ -113,8 +113,10 @@ def test_a_stopped_recorder_holds_a_lockstep_run_and_its_bag_loses_no_tick(tmp_p
     (a 7 s stop lost ticks 2637-3854 before the hold), the recorder holds the lockstep run
     RECORDER_SLACK ticks ahead of it. Continued, it records every state the plant
     published: the run goes on, or, if the hold outlasted the nodes' lockstep_timeout,
-    ends saying the recording stalled, with no graph node blamed. (Without the hold this
-    failed: the bag's 7349 plant states spanned 10.85 s of ticks.)"""
+    ends saying the recording stalled, with no graph node blamed. Under Fast DDS's
+    defaults the stopped reader also stalls the graph's own traffic (docs/faults.md), so
+    this passed without the hold too in 2 of 2 tries; with that stall removed (a profile
+    tried and reverted) it failed without the hold: 7349 plant states over 10.85 s."""
     env = isolated_env()
     bag = tmp_path / "held"
     runner = start("--duration", "600", "--no-analysis", "--bag", str(bag), env=env)

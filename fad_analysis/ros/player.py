@@ -51,7 +51,6 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
     from rosgraph_msgs.msg import Clock
 
     from fad_msgs_py.codec import encode_clock
-    from fad_ros.dds_profile import use_fad_profile
     from fad_ros.node_main import deliver
 
     types: dict[str, str] = {}
@@ -80,7 +79,6 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
     if not messages:
         raise BagError(f"{path} holds no message to play"
                        + (f" after --start-offset {start_offset:g} s" if start_offset else ""))
-    use_fad_profile()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(NODE_NAMES["player"])
     counts = {topic: 0 for topic in classes if classes[topic] is not None}
