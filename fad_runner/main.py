@@ -8,7 +8,6 @@ import signal
 import sys
 import time
 
-from fad_analysis.bag.report import recording_problems
 from fad_analysis.outputs import quiet_on_closed_pipe
 from fad_msgs_py.params import ParamError
 from fad_msgs_py.scenarios import describe
@@ -129,7 +128,11 @@ def main(argv=None) -> int:
             message = f"{message}; {failed}" if message else failed
             code = code or 1
     if args.bag and code == 0:  # lost samples are said, never left for a report to find
-        lost = recording_problems(args.bag)
+        from fad_analysis.bag.report import BagError, recording_problems
+        try:
+            lost = recording_problems(args.bag)
+        except BagError as exc:
+            lost = [f"the bag cannot be read: {exc}"]
         if lost:
             code, message = 1, f"recording incomplete: {lost[0]}" + (
                 f" (and {len(lost) - 1} more: fad-analysis bag {args.bag})"

@@ -75,3 +75,19 @@ def test_the_report_names_the_loss_and_a_run_cut_short(tmp_path):
     assert "the run stopped at tick 1499 of 0..1999" in problems, problems
     write_bag(tmp_path / "whole", lockstep_run(2000), params)
     assert analyse(tmp_path / "whole")["problems"] == []
+
+
+def test_the_runners_end_check_finds_what_the_report_finds(tmp_path):
+    """`recording_problems` (a run's end, without the analysis) lists the same problems
+    as the full report, and none for a whole bag."""
+    from fad_analysis.bag.report import recording_problems
+    params = {**defaults(), "mode": "realtime", "duration": 1.0}
+    run = realtime_run(1_797_000_000 * 10**9, 1000)
+    run[FORCE_SENSOR] = np.delete(run[FORCE_SENSOR], np.arange(300, 340))  # lost by it
+    write_bag(tmp_path / "lossy", run, params)
+    found = recording_problems(tmp_path / "lossy")
+    assert found == analyse(tmp_path / "lossy")["problems"]
+    assert len(found) == 1 and found[0].startswith(
+        f"{FORCE_SENSOR}: 40 of its 1000 expected samples missing (at 0.300 s-0.339 s)"), found
+    write_bag(tmp_path / "whole", realtime_run(1_797_000_000 * 10**9, 1000), params)
+    assert recording_problems(tmp_path / "whole") == []
