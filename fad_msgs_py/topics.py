@@ -15,8 +15,8 @@ from sensor_msgs.msg import JointState
 
 __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
            "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "RECORDING_QOS", "EVENTS_QOS",
-           "DIAGNOSTICS_QOS", "RECORDER_SLACK", "NODE_NAMES", "qos_of", "loop_publisher", "loop_subscription",
-           "ros_type_name"]
+           "DIAGNOSTICS_QOS", "RECORDER_SLACK", "NODE_NAMES", "qos_of", "loop_publisher",
+           "loop_subscription", "ros_type_name"]
 
 from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, HUMAN_STATE,  # noqa: F401
                                MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE)

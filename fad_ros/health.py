@@ -84,7 +84,8 @@ def recorded_ticks_in(array: DiagnosticArray) -> dict[str, int]:
     /diagnostics message (lockstep recorders report it: `RECORDING_SUFFIX`)."""
     progress = {}
     for s in array.status:
-        ticks = {kv.key: kv.value for kv in s.values}.get(RECORDED_TICKS, "")
-        if s.name.endswith(RECORDING_SUFFIX) and ticks.isdigit():
-            progress[s.name[:-len(RECORDING_SUFFIX)]] = int(ticks)
+        if s.name.endswith(RECORDING_SUFFIX):
+            ticks = {kv.key: kv.value for kv in s.values}.get(RECORDED_TICKS, "")
+            if ticks.isdigit():
+                progress[s.name[:-len(RECORDING_SUFFIX)]] = int(ticks)
     return progress

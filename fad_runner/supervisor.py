@@ -39,15 +39,22 @@ def never_joined(external, node_names) -> str:
     return "".join(f"{name} (--external) never joined the graph; " for name in absent)
 
 
+def plant_hold(health: dict[str, dict[str, str]]) -> str | None:
+    """What the plant's newest health says a lockstep run waits for, if it waits for a
+    recorder."""
+    return health.get(NODE_NAMES["plant"], {}).get(RECORDER_HOLD)
+
+
 def recording_stall(health: dict[str, dict[str, str]], recorded: dict[str, int],
                     plant_ticks: int) -> str:
     """'recording stalled: ...' when a lockstep run waited for a recorder: the plant's newest
     health says so, or a recorder that reported its progress was still RECORDER_LAG or more
     of the plant's `plant_ticks` states behind once the run had ended (`supervise` gives a
-    live one RECORDER_CATCH_UP seconds to catch up with the graph standing still). The plant's health may not have come:
-    a stopped reader holds up Fast DDS's shared-memory delivery of the other traffic too.
-    A peer that timed out waiting for the plant waited for that recorder."""
-    hold = health.get(NODE_NAMES["plant"], {}).get(RECORDER_HOLD)
+    live one RECORDER_CATCH_UP seconds to catch up with the graph standing still). The
+    plant's health may not have come: a stopped reader holds up Fast DDS's shared-memory
+    delivery of the other traffic too. A peer that timed out waiting for the plant waited
+    for that recorder."""
+    hold = plant_hold(health)
     if not hold and recorded:
         name, ticks = min(recorded.items(), key=lambda item: item[1])
         if plant_ticks - ticks >= RECORDER_LAG:
@@ -112,7 +119,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             if linger.over(now):
                 stall = lockstep and recording_stall(health, recorded,
                                                      observer.count(PLANT_STATE))
-                if stall and RECORDER_HOLD not in health.get(NODE_NAMES["plant"], {}):
+                if stall and not plant_hold(health):
                     catch_up_from = catch_up_from or now  # a live one catches up meanwhile
                     if now - catch_up_from < RECORDER_CATCH_UP:
                         continue

@@ -301,4 +301,3 @@ def test_a_runner_whose_reader_closes_the_pipe_ends_without_a_traceback():
 def test_a_save_the_disk_refuses_is_one_line(capsys):
     assert_one_line(*run_cli(capsys, "simulate", "--duration", "0.1", "--csv",
                              "/dev/full")[::2], 1, "could not write", "/dev/full")
-
