@@ -22,6 +22,10 @@ from fad_msgs_py.topics import CLOCK, NODE_NAMES, TOPICS, qos_of, ros_type_name
 __all__ = ["play", "READERS_WAIT"]
 
 READERS_WAIT = 30.0  # s `--wait-for-readers` waits for a reader on every topic played
+# s more once every topic has one: our writer sees a reader before that reader has matched
+# our writer, and a volatile reader drops what is sent in between (seen: 272 of 400 lost
+# to a reader that matched 70 ms late on the loaded CI machine)
+READERS_SETTLE = 1.0
 
 
 def message_class(type_name: str):
@@ -171,6 +175,7 @@ def _wait_for_readers(publishers: dict) -> None:
     while True:
         unread = sorted(t for t, p in publishers.items() if p.get_subscription_count() < 1)
         if not unread:
+            time.sleep(READERS_SETTLE)
             return
         if time.monotonic() > deadline:
             raise BagError(f"no reader on {', '.join(unread)} after {READERS_WAIT:g} s "
