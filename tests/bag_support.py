@@ -5,22 +5,26 @@ from __future__ import annotations
 import json
 from typing import Mapping, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import serialize_message
 
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_msgs_py.conversions import (force_msg, human_state_msg, plant_state_msg,
                                      stamp_of_ns)
-from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE, TOPICS,
-                                ros_type_name)
+from fad_msgs_py.names import HEALTH_SUFFIX, NODE_NAMES
+from fad_msgs_py.topics import (DIAGNOSTICS, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE,
+                                PLANT_STATE, TOPICS, ros_type_name)
 
 TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)
 
 
 def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
-              values: Mapping[str, Sequence[float]] | None = None) -> None:
+              values: Mapping[str, Sequence[float]] | None = None,
+              plant_ticks: int | None = None) -> None:
     """One message per stamp (ns) and topic; `values` (per topic, one per stamp) fills the
-    carriage position y_e (plant state), the force (force sensor, motor) or y_h (human)."""
-    topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000)) for t in TICK_TOPICS}
+    carriage position y_e (plant state), the force (force sensor, motor) or y_h (human);
+    `plant_ticks`: a last health report of the plant that counts so many ticks published."""
+    topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000)) for t in (*TICK_TOPICS, DIAGNOSTICS)}
     recorder = BagRecorder(path, topics, {"fad_params": json.dumps(params)})
     for topic, topic_stamps in stamps.items():
         column = (values or {}).get(topic)
@@ -33,6 +37,13 @@ def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
             else:
                 msg = force_msg(stamp, value if column is not None else 1.9, "s")
             recorder.put(topic, int(ns), serialize_message(msg))
+    if plant_ticks is not None:
+        last = max(int(max(s, default=0)) for s in stamps.values())
+        status = DiagnosticStatus(name=NODE_NAMES["plant"] + HEALTH_SUFFIX, message="ok",
+                                  values=[KeyValue(key="ticks", value=str(plant_ticks))])
+        report = DiagnosticArray(status=[status])
+        report.header.stamp = stamp_of_ns(last)
+        recorder.put(DIAGNOSTICS, last + 1, serialize_message(report))
     recorder.close()
 
 

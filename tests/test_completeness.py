@@ -91,3 +91,26 @@ def test_the_runners_end_check_finds_what_the_report_finds(tmp_path):
         f"{FORCE_SENSOR}: 40 of its 1000 expected samples missing (at 0.300 s-0.339 s)"), found
     write_bag(tmp_path / "whole", realtime_run(1_797_000_000 * 10**9, 1000), params)
     assert recording_problems(tmp_path / "whole") == []
+
+
+def test_a_realtime_span_lost_on_every_topic_is_found_from_the_plants_count(tmp_path):
+    """A recorder stopped longer than the writers' history loses the same ticks on every
+    topic: no stamp is owed by another, but the plant's health counts what it published.
+    Its skipped ticks are in neither count."""
+    from fad_analysis.bag.report import recording_problems
+    params = {**defaults(), "mode": "realtime", "duration": 3.0}
+    skipped = range(100, 160)
+    run = realtime_run(1_797_000_000 * 10**9, 3000, skipped=skipped)
+    published = run[PLANT_STATE].size
+    gone = run[PLANT_STATE][1000:1700]  # 700 ticks, with the human's answers to them
+    lossy = {t: s[~np.isin(s, gone + (PERIOD if t == HUMAN_STATE else 0))]
+             for t, s in run.items()}
+    assert missing_stamps(lossy, PERIOD, False) == {}  # what the stamps alone cannot see
+    write_bag(tmp_path / "lossy", lossy, params, plant_ticks=published)
+    assert recording_problems(tmp_path / "lossy") == [
+        f"700 of the {published} ticks fad_plant published (its last health report) are on "
+        "none of its topics in the bag: lost by the recorder"]
+    write_bag(tmp_path / "whole", run, params, plant_ticks=published)
+    assert recording_problems(tmp_path / "whole") == []
+    write_bag(tmp_path / "early", run, params, plant_ticks=published - 500)  # an older report
+    assert recording_problems(tmp_path / "early") == []

@@ -7,6 +7,10 @@ like it; the human answers each force sample with a state stamped one tick later
 first state, at tick 0, comes before the run). A lockstep run ends at the plant's tick
 N - 1, which the human does not answer. Stamps beyond these (the realtime human's first
 state, commands of the safe state stamped by the wall clock) are not checked.
+
+A realtime tick lost on both plant topics at once leaves no trace in the stamps (a
+recorder stopped longer than the writers' history loses every topic's samples of those
+ticks): the plant's own count of the ticks it published, in its last health report, says it.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import numpy as np
 
 from fad_msgs_py.names import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE)
 
-__all__ = ["expected_stamps", "missing_stamps", "describe_missing"]
+__all__ = ["expected_stamps", "missing_stamps", "describe_missing", "unrecorded_ticks"]
 
 #: Runs of missing stamps a problem line names before it says how many more there are.
 SHOWN_RUNS = 3
@@ -50,6 +54,18 @@ def missing_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: b
         if gone.size:
             missing[topic] = gone
     return missing
+
+
+def unrecorded_ticks(stamps: Mapping[str, Sequence[int]], published: int) -> str | None:
+    """A problem line if the bag holds fewer of the plant's ticks (on either plant topic)
+    than the `published` ticks its health reported; None otherwise. A report older than
+    the bag's end counts fewer ticks than the bag holds, so it never reads as a loss."""
+    recorded = np.union1d(np.asarray(stamps.get(PLANT_STATE, ()), dtype=np.int64),
+                          np.asarray(stamps.get(FORCE_SENSOR, ()), dtype=np.int64)).size
+    if recorded >= published:
+        return None
+    return (f"{published - recorded} of the {published} ticks fad_plant published (its last "
+            "health report) are on none of its topics in the bag: lost by the recorder")
 
 
 def _runs(values: np.ndarray, period: int) -> list[tuple[int, int]]:

@@ -15,14 +15,15 @@ from typing import Any, Iterator
 import numpy as np
 import yaml
 
-from fad_analysis.bag.completeness import describe_missing, expected_stamps, missing_stamps
+from fad_analysis.bag.completeness import (describe_missing, expected_stamps, missing_stamps,
+                                           unrecorded_ticks)
 from fad_analysis.bag.mcap_reading import mcap_records
 from fad_analysis.bag.recorder import PARAMS_FILE
 from fad_msgs_py.safe_yaml import MAX_FILE_BYTES, load_path
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import tick_count
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
-                               HUMAN_STATE as HUMAN, MOTOR_FORCE as MOTOR,
+                               HUMAN_STATE as HUMAN, MOTOR_FORCE as MOTOR, NODE_NAMES,
                                PARAMETER_EVENTS, PLANT_STATE as PLANT, TYPE_NAMES)
 
 __all__ = ["BagError", "BagData", "bag_messages", "mcap_file", "read_bag", "analyse",
@@ -235,6 +236,11 @@ def _completeness(data: BagData, p: dict[str, Any], period: int) -> list[str]:
                                          lockstep, origin))
     if lockstep and expected and expected[PLANT].size < ticks:
         problems.append(f"the run stopped at tick {expected[PLANT].size - 1} of 0..{ticks - 1}")
+    published = data.health.get(NODE_NAMES["plant"], {}).get("values", {}).get("ticks")
+    if not lockstep and published is not None and published.isdigit():
+        unrecorded = unrecorded_ticks(data.stamps, int(published))
+        if unrecorded:
+            problems.append(unrecorded)
     return problems
 
 
