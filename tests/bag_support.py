@@ -24,7 +24,8 @@ def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
     """One message per stamp (ns) and topic; `values` (per topic, one per stamp) fills the
     carriage position y_e (plant state), the force (force sensor, motor) or y_h (human);
     `plant_ticks`: a last health report of the plant that counts so many ticks published."""
-    topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000)) for t in (*TICK_TOPICS, DIAGNOSTICS)}
+    topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000))
+              for t in (*TICK_TOPICS, DIAGNOSTICS)}
     recorder = BagRecorder(path, topics, {"fad_params": json.dumps(params)})
     for topic, topic_stamps in stamps.items():
         column = (values or {}).get(topic)

@@ -19,7 +19,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from fad_msgs_py.names import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE)
+from fad_msgs_py.names import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES, PLANT_STATE
 
 __all__ = ["expected_stamps", "missing_stamps", "describe_missing", "unrecorded_ticks"]
 
@@ -64,8 +64,8 @@ def unrecorded_ticks(stamps: Mapping[str, Sequence[int]], published: int) -> str
                           np.asarray(stamps.get(FORCE_SENSOR, ()), dtype=np.int64)).size
     if recorded >= published:
         return None
-    return (f"{published - recorded} of the {published} ticks fad_plant published (its last "
-            "health report) are on none of its topics in the bag: lost by the recorder")
+    return (f"{published - recorded} of the {published} ticks {NODE_NAMES['plant']} published "
+            "(its last health report) are on none of its topics in the bag: lost by the recorder")
 
 
 def _runs(values: np.ndarray, period: int) -> list[tuple[int, int]]:
