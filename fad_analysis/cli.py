@@ -19,23 +19,19 @@ from typing import Any, Callable
 try:
     import numpy as np
 
+    from fad_analysis.cli_arguments import Parser, UsageError, bounded, positive, ruled
+    from fad_analysis.cli_bags import cmd_bag, cmd_play
+    from fad_analysis.cli_identify import cmd_identify
     from fad_analysis.outputs import OutputError, check_file, check_folder, quiet_on_closed_pipe
     from fad_analysis.theory.budget import BeyondBudget
-    from fad_msgs_py.params import ParamError, defaults, resolve, shown, validate_one
+    from fad_msgs_py.params import ParamError, defaults, resolve, shown
 except KeyboardInterrupt:  # Ctrl-C while starting up: one line, as at any other moment
     sys.stderr.write("fad-analysis: interrupted\n")
     sys.exit(130)
 
 __all__ = ["main"]
 
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit code 2
-        raise _UsageError(f"{self.prog}: {message}")
-
-
-class _UsageError(Exception):
-    pass
+_delay = ruled("d1")
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
@@ -50,28 +46,6 @@ MAX_SIMULATE_STEPS = 2_000_000  # RK4 steps of `simulate`: 8 floats each, two ar
 MAX_RATE_SEARCHED = 2e6  # Hz: the highest `sampled --max-rate`
 MIN_CHART_GRID = 20  # points per axis below which a chart cannot show the curves
 MAX_REPLAY_RATE = 1000.0  # fastest `play --rate`, times the recorded pace
-
-
-def _ruled(name: str) -> Callable[[str], float]:
-    """An argparse type that applies the parameter table's rule for `name` (d1, rate...)."""
-    def read(text: str) -> float:
-        try:
-            return float(validate_one(name, float(text)))
-        except (ValueError, ParamError) as exc:
-            reason = str(exc) if isinstance(exc, ParamError) else f"not a number: {text!r}"
-            raise argparse.ArgumentTypeError(reason.replace(f"parameter '{name}' ", "")) \
-                from None
-    return read
-
-
-_delay = _ruled("d1")
-
-
-def _positive(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0 (got {text})")
-    return value
 
 
 def _progress(enabled: bool, label: str) -> Callable[[int, int], None] | None:
@@ -304,174 +278,9 @@ def cmd_figures(p, args):
     return doc, "Wrote " + ", ".join(doc["figures"])
 
 
-def cmd_bag(p, args):
-    from fad_analysis.bag.report import BagError, analyse, markdown_report, read_bag
-    try:
-        report = analyse(args.path)
-    except BagError as exc:
-        raise _UsageError(f"fad-analysis bag: {exc}") from None
-    if args.report:
-        Path(args.report).write_text(markdown_report(report))
-        report["report"] = args.report
-    if args.plots:
-        from fad_analysis.figures import plot_bag
-        report["plots"] = [str(x) for x in plot_bag(read_bag(args.path), args.plots)]
-    counts = ", ".join(f"{t}: {n}" for t, n in report["topics"].items())
-    lines = [f"Bag {args.path}: {counts}"]
-    if report["steady_force"] is not None:
-        lines.append(f"  human force {report['steady_force']:.4f} N (expected "
-                     f"{report['effort']['expected_N']:.4f} N), final y_e "
-                     f"{report['lift']['final_y_e']:.4f} m")
-    lines.append("  " + report["verdict"]["summary"])
-    lines += [f"  problem: {x}" for x in report["problems"]]
-    return report, "\n".join(lines)
-
-
-def cmd_play(p, args):
-    import os
-
-    from fad_analysis.bag.report import BagError
-    from fad_analysis.ros.player import play
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # as the runner
-    remap = {}
-    for rule in args.remap:
-        source, sep, target = rule.partition(":=")
-        if not (sep and source.startswith("/") and target.startswith("/")):
-            raise _UsageError(f"fad-analysis play: --remap {rule!r}: expected /FROM:=/TO")
-        remap[source] = target
-    terminal = sys.stderr.isatty() and not args.json
-    try:
-        doc = play(args.path, args.rate, args.topics, args.wait_for_readers,
-                   warn=lambda line: print(line, file=sys.stderr),
-                   start_offset=args.start_offset, loop=args.loop, remap=remap,
-                   clock_hz=args.clock,
-                   progress=(lambda line: print(f"\r{line}", end="", file=sys.stderr))
-                   if terminal else None)
-    except BagError as exc:
-        raise _UsageError(f"fad-analysis play: {exc}") from None
-    if terminal:
-        print(file=sys.stderr)
-    played = sum(doc["played"].values())
-    late = doc["lateness_us"]
-    return doc, (f"played {played} messages on {len(doc['played'])} topics of {args.path}: "
-                 f"{doc['log_span_seconds']:g} s of log time in {doc['seconds']:g} s "
-                 f"(x{doc['pace'] or 0:g} of the recorded pace, asked x{args.rate:g}); "
-                 f"late against the bag's timing: p50 {late['p50']} us, p99 {late['p99']} us")
-
-
-def cmd_identify(p, args):
-    from fad_analysis.bag.report import BagError
-    from fad_analysis.operator.arm_impedance import NAMES
-    from fad_analysis.operator.report import identification_of_bag
-    if args.design:
-        return _identify_design(args)
-    if args.path is None:
-        raise _UsageError("fad-analysis identify: give a BAG, or --design (with --set/--params "
-                          "for the prior operator and the experiment)")
-    if args.set or args.params:
-        raise _UsageError("fad-analysis identify: --set and --params are for --design; a "
-                          "bag's parameters are the ones it was recorded with")
-    fixed = {}
-    for rule in args.fix:
-        name, sep, value = rule.partition("=")
-        if not sep or name not in NAMES:
-            raise _UsageError(f"fad-analysis identify: --fix {rule!r}: expected NAME=VALUE "
-                              f"with NAME one of {', '.join(NAMES)}")
-        try:  # the parameter table's rule, as for --d1 and --rate
-            fixed[name] = _ruled(name)(value)
-        except argparse.ArgumentTypeError as exc:
-            raise _UsageError(f"fad-analysis identify: --fix {name}: {exc}") from None
-    try:
-        found = identification_of_bag(args.path, fixed, args.KA)
-    except BagError as exc:
-        raise _UsageError(f"fad-analysis identify: {exc}") from None
-    doc = found.doc
-    if args.plot and doc.get("identifiable"):
-        from fad_analysis.operator.plot import plot_identification
-        doc["plot"] = str(plot_identification(found, args.plot))
-    return doc, _identify_text(doc)
-
-
-def _identify_design(args):
-    from fad_analysis.operator.design import design
-    from fad_msgs_py.scenarios import scenario_path
-    if args.path is not None or args.fix or args.plot:
-        raise _UsageError("fad-analysis identify --design: takes no BAG, --fix or --plot; "
-                          "the experiment and the prior operator come from --set/--params")
-    params = resolve([scenario_path("identify"), *args.params], args.set)
-    try:
-        doc = design(params, args.KA)
-    except ValueError as exc:
-        raise _UsageError(f"fad-analysis identify --design: {exc}") from None
-    except ArithmeticError as exc:  # the plant's divergence guard: the loop grows
-        raise _UsageError(f"fad-analysis identify --design: the experiment's loop is unstable "
-                          f"for this operator at K_A = {params['KA']:g} ({exc}); plan it at a "
-                          "K_A where it is stable") from None
-    lines = [f"predicted 1 sigma for this operator with this experiment "
-             f"({doc['lines']} lines, window {doc['window_s'][0]:g}-{doc['window_s'][1]:g} s):"]
-    for name, sigma in doc["sigma"].items():
-        relative = doc["relative_sigma"][name]
-        lines.append(f"  {name:3s} {doc['operator'][name]:<8.4g} +- {sigma:.3g}"
-                     + (f" ({100 * relative:.3g} %)" if relative is not None else ""))
-    lines.append(f"ray margin {_fmt(doc['margins']['ray_margin'])}, predicted 95 % "
-                 f"{_span(doc['margins']['ci95']['ray_margin'])}")
-    return doc, "\n".join(lines)
-
-
-def _identify_text(doc: dict) -> str:
-    if not doc["identifiable"]:
-        return doc["reason"]
-    lines = ["operator (95 % interval; '-' where this record cannot tell):"]
-    for name, value in doc["best_fit"].items():
-        low, high = doc["ci95"][name]
-        shown_value = "-" if doc["estimate"][name] is None else f"{value:.4g}"
-        lines.append(f"  {name:3s} {shown_value:>9s} {doc['units'][name]:10s} "
-                     f"[{low:.4g}, {high:.4g}]")
-    if doc["reason"]:
-        lines.append("  " + doc["reason"])
-    m = doc["margins"]
-    gains = m["max_stable_KA"]
-    lines.append(f"margins at K_A = {m['KA']:g}, {m['rate']:g} Hz (95 % intervals):")
-    lines.append(f"  ray margin {_fmt(m['ray_margin'])} {_span(m['ci95']['ray_margin'])}, "
-                 f"equal-delay d_c {_fmt(m['d_c'])} s {_span(m['ci95']['d_c'])}")
-    lines.append(f"  continuous {'stable' if m['continuous_stable'] else 'unstable'}, sampled "
-                 f"{'stable' if m['sampled_stable'] else 'unstable'} (growth rate "
-                 f"{_fmt(m['sampled_growth_rate'])} 1/s {_span(m['ci95']['sampled_growth_rate'])}"
-                 f"{'' if m['verdict_certain'] else '; a plausible fit disagrees'})")
-    lines.append("  largest stable K_A from the run's: " + ", ".join(
-        f"{kind} {_fmt(gains[kind]) if gains[kind] else 'none below %g' % m['max_stable_KA_searched_to']}"
-        for kind in ("continuous", "sampled")))
-    return "\n".join(lines)
-
-
-def _span(interval) -> str:
-    if interval is None:
-        return "[unknown]"
-    return f"[{_fmt(interval[0])}, {'open' if interval[1] is None else _fmt(interval[1])}]"
-
-
-def _fmt(x) -> str:
-    return "none" if x is None else f"{x:.4g}"
-
-
-def _bounded(low: float, high: float, above: bool = False) -> Callable[[str], float]:
-    """An argparse type: a number in [low, high] (in (low, high] when `above`)."""
-    def read(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not (math.isfinite(value) and (value > low if above else value >= low)
-                and value <= high):
-            raise argparse.ArgumentTypeError(
-                f"must be {'>' if above else '>='} {low:g} and <= {high:g} (got {text})")
-        return value
-    return read
-
-
-def _build_parser() -> _Parser:
-    parser = _Parser(prog="fad-analysis", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def _build_parser() -> Parser:
+    parser = Parser(prog="fad-analysis", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     p = sub.add_parser("routh", help="Routh-Hurwitz at zero delay")
     p.set_defaults(run=cmd_routh)
     p = sub.add_parser("critical-delay", help="equal-delay crossings and d_c")
@@ -483,10 +292,10 @@ def _build_parser() -> _Parser:
     p.add_argument("--count", type=int, default=6)
     p.set_defaults(run=cmd_roots)
     p = sub.add_parser("sampled", help="stability of the loop as the node graph samples it")
-    p.add_argument("--rate", type=_ruled("rate"))
+    p.add_argument("--rate", type=ruled("rate"))
     p.add_argument("--d1", type=_delay)
     p.add_argument("--d2", type=_delay)
-    p.add_argument("--max-rate", type=_positive, default=20000.0,
+    p.add_argument("--max-rate", type=positive, default=20000.0,
                    help="highest rate searched for min_stable_rate_hz")
     p.add_argument("--max-gain", action="store_true", help="also the largest stable K_A")
     p.add_argument("--critical-delay", action="store_true",
@@ -507,8 +316,8 @@ def _build_parser() -> _Parser:
     p.add_argument("--plot", metavar="FILE")
     p.set_defaults(run=cmd_chart)
     p = sub.add_parser("simulate", help="continuous reference simulation of the delay loop")
-    p.add_argument("--duration", type=_ruled("duration"))
-    p.add_argument("--step", type=_positive, default=1e-4)
+    p.add_argument("--duration", type=ruled("duration"))
+    p.add_argument("--step", type=positive, default=1e-4)
     p.add_argument("--method", choices=("rk4", "rk4-1ms"), default="rk4",
                    help="rk4-1ms: the paper's RK4 at 1 ms")
     p.add_argument("--csv", metavar="FILE")
@@ -521,18 +330,18 @@ def _build_parser() -> _Parser:
     p.set_defaults(run=cmd_bag)
     p = sub.add_parser("play", help="replay a recorded bag onto its topics")
     p.add_argument("path")
-    p.add_argument("--rate", type=_bounded(0.0, MAX_REPLAY_RATE, above=True), default=1.0,
+    p.add_argument("--rate", type=bounded(0.0, MAX_REPLAY_RATE, above=True), default=1.0,
                    metavar="FACTOR",
                    help="times the recorded pace (log time: sim time for lockstep bags)")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     p.add_argument("--wait-for-readers", action="store_true",
                    help="start 1 s after every topic played has a reader (30 s at most)")
-    p.add_argument("--start-offset", type=_bounded(0.0, 86400.0), default=0.0, metavar="S",
+    p.add_argument("--start-offset", type=bounded(0.0, 86400.0), default=0.0, metavar="S",
                    help="skip the first S seconds of log time")
     p.add_argument("--loop", action="store_true", help="play again until Ctrl-C")
     p.add_argument("--remap", action="append", default=[], metavar="/FROM:=/TO",
                    help="publish a topic under another name (repeatable)")
-    p.add_argument("--clock", type=_bounded(0.0, 10000.0), default=0.0, metavar="HZ",
+    p.add_argument("--clock", type=bounded(0.0, 10000.0), default=0.0, metavar="HZ",
                    help="also publish /clock at HZ from the bag's log time")
     p.set_defaults(run=cmd_play)
     p = sub.add_parser("identify", help="the operator's reflexes and margins from a "
@@ -543,7 +352,7 @@ def _build_parser() -> _Parser:
                    "--set/--params) puts on a prior operator's parameters and margins")
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                    help="hold an arm parameter (J, B, K, Gp, Gv, d1, d2) at a known value")
-    p.add_argument("--KA", type=_ruled("KA"), help="margins at this K_A (default: the run's)")
+    p.add_argument("--KA", type=ruled("KA"), help="margins at this K_A (default: the run's)")
     p.add_argument("--plot", metavar="FILE.png", help="FRF, coherence and residuals")
     p.set_defaults(run=cmd_identify)
     p = sub.add_parser("figures", help="Figs. 2, 3a, 3b and the stability chart as PNG")
@@ -558,15 +367,15 @@ def _check_sizes(args) -> None:
     for name in ("num", "n1", "n2", "count"):
         value = getattr(args, name, None)
         if value is not None and not 1 <= value <= 2000:
-            raise _UsageError(f"fad-analysis: --{name} must be between 1 and 2000 (got {value})")
+            raise UsageError(f"fad-analysis: --{name} must be between 1 and 2000 (got {value})")
     for name in ("n1", "n2"):
         value = getattr(args, name, None)
         if value is not None and value < MIN_CHART_GRID:
-            raise _UsageError(f"fad-analysis chart: --{name} {value} is too coarse to show the "
+            raise UsageError(f"fad-analysis chart: --{name} {value} is too coarse to show the "
                               f"crossing curves; use at least {MIN_CHART_GRID}")
     if getattr(args, "max_rate", None) is not None and \
             not 10 <= args.max_rate <= MAX_RATE_SEARCHED:
-        raise _UsageError(f"fad-analysis sampled: --max-rate must be between 10 and "
+        raise UsageError(f"fad-analysis sampled: --max-rate must be between 10 and "
                           f"{MAX_RATE_SEARCHED:g} Hz (got {args.max_rate:g})")
 
 
@@ -587,7 +396,7 @@ def _check_outputs(args) -> None:
             if getattr(args, option, None) is not None:
                 check_folder(getattr(args, option), f"--{option}")
     except OutputError as exc:
-        raise _UsageError(f"{prefix} {exc}") from None
+        raise UsageError(f"{prefix} {exc}") from None
 
 
 def _check_work(params: dict, args) -> None:
@@ -598,12 +407,12 @@ def _check_work(params: dict, args) -> None:
         duration = params["duration"] if args.duration is None else args.duration
         steps = duration / step
         if steps > MAX_SIMULATE_STEPS:
-            raise _UsageError(f"fad-analysis simulate: {duration:g} s at a step of {step:g} s "
+            raise UsageError(f"fad-analysis simulate: {duration:g} s at a step of {step:g} s "
                               f"is {steps:.3g} steps; the limit is {MAX_SIMULATE_STEPS:,}: "
                               "shorten --duration or lengthen --step")
         limit = rk4_step_limit(params)
         if step > limit:
-            raise _UsageError(f"fad-analysis simulate: a step of {step:g} s is beyond RK4's "
+            raise UsageError(f"fad-analysis simulate: a step of {step:g} s is beyond RK4's "
                               f"stability limit for this loop ({limit:.3g} s, from its "
                               "fastest mode): the answer would be numerical noise")
 
@@ -647,7 +456,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}) with "
                   f"{_changed(params)}", file=sys.stderr)
             return 1
-    except (_UsageError, ParamError) as exc:
+    except (UsageError, ParamError) as exc:
         print(str(exc).splitlines()[0] if str(exc) else "fad-analysis: bad input", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,0 +1,106 @@
+"""`fad-analysis identify`: the operator at the handles from a bag, or `--design`: what a
+planned experiment can tell (fad_analysis.operator)."""
+
+from __future__ import annotations
+
+import argparse
+
+from fad_analysis.cli_arguments import UsageError, ruled
+from fad_msgs_py.params import resolve
+
+__all__ = ["cmd_identify"]
+
+
+def cmd_identify(p, args):
+    from fad_analysis.bag.report import BagError
+    from fad_analysis.operator.arm_impedance import NAMES
+    from fad_analysis.operator.report import identification_of_bag
+    if args.design:
+        return _identify_design(args)
+    if args.path is None:
+        raise UsageError("fad-analysis identify: give a BAG, or --design (with --set/--params "
+                          "for the prior operator and the experiment)")
+    if args.set or args.params:
+        raise UsageError("fad-analysis identify: --set and --params are for --design; a "
+                          "bag's parameters are the ones it was recorded with")
+    fixed = {}
+    for rule in args.fix:
+        name, sep, value = rule.partition("=")
+        if not sep or name not in NAMES:
+            raise UsageError(f"fad-analysis identify: --fix {rule!r}: expected NAME=VALUE "
+                              f"with NAME one of {', '.join(NAMES)}")
+        try:  # the parameter table's rule, as for --d1 and --rate
+            fixed[name] = ruled(name)(value)
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"fad-analysis identify: --fix {name}: {exc}") from None
+    try:
+        found = identification_of_bag(args.path, fixed, args.KA)
+    except BagError as exc:
+        raise UsageError(f"fad-analysis identify: {exc}") from None
+    doc = found.doc
+    if args.plot and doc.get("identifiable"):
+        from fad_analysis.operator.plot import plot_identification
+        doc["plot"] = str(plot_identification(found, args.plot))
+    return doc, _identify_text(doc)
+
+
+def _identify_design(args):
+    from fad_analysis.operator.design import design
+    from fad_msgs_py.scenarios import scenario_path
+    if args.path is not None or args.fix or args.plot:
+        raise UsageError("fad-analysis identify --design: takes no BAG, --fix or --plot; "
+                          "the experiment and the prior operator come from --set/--params")
+    params = resolve([scenario_path("identify"), *args.params], args.set)
+    try:
+        doc = design(params, args.KA)
+    except ValueError as exc:
+        raise UsageError(f"fad-analysis identify --design: {exc}") from None
+    except ArithmeticError as exc:  # the plant's divergence guard: the loop grows
+        raise UsageError(f"fad-analysis identify --design: the experiment's loop is unstable "
+                          f"for this operator at K_A = {params['KA']:g} ({exc}); plan it at a "
+                          "K_A where it is stable") from None
+    lines = [f"predicted 1 sigma for this operator with this experiment "
+             f"({doc['lines']} lines, window {doc['window_s'][0]:g}-{doc['window_s'][1]:g} s):"]
+    for name, sigma in doc["sigma"].items():
+        relative = doc["relative_sigma"][name]
+        lines.append(f"  {name:3s} {doc['operator'][name]:<8.4g} +- {sigma:.3g}"
+                     + (f" ({100 * relative:.3g} %)" if relative is not None else ""))
+    lines.append(f"ray margin {_fmt(doc['margins']['ray_margin'])}, predicted 95 % "
+                 f"{_span(doc['margins']['ci95']['ray_margin'])}")
+    return doc, "\n".join(lines)
+
+
+def _identify_text(doc: dict) -> str:
+    if not doc["identifiable"]:
+        return doc["reason"]
+    lines = ["operator (95 % interval; '-' where this record cannot tell):"]
+    for name, value in doc["best_fit"].items():
+        low, high = doc["ci95"][name]
+        shown_value = "-" if doc["estimate"][name] is None else f"{value:.4g}"
+        lines.append(f"  {name:3s} {shown_value:>9s} {doc['units'][name]:10s} "
+                     f"[{low:.4g}, {high:.4g}]")
+    if doc["reason"]:
+        lines.append("  " + doc["reason"])
+    m = doc["margins"]
+    gains = m["max_stable_KA"]
+    lines.append(f"margins at K_A = {m['KA']:g}, {m['rate']:g} Hz (95 % intervals):")
+    lines.append(f"  ray margin {_fmt(m['ray_margin'])} {_span(m['ci95']['ray_margin'])}, "
+                 f"equal-delay d_c {_fmt(m['d_c'])} s {_span(m['ci95']['d_c'])}")
+    lines.append(f"  continuous {'stable' if m['continuous_stable'] else 'unstable'}, sampled "
+                 f"{'stable' if m['sampled_stable'] else 'unstable'} (growth rate "
+                 f"{_fmt(m['sampled_growth_rate'])} 1/s {_span(m['ci95']['sampled_growth_rate'])}"
+                 f"{'' if m['verdict_certain'] else '; a plausible fit disagrees'})")
+    lines.append("  largest stable K_A from the run's: " + ", ".join(
+        f"{kind} {_fmt(gains[kind]) if gains[kind] else 'none below %g' % m['max_stable_KA_searched_to']}"
+        for kind in ("continuous", "sampled")))
+    return "\n".join(lines)
+
+
+def _span(interval) -> str:
+    if interval is None:
+        return "[unknown]"
+    return f"[{_fmt(interval[0])}, {'open' if interval[1] is None else _fmt(interval[1])}]"
+
+
+def _fmt(x) -> str:
+    return "none" if x is None else f"{x:.4g}"
