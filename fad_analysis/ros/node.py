@@ -90,13 +90,13 @@ class AnalysisNode(Node):
             self.create_subscription(msg_type, topic, self._on_message(topic), reading,
                                      raw=True)
         self.last_message = self.last_second = time.monotonic()
-        # what it publishes itself (on /diagnostics, which it records) ends when it is asked
-        # to stop: once a second, it read as traffic to a drain that waits for 1 s of quiet
-        self.reports = [self.create_timer(1.0, self.on_second, clock=steady_clock())]
+        # Its own 1 Hz report on /diagnostics, which it records, keeps its drain (1 s of
+        # quiet) going until STOP_LIMIT. Ending the drain sooner left the recorder hung in
+        # its teardown, its bag unclosed (docs/faults.md): read that before shortening it.
+        self.create_timer(1.0, self.on_second, clock=steady_clock())
         self.reported_ticks = -1
         if self.lockstep and self.recorder is not None:
-            self.reports.append(self.create_timer(PROGRESS_PERIOD, self.report_progress,
-                                                  clock=steady_clock()))
+            self.create_timer(PROGRESS_PERIOD, self.report_progress, clock=steady_clock())
 
     # --- recording -----------------------------------------------------------------------
     def log_time(self, topic: str, blob: bytes) -> int:
@@ -149,8 +149,6 @@ class AnalysisNode(Node):
     def request_stop(self) -> None:
         """SIGINT / SIGTERM (run_nodes): drain the readers, then finish."""
         started = time.monotonic()
-        for report in self.reports:
-            report.cancel()
 
         def check() -> None:
             now = time.monotonic()
