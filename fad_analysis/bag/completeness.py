@@ -27,12 +27,17 @@ __all__ = ["expected_stamps", "missing_stamps", "describe_missing", "unrecorded_
 SHOWN_RUNS = 3
 
 
+def _plant_stamps(stamps: Mapping[str, Sequence[int]]) -> np.ndarray:
+    """The ticks the bag holds of the plant: the union of its two topics' stamps (ns)."""
+    return np.union1d(np.asarray(stamps.get(PLANT_STATE, ()), dtype=np.int64),
+                      np.asarray(stamps.get(FORCE_SENSOR, ()), dtype=np.int64))
+
+
 def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: bool,
                     ticks: int | None = None) -> dict[str, np.ndarray]:
     """Per tick topic, the stamps (ns) it must hold given what the plant published.
     `ticks`: a lockstep run's length N (its last tick, N - 1, has no human answer)."""
-    published = np.union1d(np.asarray(stamps.get(PLANT_STATE, ()), dtype=np.int64),
-                           np.asarray(stamps.get(FORCE_SENSOR, ()), dtype=np.int64))
+    published = _plant_stamps(stamps)
     if not published.size:
         return {}
     if lockstep:
@@ -60,8 +65,7 @@ def unrecorded_ticks(stamps: Mapping[str, Sequence[int]], published: int) -> str
     """A problem line if the bag holds fewer of the plant's ticks (on either plant topic)
     than the `published` ticks its health reported; None otherwise. A report older than
     the bag's end counts fewer ticks than the bag holds, so it never reads as a loss."""
-    recorded = np.union1d(np.asarray(stamps.get(PLANT_STATE, ()), dtype=np.int64),
-                          np.asarray(stamps.get(FORCE_SENSOR, ()), dtype=np.int64)).size
+    recorded = _plant_stamps(stamps).size
     if recorded >= published:
         return None
     return (f"{published - recorded} of the {published} ticks {NODE_NAMES['plant']} published "
