@@ -14,7 +14,7 @@ from fad_msgs_py.conversions import tick_of_stamp
 from fad_msgs_py.names import LOOP_NODES, RECORDER_HOLD
 from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
                                 MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE,
-                                TOPICS)
+                                RECORDER_SLACK, TOPICS)
 from fad_ros.health import changed_params_in, faults_in, health_values_in, recorded_ticks_in
 from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
 from fad_ros.ros_params import changed_in_force, with_changes
@@ -28,7 +28,10 @@ from fad_runner.processes import NodeUsage, last_error_line, stop
 EXIT_GRACE = 5.0
 # Ticks behind the plant at a lockstep run's end that mark a recorder as its stall, once
 # it has had RECORDER_CATCH_UP more seconds to catch up with a graph that stands still.
-RECORDER_LAG, RECORDER_CATCH_UP = 1000, 3.0
+# The plant holds only RECORDER_SLACK ahead of a recorder, but the observer's count of
+# its states can trail the plant's own (2943 behind in one hold); a recorder that only
+# lagged, its catch-up held up by a stopped peer, was 1445 behind.
+RECORDER_LAG, RECORDER_CATCH_UP = RECORDER_SLACK // 2, 3.0
 
 
 def never_joined(external, node_names) -> str:
@@ -117,8 +120,9 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         now = time.monotonic()
         if failure:
             if linger.over(now):
-                stall = lockstep and recording_stall(health, recorded,
-                                                     observer.count(PLANT_STATE))
+                # the plant's own timeout waiting for a peer rules the recorder out
+                stall = lockstep and plant_waited_for(children, logs) is None \
+                    and recording_stall(health, recorded, observer.count(PLANT_STATE))
                 if stall and not plant_hold(health):
                     catch_up_from = catch_up_from or now  # a live one catches up meanwhile
                     if now - catch_up_from < RECORDER_CATCH_UP:
@@ -187,6 +191,21 @@ def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> N
             return
 
 
+def plant_waited_for(children, logs: Path) -> tuple[str, str] | None:
+    """(role, what it never sent) when the plant timed out waiting for a peer's answer, as
+    its own last error line says; else None."""
+    plant = children.get("plant")
+    if plant is None or plant.poll() in (None, 0):
+        return None
+    waited = re.search(r"no (hand position|motor force) answering state (-?\d+)",
+                       last_error_line(logs, "plant"))
+    if not waited:
+        return None
+    state = int(waited[2])
+    return ("human", f"hand position for tick {state + 1}") if waited[1] == "hand position" \
+        else ("controller", f"motor force for tick {state}")
+
+
 def blame_stall(params, observer, children, exited: str, logs: Path) -> str:
     """'fad_human stalled at ...; ' when a lockstep node that is still running (stalled,
     stopped) held the run up and `exited` only timed out waiting for it; else ''.
@@ -194,16 +213,7 @@ def blame_stall(params, observer, children, exited: str, logs: Path) -> str:
     The plant's own timeout says what it waited for; without it, the observer's last
     samples do. (A node stopped inside a publish can hand its last sample to the observer
     and not to the plant: then only the plant knows.)"""
-    blamed = None
-    plant = children.get("plant")
-    if plant is not None and plant.poll() not in (None, 0):  # it timed out itself
-        waited = re.search(r"no (hand position|motor force) answering state (-?\d+)",
-                           last_error_line(logs, "plant"))
-        if waited:
-            state = int(waited[2])
-            blamed = ("human", f"hand position for tick {state + 1}") \
-                if waited[1] == "hand position" else \
-                ("controller", f"motor force for tick {state}")
+    blamed = plant_waited_for(children, logs)
     if blamed is None:
         stamps = {topic: observer.last_stamp(topic) for topic in (PLANT_STATE, HUMAN_STATE,
                                                                    MOTOR_FORCE)}

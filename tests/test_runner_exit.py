@@ -149,3 +149,19 @@ def test_a_recorder_far_behind_at_the_end_is_named_as_the_stall_not_a_graph_node
     # a recorder that caught up (a graph node stalled), or none reporting: not the recorder
     assert supervisor.recording_stall(plant, {"fad_analysis": 5540}, 5545) == ""
     assert supervisor.recording_stall(plant, {}, 5545) == ""
+    # nor one far short of RECORDER_SLACK behind: its catch-up held up by a stopped human
+    # (CI, 2026-12-17), it cannot have held the plant
+    assert supervisor.recording_stall(plant, {"fad_analysis": 585}, 2030) == ""
+
+
+def test_the_plant_timing_out_on_a_peer_names_that_peer(tmp_path):
+    (tmp_path / "plant.log").write_text(
+        "error: fad_plant: no hand position answering state 2026 within 1 s "
+        "(fad_human publishing)\n")
+    timed_out = subprocess.Popen([sys.executable, "-c", "raise SystemExit(1)"])
+    running = subprocess.Popen([sys.executable, "-c", "pass"])
+    timed_out.wait()
+    running.wait()
+    assert supervisor.plant_waited_for({"plant": timed_out}, tmp_path) == (
+        "human", "hand position for tick 2027")
+    assert supervisor.plant_waited_for({"plant": running}, tmp_path) is None  # exit 0
