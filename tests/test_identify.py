@@ -10,6 +10,7 @@ import pytest
 from bag_support import write_bag
 from interval_support import close_or_wide, holds
 from fad_analysis.operator.arm_impedance import NAMES, measured_impedance
+from fad_analysis.operator.design import design
 from fad_analysis.operator.margins import D_C_LIMIT, RAY_LIMIT
 from fad_analysis.operator.report import identify
 from fad_analysis.operator.spectra import line_spectra
@@ -52,6 +53,25 @@ def test_the_sampled_arm_model_is_the_scheme_line_by_line():
         model = measured_impedance(theta, spectra.s, spectra.h, pipeline)
         measured = -p["la"] * spectra.force / spectra.theta
         assert np.max(np.abs(measured / model - 1.0)) < 1e-4, pipeline
+
+
+def test_the_design_bound_falls_with_the_periods_and_grows_with_the_noise():
+    """Planning an experiment: the Cramer-Rao bound of `--design` scales as the noise over
+    the root of the periods averaged: twice the noise over four periods instead of two is
+    sqrt(2) times the 1 sigma of every parameter and of every margin's interval. (Its
+    level against the estimates' own scatter is the calibration's slow test.)"""
+    p = {**defaults(), **load_scenario("identify")}
+    two = design({**p, "duration": 35.0})
+    noisier = {"noise_force": 2 * p["noise_force"], "noise_position": 2 * p["noise_position"]}
+    four = design({**p, "duration": 55.0, **noisier})
+    assert (two["window_s"], four["window_s"]) == ([15.0, 35.0], [15.0, 55.0])
+    for name in NAMES:
+        assert four["sigma"][name] / two["sigma"][name] == pytest.approx(np.sqrt(2), 1e-6)
+    for key in ("d_c", "ray_margin"):
+        (a, b), (c, d) = two["margins"]["ci95"][key], four["margins"]["ci95"][key]
+        assert (d - c) / (b - a) == pytest.approx(np.sqrt(2), 1e-3), key
+    with pytest.raises(ValueError, match="needs sensor noise"):
+        design({**p, "noise_force": 0.0, "noise_position": 0.0})
 
 
 def test_a_run_without_perturbation_or_excitation_is_not_identifiable():

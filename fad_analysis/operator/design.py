@@ -17,7 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from fad_analysis.operator.arm_impedance import NAMES, gains_jacobian, to_linear
-from fad_analysis.operator.fit import ArmFit, jacobian
+from fad_analysis.operator.fit import FisherEstimate, jacobian
 from fad_analysis.operator.margins import operator_margins
 from fad_analysis.operator.report import finite
 from fad_analysis.operator.spectra import line_spectra
@@ -31,14 +31,14 @@ QUIET = {"noise_force": 0.0, "noise_position": 0.0, "noise_velocity": 0.0}
 
 def design(p: Mapping[str, Any], KA: float | None = None) -> dict[str, Any]:
     """The predicted 1 sigma of each parameter and the margins' predicted intervals."""
-    run = run_scheme({**p, **QUIET})
-    spectra = line_spectra({**p, **QUIET}, run.t, run.force_sensor, run.y_e)
-    samples = spectra.periods * int(round(p["perturb_period"] / (period_ns(p["rate"]) * 1e-9)))
     force, position = p["noise_force"]**2, p["noise_position"]**2
-    E, la = p["E"], p["la"]
     if not (force or position):
         raise ValueError("the design needs sensor noise (noise_force, noise_position > 0): "
                          "without it any experiment determines everything")
+    run = run_scheme({**p, **QUIET})
+    spectra = line_spectra({**p, **QUIET}, run.t, run.force_sensor, run.y_e)
+    samples = spectra.periods * int(round(p["perturb_period"] / (period_ns(p["rate"]) * 1e-9)))
+    E, la = p["E"], p["la"]
     white = samples * np.array([[force, force / (E * la)],
                                 [force / (E * la), (position + force / E**2) / la**2]])
     spectra = replace(spectra, noise=np.repeat(white[None, :, :].astype(complex),
@@ -47,8 +47,7 @@ def design(p: Mapping[str, Any], KA: float | None = None) -> dict[str, Any]:
     jac = jacobian(to_linear(theta), spectra, la)
     phi_covariance = np.linalg.pinv(jac.T @ jac, rcond=1e-14)
     T = gains_jacobian(to_linear(theta))
-    dof = 2 * spectra.frequencies.size - 7
-    fit = ArmFit(theta, T @ phi_covariance @ T.T, phi_covariance, float(dof), dof, 1.0, [], la)
+    fit = FisherEstimate(theta, T @ phi_covariance @ T.T, phi_covariance)
     sigma = dict(zip(NAMES, map(float, fit.sigma)))
     return {"experiment": {k: p[k] for k in ("perturb_rms", "perturb_period", "perturb_low_hz",
                                              "perturb_high_hz", "perturb_lines", "duration",

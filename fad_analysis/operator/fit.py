@@ -24,8 +24,8 @@ from fad_analysis.operator.arm_impedance import (NAMES, from_linear, gains_jacob
                                                  regressors, to_linear)
 from fad_analysis.operator.spectra import NEIGHBOURS, LineSpectra
 
-__all__ = ["ArmFit", "fit_arm", "cost", "error_variance", "jacobian", "LOWER", "UPPER",
-           "GRID_DELAYS"]
+__all__ = ["ArmFit", "FisherEstimate", "fit_arm", "cost", "error_variance", "jacobian",
+           "LOWER", "UPPER", "GRID_DELAYS"]
 
 LOWER = np.array([1e-4, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0])  # of theta, as the parameter table
 UPPER = np.array([100.0, 1e4, 1e5, 1e3, 100.0, 0.5, 0.5])
@@ -40,17 +40,13 @@ CONFOUNDED_CORRELATION = 0.95
 
 
 @dataclass(frozen=True)
-class ArmFit:
+class FisherEstimate:
+    """Parameters and their first-order covariance: a fit's, or a planned experiment's
+    Cramer-Rao bound at a prior operator (`design`). What the margins' spread needs."""
+
     theta: np.ndarray  # J, B, K, Gp, Gv, d1, d2
-    covariance: np.ndarray  # 7 x 7 of theta (first order), scaled by max(1, cost / mean)
+    covariance: np.ndarray  # 7 x 7 of theta (first order)
     phi_covariance: np.ndarray  # the same of (J, B, K, K Gp, K Gv, d1, d2)
-    cost: float  # sum |e|^2 / v at theta
-    dof: int
-    p_value: float  # of the cost under chi2(dof)
-    alternatives: list = field(default_factory=list)  # (theta, cost) of other minima
-    la: float = 0.0
-    inflation: float = 1.0  # the cost's mean over its dof at the truth
-    plausible: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # see below
 
     @property
     def sigma(self) -> np.ndarray:
@@ -77,6 +73,20 @@ class ArmFit:
         return [(NAMES[i], NAMES[j], float(rho[i, j]))
                 for i in range(7) for j in range(i + 1, 7)
                 if abs(rho[i, j]) > CONFOUNDED_CORRELATION and not (ok[NAMES[i]] and ok[NAMES[j]])]
+
+
+@dataclass(frozen=True)
+class ArmFit(FisherEstimate):
+    """The best fit of a record: its covariance scaled by max(1, cost / mean), the
+    residual test, and the other parameter sets the record cannot reject."""
+
+    cost: float  # sum |e|^2 / v at theta
+    dof: int
+    p_value: float  # of the cost under chi2(dof)
+    alternatives: list = field(default_factory=list)  # (theta, cost) of other minima
+    la: float = 0.0
+    inflation: float = 1.0  # the cost's mean over its dof at the truth
+    plausible: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # `_plausible`
 
 
 def error_variance(spectra: LineSpectra, z: np.ndarray, la: float) -> np.ndarray:
@@ -228,8 +238,10 @@ def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = No
     apart = np.maximum(3.0 * sigma[5:], DETERMINED_DELAY)
     distinct = [(t, c) for t, c in solutions[1:] if np.any(np.abs(t[5:] - theta[5:]) > apart)]
     p_value = float(stats.chi2.sf(best / inflation, max(dof, 1)))
-    return ArmFit(theta, covariance, phi_covariance, best, dof, p_value, distinct, la, inflation,
-                  _plausible(costs, beta, [t for t, _ in solutions], scale * inflation))
+    return ArmFit(theta, covariance, phi_covariance, cost=best, dof=dof, p_value=p_value,
+                  alternatives=distinct, la=la, inflation=inflation,
+                  plausible=_plausible(costs, beta, [t for t, _ in solutions],
+                                       scale * inflation))
 
 
 def _plausible(costs: np.ndarray, beta: np.ndarray, refined: list, scale: float,

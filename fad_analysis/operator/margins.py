@@ -20,7 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from fad_analysis.operator.arm_impedance import from_linear, params_with, to_linear
-from fad_analysis.operator.fit import ArmFit
+from fad_analysis.operator.fit import FisherEstimate
 from fad_analysis.theory.equal_delay import equal_delay
 from fad_analysis.theory.margins import ray_margin
 from fad_analysis.theory.sampled import largest_stable, sampled_stability
@@ -46,7 +46,7 @@ def _gradient(value, phi: np.ndarray, base: float) -> np.ndarray:
     return gradient
 
 
-def _spread(value, fit: ArmFit, base: float | None) -> float | None:
+def _spread(value, fit: FisherEstimate, base: float | None) -> float | None:
     """First-order 1 sigma of `value(theta)` from the fit's covariance in (J, B, K, K Gp,
     K Gv, d1, d2): the directions the record cannot tell apart carry a large variance but,
     for a margin that depends on the arm's impedance near the crossing, a small gradient."""
@@ -86,7 +86,8 @@ def _sampled_gain(q: Mapping[str, float], lowest: float) -> float | None:
         lambda g: sampled_stability({**q, "KA": g}, q["rate"], q["d1"], q["d2"]).stable, lowest)
 
 
-def _gain_interval(q: Mapping[str, float], fit: ArmFit, gain: float | None, growth) -> list | None:
+def _gain_interval(q: Mapping[str, float], fit: FisherEstimate, gain: float | None,
+                   growth) -> list | None:
     """First-order 95 % interval of the largest stable K_A from the implicit function
     theorem at the boundary (g, the growth rate there, stays 0): dK = -(dg/dphi) dphi /
     (dg/dK). None when there is no boundary (stable to the search's end)."""
@@ -116,7 +117,7 @@ def point_margins(p: Mapping[str, float], theta: np.ndarray, KA: float | None = 
             "sampled_stable": bool(sampled.stable), "sampled_growth_rate": sampled.growth_rate}
 
 
-def operator_margins(p: Mapping[str, float], fit: ArmFit, KA: float | None = None
+def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | None = None
                      ) -> dict[str, Any]:
     """The margins of the JSON contract for the device `p` (the bag's parameters) with the
     fitted arm, at `KA` (default: the run's). The largest stable K_A is searched upward
