@@ -30,6 +30,28 @@ def finish_uninterrupted() -> None:
         signal.signal(sig, signal.SIG_IGN)
 
 
+class InterruptsBetweenSpins:
+    """The observer's executor, taking Ctrl-C and SIGTERM between its spins: raised by the
+    default handler inside a subscription callback, a KeyboardInterrupt is logged by the
+    EventsExecutor as a FATAL callback exception, with its stack, before it ends the run
+    (CI, 2026-12-17). A signal now sets a flag, and the next spin's return raises."""
+
+    def __init__(self, executor):
+        self.executor = executor
+        self.pending = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum, frame) -> None:
+        self.pending = True
+
+    def spin_once(self, timeout_sec: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_sec)
+        if self.pending:
+            self.pending = False
+            raise KeyboardInterrupt
+
+
 def run_composed(ros_args: list[str], single_threaded: bool) -> int:
     from fad_control.node import ControllerNode
     from fad_human_model.node import HumanNode
@@ -81,10 +103,10 @@ def main(argv=None) -> int:
         # Not rclpy's handlers, which shut the context down at once: interrupted, the
         # observer still drains what it holds. SIGTERM stops the run as Ctrl-C does.
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-        signal.signal(signal.SIGTERM, signal.default_int_handler)
+        executor = make_executor("single" if args.single_threaded_executor else "events")
+        supervised = InterruptsBetweenSpins(executor)
         # in lockstep it reads /clock too: the plant waits for every observer to hear it
         observer = Observer(topics=TICK_TOPICS if params["mode"] == "lockstep" else RECORDED)
-        executor = make_executor("single" if args.single_threaded_executor else "events")
         executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)
         for role in args.external:
@@ -97,7 +119,7 @@ def main(argv=None) -> int:
         in_force = dict(params)
         started = time.monotonic()
         try:
-            code, message, wall = supervise(params, children, observer, executor, folder,
+            code, message, wall = supervise(params, children, observer, supervised, folder,
                                             usage, health, in_force, args.external)
         except (KeyboardInterrupt, ExternalShutdownException):
             code, message = 130, "interrupted: nodes stopped"

@@ -165,3 +165,44 @@ def test_the_plant_timing_out_on_a_peer_names_that_peer(tmp_path):
     assert supervisor.plant_waited_for({"plant": timed_out}, tmp_path) == (
         "human", "hand position for tick 2027")
     assert supervisor.plant_waited_for({"plant": running}, tmp_path) is None  # exit 0
+
+
+def test_ctrl_c_inside_a_callback_is_raised_between_spins_not_inside_it():
+    """A KeyboardInterrupt raised inside a subscription callback is logged by the
+    EventsExecutor as a FATAL callback exception (CI, 2026-12-17): the runner's handler
+    only notes the signal, and the spin's return raises it, once per signal."""
+    import os
+    from fad_runner.main import InterruptsBetweenSpins
+
+    class CallbackExecutor:
+        """Each spin runs a "callback" that receives the next of `signals` (None: none)."""
+
+        def __init__(self, signals):
+            self.signals, self.inside = list(signals), []
+
+        def spin_once(self, timeout_sec):
+            sig = self.signals.pop(0)
+            try:
+                if sig is not None:
+                    os.kill(os.getpid(), sig)  # delivered here, inside the callback
+                self.inside.append("no exception")
+            except KeyboardInterrupt:
+                self.inside.append("raised inside the callback")
+
+    def interrupted(spinning) -> bool:
+        try:
+            spinning.spin_once(timeout_sec=0.05)
+        except KeyboardInterrupt:
+            return True
+        return False
+
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        executor = CallbackExecutor([signal.SIGINT, None, signal.SIGTERM])
+        spinning = InterruptsBetweenSpins(executor)
+        # SIGTERM stops the run as Ctrl-C does
+        assert [interrupted(spinning) for _ in range(3)] == [True, False, True]
+        assert executor.inside == ["no exception"] * 3
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
