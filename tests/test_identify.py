@@ -12,7 +12,7 @@ from interval_support import close_or_wide, holds
 from fad_analysis.operator.arm_impedance import NAMES, measured_impedance
 from fad_analysis.operator.design import design
 from fad_analysis.operator.margins import D_C_LIMIT, RAY_LIMIT
-from fad_analysis.operator.report import identify
+from fad_analysis.operator.report import bag_series, identify
 from fad_analysis.operator.spectra import line_spectra
 from fad_analysis.theory.equal_delay import equal_delay
 from fad_analysis.theory.margins import ray_margin
@@ -86,6 +86,29 @@ def test_a_run_without_perturbation_or_excitation_is_not_identifiable():
     assert noise["identifiable"] is False and "no excitation" in noise["reason"], noise
     short = identify({**p, "perturb_rms": 20.0}, t[:20000], force[:20000], y_e[:20000])
     assert short["identifiable"] is False and "too short" in short["reason"]
+    # a realtime run that skipped ticks: 250 ticks after 20 s
+    kept = np.r_[0:20001, 20251:40000]
+    gaps = identify({**p, "perturb_rms": 20.0}, t[kept], force[kept], y_e[kept])
+    assert gaps["identifiable"] is False and gaps["reason"].startswith(
+        "not identifiable: the record has gaps: 250 ticks missing between 15.000 and "), gaps
+    assert "the first after 20.000 s" in gaps["reason"], gaps
+
+
+def test_a_realtime_bag_is_read_on_the_plants_time_from_its_first_state(tmp_path):
+    """A realtime run stamps with the wall clock, from its first state's; the perturbation
+    follows the plant's time from there, and so must the analysis window."""
+    p = {**defaults(), "mode": "realtime", "perturb_rms": 20.0}
+    first = 1_797_529_217_342_000_000  # a wall-clock stamp (ns)
+    stamps = first + np.arange(2000, dtype=np.int64) * period_ns(p["rate"])
+    write_bag(tmp_path / "rt", {PLANT_STATE: stamps, FORCE_SENSOR: stamps[5:]}, p,
+              {PLANT_STATE: np.arange(2000.0), FORCE_SENSOR: np.arange(5.0, 2000.0)})
+    params, t, force, y_e = bag_series(tmp_path / "rt")
+    assert params["mode"] == "realtime" and t.size == 1995
+    assert t[0] == pytest.approx(0.005) and np.allclose(np.diff(t), 1e-3)
+    assert np.array_equal(force, y_e)  # each pair from one tick
+    write_bag(tmp_path / "ls", {PLANT_STATE: stamps - first, FORCE_SENSOR: stamps - first},
+              {**p, "mode": "lockstep"})
+    assert bag_series(tmp_path / "ls")[1][0] == 0.0  # a lockstep run's stamps are its time
 
 
 # The end-to-end record (a 35 s scheme run, then the fit and the margins' chain: 70 s on
@@ -197,3 +220,20 @@ def test_the_graphs_own_bag_gives_the_same_identification(recorded, identified, 
     for doc in (from_graph, from_scheme):
         doc.pop("bag"), doc.pop("plot", None)
     assert from_graph == from_scheme
+
+
+@pytest.mark.slow
+def test_a_realtime_bag_of_the_same_samples_gives_the_same_operator(recorded, identified,
+                                                                   tmp_path):
+    """The record as a realtime run would stamp it (wall clock from its first state):
+    the same fit, said to assume the lockstep timing."""
+    p, bag = recorded
+    from fad_analysis.operator.report import identify_bag
+    _, t, force, y_e = bag_series(bag)
+    stamps = 1_797_529_217_342_000_000 + np.round(t * 1e9).astype(np.int64)
+    realtime = tmp_path / "realtime"
+    write_bag(realtime, {PLANT_STATE: stamps, FORCE_SENSOR: stamps}, {**p, "mode": "realtime"},
+              {PLANT_STATE: y_e, FORCE_SENSOR: force})
+    doc, (lockstep, _) = identify_bag(realtime), identified
+    assert doc["best_fit"] == pytest.approx(lockstep["best_fit"], rel=1e-9), doc
+    assert "a realtime record: the fit assumes the lockstep timing" in doc["reason"]

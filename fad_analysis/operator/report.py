@@ -29,16 +29,22 @@ __all__ = ["identify", "identify_bag", "Identification", "identification",
 MIN_SNR = 10.0  # median power signal-to-noise ratio over the lines, below: no excitation
 P_VALUE_FLOOR = 1e-3  # of the residual test: below, the arm model does not explain the data
 AMBIGUITY = 5.99  # cost within chi2(2) 95 % of the best at other delays: ambiguous delays
+REALTIME_NOTE = ("a realtime record: the fit assumes the lockstep timing (each answer in "
+                 "the tick after its state); answers the plant took late are not modelled")
 
 
 def bag_series(path: str | Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
-    """(parameters, t s, F_e N, y_e m) of a bag, on the ticks both topics hold (BagError)."""
+    """(parameters, t s, F_e N, y_e m) of a bag, on the ticks both topics hold (BagError).
+    t is the plant's time, which the perturbation follows: a lockstep run's stamps are
+    it; a realtime run's are wall-clock, from its first state's."""
     from fad_analysis.bag.report import read_bag
     data = read_bag(path)
     force = dict(zip(data.stamps.get(FORCE_SENSOR, []), data.values.get(FORCE_SENSOR, [])))
     carriage = dict(zip(data.stamps.get(PLANT_STATE, []), data.values.get(PLANT_STATE, [])))
     stamps = np.array(sorted(set(force) & set(carriage)), dtype=np.int64)
-    return (data.params, stamps * 1e-9, np.array([force[s] for s in stamps], dtype=float),
+    origin = 0 if data.params.get("mode") != "realtime" or not carriage else min(carriage)
+    return (data.params, (stamps - origin) * 1e-9,
+            np.array([force[s] for s in stamps], dtype=float),
             np.array([carriage[s][0] for s in stamps], dtype=float))
 
 
@@ -105,6 +111,8 @@ def identification(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: 
             f"{fit.cost:.1f} for {fit.dof} degrees of freedom, p = {fit.p_value:.1e})",
             summary), p, spectra)
     low, high, determined, notes = _intervals(fit, dict(fixed or {}))
+    if p.get("mode") == "realtime":
+        notes.append(REALTIME_NOTE)
     margins = operator_margins(p, fit, KA)
     for other in fit.plausible:
         _widen(margins, point_margins(p, other, KA))

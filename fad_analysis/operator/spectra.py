@@ -77,8 +77,14 @@ def line_spectra(p: Mapping[str, float], t: np.ndarray, force: np.ndarray, y_e: 
             f"too short: {have:.1f} s of perturbation; the first period ({excitation.period:g} s)"
             " is its transient and the noise estimate needs two more")
     span = slice(first, first + periods * per_period)
-    if np.any(np.abs(np.diff(t[span]) - h) > 0.25 * h):
-        raise NotIdentifiable("the record has gaps in the analysis window (missing ticks)")
+    steps = np.diff(t[span])
+    if np.any(np.abs(steps - h) > 0.25 * h):
+        gap = int(np.argmax(np.abs(steps - h) > 0.25 * h))
+        missing = int(np.sum(np.maximum(np.round(steps / h) - 1, 0)))
+        raise NotIdentifiable(
+            f"the record has gaps: {missing} ticks missing between {t[span][0]:.3f} and "
+            f"{t[span][-1]:.3f} s, the first after {t[span][gap]:.3f} s; the fit needs every "
+            "tick (a lockstep run, or a realtime one that kept its rate)")
     theta = (y_e[span] + force[span] / p["E"]) / p["la"]
     spectra = [np.fft.rfft(x - np.mean(x)) for x in (force[span], theta,
                                                       excitation.at(t[span]))]
