@@ -32,6 +32,11 @@ EXIT_GRACE = 5.0
 # its states can trail the plant's own (2943 behind in one hold); a recorder that only
 # lagged, its catch-up held up by a stopped peer, was 1445 behind.
 RECORDER_LAG, RECORDER_CATCH_UP = RECORDER_SLACK // 2, 3.0
+# Seconds beyond its lockstep_timeout the plant is given to time out itself once a peer
+# did: only it knows which answer it lacks (a node stopped inside a publish can hand its
+# last sample to the observer and not to the plant, which the observer would then blame).
+PLANT_VERDICT_GRACE = 2.0
+TIMED_OUT = re.compile(r": no .+ within \S+ s \(")  # a lockstep watchdog's words
 
 
 def never_joined(external, node_names) -> str:
@@ -85,7 +90,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     ticks = tick_count(params)
     faults: list[tuple[str, str]] = []
     recorded: dict[str, int] = {}  # lockstep: each recorder's progress
-    catch_up_from = None  # lockstep: when a recorder behind at the end was given time
+    verdict_from = None  # lockstep: when the linger ended and the stall's cause was sought
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
@@ -120,13 +125,16 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         now = time.monotonic()
         if failure:
             if linger.over(now):
+                verdict_from = verdict_from or now
+                waited = now - verdict_from
+                if lockstep and plant_verdict_due(children, exited, health, logs) and \
+                        waited < params["lockstep_timeout"] + PLANT_VERDICT_GRACE:
+                    continue
                 # the plant's own timeout waiting for a peer rules the recorder out
                 stall = lockstep and plant_waited_for(children, logs) is None \
                     and recording_stall(health, recorded, observer.count(PLANT_STATE))
-                if stall and not plant_hold(health):
-                    catch_up_from = catch_up_from or now  # a live one catches up meanwhile
-                    if now - catch_up_from < RECORDER_CATCH_UP:
-                        continue
+                if stall and not plant_hold(health) and waited < RECORDER_CATCH_UP:
+                    continue  # a live recorder catches up meanwhile
                 if stall:
                     return ended(1, stall)
                 if lockstep and exited:
@@ -189,6 +197,15 @@ def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> N
             last, seen = time.monotonic(), total
         elif time.monotonic() - last > quiet:
             return
+
+
+def plant_verdict_due(children, exited: str, health: dict[str, dict[str, str]],
+                      logs: Path) -> bool:
+    """Did a peer (`exited`) time out waiting while the plant, not waiting for a recorder,
+    still runs? Its own timeout will say what it lacks."""
+    plant = children.get("plant")
+    return exited not in ("", "plant") and plant is not None and plant.poll() is None \
+        and not plant_hold(health) and TIMED_OUT.search(last_error_line(logs, exited)) is not None
 
 
 def plant_waited_for(children, logs: Path) -> tuple[str, str] | None:

@@ -167,6 +167,27 @@ def test_the_plant_timing_out_on_a_peer_names_that_peer(tmp_path):
     assert supervisor.plant_waited_for({"plant": running}, tmp_path) is None  # exit 0
 
 
+def test_a_peers_timeout_waits_for_the_plants_own_verdict(tmp_path):
+    """The controller timed out for want of a plant state while the plant still runs: its
+    own timeout will say what it lacks (CI, 2026-12-17: the observer had the stopped
+    human's last hand position, the plant had not, and the plant was blamed)."""
+    (tmp_path / "controller.log").write_text(
+        "error: fad_controller: no force sensor and carriage state for tick 2414 within 1 s "
+        "(publisher fad_plant stopped or stalled)\n")
+    (tmp_path / "human.log").write_text("error: fad_human: exploded\n")
+    plant = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        children = {"plant": plant}
+        assert supervisor.plant_verdict_due(children, "controller", {}, tmp_path)
+        assert not supervisor.plant_verdict_due(children, "human", {}, tmp_path)  # a crash
+        held = {"fad_plant": {"waiting_for_recorder": "tick 5001 waits for fad_analysis"}}
+        assert not supervisor.plant_verdict_due(children, "controller", held, tmp_path)
+    finally:
+        plant.kill()
+        plant.wait()
+    assert not supervisor.plant_verdict_due(children, "controller", {}, tmp_path)  # gone
+
+
 def test_ctrl_c_inside_a_callback_is_raised_between_spins_not_inside_it():
     """A KeyboardInterrupt raised inside a subscription callback is logged by the
     EventsExecutor as a FATAL callback exception (CI, 2026-12-17): the runner's handler
