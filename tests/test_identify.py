@@ -11,7 +11,7 @@ from bag_support import write_bag
 from interval_support import close_or_wide, holds
 from fad_analysis.operator.arm_impedance import NAMES, measured_impedance
 from fad_analysis.operator.design import design
-from fad_analysis.operator.margins import D_C_LIMIT, RAY_LIMIT
+from fad_analysis.operator.margins import D_C_LIMIT, RAY_LIMIT, stable_probability
 from fad_analysis.operator.report import bag_series, identify
 from fad_analysis.operator.spectra import line_spectra
 from fad_analysis.theory.equal_delay import equal_delay
@@ -72,6 +72,18 @@ def test_the_design_bound_falls_with_the_periods_and_grows_with_the_noise():
         assert (d - c) / (b - a) == pytest.approx(np.sqrt(2), 1e-3), key
     with pytest.raises(ValueError, match="needs sensor noise"):
         design({**p, "noise_force": 0.0, "noise_position": 0.0})
+
+
+def test_the_stable_probability_is_as_sure_as_the_growth_rates_interval():
+    """P(stable) follows the reported 95 % interval of the sampled growth rate, widened or
+    not: an interval that reaches the boundary exactly is 97.5 % (2.5 % if unstable)."""
+    from scipy.stats import norm
+    assert stable_probability(-1.0, [-2.0, 1.0], True) == pytest.approx(
+        norm.cdf(1.0 / (2.0 / 1.96)), rel=1e-12)
+    assert stable_probability(-1.0, [-1.5, 0.0], True) == pytest.approx(0.975, rel=1e-4)
+    assert stable_probability(0.5, [0.0, 3.0], False) == pytest.approx(0.025, rel=1e-3)
+    assert stable_probability(-1.0, [-1.0, -1.0], True) == 1.0  # no spread: the verdict
+    assert stable_probability(None, None, False) == 0.0
 
 
 def test_a_run_without_perturbation_or_excitation_is_not_identifiable():

@@ -26,7 +26,7 @@ from fad_analysis.theory.margins import ray_margin
 from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
 
-__all__ = ["operator_margins", "point_margins"]
+__all__ = ["operator_margins", "point_margins", "stable_probability"]
 
 GAIN_TOLERANCE = 0.002  # relative, of the largest stable K_A
 RAY_LIMIT = 10.0  # the ray margin is searched up to this factor; beyond, None
@@ -68,6 +68,21 @@ def _interval(base: float | None, sigma: float | None, floor: float | None = Non
         return [base, base]
     low = base - 1.96 * sigma
     return [low if floor is None else max(floor, low), base + 1.96 * sigma]
+
+
+def stable_probability(growth: float | None, interval: list | None, stable: bool) -> float:
+    """P(the sampled growth rate < 0) under a normal spread about `growth` whose 95 % reach
+    toward the boundary is the reported `interval`'s (the first-order one, or as widened to
+    every plausible parameter set): an interval that just touches 0 gives 0.975. Without
+    a growth rate or a spread: the verdict itself, 1 or 0."""
+    if growth is None or interval is None:
+        return float(stable)
+    reach = interval[1] - growth if growth < 0 else growth - interval[0]
+    if not reach > 0:
+        return float(growth < 0)
+    if not math.isfinite(reach):
+        return 0.5
+    return float(0.5 * math.erfc(growth * 1.96 / (reach * math.sqrt(2.0))))
 
 
 def _bounded_gain(stable, lowest: float) -> float | None:
@@ -142,9 +157,7 @@ def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | No
     margin, d_c, growth = margin_of(fit.theta), critical_of(fit.theta), growth_of(fit.theta)
     sampled_ok = bool(sampled_stability(q, rate, q["d1"], q["d2"]).stable)
     continuous_ok = bool(rightmost_roots(q, q["d1"], q["d2"]).stable)
-    growth_sigma = _spread(growth_of, fit, growth)
-    probability = (None if growth is None or not growth_sigma else
-                   float(0.5 * math.erfc(growth / (growth_sigma * math.sqrt(2.0)))))
+    growth_interval = _interval(growth, _spread(growth_of, fit, growth))
     gains = {"continuous": _continuous_gain(q, run_gain), "sampled": _sampled_gain(q, run_gain)}
     growth_at = {"continuous": lambda r: rightmost_roots(r, r["d1"], r["d2"]).spectral_abscissa,
                  "sampled": lambda r: sampled_stability(r, rate, r["d1"], r["d2"]).growth_rate}
@@ -156,12 +169,12 @@ def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | No
         "sampled_growth_rate": growth,
         "max_stable_KA": gains, "max_stable_KA_searched_to": HIGHEST_GAIN,
         "ray_margin_searched_to": RAY_LIMIT, "d_c_searched_to": D_C_LIMIT,
-        # P(sampled growth rate < 0) under the first-order spread of the growth rate
-        "stable_probability": probability if probability is not None else float(sampled_ok),
+        # P(sampled growth rate < 0) under the growth rate's interval (`stable_probability`)
+        "stable_probability": stable_probability(growth, growth_interval, sampled_ok),
         "ci95": {"d_c": _interval(d_c, _spread(critical_of, fit, d_c), 0.0, D_C_LIMIT),
                  "ray_margin": _interval(margin, _spread(margin_of, fit, margin), 0.0,
                                          RAY_LIMIT),
-                 "sampled_growth_rate": _interval(growth, growth_sigma),
+                 "sampled_growth_rate": growth_interval,
                  "max_stable_KA": {k: _gain_interval(q, fit, g, growth_at[k])
                                    for k, g in gains.items()}},
     }

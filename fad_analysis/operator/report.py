@@ -19,7 +19,7 @@ import numpy as np
 from fad_analysis.operator.arm_impedance import NAMES, UNITS, measured_impedance
 from fad_analysis.operator.fit import (DETERMINED_DELAY, DETERMINED_RELATIVE, LOWER, UPPER,
                                       ArmFit, fit_arm)
-from fad_analysis.operator.margins import operator_margins, point_margins
+from fad_analysis.operator.margins import operator_margins, point_margins, stable_probability
 from fad_analysis.operator.spectra import LineSpectra, NotIdentifiable, line_spectra
 from fad_msgs_py.names import FORCE_SENSOR, PLANT_STATE
 
@@ -116,6 +116,9 @@ def identification(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: 
     margins = operator_margins(p, fit, KA)
     for other in fit.plausible:
         _widen(margins, point_margins(p, other, KA))
+    margins["stable_probability"] = stable_probability(  # as sure as the widened interval
+        margins["sampled_growth_rate"], margins["ci95"]["sampled_growth_rate"],
+        margins["sampled_stable"])
     return Identification({"identifiable": True, "reason": "; ".join(notes),
             "estimate": {n: float(v) if determined[n] else None
                          for n, v in zip(NAMES, fit.theta)},
