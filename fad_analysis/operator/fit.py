@@ -66,13 +66,28 @@ class FisherEstimate:
         sigma = np.where(self.sigma > 0, self.sigma, 1.0)
         return self.covariance / np.outer(sigma, sigma)
 
-    def confounded(self) -> list[tuple[str, str, float]]:
-        """Pairs the data move together (|correlation| > 0.95), one of them undetermined:
-        (name, name, correlation)."""
-        rho, ok = self.correlation(), self.determined()
-        return [(NAMES[i], NAMES[j], float(rho[i, j]))
-                for i in range(7) for j in range(i + 1, 7)
-                if abs(rho[i, j]) > CONFOUNDED_CORRELATION and not (ok[NAMES[i]] and ok[NAMES[j]])]
+    def fits(self) -> tuple[FisherEstimate, ...]:
+        """The fits whose Fisher matrices `confounded` reads."""
+        return (self,)
+
+    def confounded(self, determined: dict[str, bool] | None = None
+                   ) -> list[tuple[str, str, float]]:
+        """Pairs the data move together (|correlation| > 0.95) at this fit or at a rival
+        minimum, each with its strongest correlation, one of them not `determined`
+        (default: by each fit's own Fisher matrix): (name, name, correlation). A best fit
+        on a bound alone would hide them: at G_p = 0 the paper's equal-delay operator's d1
+        has no effect, while the rival near the truth shows d1 with G_v (-0.99)."""
+        strongest: dict[tuple[int, int], float] = {}
+        for estimate in self.fits():
+            rho = estimate.correlation()
+            ok = estimate.determined() if determined is None else determined
+            for i in range(7):
+                for j in range(i + 1, 7):
+                    if abs(rho[i, j]) > max(CONFOUNDED_CORRELATION,
+                                            abs(strongest.get((i, j), 0.0))) \
+                            and not (ok[NAMES[i]] and ok[NAMES[j]]):
+                        strongest[i, j] = float(rho[i, j])
+        return [(NAMES[i], NAMES[j], rho) for (i, j), rho in sorted(strongest.items())]
 
 
 @dataclass(frozen=True)
@@ -87,6 +102,10 @@ class ArmFit(FisherEstimate):
     la: float = 0.0
     inflation: float = 1.0  # the cost's mean over its dof at the truth
     plausible: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # `_plausible`
+    rivals: tuple = ()  # FisherEstimate of each other refined minimum the record cannot reject
+
+    def fits(self) -> tuple[FisherEstimate, ...]:
+        return (self, *self.rivals)
 
 
 def error_variance(spectra: LineSpectra, z: np.ndarray, la: float) -> np.ndarray:
@@ -238,10 +257,14 @@ def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = No
     apart = np.maximum(3.0 * sigma[5:], DETERMINED_DELAY)
     distinct = [(t, c) for t, c in solutions[1:] if np.any(np.abs(t[5:] - theta[5:]) > apart)]
     p_value = float(stats.chi2.sf(best / inflation, max(dof, 1)))
+    unrejected = best + scale * inflation * stats.chi2.ppf(0.95, 7)
+    rivals = tuple(FisherEstimate(t, *_covariances(t, spectra, la, free, gains_fixed, scale))
+                   for t, c in solutions[1:]
+                   if c <= unrejected and np.all((t >= LOWER) & (t <= UPPER)))
     return ArmFit(theta, covariance, phi_covariance, cost=best, dof=dof, p_value=p_value,
                   alternatives=distinct, la=la, inflation=inflation,
                   plausible=_plausible(costs, beta, [t for t, _ in solutions],
-                                       scale * inflation))
+                                       scale * inflation), rivals=rivals)
 
 
 def _plausible(costs: np.ndarray, beta: np.ndarray, refined: list, scale: float,

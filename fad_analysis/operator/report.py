@@ -148,7 +148,8 @@ def _intervals(fit: ArmFit, fixed: dict) -> tuple[np.ndarray, np.ndarray, dict, 
         notes.append("the delays are ambiguous: " + " and ".join(
             f"d1 = {t[5]:.4f}, d2 = {t[6]:.4f} s" for t in [fit.theta, *rivals])
             + " fit equally well (every interval holds each)")
-    pairs = ", ".join(f"{a} with {b} (correlation {r:+.3f})" for a, b, r in fit.confounded())
+    pairs = ", ".join(f"{a} with {b} (correlation {r:+.3f})"
+                      for a, b, r in fit.confounded(determined))
     undetermined = [n for n in NAMES if not determined[n]]
     if undetermined:
         notes.append(f"not determined by this record: {', '.join(undetermined)}"
