@@ -111,6 +111,7 @@ def identification(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: 
             f"{fit.cost:.1f} for {fit.dof} degrees of freedom, p = {fit.p_value:.1e})",
             summary), p, spectra)
     low, high, determined, notes = _intervals(fit, dict(fixed or {}))
+    summary["confounded"] = [list(c) for c in fit.confounded(determined)]  # as `reason` says
     if p.get("mode") == "realtime":
         notes.append(REALTIME_NOTE)
     margins = operator_margins(p, fit, KA)
