@@ -23,9 +23,10 @@ __all__ = ["play", "READERS_WAIT"]
 
 READERS_WAIT = 30.0  # s `--wait-for-readers` waits for a reader on every topic played
 # s more once every topic has one: our writer sees a reader before that reader has matched
-# our writer, and a volatile reader drops what is sent in between (seen: 272 of 400 lost
-# to a reader that matched 70 ms late on the loaded CI machine)
-READERS_SETTLE = 1.0
+# our writer, and a volatile reader drops what is sent in between (on the loaded CI
+# machine: 272 of 400 lost to a reader that matched 70 ms late; with 1 s more, one reader
+# matched over 1.1 s late and got 0 of 400)
+READERS_SETTLE = 2.5
 
 
 def message_class(type_name: str):
