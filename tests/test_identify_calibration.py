@@ -8,11 +8,11 @@ import pytest
 
 from fad_analysis.operator.arm_impedance import NAMES
 from fad_analysis.operator.design import design
-from fad_analysis.operator.margins import D_C_LIMIT, RAY_LIMIT
+from fad_analysis.operator.margins import D_C_LIMIT, GAIN_TOLERANCE, HIGHEST_GAIN, RAY_LIMIT
 from fad_analysis.operator.report import identify
 from fad_analysis.theory.equal_delay import equal_delay
 from fad_analysis.theory.margins import ray_margin
-from fad_analysis.theory.sampled import sampled_stability
+from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.scheme import run_scheme
 from fad_msgs_py.params import defaults
 from fad_msgs_py.scenarios import load_scenario
@@ -107,3 +107,19 @@ def test_the_design_bound_predicts_the_spread_of_the_estimates(results):
         errors = np.array([results["A", s]["best_fit"][key] - arm[key] for s in SEEDS])
         scatter = np.sqrt(np.mean(errors**2))
         assert bound[key] / 10 < scatter < 3 * bound[key], (key, scatter, bound[key])
+
+
+def test_the_largest_stable_gain_is_within_10_percent_or_its_interval_says_so(results):
+    """Searched upward from the K_A the experiment ran at, on the sampled loop: the fitted
+    arm's boundary against the true arm's (2026-12-17: within 0.2 % for all 18 records;
+    A-G about 2810, U 92.03)."""
+    for (name, _), doc in results.items():
+        arm, gain = OPERATORS[name]
+        q = {**experiment(name, 1), **arm}
+        true = largest_stable(lambda g: sampled_stability({**q, "KA": g}, q["rate"], arm["d1"],
+                                                          arm["d2"]).stable,
+                              gain, HIGHEST_GAIN, GAIN_TOLERANCE)
+        margins = doc["margins"]
+        fitted = margins["max_stable_KA"]["sampled"]
+        assert close_or_wide(fitted, true, margins["ci95"]["max_stable_KA"]["sampled"]), \
+            (name, true, fitted)
