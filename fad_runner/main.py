@@ -149,16 +149,21 @@ def main(argv=None) -> int:
             failed = f"--series {args.series} not saved: {exc.strerror or exc}"
             message = f"{message}; {failed}" if message else failed
             code = code or 1
-    if args.bag and code == 0:  # lost samples are said, never left for a report to find
+    # Lost samples are said, never left for a report to find: after a lockstep run however
+    # it ended (the plant stepped only on answers that were sent, so a gap before its last
+    # ticks is the recorder's), after a realtime one that went well.
+    lockstep = params["mode"] == "lockstep"
+    if args.bag and (code == 0 or lockstep):
         from fad_analysis.bag.report import BagError, recording_problems
         try:
-            lost = recording_problems(args.bag)
+            lost = recording_problems(args.bag, ended_early=code != 0)
         except BagError as exc:
             lost = [f"the bag cannot be read: {exc}"]
         if lost:
-            code, message = 1, f"recording incomplete: {lost[0]}" + (
+            said = f"recording incomplete: {lost[0]}" + (
                 f" (and {len(lost) - 1} more: fad-analysis bag {args.bag})"
                 if len(lost) > 1 else "")
+            code, message = code or 1, f"{message}; {said}" if message else said
     if message:
         doc["error"] = message
         print(f"error: {message}", file=sys.stderr)

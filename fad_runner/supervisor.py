@@ -67,8 +67,8 @@ def recording_stall(health: dict[str, dict[str, str]], recorded: dict[str, int],
         name, ticks = min(recorded.items(), key=lambda item: item[1])
         if plant_ticks - ticks >= RECORDER_LAG:
             hold = f"{name} had recorded {ticks} ticks of the {plant_ticks} published"
-    return (f"recording stalled: {hold}; the run held there, so that the bag loses no "
-            "tick, until its nodes' lockstep_timeout ended it") if hold else ""
+    return (f"recording stalled: {hold}; the run held there for the recorder until its "
+            "nodes' lockstep_timeout ended it") if hold else ""
 
 
 def supervise(params, children, observer, executor, logs, usage: NodeUsage,

@@ -114,3 +114,24 @@ def test_a_realtime_span_lost_on_every_topic_is_found_from_the_plants_count(tmp_
     assert recording_problems(tmp_path / "whole") == []
     write_bag(tmp_path / "early", run, params, plant_ticks=published - 500)  # an older report
     assert recording_problems(tmp_path / "early") == []
+
+
+def test_a_lockstep_run_ended_early_owes_everything_but_its_answers_in_flight(tmp_path):
+    """Ended by a fault or Ctrl-C, a lockstep run's last `pipeline` + 1 states may be
+    unanswered and its length is not owed; a gap before them is the recorder's."""
+    from fad_analysis.bag.report import recording_problems
+    params = {**defaults(), "duration": 2.0}
+    in_flight = params["pipeline"] + 1
+    run = lockstep_run(1500)
+    run[MOTOR_FORCE] = run[MOTOR_FORCE][:-in_flight]
+    run[HUMAN_STATE] = run[HUMAN_STATE][:1500 - in_flight + 1]  # its stamps are one later
+    write_bag(tmp_path / "ended", run, params)
+    assert recording_problems(tmp_path / "ended", ended_early=True) == []
+    owed = recording_problems(tmp_path / "ended")  # as if it had gone well: it did not
+    assert "the run stopped at tick 1499 of 0..1999" in owed and len(owed) == 3, owed
+    run[HUMAN_STATE] = run[HUMAN_STATE][:1100]  # lost by the recorder, as in CI 2026-12-17
+    write_bag(tmp_path / "lossy", run, params)
+    assert recording_problems(tmp_path / "lossy", ended_early=True) == [
+        f"{HUMAN_STATE}: {1500 - in_flight - 1100 + 1} of its {1500 - in_flight + 1} expected "
+        f"samples missing (ticks 1100-{1500 - in_flight}): lost by the recorder or never "
+        "sent"]

@@ -13,6 +13,7 @@ from bag_support import assert_clean_logs, diagnostics_stamps
 from fad_analysis.bag.report import analyse, read_bag
 from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
+from fad_msgs_py.topics import RECORDER_SLACK
 from graph_support import child_pid, ended, isolated_env, probe, start, stop
 
 
@@ -44,9 +45,11 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
     """A device in use is not stopped because its recording failed: the run goes to its
     end, then exits 1 saying the recording failed."""
     env = isolated_env()
-    runner = start("--mode", "realtime", "--duration", "4", "--no-analysis", "--bag",
+    # 20 s: on a day the machine ran 2x slow the probe took 16 s to see the graph, and a
+    # 4 s run had ended, its recorder killed in its drain, before the kill
+    runner = start("--mode", "realtime", "--duration", "20", "--no-analysis", "--bag",
                    str(tmp_path / "killed"), "--set", "KA=20", "--set", "stale_timeout=0.5",
-                   "--json", "--series", str(tmp_path / "run.npz"), env=env)
+                   "--json", env=env)
     try:
         probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)
         os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGKILL)
@@ -57,8 +60,13 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
     assert "recording failed: fad_analysis exited with code -9" in err and "goes on" in err
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["error"].startswith("recording failed")
-    stamps = np.load(tmp_path / "run.npz")["fad_plant_joint_states_stamp_ns"]
-    assert (stamps[-1] - stamps[0]) * 1e-9 >= 3.9  # the whole 4 s: not cut short
+    # the whole 20 s, not cut short: the plant's own count, in its last (1 Hz) health
+    # report, of the ticks it stepped and skipped (its stamps as the runner heard them are
+    # no measure: a killed reader starves the writers until Fast DDS drops it, and the
+    # runner's reader lost 4856 of 7702 states so on 2026-12-21)
+    plant = summary["health"]["fad_plant"]
+    assert int(plant["ticks"]) + int(plant["skipped_ticks"]) >= 18_000, plant
+
 
 def test_live_margins_follow_a_parameter_change(tmp_path):
     env = isolated_env()
@@ -108,12 +116,13 @@ def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
 
 
 @pytest.mark.wall
-def test_a_stopped_recorder_holds_a_lockstep_run_and_its_bag_loses_no_tick(tmp_path):
+def test_a_stopped_recorder_holds_a_lockstep_run_and_no_tick_is_lost_unsaid(tmp_path):
     """SIGSTOPped for 8 s, longer than the writers' 5000-sample history lasts at 1 kHz
     (a 7 s stop lost ticks 2637-3854 before the hold), the recorder holds the lockstep run
     RECORDER_SLACK ticks ahead of it. Continued, it records every state the plant
     published: the run goes on, or, if the hold outlasted the nodes' lockstep_timeout,
-    ends saying the recording stalled, with no graph node blamed. Under Fast DDS's
+    ends saying the recording stalled, with no graph node blamed; a writer whose link to
+    it Fast DDS wrote off is said to have lost its samples. Under Fast DDS's
     defaults the stopped reader also stalls the graph's own traffic (docs/faults.md), so
     this passed without the hold too in 2 of 2 tries; with that stall removed (a profile
     tried and reverted) it failed without the hold: 7349 plant states over 10.85 s."""
@@ -143,4 +152,10 @@ def test_a_stopped_recorder_holds_a_lockstep_run_and_its_bag_loses_no_tick(tmp_p
     for topic in ("/fad/controller/motor_force", "/fad/human/joint_states"):
         stamps = np.array(data.stamps[topic])  # contiguous, up to the answers in flight
         assert np.array_equal(stamps, np.arange(stamps.size) * period), topic
-        assert stamps.size >= published - 1 - defaults()["pipeline"], (topic, stamps.size)
+        # the hold: never further ahead of what the recorder had than its slack
+        assert published <= stamps.size + RECORDER_SLACK + 1, (topic, stamps.size, published)
+        if stamps.size < published - 1 - defaults()["pipeline"]:
+            # One writer's shared-memory link to the stopped reader can be written off by
+            # Fast DDS (CI 2026-12-17: the human's samples after tick 1854 never came, the
+            # plant held at 5853): not recoverable by the recorder, but said, by name.
+            assert "recording incomplete: /fad/" in err, (topic, stamps.size, err)

@@ -34,27 +34,32 @@ def _plant_stamps(stamps: Mapping[str, Sequence[int]]) -> np.ndarray:
 
 
 def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: bool,
-                    ticks: int | None = None) -> dict[str, np.ndarray]:
+                    ticks: int | None = None, unanswered: int = 0) -> dict[str, np.ndarray]:
     """Per tick topic, the stamps (ns) it must hold given what the plant published.
-    `ticks`: a lockstep run's length N (its last tick, N - 1, has no human answer)."""
+    `ticks`: a lockstep run's length N (its last tick, N - 1, has no human answer).
+    `unanswered`: how many of the plant's last states may lack their answers (a lockstep
+    run stopped early: the plant stepped past a state only once it had its answers, so it
+    may have published `pipeline` + 1 states that were never answered)."""
     published = _plant_stamps(stamps)
     if not published.size:
         return {}
     if lockstep:
         published = np.arange(0, published.max() + period, period, dtype=np.int64)
-    answered = published + period
+    asked = published[:published.size - unanswered] if unanswered else published
+    answered = asked + period
     if lockstep:
         answered = answered[answered <= (ticks - 1) * period] if ticks else answered
         answered = np.union1d([0], answered)
-    return {PLANT_STATE: published, FORCE_SENSOR: published, MOTOR_FORCE: published,
+    return {PLANT_STATE: published, FORCE_SENSOR: published, MOTOR_FORCE: asked,
             HUMAN_STATE: answered}
 
 
 def missing_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: bool,
-                   ticks: int | None = None) -> dict[str, np.ndarray]:
+                   ticks: int | None = None, unanswered: int = 0) -> dict[str, np.ndarray]:
     """Per tick topic with any, the expected stamps (ns) that are not in the bag."""
     missing = {}
-    for topic, expected in expected_stamps(stamps, period, lockstep, ticks).items():
+    for topic, expected in expected_stamps(stamps, period, lockstep, ticks,
+                                           unanswered).items():
         gone = np.setdiff1d(expected, np.asarray(stamps.get(topic, ()), dtype=np.int64))
         if gone.size:
             missing[topic] = gone

@@ -223,18 +223,22 @@ def _gaps(stamps: np.ndarray, period: int) -> dict[str, Any]:
             "largest_gap_s": float(steps.max() * 1e-9)}
 
 
-def _completeness(data: BagData, p: dict[str, Any], period: int) -> list[str]:
+def _completeness(data: BagData, p: dict[str, Any], period: int,
+                  ended_early: bool = False) -> list[str]:
     """Problem lines for every tick topic that misses stamps the plant's own say it must
-    hold, and for a lockstep run that stopped before its last tick."""
+    hold, and for a lockstep run that stopped before its last tick (`ended_early`: the
+    runner knows it did, and the answers still in flight are not owed)."""
     lockstep = p["mode"] == "lockstep"
     ticks = tick_count(p)
     problems = []
-    expected = expected_stamps(data.stamps, period, lockstep, ticks)
+    unanswered = p["pipeline"] + 1 if ended_early else 0
+    expected = expected_stamps(data.stamps, period, lockstep, ticks, unanswered)
     origin = int(expected[PLANT][0]) if expected else 0
-    for topic, gone in missing_stamps(data.stamps, period, lockstep, ticks).items():
+    for topic, gone in missing_stamps(data.stamps, period, lockstep, ticks,
+                                      unanswered).items():
         problems.append(describe_missing(topic, gone, expected[topic].size, period,
                                          lockstep, origin))
-    if lockstep and expected and expected[PLANT].size < ticks:
+    if lockstep and expected and expected[PLANT].size < ticks and not ended_early:
         problems.append(f"the run stopped at tick {expected[PLANT].size - 1} of 0..{ticks - 1}")
     published = data.health.get(NODE_NAMES["plant"], {}).get("values", {}).get("ticks")
     if not lockstep and published is not None and published.isdigit():
@@ -244,12 +248,14 @@ def _completeness(data: BagData, p: dict[str, Any], period: int) -> list[str]:
     return problems
 
 
-def recording_problems(path: str | Path) -> list[str]:
+def recording_problems(path: str | Path, ended_early: bool = False) -> list[str]:
     """What `analyse` would list as the bag's problems about its recording alone (damage,
-    parameters, missing ticks), without the analysis: the runner's check at a run's end."""
+    parameters, missing ticks), without the analysis: the runner's check at a run's end.
+    `ended_early`: a lockstep run the runner ended or saw interrupted before its last
+    tick, which the bag is then not expected to reach."""
     data = read_bag(path)
     period = int(round(1e9 / data.params["rate"]))
-    return data.problems + _completeness(data, data.params, period)
+    return data.problems + _completeness(data, data.params, period, ended_early)
 
 
 #: The shortest free response the mode identification reads: this long, and 2 periods of
