@@ -37,6 +37,10 @@ class Multisine:
     start: float  # s
     period: float  # s
 
+    def __post_init__(self):
+        # rad/s of each line, computed once: the plant evaluates P at every tick
+        object.__setattr__(self, "_omega", 2.0 * np.pi * self.frequencies)
+
     @property
     def frequencies(self) -> np.ndarray:
         return self.harmonics / self.period
@@ -45,8 +49,7 @@ class Multisine:
         """P (N) at time `t` (s)."""
         if t < self.start:
             return 0.0
-        angle = 2.0 * np.pi * self.frequencies * (t - self.start) + self.phases
-        return float(self.amplitude * np.sum(np.sin(angle)))
+        return float(self.amplitude * np.sin(self._omega * (t - self.start) + self.phases).sum())
 
     def at(self, t: np.ndarray) -> np.ndarray:
         """P at every time of `t` (s), as `__call__` gives it one by one."""

@@ -75,6 +75,7 @@ class PlantModel:
         self.hold = HoldDiscretization.of(*plant_dynamics(params), self.h)
         self.perturbation = multisine_for(params)
         self.noise = SensorNoise(params)
+        self._disturbances: dict[int, float] = {}  # by tick: a tick asks for it 4 times
 
     def force_sensor(self) -> float:
         return self.params["E"] * (self.y_h - self.x[0])
@@ -100,12 +101,21 @@ class PlantModel:
         return float(np.clip(motor_force, -limit, limit)) if limit > 0 else motor_force
 
     def _disturbance(self, k: int) -> float:
+        """The pulse and the perturbation on the carriage over tick k, remembered for the
+        last two ticks (the one stepped and the one before, which `state` reads)."""
+        known = self._disturbances.get(k)
+        if known is not None:
+            return known
         p = self.params
         t = k * self.h
         active = p["pulse_force"] != 0.0 and p["pulse_start"] <= t < p["pulse_start"] + \
             p["pulse_duration"]
         pulse = p["pulse_force"] if active else 0.0
-        return pulse + (self.perturbation(t) if self.perturbation is not None else 0.0)
+        value = pulse + (self.perturbation(t) if self.perturbation is not None else 0.0)
+        if len(self._disturbances) >= 2:
+            self._disturbances.pop(min(self._disturbances))
+        self._disturbances[k] = value
+        return value
 
     def step(self, motor_force: float, y_h_next: float) -> PlantState:
         """Advance one tick: F_A held, y_h ramping to `y_h_next`; return the new state."""
