@@ -114,7 +114,8 @@ def signal_until_gone(children: dict[str, subprocess.Popen], grace: float) -> No
         if not alive:
             return
         for child in alive.values():
-            try:
+            try:  # continued at every step: a node stopped while it stops would never go
+                child.send_signal(signal.SIGCONT)  # and SIGKILL would cost a recorder its bag
                 child.send_signal(sig)
             except ProcessLookupError:
                 pass

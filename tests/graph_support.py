@@ -99,10 +99,27 @@ def ended(runner: subprocess.Popen, timeout: float) -> str:
 
 def probe(script: str, *args: str, env, timeout: float = 60.0):
     """Run tests/probes/SCRIPT in its own process (a separate rclpy participant)."""
-    result = subprocess.run([sys.executable, str(ROOT / "tests" / "probes" / script), *args],
-                            capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
-    assert result.returncode == 0, result.stderr
-    return json.loads(result.stdout.strip().splitlines()[-1])
+    return probe_result(start_probe(script, *args, env=env), timeout)
+
+
+def start_probe(script: str, *args: str, env) -> subprocess.Popen:
+    """tests/probes/SCRIPT started, not waited for: started with the graph, its own
+    start-up (imports, discovery: 15 s seen on a slow day) overlaps the graph's."""
+    return subprocess.Popen([sys.executable, str(ROOT / "tests" / "probes" / script), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT, env=env)
+
+
+def probe_result(process: subprocess.Popen, timeout: float = 60.0):
+    """The JSON a started probe printed last; it must have succeeded."""
+    try:
+        out, err = process.communicate(timeout=timeout)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 0, err
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def one_clean_line(stderr: str) -> str:

@@ -14,7 +14,8 @@ from fad_analysis.bag.report import analyse, read_bag
 from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
 from fad_msgs_py.topics import RECORDER_SLACK
-from graph_support import child_pid, ended, isolated_env, probe, start, stop
+from graph_support import (child_pid, ended, isolated_env, probe, probe_result, start,
+                           start_probe, stop)
 
 
 @pytest.mark.slow  # 34 s on a slow day; CI's 10 minutes were reached (2026-12-16)
@@ -91,11 +92,14 @@ def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
     report checks every tick topic against what the plant published."""
     env = isolated_env()
     bag = tmp_path / "lagging"
+    # the probe starts with the graph: started after it, it took 15 s to see the 5 s run
+    # (2026-12-21), and stopped the recorder in its own drain instead
+    running = start_probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)
     runner = start("--mode", "realtime", "--duration", "5", "--no-analysis", "--bag", str(bag),
                    "--set", "KA=20", "--set", "stale_timeout=0.5", "--logs",
                    str(tmp_path / "logs"), env=env)
     try:
-        probe("topic_rate.py", "/fad/plant/force_sensor", "0.5", "0.5", env=env)  # running
+        probe_result(running)
         os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGSTOP)  # until the stop
         err = ended(runner, 60)
     finally:

@@ -90,9 +90,9 @@ class AnalysisNode(Node):
             self.create_subscription(msg_type, topic, self._on_message(topic), reading,
                                      raw=True)
         self.last_message = self.last_second = time.monotonic()
-        # Its own 1 Hz report on /diagnostics, which it records, keeps its drain (1 s of
-        # quiet) going until STOP_LIMIT. Ending the drain sooner left the recorder hung in
-        # its teardown, its bag unclosed (docs/faults.md): read that before shortening it.
+        # When data last came, for the drain: /diagnostics is not data, and its own 1 Hz
+        # report there had kept the drain going to STOP_LIMIT (10 s) at every stop
+        self.last_data = self.last_message
         self.create_timer(1.0, self.on_second, clock=steady_clock())
         self.reported_ticks = -1
         if self.lockstep and self.recorder is not None:
@@ -115,8 +115,12 @@ class AnalysisNode(Node):
         return self.sim_now
 
     def _on_message(self, topic: str):
+        data = topic != DIAGNOSTICS
+
         def record(blob: bytes) -> None:  # one argument: safe on the EventsExecutor
             self.last_message = time.monotonic()
+            if data:
+                self.last_data = self.last_message
             if self.lockstep and topic == CLOCK:
                 with contextlib.suppress(Malformed):  # recorded all the same
                     self.sim_now = decode_clock(blob)
@@ -152,7 +156,7 @@ class AnalysisNode(Node):
 
         def check() -> None:
             now = time.monotonic()
-            if now - self.last_message > DRAIN_QUIET or now - started > STOP_LIMIT:
+            if now - self.last_data > DRAIN_QUIET or now - started > STOP_LIMIT:
                 timer.cancel()
                 self.finish()
         timer = self.create_timer(0.1, check, clock=steady_clock())
