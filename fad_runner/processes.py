@@ -113,9 +113,11 @@ def signal_until_gone(children: dict[str, subprocess.Popen], grace: float) -> No
         alive = {r: c for r, c in children.items() if c.poll() is None}
         if not alive:
             return
+        # continued at every step: a node SIGSTOPped while it stops sits out SIGINT and
+        # SIGTERM, and SIGKILL then costs a recorder its bag
         for child in alive.values():
-            try:  # continued at every step: a node stopped while it stops would never go
-                child.send_signal(signal.SIGCONT)  # and SIGKILL would cost a recorder its bag
+            try:
+                child.send_signal(signal.SIGCONT)
                 child.send_signal(sig)
             except ProcessLookupError:
                 pass
