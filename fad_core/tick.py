@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 __all__ = ["period_ns", "tick_time", "HoldDiscretization"]
 
@@ -39,6 +38,9 @@ class HoldDiscretization:
 
     @classmethod
     def of(cls, A: np.ndarray, B: np.ndarray, h: float) -> "HoldDiscretization":
+        # imported here: scipy.linalg would cost every node that needs only tick times
+        # (the controller, the runner) up to a second of start-up
+        from scipy.linalg import expm
         n, m = B.shape
         # Van Loan's block exponential: integrates the state, the held input and the ramp.
         big = np.zeros((n + 2 * m, n + 2 * m))

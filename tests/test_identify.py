@@ -60,11 +60,13 @@ def test_the_design_bound_falls_with_the_periods_and_grows_with_the_noise():
     the root of the periods averaged: twice the noise over four periods instead of two is
     sqrt(2) times the 1 sigma of every parameter and of every margin's interval. (Its
     level against the estimates' own scatter is the calibration's slow test.)"""
-    p = {**defaults(), **load_scenario("identify")}
-    two = design({**p, "duration": 35.0})
+    # the scenario's experiment on a 4 s period from t = 3 s (its lift ends at 2.5 s), so
+    # that the scheme simulates 15 and 23 s, not 35 and 55 (50 s of the suite on a slow day)
+    p = {**defaults(), **load_scenario("identify"), "perturb_start": 3.0, "perturb_period": 4.0}
+    two = design({**p, "duration": 15.0})
     noisier = {"noise_force": 2 * p["noise_force"], "noise_position": 2 * p["noise_position"]}
-    four = design({**p, "duration": 55.0, **noisier})
-    assert (two["window_s"], four["window_s"]) == ([15.0, 35.0], [15.0, 55.0])
+    four = design({**p, "duration": 23.0, **noisier})
+    assert (two["window_s"], four["window_s"]) == ([7.0, 15.0], [7.0, 23.0])
     for name in NAMES:
         assert four["sigma"][name] / two["sigma"][name] == pytest.approx(np.sqrt(2), 1e-6)
     for key in ("d_c", "ray_margin"):

@@ -168,6 +168,7 @@ def test_fig5_in_the_graph_diverges_and_the_report_says_why(tmp_path):
     assert report["lift"]["final_y_e"] == 0.6  # it diverged into the upper end-stop
 
 
+@pytest.mark.slow  # a graph run, 25-37 s in CI on a slow day (2026-12-21)
 def test_fig5_with_motor_saturation_stays_bounded(tmp_path):
     path = tmp_path / "saturated"
     summary = launch_json("--scenario", "fig5_gv03", "--duration", "3", "--bag", str(path),

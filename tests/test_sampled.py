@@ -136,7 +136,8 @@ def test_paper_case_is_unstable_at_1khz_but_not_in_continuous_time(paper):
     assert sampled.growth_rate(paper, 1000.0, 0.04, 0.04) <= lead.growth_rate
 
 
-@pytest.mark.parametrize("pipeline", [0, 1])
+# the same-tick loop's (16 s on a slow day) only in `make test-all`
+@pytest.mark.parametrize("pipeline", [pytest.param(0, marks=pytest.mark.slow), 1])
 def test_fast_sampling_converges_to_the_continuous_abscissa(paper, pipeline):
     paper = {**paper, "pipeline": pipeline, "zoh_lead": 0.0}
     continuous = rightmost_roots(paper, 0.04, 0.04).spectral_abscissa

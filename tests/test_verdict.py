@@ -48,10 +48,10 @@ def test_a_long_stable_run_is_identified_stable_at_its_predicted_rate(tmp_path):
     assert identified["from_s"] == params["lift_start"] + params["lift_duration"]
 
 
-# p1 (d2 alone, 28 s on a slow day) and p4, p6, p8 (d1 = 0.6 s: 12-28 s each) only in
-# `make test-all`
-@pytest.mark.parametrize("point", ["p2", "p3", "p5", "p7"] + [
-    pytest.param(point, marks=pytest.mark.slow) for point in ("p1", "p4", "p6", "p8")])
+# p1 (d2 alone, 28 s on a slow day), p4, p6, p8 (d1 = 0.6 s: 12-28 s each) and p5 (12 s;
+# growing at 0.03 1/s, unstable as p2 and p7 are) only in `make test-all`
+@pytest.mark.parametrize("point", ["p2", "p3", "p7"] + [
+    pytest.param(point, marks=pytest.mark.slow) for point in ("p1", "p4", "p5", "p6", "p8")])
 def test_every_fig4_point_is_observed_as_the_sampled_analysis_predicts(tmp_path, point):
     """The unstable points are still called unstable (p7: stable in continuous time, it
     grows at 1 kHz on the same-tick loop), the stable ones stable, each at its rate."""
