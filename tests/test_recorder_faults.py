@@ -64,7 +64,7 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
     # the whole 20 s, not cut short: the plant's own count, in its last (1 Hz) health
     # report, of the ticks it stepped and skipped (its stamps as the runner heard them are
     # no measure: a killed reader starves the writers until Fast DDS drops it, and the
-    # runner's reader lost 4856 of 7702 states so on 2026-12-21)
+    # runner's reader lost 4856 of 7702 states on 2026-12-21)
     plant = summary["health"]["fad_plant"]
     assert int(plant["ticks"]) + int(plant["skipped_ticks"]) >= 18_000, plant
 
