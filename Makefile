@@ -27,8 +27,8 @@ test: $(STAMP)
 	$(ONE_THREAD) $(BIN)/python -m pytest -m "wall and not slow"
 
 test-all: $(STAMP)
-	$(ONE_THREAD) $(BIN)/python -m pytest -m "not wall" -n 2 --dist loadfile
-	$(ONE_THREAD) $(BIN)/python -m pytest -m wall
+	FAD_FUZZ=random $(ONE_THREAD) $(BIN)/python -m pytest -m "not wall" -n 2 --dist loadfile
+	FAD_FUZZ=random $(ONE_THREAD) $(BIN)/python -m pytest -m wall
 
 $(VENV)/.bench: $(STAMP)
 	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install --quiet -e ".[test,bench]"

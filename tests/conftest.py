@@ -5,8 +5,16 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from fad_msgs_py.params import defaults
+
+# Fuzzed examples: the same ones at every `make test`, so that CI's time is the code's, not
+# the draw's (one draw of 15 analysis inputs took 254 s in CI on 2026-12-21, under 16 s
+# in the runs before and after it); `make test-all` draws new ones (FAD_FUZZ=random).
+settings.register_profile("repeatable", derandomize=True)
+settings.register_profile("random", derandomize=False)
+settings.load_profile("random" if os.environ.get("FAD_FUZZ") == "random" else "repeatable")
 
 
 def _clean_zombie_shared_memory() -> None:
