@@ -75,7 +75,7 @@ class PlantModel:
         self.hold = HoldDiscretization.of(*plant_dynamics(params), self.h)
         self.perturbation = multisine_for(params)
         self.noise = SensorNoise(params)
-        self._disturbances: dict[int, float] = {}  # by tick: a tick asks for it 4 times
+        self._last_disturbance: tuple[int, float] | None = None  # (tick, N): asked 4 times
 
     def force_sensor(self) -> float:
         return self.params["E"] * (self.y_h - self.x[0])
@@ -102,19 +102,16 @@ class PlantModel:
 
     def _disturbance(self, k: int) -> float:
         """The pulse and the perturbation on the carriage over tick k, remembered for the
-        last two ticks (the one stepped and the one before, which `state` reads)."""
-        known = self._disturbances.get(k)
-        if known is not None:
-            return known
+        tick last asked about (`state` and `step` ask in tick order)."""
+        if self._last_disturbance is not None and self._last_disturbance[0] == k:
+            return self._last_disturbance[1]
         p = self.params
         t = k * self.h
         active = p["pulse_force"] != 0.0 and p["pulse_start"] <= t < p["pulse_start"] + \
             p["pulse_duration"]
         pulse = p["pulse_force"] if active else 0.0
         value = pulse + (self.perturbation(t) if self.perturbation is not None else 0.0)
-        if len(self._disturbances) >= 2:
-            self._disturbances.pop(min(self._disturbances))
-        self._disturbances[k] = value
+        self._last_disturbance = (k, value)
         return value
 
     def step(self, motor_force: float, y_h_next: float) -> PlantState:

@@ -45,7 +45,7 @@ def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: 
         return {}
     if lockstep:
         published = np.arange(0, published.max() + period, period, dtype=np.int64)
-    asked = published[:published.size - unanswered] if unanswered else published
+    asked = published[:published.size - unanswered]
     answered = asked + period
     if lockstep:
         answered = answered[answered <= (ticks - 1) * period] if ticks else answered
