@@ -30,6 +30,8 @@ from fad_ros.node_main import run_nodes
 
 
 class PlantNode(GraphNode):
+    ANSWERS = (MOTOR_FORCE, HUMAN_STATE)
+
     def __init__(self):
         super().__init__("plant")
         self.plant = PlantModel(self.params)

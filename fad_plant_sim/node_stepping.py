@@ -209,6 +209,7 @@ class RealtimeStepping:
             if len(self.recent_states) > RECENT_STATES:
                 del self.recent_states[next(iter(self.recent_states))]
         node.publish(stamp)
+        node.stale.sent(time.monotonic())  # from now on the human and controller owe answers
 
     def wait_for_answers(self) -> bool:
         """Whether every answer came in time (the late ones are counted)."""

@@ -37,6 +37,9 @@ class GraphNode(Node):
     plant and the controller set `self.fail_safe` and enter it with `enter_safe_state`.
     """
 
+    #: the input topics that answer the states this node publishes (see StaleInputs)
+    ANSWERS: tuple[str, ...] = ()
+
     def __init__(self, role: str):
         super().__init__(NODE_NAMES[role])
         self.finished, self.exit_code = False, 0
@@ -48,7 +51,7 @@ class GraphNode(Node):
         self.stepping = threading.Lock()
         self.loop = None  # realtime mode's FixedRateLoop, where the node has one
         self.inputs = InputCheck(self.params)
-        self.stale = StaleInputs(self.params["stale_timeout"])  # realtime mode
+        self.stale = StaleInputs(self.params["stale_timeout"], self.ANSWERS)  # realtime
         self.fail_safe = None  # the plant's and the controller's FailSafe
         self.fault = ""  # why the node failed, once it has
         self._warned: set[str] = set()

@@ -83,11 +83,21 @@ class StaleInputs:
     """When each input topic last delivered, and which are older than `stale_timeout`.
 
     A topic is watched from its first arrival on (a slow start-up is the start-up
-    watchdog's business); `sources` names who published it then, for the report."""
+    watchdog's business); `sources` names who published it then, for the report.
 
-    def __init__(self, timeout: float):
+    `answers` are the topics that answer states this node publishes (the plant's motor
+    command and hand position): one of those is silent only while it owes an answer, so
+    its age runs from the first state `sent` after its last arrival. A node that stopped
+    publishing (stuck in its own writer) blames no peer for the answers it never asked."""
+
+    def __init__(self, timeout: float, answers=()):
         self.timeout = timeout
+        self.answers = frozenset(answers)
         self.last: dict[str, float] = {}
+        # answer topic -> when the first state since its last arrival went out (None: none
+        # has), and how many have gone out since
+        self.owed: dict[str, float | None] = {}
+        self.unanswered: dict[str, int] = {}
         self.sources: dict[str, str] = {}
         self.starved = 0  # times this node itself was starved past half the timeout
         self.longest_starvation = 0.0  # s
@@ -95,6 +105,18 @@ class StaleInputs:
 
     def arrived(self, topic: str, now: float) -> None:
         self.last[topic] = now
+        if topic in self.answers:
+            self.unanswered[topic] = 0
+            self.owed[topic] = None
+
+    def sent(self, now: float) -> None:
+        """This node published a state now: every answer topic watched owes an answer.
+        (Called from the tick thread while arrivals come on the executor's: a tuple of the
+        keys, never the dict itself, is iterated.)"""
+        for topic in tuple(self.owed):
+            if self.owed[topic] is None:
+                self.owed[topic] = now
+            self.unanswered[topic] = self.unanswered.get(topic, 0) + 1
 
     def starved_for(self, gap: float, now: float) -> None:
         """This node's own checks were `gap` s apart: it was starved (the machine stalled,
@@ -103,6 +125,7 @@ class StaleInputs:
         self.starved += 1
         self.longest_starvation = max(self.longest_starvation, gap)
         self.last = {topic: t + gap for topic, t in self.last.items()}
+        self.owed = {topic: None if t is None else t + gap for topic, t in self.owed.items()}
         self.last_starvation = (now, gap)
 
     def recently_starved(self, now: float) -> str:
@@ -118,10 +141,15 @@ class StaleInputs:
                 "may have stalled")
 
     def stale(self, now: float) -> list[tuple[str, float]]:
-        """[(topic, age in s)] of the inputs older than the timeout."""
-        return [(topic, now - t) for topic, t in self.last.items() if now - t > self.timeout]
+        """[(topic, age in s)] of the inputs older than the timeout; an answer topic's age
+        runs from the first state it has not answered."""
+        ages = ((topic, now - t) for topic, t in self.last.items() if topic not in self.answers)
+        owed = ((topic, now - t) for topic, t in self.owed.items() if t is not None)
+        return [(topic, age) for topic, age in (*ages, *owed) if age > self.timeout]
 
     def describe(self, stale: list[tuple[str, float]], now: float) -> str:
         return "; ".join(f"nothing on {topic} for {1e3 * age:.0f} ms (from "
-                         f"{self.sources.get(topic, 'its publisher')}: stopped or stalled)"
+                         f"{self.sources.get(topic, 'its publisher')}: stopped or stalled"
+                         + (f"; {self.unanswered.get(topic, 0)} of our states unanswered"
+                            if topic in self.answers else "") + ")"
                          for topic, age in stale) + self.recently_starved(now)

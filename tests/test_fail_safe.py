@@ -149,6 +149,37 @@ def test_a_silence_right_after_our_own_starvation_says_so():
     assert "starved" not in stale.describe(stale.stale(10.0), 10.0)
 
 
+
+def test_an_answer_is_silent_only_while_it_owes_one():
+    # the plant publishes states; the human answers them; then the plant itself stops
+    # publishing for 2 s (stuck in its writer): the human owes nothing and is not blamed
+    stale = StaleInputs(0.02, answers=("/hand",))
+    stale.arrived("/hand", 1.0)
+    stale.arrived("/sensor", 1.0)  # not an answer: its age runs from its arrival
+    assert [topic for topic, _ in stale.stale(3.0)] == ["/sensor"]
+    # publishing again: from the first state on the hand owes its answer
+    stale.sent(3.0)
+    stale.sent(3.001)
+    assert stale.stale(3.015) == [("/sensor", pytest.approx(2.015))]
+    (topic, age), = [entry for entry in stale.stale(3.05) if entry[0] == "/hand"]
+    assert age == pytest.approx(0.05)
+    described = stale.describe([(topic, age)], 3.05)
+    assert "nothing on /hand for 50 ms" in described and "2 of our states unanswered" in described
+    # an answer clears the debt, even one to an older state (a peer catching up)
+    stale.arrived("/hand", 3.06)
+    assert all(topic != "/hand" for topic, _ in stale.stale(10.0))
+
+
+def test_our_own_starvation_moves_what_an_answer_owes():
+    stale = StaleInputs(0.02, answers=("/hand",))
+    stale.arrived("/hand", 1.0)
+    stale.sent(1.001)
+    stale.starved_for(1.5, 2.5)  # the debt restarts after our own stall
+    assert stale.stale(2.51) == []
+    (topic, age), = stale.stale(2.6)
+    assert topic == "/hand" and age == pytest.approx(0.099)
+
+
 class Endpoint:
     def __init__(self, name, gid):
         self.node_name, self.node_namespace, self.endpoint_gid = name, "/", [gid] * 16

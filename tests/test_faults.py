@@ -196,3 +196,24 @@ def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_p
     after_ramp = stamps > stamps[-1] - 0.2
     assert np.abs(carriage[after_ramp, 0] - held).max() < 0.05, (held, carriage[-1])
 
+
+
+@pytest.mark.wall
+def test_a_stopped_human_in_realtime_is_named_for_the_states_it_left_unanswered():
+    """The plant's hand position answers its own states: the human is silent only while
+    the plant keeps sending states it does not answer, and the controller, answering,
+    is not blamed."""
+    env = isolated_env()
+    runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *WIDE_MARGIN,
+                   "--set", "stale_timeout=0.5", env=env)
+    try:
+        probe("topic_rate.py", "/fad/plant/joint_states", "1.0", "0.5", env=env)  # running
+        os.kill(child_pid(runner, "fad_human_model.node"), signal.SIGSTOP)
+        err = ended(runner, 90)
+    finally:
+        stop(runner)
+    assert runner.returncode == 1, err
+    report = next(line for line in err.splitlines() if "fad_plant reported a fault" in line)
+    assert "safe state: nothing on /fad/human/joint_states for" in report, err
+    assert "from publisher fad_human" in report and "of our states unanswered" in report, err
+    assert "motor_force" not in report, err
