@@ -24,11 +24,8 @@ class SensorNoise:
         self.sigma = np.array([params["noise_position"], params["noise_velocity"],
                                params["noise_force"]], dtype=float)
         self.seed = int(params["noise_seed"])
+        self.on = bool(np.any(self.sigma))  # asked every tick: known once
         self._block, self._draws = -1, np.zeros((0, 3))
-
-    @property
-    def on(self) -> bool:
-        return bool(np.any(self.sigma))
 
     def at(self, k: int) -> np.ndarray:
         """(n_y, n_v, n_F) of tick `k`."""
