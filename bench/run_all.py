@@ -223,8 +223,11 @@ def bench_realtime(seconds: float, extra: list[str], offset: int, hog: bool = Fa
     result.update({
         "run": summary.get("error", "completed"),
         "late_answers_percent": round(100.0 * late / ticks, 3),
-        "plant_tick_lateness_p99_us": float(plant.get("tick_lateness_p99_us", "nan")),
-        "plant_tick_lateness_max_us": float(plant.get("tick_lateness_max_us", "nan")),
+        # None where the plant's last report had none: `spread` counts only the runs that
+        # had one (a nan poisoned the median, min and max of all five on 2026-12-21)
+        **{f"plant_tick_lateness_{q}_us": (float(plant[f"tick_lateness_{q}_us"])
+                                           if f"tick_lateness_{q}_us" in plant else None)
+           for q in ("p99", "max")},
         "skipped_ticks": int(plant.get("skipped_ticks", 0)),
         "safe_state": plant.get("safe_state")})
     return result
