@@ -149,7 +149,6 @@ def test_a_silence_right_after_our_own_starvation_says_so():
     assert "starved" not in stale.describe(stale.stale(10.0), 10.0)
 
 
-
 def test_an_answer_is_silent_only_while_it_owes_one():
     # the plant publishes states; the human answers them; then the plant itself stops
     # publishing for 2 s (stuck in its writer): the human owes nothing and is not blamed

@@ -197,7 +197,6 @@ def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_p
     assert np.abs(carriage[after_ramp, 0] - held).max() < 0.05, (held, carriage[-1])
 
 
-
 @pytest.mark.wall
 def test_a_stopped_human_in_realtime_is_named_for_the_states_it_left_unanswered():
     """The plant's hand position answers its own states: the human is silent only while
