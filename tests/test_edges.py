@@ -229,8 +229,12 @@ def test_a_closed_stdout_pipe_ends_quietly():
 def test_ctrl_c_at_any_moment_is_exit_130_and_one_line(tmp_path, command):
     fifo = tmp_path / "params.fifo"
     os.mkfifo(fifo)  # reading it blocks: the signal lands while starting or while reading
+    # Ctrl-C as a terminal delivers it: a test run started in the background by a shell
+    # without job control ignores SIGINT, and its children inherit that (2 CI runs here
+    # on 2026-12-21 hung on the FIFO for the whole timeout)
     child = subprocess.Popen([*command, str(fifo)], stderr=subprocess.PIPE, text=True,
-                             cwd=ROOT, env=isolated_env())
+                             cwd=ROOT, env=isolated_env(),
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(1.0)
     child.send_signal(signal.SIGINT)
     try:
