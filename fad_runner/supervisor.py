@@ -202,17 +202,21 @@ def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> N
 def plant_verdict_due(children, exited: str, health: dict[str, dict[str, str]],
                       logs: Path) -> bool:
     """Did a peer (`exited`) time out waiting while the plant, not waiting for a recorder,
-    still runs? Its own timeout will say what it lacks."""
+    still runs and has not said yet what it lacks? Its own timeout will."""
     plant = children.get("plant")
     return exited not in ("", "plant") and plant is not None and plant.poll() is None \
-        and not plant_hold(health) and TIMED_OUT.search(last_error_line(logs, exited)) is not None
+        and not plant_hold(health) and plant_waited_for(children, logs) is None \
+        and TIMED_OUT.search(last_error_line(logs, exited)) is not None
 
 
 def plant_waited_for(children, logs: Path) -> tuple[str, str] | None:
     """(role, what it never sent) when the plant timed out waiting for a peer's answer, as
-    its own last error line says; else None."""
+    its own last error line says; else None. Read as soon as it is written: the plant
+    then waits up to node_main.DELIVERY_WAIT (10 s) for its readers' acknowledgements
+    before it exits, and a stopped human's never come (CI, 2026-12-21: the runner gave up
+    on the verdict after 3 s and blamed the plant from the observer's stamps)."""
     plant = children.get("plant")
-    if plant is None or plant.poll() in (None, 0):
+    if plant is None or plant.poll() == 0 or not (logs / "plant.log").exists():
         return None
     waited = re.search(r"no (hand position|motor force) answering state (-?\d+)",
                        last_error_line(logs, "plant"))

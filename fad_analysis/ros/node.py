@@ -45,6 +45,11 @@ AGREEMENT = (0.10, 0.05)
 DRAIN_QUIET = 1.0
 # Lockstep: how often (s) the recorder says how far it has got, when that changed.
 PROGRESS_PERIOD = 0.1
+# Lockstep: the recorder gives up on a silent graph this long (s) after the nodes'
+# lockstep_timeout: a stalled node's peers time out first and the runner names it (with
+# no margin, a 1 s timeout had the recorder exit first, and the run ended as a recording
+# failure, in 1 of 2 CI runs on 2026-12-21).
+SILENCE_MARGIN = 10.0
 
 
 def stamp_of(blob: bytes) -> int | None:
@@ -53,6 +58,7 @@ def stamp_of(blob: bytes) -> int | None:
         return decode_force(blob)[0]
     except Malformed as exc:
         return exc.stamp
+
 
 
 class AnalysisNode(Node):
@@ -209,7 +215,7 @@ class AnalysisNode(Node):
         self.last_second = now
         silent = now - self.last_message
         if self.lockstep and self.counts[TICK_TOPICS[0]] and silent > self.params[
-                "lockstep_timeout"]:
+                "lockstep_timeout"] + SILENCE_MARGIN:
             lost = {t: self.ticks - self.counts[t] for t in TICK_TOPICS
                     if self.counts[t] < self.ticks}
             self.finish()
