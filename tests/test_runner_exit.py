@@ -167,34 +167,12 @@ def test_the_plant_timing_out_on_a_peer_names_that_peer(tmp_path):
     assert supervisor.plant_waited_for({"plant": running}, tmp_path) is None  # exit 0
 
 
-def test_the_plants_verdict_counts_before_it_exits(tmp_path):
-    """Its timeout written, the plant waits for its readers' acknowledgements before it
-    exits (10 s, a stopped human's never come): the verdict counts at once, and a peer's
-    timeout no longer waits for it."""
-    (tmp_path / "controller.log").write_text(
-        "error: fad_controller: no force sensor and carriage state for tick 1160 within 1 s "
-        "(publisher fad_plant stopped or stalled)\n")
-    (tmp_path / "plant.log").write_text("")
-    plant = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
-    try:
-        children = {"plant": plant}
-        assert supervisor.plant_waited_for(children, tmp_path) is None  # nothing said yet
-        assert supervisor.plant_verdict_due(children, "controller", {}, tmp_path)
-        (tmp_path / "plant.log").write_text(
-            "error: fad_plant: no hand position answering state 1158 within 1 s "
-            "(publisher fad_human stopped or stalled)\n")
-        assert supervisor.plant_waited_for(children, tmp_path) == (
-            "human", "hand position for tick 1159")
-        assert not supervisor.plant_verdict_due(children, "controller", {}, tmp_path)
-    finally:
-        plant.kill()
-        plant.wait()
-
-
 def test_a_peers_timeout_waits_for_the_plants_own_verdict(tmp_path):
     """The controller timed out for want of a plant state while the plant still runs: its
     own timeout will say what it lacks (CI, 2026-12-17: the observer had the stopped
-    human's last hand position, the plant had not, and the plant was blamed)."""
+    human's last hand position, the plant had not, and the plant was blamed). Once
+    written, that verdict counts, before the plant exits: it then waits up to 10 s for its
+    readers' acknowledgements, and a stopped human's never come (CI, 2026-12-21)."""
     (tmp_path / "controller.log").write_text(
         "error: fad_controller: no force sensor and carriage state for tick 2414 within 1 s "
         "(publisher fad_plant stopped or stalled)\n")
@@ -206,6 +184,12 @@ def test_a_peers_timeout_waits_for_the_plants_own_verdict(tmp_path):
         assert not supervisor.plant_verdict_due(children, "human", {}, tmp_path)  # a crash
         held = {"fad_plant": {"waiting_for_recorder": "tick 5001 waits for fad_analysis"}}
         assert not supervisor.plant_verdict_due(children, "controller", held, tmp_path)
+        (tmp_path / "plant.log").write_text(
+            "error: fad_plant: no hand position answering state 2413 within 1 s "
+            "(publisher fad_human stopped or stalled)\n")
+        assert supervisor.plant_waited_for(children, tmp_path) == (
+            "human", "hand position for tick 2414")
+        assert not supervisor.plant_verdict_due(children, "controller", {}, tmp_path)
     finally:
         plant.kill()
         plant.wait()
