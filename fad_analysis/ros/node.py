@@ -60,7 +60,6 @@ def stamp_of(blob: bytes) -> int | None:
         return exc.stamp
 
 
-
 class AnalysisNode(Node):
     def __init__(self):
         super().__init__(NODE_NAMES["analysis"])
