@@ -93,7 +93,10 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running(tmp_path):
         assert "KA" in refused["reason"] and "> 0" in refused["reason"]
         assert refused["value"] == 20.0
         assert accepted["successful"] and accepted["value"] == 30.0
-        time.sleep(1.0)
+        # commands after the sets, seen by a reader of our own: the sets can be taken
+        # before the graph has stepped at all (CI, 2026-12-22: a run stopped 1 s after
+        # them had not one motor command in its series)
+        probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "0.5", env=env)
         assert runner.poll() is None
     finally:
         err = stop(runner)
