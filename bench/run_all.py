@@ -220,16 +220,15 @@ def bench_realtime(seconds: float, extra: list[str], offset: int, hog: bool = Fa
     plant = summary.get("health", {}).get("fad_plant", {})
     ticks = int(plant.get("ticks", 0)) or 1
     late = int(plant.get("late_commands", 0)) + int(plant.get("late_hand_positions", 0))
-    result.update({
-        "run": summary.get("error", "completed"),
-        "late_answers_percent": round(100.0 * late / ticks, 3),
-        # None where the plant's last report had none: `spread` counts only the runs that
-        # had one (a nan poisoned the median, min and max of all five on 2026-12-21)
-        **{f"plant_tick_lateness_{q}_us": (float(plant[f"tick_lateness_{q}_us"])
-                                           if f"tick_lateness_{q}_us" in plant else None)
-           for q in ("p99", "max")},
-        "skipped_ticks": int(plant.get("skipped_ticks", 0)),
-        "safe_state": plant.get("safe_state")})
+    result.update({"run": summary.get("error", "completed"),
+                   "late_answers_percent": round(100.0 * late / ticks, 3)})
+    # None where the plant's last report had none: `spread` counts only the runs that had
+    # one (a nan poisoned the median, min and max of all five on 2026-12-21)
+    for q in ("p99", "max"):
+        value = plant.get(f"tick_lateness_{q}_us")
+        result[f"plant_tick_lateness_{q}_us"] = None if value is None else float(value)
+    result.update({"skipped_ticks": int(plant.get("skipped_ticks", 0)),
+                   "safe_state": plant.get("safe_state")})
     return result
 
 
