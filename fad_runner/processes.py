@@ -20,6 +20,12 @@ NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
 STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
 KILL_WAIT = 30.0  # seconds a SIGKILLed node may take to be gone
+# A realtime recorder that stops answering is let go by its writers this soon (docs/faults.md):
+# Fast DDS's writers pay for every sample to a stopped or dead reader until its participant's
+# lease runs out (20 s by default). Any message from a live recorder renews the lease.
+RECORDER_LEASE = 2.0  # seconds
+RECORDER_ANNOUNCEMENT = 0.5  # seconds between the recorder participant's announcements
+PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x reads its XML profiles here
 
 
 @contextlib.contextmanager
@@ -54,6 +60,33 @@ def loop_node_command(role: str, params: dict, params_file: Path, args) -> list[
     return node_command(NODE_MODULES[role], params_file, args, False)
 
 
+def write_recorder_profile(folder: Path) -> Path:
+    """A Fast DDS profile for the realtime recorder's process alone: its short lease."""
+    def duration(seconds: float) -> str:
+        return f"<sec>{int(seconds)}</sec><nanosec>{round(seconds % 1 * 1e9)}</nanosec>"
+    path = folder / "fad_recorder_profile.xml"
+    path.write_text(
+        '<?xml version="1.0" encoding="UTF-8" ?>\n'
+        '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
+        '  <participant profile_name="fad_recorder" is_default_profile="true">\n'
+        '    <rtps><builtin><discovery_config>\n'
+        f'      <leaseDuration>{duration(RECORDER_LEASE)}</leaseDuration>\n'
+        f'      <leaseAnnouncement>{duration(RECORDER_ANNOUNCEMENT)}</leaseAnnouncement>\n'
+        '    </discovery_config></builtin></rtps>\n'
+        '  </participant>\n'
+        '</profiles>\n')
+    return path
+
+
+def recorder_env(env: dict[str, str], lockstep: bool, folder: Path) -> dict[str, str]:
+    """The recorder's environment: in realtime, its short lease, unless Fast DDS profiles
+    of the user's own are given. Not in lockstep, where the run holds for a stopped
+    recorder (RECORDER_SLACK) and its writers must keep it to repair what it missed."""
+    if lockstep or PROFILES_VARIABLE in env:
+        return env
+    return {**env, PROFILES_VARIABLE: str(write_recorder_profile(folder))}
+
+
 def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, subprocess.Popen]:
     lockstep = params["mode"] == "lockstep"
     env = dict(os.environ)
@@ -79,7 +112,9 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
         # SIGTERM, and one left spinning at 85 % CPU starved the runs after it.
         orphaned = signal.SIGTERM if role == "analysis" else signal.SIGKILL
         children[role] = subprocess.Popen(
-            command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+            command, stdout=log, stderr=subprocess.STDOUT,
+            env=recorder_env(env, lockstep, logs) if role == "analysis" else env,
+            start_new_session=True,
             preexec_fn=lambda sig=orphaned: die_with_parent(sig))
     return children
 

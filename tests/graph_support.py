@@ -7,10 +7,12 @@ import fcntl
 import itertools
 import json
 import os
+import queue
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -120,6 +122,27 @@ def probe_result(process: subprocess.Popen, timeout: float = 60.0):
             process.wait()
     assert process.returncode == 0, err
     return json.loads(out.strip().splitlines()[-1])
+
+
+def json_lines(process: subprocess.Popen) -> queue.Queue:
+    """The JSON lines a started probe prints, each put in the queue as it comes."""
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(json.loads(line)) for line in process.stdout],
+                     daemon=True).start()
+    return lines
+
+
+def next_where(lines: queue.Queue, wanted, timeout: float):
+    """The next of `lines` for which `wanted` holds, within `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            line = lines.get(timeout=left)
+        except queue.Empty:
+            break
+        if wanted(line):
+            return line
+    raise AssertionError(f"no such line within {timeout:g} s")
 
 
 def one_clean_line(stderr: str) -> str:

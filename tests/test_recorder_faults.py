@@ -5,6 +5,8 @@ import json
 import os
 import signal
 import time
+from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pytest
@@ -13,9 +15,10 @@ from bag_support import assert_clean_logs, diagnostics_stamps
 from fad_analysis.bag.report import analyse, read_bag
 from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
-from fad_msgs_py.topics import RECORDER_SLACK
-from graph_support import (child_pid, ended, isolated_env, probe, probe_result, start,
-                           start_probe, stop)
+from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE, RECORDER_SLACK
+from fad_runner.processes import PROFILES_VARIABLE, RECORDER_LEASE, recorder_env
+from graph_support import (child_pid, ended, isolated_env, json_lines, next_where, probe,
+                           probe_result, start, start_probe, stop)
 
 
 @pytest.mark.slow  # 34 s on a slow day; CI's 10 minutes were reached (2026-12-16)
@@ -69,6 +72,40 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
     assert int(plant["ticks"]) + int(plant["skipped_ticks"]) >= 18_000, plant
 
 
+def test_a_stopped_realtime_recorder_is_let_go_by_its_writers(tmp_path):
+    """A realtime recorder that stops answering costs every writer of its topics dearly
+    (docs/faults.md) until its participant's lease runs out: 20 s by Fast DDS's default,
+    RECORDER_LEASE by the profile the runner gives the recorder's process."""
+    env = isolated_env()
+    runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", "--bag",
+                   str(tmp_path / "let_go"), "--set", "stale_timeout=5", env=env)
+    readers = start_probe("readers.py", PLANT_STATE, "120", env=env)
+    recorder = NODE_NAMES["analysis"]
+    try:
+        changes = json_lines(readers)
+        next_where(changes, lambda change: recorder in change["readers"], 60)
+        os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGSTOP)
+        stopped = time.monotonic()
+        # the probe's participant drops it on the same lease as the plant's writers do
+        gone = next_where(changes, lambda change: recorder not in change["readers"], 30)
+        assert gone["at"] - stopped < RECORDER_LEASE + 8, gone["at"] - stopped
+    finally:
+        readers.kill()
+        readers.wait()
+        stop(runner)  # which continues the recorder first
+
+
+def test_only_a_realtime_recorder_gets_the_short_lease_and_never_over_the_users_profiles(tmp_path):
+    realtime = recorder_env({"A": "1"}, lockstep=False, folder=tmp_path)
+    profile = ElementTree.parse(realtime[PROFILES_VARIABLE]).getroot()
+    lease = profile.find(".//{*}leaseDuration")
+    seconds = int(lease.find("{*}sec").text) + int(lease.find("{*}nanosec").text) * 1e-9
+    assert seconds == RECORDER_LEASE and realtime["A"] == "1"
+    assert recorder_env({"A": "1"}, lockstep=True, folder=tmp_path) == {"A": "1"}
+    own = {PROFILES_VARIABLE: "/theirs.xml"}
+    assert recorder_env(own, lockstep=False, folder=tmp_path) == own
+
+
 def test_live_margins_follow_a_parameter_change(tmp_path):
     env = isolated_env()
     # lockstep: the margins follow the parameters in force, whatever the clock; a run far
@@ -89,8 +126,15 @@ def test_live_margins_follow_a_parameter_change(tmp_path):
 def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
     """Stopped for the last seconds of a realtime run, the recorder is continued by the
     runner's stop and drains its readers before it closes the bag: no tick is lost, and the
-    report checks every tick topic against what the plant published."""
+    report checks every tick topic against what the plant published. That is with Fast
+    DDS's own lease, from a profile of the user's: under the runner's short one, a
+    recorder stopped longer than RECORDER_LEASE is let go and loses what it missed."""
     env = isolated_env()
+    env[PROFILES_VARIABLE] = str(tmp_path / "users_own.xml")
+    Path(env[PROFILES_VARIABLE]).write_text(
+        '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">'
+        '<participant profile_name="users_own" is_default_profile="true"><rtps/>'
+        '</participant></profiles>')
     bag = tmp_path / "lagging"
     # the probe starts with the graph: started after it, it took 15 s to see the 5 s run
     # (2026-12-21), and stopped the recorder in its own drain instead
