@@ -15,8 +15,8 @@ from sensor_msgs.msg import JointState
 
 __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
            "PARAMETER_EVENTS", "TOPICS", "TICK_TOPICS", "DATA_QOS", "RECORDING_QOS", "EVENTS_QOS",
-           "DIAGNOSTICS_QOS", "RECORDER_SLACK", "NODE_NAMES", "qos_of", "loop_publisher",
-           "loop_subscription", "ros_type_name"]
+           "DIAGNOSTICS_QOS", "RECORDER_SLACK", "RECORDER_LEASE", "NODE_NAMES", "qos_of",
+           "loop_publisher", "loop_subscription", "ros_type_name"]
 
 from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, HUMAN_STATE,  # noqa: F401
                                MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE)
@@ -40,6 +40,13 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
 #: history no longer holds; the rest of that history covers the peers' ticks in flight and
 #: a progress report up to a tenth of a second old.
 RECORDER_SLACK = DATA_QOS.depth * 4 // 5
+
+#: Realtime: the recorder participant's lease (s), given to it by the runner's Fast DDS
+#: profile. Writers pay dearly for every sample to a stopped or dead shared-memory reader
+#: until its lease runs out (20 s by Fast DDS's default). As long as the writers' history
+#: (DATA_QOS) lasts at 1 kHz: a recorder back within it misses nothing, and one let go
+#: is not always found again on every topic (docs/faults.md).
+RECORDER_LEASE = 5.0
 
 # The runner's observer and the recorder read every tick topic with 60 s of slack of their
 # own: the samples a reader has received but not yet taken sit in its history, and in

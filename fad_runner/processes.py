@@ -13,17 +13,13 @@ from pathlib import Path
 
 import yaml
 
-from fad_msgs_py.topics import NODE_NAMES
+from fad_msgs_py.topics import NODE_NAMES, RECORDER_LEASE
 from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
 STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
 KILL_WAIT = 30.0  # seconds a SIGKILLed node may take to be gone
-# A realtime recorder that stops answering is let go by its writers this soon (docs/faults.md):
-# Fast DDS's writers pay for every sample to a stopped or dead reader until its participant's
-# lease runs out (20 s by default). Any message from a live recorder renews the lease.
-RECORDER_LEASE = 2.0  # seconds
 RECORDER_ANNOUNCEMENT = 0.5  # seconds between the recorder participant's announcements
 PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x reads its XML profiles here
 

@@ -15,8 +15,8 @@ from bag_support import assert_clean_logs, diagnostics_stamps
 from fad_analysis.bag.report import analyse, read_bag
 from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
-from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE, RECORDER_SLACK
-from fad_runner.processes import PROFILES_VARIABLE, RECORDER_LEASE, recorder_env
+from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE, RECORDER_LEASE, RECORDER_SLACK
+from fad_runner.processes import PROFILES_VARIABLE, recorder_env
 from graph_support import (child_pid, ended, isolated_env, json_lines, next_where, probe,
                            probe_result, start, start_probe, stop)
 
@@ -72,10 +72,14 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
     assert int(plant["ticks"]) + int(plant["skipped_ticks"]) >= 18_000, plant
 
 
-def test_a_stopped_realtime_recorder_is_let_go_by_its_writers(tmp_path):
+# found again by name in 5 of 5 runs (2026-12-22), but not always on every topic
+# (docs/faults.md): CI does not wait for it
+@pytest.mark.parametrize("continued", [False, pytest.param(True, marks=pytest.mark.slow)])
+def test_a_stopped_realtime_recorder_is_let_go_by_its_writers(tmp_path, continued):
     """A realtime recorder that stops answering costs every writer of its topics dearly
     (docs/faults.md) until its participant's lease runs out: 20 s by Fast DDS's default,
-    RECORDER_LEASE by the profile the runner gives the recorder's process."""
+    RECORDER_LEASE by the profile the runner gives the recorder's process. Continued, it
+    is found again, by its name."""
     env = isolated_env()
     runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", "--bag",
                    str(tmp_path / "let_go"), "--set", "stale_timeout=5", env=env)
@@ -84,11 +88,17 @@ def test_a_stopped_realtime_recorder_is_let_go_by_its_writers(tmp_path):
     try:
         changes = json_lines(readers)
         next_where(changes, lambda change: recorder in change["readers"], 60)
-        os.kill(child_pid(runner, "fad_analysis.ros.node"), signal.SIGSTOP)
+        if continued:  # stopped in the graph's start-up, it was not found again in 4 of 4
+            probe("topic_rate.py", PLANT_STATE, "0.5", "0.5", env=env)
+        pid = child_pid(runner, "fad_analysis.ros.node")
+        os.kill(pid, signal.SIGSTOP)
         stopped = time.monotonic()
         # the probe's participant drops it on the same lease as the plant's writers do
         gone = next_where(changes, lambda change: recorder not in change["readers"], 30)
         assert gone["at"] - stopped < RECORDER_LEASE + 8, gone["at"] - stopped
+        if continued:
+            os.kill(pid, signal.SIGCONT)
+            next_where(changes, lambda change: recorder in change["readers"], 30)
     finally:
         readers.kill()
         readers.wait()

@@ -30,8 +30,8 @@ from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS, RECORDED_TICKS, RECORD
 from fad_msgs_py.params import ParamError
 from fad_ros.ros_params import changed_in_force, declare_all
 from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
-                                PARAMETER_EVENTS, RECORDING_QOS, TICK_TOPICS, TOPICS, qos_of,
-                                ros_type_name)
+                                PARAMETER_EVENTS, RECORDER_LEASE, RECORDING_QOS, TICK_TOPICS,
+                                TOPICS, qos_of, ros_type_name)
 from fad_core.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
@@ -50,6 +50,8 @@ PROGRESS_PERIOD = 0.1
 # no margin, a 1 s timeout had the recorder exit first, and the run ended as a recording
 # failure, in 1 of 2 CI runs on 2026-12-21).
 SILENCE_MARGIN = 10.0
+# After a stop the recorder says its name on this many of its next seconds (announce_again).
+ANNOUNCEMENTS = 3
 
 
 def stamp_of(blob: bytes) -> int | None:
@@ -95,6 +97,7 @@ class AnalysisNode(Node):
             self.create_subscription(msg_type, topic, self._on_message(topic), reading,
                                      raw=True)
         self.last_message = self.last_second = time.monotonic()
+        self.announcements_due = 0
         # When data last came, for the drain: /diagnostics is not data, and its own 1 Hz
         # report there had kept the drain going to STOP_LIMIT (10 s) at every stop
         self.last_data = self.last_message
@@ -209,8 +212,14 @@ class AnalysisNode(Node):
         messages: the bag is closed and the node fails loudly instead of waiting forever.
         """
         now = time.monotonic()
-        if now - self.last_second > 2.0:  # this 1 s timer was held up: we were stopped or
-            self.last_message = now       # starved, and the graph's silence is not a fault
+        held_up = now - self.last_second  # this 1 s timer: longer, we were stopped or
+        if held_up > 2.0:                 # starved, and the graph's silence is not a fault
+            self.last_message = now
+        if held_up >= RECORDER_LEASE:  # perhaps let go: say our name on the next seconds
+            self.announcements_due = ANNOUNCEMENTS
+        if self.announcements_due:
+            self.announcements_due -= 1
+            self.announce_again()
         self.last_second = now
         silent = now - self.last_message
         if self.lockstep and self.counts[TICK_TOPICS[0]] and silent > self.params[
@@ -226,6 +235,15 @@ class AnalysisNode(Node):
             self._pending_mode = self.pool.submit(live_mode, list(self.recent_force), h)
             self._pending_mode.add_done_callback(self._on_mode)
         self.publish_diagnostics()
+
+    def announce_again(self) -> None:
+        """Have rmw_fastrtps send our node's name to the graph again. A participant that
+        let us go while we were stopped (the realtime recorder's short lease) finds us
+        again, but not our name: rmw sends it only when our entities change (a
+        recorder continued after 3 s read as _NODE_NAME_UNKNOWN_ in every other graph).
+        Said on each of the next ANNOUNCEMENTS seconds: the others may find us later."""
+        self.destroy_publisher(self.create_publisher(DiagnosticArray, DIAGNOSTICS,
+                                                     DIAGNOSTICS_QOS))
 
     def window_is_quiet(self) -> bool:
         """A whole `identify_window` of force data, all of it after the lift and any pulse
