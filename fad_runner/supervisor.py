@@ -127,11 +127,13 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             if linger.over(now):
                 verdict_from = verdict_from or now
                 waited = now - verdict_from
-                if lockstep and plant_verdict_due(children, exited, health, logs) and \
+                plant_verdict = plant_waited_for(children, logs) if lockstep else None
+                if lockstep and plant_verdict_due(children, exited, health, logs,
+                                                  plant_verdict) and \
                         waited < params["lockstep_timeout"] + PLANT_VERDICT_GRACE:
                     continue
                 # the plant's own timeout waiting for a peer rules the recorder out
-                stall = lockstep and plant_waited_for(children, logs) is None \
+                stall = lockstep and plant_verdict is None \
                     and recording_stall(health, recorded, observer.count(PLANT_STATE))
                 if stall and not plant_hold(health) and waited < RECORDER_CATCH_UP:
                     continue  # a live recorder catches up meanwhile
@@ -200,12 +202,13 @@ def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> N
 
 
 def plant_verdict_due(children, exited: str, health: dict[str, dict[str, str]],
-                      logs: Path) -> bool:
+                      logs: Path, plant_verdict: tuple[str, str] | None) -> bool:
     """Did a peer (`exited`) time out waiting while the plant, not waiting for a recorder,
-    still runs and has not said yet what it lacks? Its own timeout will."""
+    still runs and has not said yet what it lacks (`plant_verdict`, from
+    `plant_waited_for`, None)? Its own timeout will."""
     plant = children.get("plant")
     return exited not in ("", "plant") and plant is not None and plant.poll() is None \
-        and not plant_hold(health) and plant_waited_for(children, logs) is None \
+        and not plant_hold(health) and plant_verdict is None \
         and TIMED_OUT.search(last_error_line(logs, exited)) is not None
 
 

@@ -180,20 +180,20 @@ def test_a_peers_timeout_waits_for_the_plants_own_verdict(tmp_path):
     plant = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
         children = {"plant": plant}
-        assert supervisor.plant_verdict_due(children, "controller", {}, tmp_path)
-        assert not supervisor.plant_verdict_due(children, "human", {}, tmp_path)  # a crash
+        assert supervisor.plant_verdict_due(children, "controller", {}, tmp_path, None)
+        assert not supervisor.plant_verdict_due(children, "human", {}, tmp_path, None)  # a crash
         held = {"fad_plant": {"waiting_for_recorder": "tick 5001 waits for fad_analysis"}}
-        assert not supervisor.plant_verdict_due(children, "controller", held, tmp_path)
+        assert not supervisor.plant_verdict_due(children, "controller", held, tmp_path, None)
         (tmp_path / "plant.log").write_text(
             "error: fad_plant: no hand position answering state 2413 within 1 s "
             "(publisher fad_human stopped or stalled)\n")
-        assert supervisor.plant_waited_for(children, tmp_path) == (
-            "human", "hand position for tick 2414")
-        assert not supervisor.plant_verdict_due(children, "controller", {}, tmp_path)
+        verdict = supervisor.plant_waited_for(children, tmp_path)
+        assert verdict == ("human", "hand position for tick 2414")
+        assert not supervisor.plant_verdict_due(children, "controller", {}, tmp_path, verdict)
     finally:
         plant.kill()
         plant.wait()
-    assert not supervisor.plant_verdict_due(children, "controller", {}, tmp_path)  # gone
+    assert not supervisor.plant_verdict_due(children, "controller", {}, tmp_path, None)  # gone
 
 
 def test_ctrl_c_inside_a_callback_is_raised_between_spins_not_inside_it():
