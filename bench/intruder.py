@@ -6,8 +6,13 @@ Each try starts a graph of its own (the safe state latches), lets it lift, then 
 tests/probes/inject.py sneak 5: five plausible commands 1 ms apart from a second rclpy
 publisher that then leaves. Latency: from the intruder's first publish (its wall clock) to
 the plant's SAFE STATE log line (the same clock, ROS's log stamp), so it includes the
-sample's delivery. Also the time until the intruder saw the fault on /diagnostics. Prints
-median and max over the tries, and how the plant named the intruder.
+sample's delivery. Also the time until the intruder saw the fault on /diagnostics, and the
+carriage's drift from the held position over the hold (from the trip, the plant's
+`tripped_at`, to the end of the run): against the hold replayed through the carriage model
+from the trip state with the recorded hand (`fad_plant_sim.hold_replay`), and against the
+offset the hold comes to rest at for the push at the end, F_e / safe_stiffness
+(M ye'' + Kf ye' = F_A + F_e - W with F_A = W - B_s ye' - K_s (ye - y_0)). Prints median
+and max over the tries, and how the plant named the intruder.
 """
 
 from __future__ import annotations
@@ -23,6 +28,11 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
+from fad_msgs_py.params import defaults
+from fad_plant_sim.hold_replay import replay_hold
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -31,11 +41,13 @@ def one_try(index: int, mode: str) -> dict:
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONPATH": str(ROOT)}
     extra = ["--set", "KA=20", "--set", "stale_timeout=0.5"] if mode == "realtime" else []
     logs = tempfile.mkdtemp(prefix="fad_intruder_")
+    series = Path(logs) / "run.npz"
     runner = subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), "--mode", mode,
-                               "--duration", "600", "--no-analysis", "--logs", logs, *extra],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                               "--duration", "600", "--no-analysis", "--logs", logs, "--json",
+                               "--series", str(series), *extra],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               env=env, cwd=ROOT)
-    err = ""
+    out = err = ""
     try:
         probe = [sys.executable, str(ROOT / "tests" / "probes")]
         subprocess.run([probe[0], f"{probe[1]}/topic_rate.py", "/fad/plant/force_sensor",
@@ -49,7 +61,7 @@ def one_try(index: int, mode: str) -> dict:
         else:
             result = json.loads(sneak.stdout.strip().splitlines()[-1])
         try:
-            _, err = runner.communicate(timeout=60)
+            out, err = runner.communicate(timeout=60)
         except subprocess.TimeoutExpired:  # not caught: say so, and go on with the next try
             err = "error: the run did not end within 60 s of the intrusion"
     finally:
@@ -62,6 +74,7 @@ def one_try(index: int, mode: str) -> dict:
                 runner.wait()
                 err += " (and it ignored SIGTERM for 30 s: killed)"
     plant_log = (Path(logs) / "plant.log").read_text()
+    drift = hold_drift(out, series)
     shutil.rmtree(logs)
     trip = re.search(r"\[(\d+\.\d+)\] \[fad_plant\]: SAFE STATE", plant_log)
     named = re.search(r"\[(\d+\.\d+)\] \[fad_plant\]: (?:SAFE STATE|intruder):.*node "
@@ -71,8 +84,33 @@ def one_try(index: int, mode: str) -> dict:
             if trip and result["first_publish_wall"] else None,
             "named_after_trip_s": float(named.group(1)) - float(trip.group(1))
             if named and trip else None, "noticed_after_s": result["noticed_after_s"],
-            "runner_exit": runner.returncode,
+            "runner_exit": runner.returncode, **drift,
             "line": err.strip().splitlines()[-1] if err.strip() else ""}
+
+
+def hold_drift(summary_json: str, series: Path) -> dict:
+    """Over the hold (the trip to the end of the run): the carriage's speed at the trip,
+    its largest offset from the held position (m), the largest difference from the hold
+    replayed through the carriage model with the recorded hand (`replay_hold`), and
+    F_e / safe_stiffness at the end, the offset a hold against that push comes to rest at."""
+    lines = summary_json.strip().splitlines()
+    plant = json.loads(lines[-1])["health"]["fad_plant"] if lines else {}
+    if "tripped_at" not in plant or not series.exists():
+        return {"hold_max_drift_m": None}
+    recorded = np.load(series)
+    hold, pushed = (recorded[f"fad_plant_{topic}_stamp_ns"] * 1e-9
+                    >= float(plant["tripped_at"]) - 1e-9
+                    for topic in ("joint_states", "force_sensor"))
+    carriage, push = recorded["fad_plant_joint_states"][hold], \
+        recorded["fad_plant_force_sensor"][pushed]
+    offset = carriage[:, 0] - float(plant["held_position"])
+    replayed = replay_hold(defaults(), *carriage.T, push)
+    return {"tripped_at_s": float(plant["tripped_at"]), "speed_at_trip_m_s": float(carriage[0, 1]),
+            "hold_s": len(carriage) / defaults()["rate"],
+            "hold_max_drift_m": float(np.abs(offset).max()),
+            "hold_end_drift_m": float(offset[-1]),
+            "replay_max_difference_m": float(np.abs(replayed - carriage[:, 0]).max()),
+            "rest_offset_m": float(push[-1] / defaults()["safe_stiffness"])}
 
 
 def main() -> int:
@@ -87,6 +125,7 @@ def main() -> int:
     seen = [t["noticed_after_s"] for t in tries if t["noticed_after_s"] is not None]
     by_gid = sum("gid" in t["line"] for t in tries)
     named = [t["named_after_trip_s"] for t in tries if t["named_after_trip_s"] is not None]
+    held = [t for t in tries if t["hold_max_drift_m"] is not None]
     print(f"{args.mode}: tripped {len(caught)}/{len(tries)}; the runner's line gives a gid "
           f"{by_gid}/{len(tries)}; the plant's log names node /intruder {len(named)}/"
           f"{len(tries)}")
@@ -96,6 +135,19 @@ def main() -> int:
         if values:
             print(f"  {label}: median {1e3 * statistics.median(values):.1f} ms, min "
                   f"{1e3 * min(values):.1f}, max {1e3 * max(values):.1f} ms")
+    for label, key in (("largest drift from the held position over the hold",
+                        "hold_max_drift_m"), ("|F_e| / safe_stiffness at the end (rest offset)",
+                                              "rest_offset_m")):
+        values = [abs(t[key]) for t in held]
+        if values:
+            print(f"  {label}: median {1e3 * statistics.median(values):.2f} mm, max "
+                  f"{1e3 * max(values):.2f} mm ({len(values)} tries)")
+    if held:  # the drift is the carriage's braking from its speed at the trip
+        print(f"  largest |recorded - replayed hold|: "
+              f"{max(t['replay_max_difference_m'] for t in held):.1e} m")
+        speeds = [abs(t["speed_at_trip_m_s"]) for t in held]
+        print(f"  |ye'| at the trip: median {statistics.median(speeds):.3f} m/s, max "
+              f"{max(speeds):.3f} m/s")
     return 0
 
 

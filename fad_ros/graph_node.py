@@ -53,6 +53,7 @@ class GraphNode(Node):
         self.inputs = InputCheck(self.params)
         self.stale = StaleInputs(self.params["stale_timeout"], self.ANSWERS)  # realtime
         self.fail_safe = None  # the plant's and the controller's FailSafe
+        self.tripped_at = 0.0  # when it engaged (s), on the run's one clock (stamp_ns)
         self.fault = ""  # why the node failed, once it has
         self._warned: set[str] = set()
         self.health = Health(self, self.health_report, self.stamp_ns)
@@ -168,6 +169,7 @@ class GraphNode(Node):
                          position: float) -> None:
         """Trip the fail-safe: hold the carriage at `position` (m), from `last_command` (N)."""
         if self.fail_safe.trip(reason, last_command, now, position):
+            self.tripped_at = self.stamp_ns() * 1e-9  # `now` is monotonic in realtime
             self.get_logger().error(
                 f"SAFE STATE: {reason}; holding the load at y_e = {position:.4f} m (gravity "
                 f"compensation, damping and stiffness, ramped over "
@@ -214,6 +216,7 @@ class GraphNode(Node):
             if self.fail_safe.tripped:
                 level, message = ERROR, f"safe state: {self.fail_safe.reason}"
                 values["held_position"] = f"{self.fail_safe.held_position:.6g}"
+                values["tripped_at"] = f"{self.tripped_at:.6f}"
         if self.fault:
             level, message = ERROR, self.fault
         if not self.lockstep:

@@ -208,3 +208,41 @@ def test_message_builders_refuse_non_finite_values():
         force_msg(None, math.nan, "f")
     with pytest.raises(NonFiniteValue):
         plant_state_msg(None, 0.0, math.inf, 0.0)
+
+
+def test_the_replayed_hold_is_the_carriage_ode_under_the_smoothstep_hold():
+    """`replay_hold` (the plant's exact per-tick hold) against scipy's DOP853 on
+    M ye'' + Kf ye' = F_A + E (y_h - ye) - W, tick by tick, F_A written out here: the
+    smoothstep from the last command to W - B_s ye' - K_s (ye - y_0), held over the tick,
+    the hand ramping linearly. From a carriage moving up at 0.15 m/s (mid-lift), the hand
+    pushing 3 N more each second."""
+    from scipy.integrate import solve_ivp
+    from fad_plant_sim.hold_replay import replay_hold
+    M, Kf, E, h = P["M"], P["Kf"], P["E"], 1.0 / P["rate"]
+    n = 600
+    hand = 0.1 + 2.0 / E + 3.0 / E * np.arange(n) * h  # y_h: F_e = 2 N at the trip, rising
+    last_command = 250.0
+    y, v = 0.1, 0.15
+    expected = [y]
+    for j in range(1, n):
+        a = min(1.0, (j - 1) * h / P["safe_ramp"])
+        blend = a * a * (3 - 2 * a)
+        hold = W - P["safe_damping"] * v - P["safe_stiffness"] * (y - 0.1)
+        force = (1 - blend) * last_command + blend * hold
+
+        def rhs(t, x, force=force, j=j):
+            y_h = hand[j - 1] + (hand[j] - hand[j - 1]) * t / h
+            return [x[1], (force + E * (y_h - x[0]) - W - Kf * x[1]) / M]
+        y, v = solve_ivp(rhs, (0.0, h), [y, v], method="DOP853", rtol=1e-12,
+                         atol=1e-14).y[:, -1]
+        expected.append(y)
+    # the recorded samples: only the trip state and the hand path enter the replay
+    positions = np.full(n, 0.1)
+    hand_forces = E * (hand - positions)
+    totals = np.full(n, last_command + hand_forces[0] - W)  # F = F_A + F_e - W
+    speeds = np.full(n, 0.15)
+    replayed = replay_hold(P, positions, speeds, totals, hand_forces)
+    assert np.abs(replayed - np.array(expected)).max() < 1e-9
+    assert np.abs(replayed - 0.1).max() > 0.01  # it did move: mid-lift, the hold is not a wall
+    with pytest.raises(ValueError, match="differ in number"):
+        replay_hold(P, positions, speeds[:-1], totals, hand_forces)

@@ -13,6 +13,7 @@ import pytest
 
 from fad_msgs_py.params import defaults
 from fad_core.tick import period_ns
+from fad_plant_sim.hold_replay import replay_hold
 from graph_support import (ROOT, child_pid, ended, isolated_env, launch, one_clean_line, probe,
                            start, stop)
 
@@ -67,10 +68,19 @@ def test_an_intruder_that_sends_a_handful_of_samples_and_leaves_is_caught(tmp_pa
     assert {name for name, _ in sneak["faults"]} <= {"fad_plant"}, sneak  # trip, then named
     plant = json.loads(out.strip().splitlines()[-1])["health"]["fad_plant"]
     assert plant["safe_state"] == "true"
-    held = float(plant["held_position"])
-    y_e = np.load(series)["fad_plant_joint_states"][:, 0]
-    assert np.all(np.isfinite(y_e))
-    assert abs(y_e[-1] - held) < 0.005, (held, y_e[-1])  # held where it tripped
+    held, tripped_at = float(plant["held_position"]), float(plant["tripped_at"])
+    recorded = np.load(series)
+    carriage = recorded["fad_plant_joint_states"]
+    hold, pushed = (recorded[f"fad_plant_{topic}_stamp_ns"] * 1e-9 >= tripped_at - 1e-9
+                    for topic in ("joint_states", "force_sensor"))
+    assert np.all(np.isfinite(carriage)) and hold.sum() >= 400, hold.sum()  # linger 0.5 s
+    assert carriage[hold][0, 0] == pytest.approx(held, abs=1e-6)  # the state it tripped at
+    # the drift is the hold's own: the carriage model under the safe state from the trip
+    # state, with the hand's recorded path, gives the same positions (lockstep: exactly)
+    replayed = replay_hold(defaults(), *carriage[hold].T,
+                           recorded["fad_plant_force_sensor"][pushed])
+    assert np.abs(replayed - carriage[hold][:, 0]).max() < 1e-9
+    assert abs(carriage[-1, 0] - held) < 0.005, (held, carriage[-1])  # back where it tripped
 
 
 @pytest.mark.slow  # 23 s on a slow day; CI's 10 minutes were reached (2026-12-16)
