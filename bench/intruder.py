@@ -26,10 +26,12 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
+from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
 from fad_plant_sim.hold_replay import replay_hold
 
@@ -48,6 +50,7 @@ def one_try(index: int, mode: str) -> dict:
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               env=env, cwd=ROOT)
     out = err = ""
+    exited_wall = None
     try:
         probe = [sys.executable, str(ROOT / "tests" / "probes")]
         subprocess.run([probe[0], f"{probe[1]}/topic_rate.py", "/fad/plant/force_sensor",
@@ -62,6 +65,7 @@ def one_try(index: int, mode: str) -> dict:
             result = json.loads(sneak.stdout.strip().splitlines()[-1])
         try:
             out, err = runner.communicate(timeout=60)
+            exited_wall = time.time()
         except subprocess.TimeoutExpired:  # not caught: say so, and go on with the next try
             err = "error: the run did not end within 60 s of the intrusion"
     finally:
@@ -84,7 +88,9 @@ def one_try(index: int, mode: str) -> dict:
             if trip and result["first_publish_wall"] else None,
             "named_after_trip_s": float(named.group(1)) - float(trip.group(1))
             if named and trip else None, "noticed_after_s": result["noticed_after_s"],
-            "runner_exit": runner.returncode, **drift,
+            "runner_exit": runner.returncode,
+            "exit_after_trip_s": exited_wall - float(trip.group(1))
+            if trip and exited_wall else None, **drift,
             "line": err.strip().splitlines()[-1] if err.strip() else ""}
 
 
@@ -98,18 +104,29 @@ def hold_drift(summary_json: str, series: Path) -> dict:
     if "tripped_at" not in plant or not series.exists():
         return {"hold_max_drift_m": None}
     recorded = np.load(series)
-    hold, pushed = (recorded[f"fad_plant_{topic}_stamp_ns"] * 1e-9
-                    >= float(plant["tripped_at"]) - 1e-9
-                    for topic in ("joint_states", "force_sensor"))
-    carriage, push = recorded["fad_plant_joint_states"][hold], \
-        recorded["fad_plant_force_sensor"][pushed]
+    # the state it tripped at (the newest at tripped_at) and every later one, on the
+    # stamps both plant topics reached the observer with (realtime can lose a few)
+    stamps = {topic: recorded[f"fad_plant_{topic}_stamp_ns"]
+              for topic in ("joint_states", "force_sensor")}
+    common = np.intersect1d(*stamps.values())
+    trip_ns = float(plant["tripped_at"]) * 1e9 + 1e3
+    if not np.any(common <= trip_ns):
+        return {"hold_max_drift_m": None}
+    hold = common[common >= common[common <= trip_ns].max()]
+    carriage = recorded["fad_plant_joint_states"][np.isin(stamps["joint_states"], hold)]
+    push = recorded["fad_plant_force_sensor"][np.isin(stamps["force_sensor"], hold)]
     offset = carriage[:, 0] - float(plant["held_position"])
-    replayed = replay_hold(defaults(), *carriage.T, push)
-    return {"tripped_at_s": float(plant["tripped_at"]), "speed_at_trip_m_s": float(carriage[0, 1]),
-            "hold_s": len(carriage) / defaults()["rate"],
+    # the replay steps one period a sample: not for a realtime hold that skipped ticks
+    period = period_ns(defaults()["rate"])
+    difference = float(np.abs(replay_hold(defaults(), *carriage.T, push)
+                              - carriage[:, 0]).max()) \
+        if np.all(np.diff(hold) == period) else None
+    return {"tripped_at_s": float(plant["tripped_at"]),
+            "speed_at_trip_m_s": float(carriage[0, 1]),
+            "hold_s": (hold[-1] - hold[0]) * 1e-9,
             "hold_max_drift_m": float(np.abs(offset).max()),
             "hold_end_drift_m": float(offset[-1]),
-            "replay_max_difference_m": float(np.abs(replayed - carriage[:, 0]).max()),
+            "replay_max_difference_m": difference,
             "rest_offset_m": float(push[-1] / defaults()["safe_stiffness"])}
 
 
@@ -126,12 +143,14 @@ def main() -> int:
     by_gid = sum("gid" in t["line"] for t in tries)
     named = [t["named_after_trip_s"] for t in tries if t["named_after_trip_s"] is not None]
     held = [t for t in tries if t["hold_max_drift_m"] is not None]
+    exits = [t["exit_after_trip_s"] for t in tries if t["exit_after_trip_s"] is not None]
     print(f"{args.mode}: tripped {len(caught)}/{len(tries)}; the runner's line gives a gid "
           f"{by_gid}/{len(tries)}; the plant's log names node /intruder {len(named)}/"
           f"{len(tries)}")
     for label, values in (("first publish -> safe state (< 0: tripped when it matched)",
                            caught), ("safe state -> named in the plant's log", named),
-                          ("first publish -> report seen by the intruder", seen)):
+                          ("first publish -> report seen by the intruder", seen),
+                          ("safe state -> the runner's exit", exits)):
         if values:
             print(f"  {label}: median {1e3 * statistics.median(values):.1f} ms, min "
                   f"{1e3 * min(values):.1f}, max {1e3 * max(values):.1f} ms")
@@ -143,8 +162,11 @@ def main() -> int:
             print(f"  {label}: median {1e3 * statistics.median(values):.2f} mm, max "
                   f"{1e3 * max(values):.2f} mm ({len(values)} tries)")
     if held:  # the drift is the carriage's braking from its speed at the trip
-        print(f"  largest |recorded - replayed hold|: "
-              f"{max(t['replay_max_difference_m'] for t in held):.1e} m")
+        replayed = [t["replay_max_difference_m"] for t in held
+                    if t["replay_max_difference_m"] is not None]
+        print("  largest |recorded - replayed hold|: "
+              + (f"{max(replayed):.1e} m ({len(replayed)} tries" if replayed else "(no try")
+              + f"; {len(held) - len(replayed)} skipped ticks in the hold, not replayed)")
         speeds = [abs(t["speed_at_trip_m_s"]) for t in held]
         print(f"  |ye'| at the trip: median {statistics.median(speeds):.3f} m/s, max "
               f"{max(speeds):.3f} m/s")

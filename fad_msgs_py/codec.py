@@ -30,7 +30,7 @@ from fad_msgs_py.conversions import (ARM_JOINTS, CARRIAGE_JOINTS, FORCE_SENSOR_F
 
 __all__ = ["Malformed", "FixedLayout", "encode_clock", "encode_force", "encode_human_state",
            "encode_plant_state", "decode_clock", "decode_force", "decode_hand",
-           "decode_plant_state", "leading_time"]
+           "decode_plant_state", "decode_joint_values", "leading_time"]
 
 _NS = 1_000_000_000
 
@@ -265,3 +265,15 @@ def decode_plant_state(blob: bytes) -> tuple[int, float, float]:
     joint = CARRIAGE_JOINTS[0]
     return stamp_ns(msg.header.stamp), _joint(msg, joint, "position"), \
         _joint(msg, joint, "velocity")
+
+
+def decode_joint_values(blob: bytes) -> tuple[int, tuple[float, ...]]:
+    """(stamp ns, every joint's position, then velocity, then effort) of a JointState: the
+    carriage's or the arm's by their layouts (14 times faster than deserializing), any
+    other whole."""
+    for layout in (_PLANT, _HUMAN):
+        fast = layout.decode(blob)
+        if fast is not None:
+            return fast
+    msg = _typed(blob, JointState)
+    return stamp_ns(msg.header.stamp), (*msg.position, *msg.velocity, *msg.effort)

@@ -19,7 +19,8 @@ from rclpy.signals import SignalHandlerOptions
 from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.params import ParamError
 
-__all__ = ["NodeFailure", "make_executor", "run_nodes", "die_with_parent", "STOP_LIMIT"]
+__all__ = ["NodeFailure", "make_executor", "spin_for", "run_nodes", "die_with_parent",
+           "STOP_LIMIT"]
 
 # Seconds the DDS teardown may take before the process ends itself (exit 1, every thread's
 # stack on stderr). Fast DDS 2.14.5 can livelock destroying a participant while others
@@ -54,6 +55,13 @@ def make_executor(kind: str = "single"):
         from rclpy.experimental.events_executor import EventsExecutor
         return EventsExecutor()
     return SingleThreadedExecutor()
+
+
+def spin_for(executor, seconds: float) -> None:
+    """Take every event that comes within `seconds`. (`spin_once` takes one: a loop that
+    checks its own state between single events spent more on its checks than on the
+    4 kHz of samples it reads, and fell seconds behind them.)"""
+    executor.spin_until_future_complete(Future(), timeout_sec=seconds)
 
 
 class StopRequests:

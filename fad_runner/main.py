@@ -12,6 +12,7 @@ from fad_analysis.outputs import quiet_on_closed_pipe
 from fad_msgs_py.params import ParamError
 from fad_msgs_py.scenarios import describe
 from fad_msgs_py.topics import NODE_NAMES
+from fad_ros.node_main import make_executor, spin_for
 from fad_runner.command_line import check_outputs, make_folder, parse_args, resolve_params
 from fad_runner.prediction import describe_prediction, prediction
 from fad_runner.processes import (NodeUsage, log_folder, loop_node_command, start_nodes,
@@ -45,8 +46,8 @@ class InterruptsBetweenSpins:
     def _on_signal(self, signum, frame) -> None:
         self.pending = True
 
-    def spin_once(self, timeout_sec: float) -> None:
-        self.executor.spin_once(timeout_sec=timeout_sec)
+    def spin_for(self, seconds: float) -> None:
+        spin_for(self.executor, seconds)
         if self.pending:
             self.pending = False
             raise KeyboardInterrupt
@@ -95,7 +96,6 @@ def main(argv=None) -> int:
     from rclpy.signals import SignalHandlerOptions
     from fad_analysis.ros.observer import RECORDED, Observer
     from fad_msgs_py.topics import TICK_TOPICS
-    from fad_ros.node_main import make_executor
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with log_folder(args.logs) as folder:

@@ -17,6 +17,7 @@ from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_
                                 RECORDER_SLACK, TOPICS)
 from fad_ros.health import changed_params_in, faults_in, health_values_in, recorded_ticks_in
 from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
+from fad_ros.node_main import spin_for
 from fad_ros.ros_params import changed_in_force, with_changes
 from fad_runner.processes import NodeUsage, last_error_line, stop
 
@@ -120,7 +121,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         return code, message, now - start  # the run's wall time, before any stop
 
     while True:
-        executor.spin_once(timeout_sec=0.05)
+        executor.spin_for(0.05)
         usage.sample()
         now = time.monotonic()
         if failure:
@@ -193,7 +194,7 @@ def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> N
     every reader acknowledged their samples, but the observer may lag thousands behind."""
     last, seen = time.monotonic(), -1
     while ticks is None or any(observer.count(t) < ticks for t in observer.raw):
-        executor.spin_once(timeout_sec=0.05)
+        spin_for(executor, 0.05)
         total = sum(observer.count(t) for t in observer.raw)
         if total != seen:
             last, seen = time.monotonic(), total

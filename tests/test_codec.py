@@ -29,7 +29,14 @@ def same_wire_bytes(blob, typed, layout):
     assert set(differ) <= layout.padding, differ
     assert all(blob[i] == 0 for i in layout.padding)
     return True
+
+
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
+
+
+def joint_row(msg: JointState) -> tuple[float, ...]:
+    """Every joint's position, then velocity, then effort, as rclpy reads them."""
+    return (*msg.position, *msg.velocity, *msg.effort)
 
 
 @given(STAMPS, FINITE, st.sampled_from([FORCE_SENSOR_FRAME, MOTOR_FRAME]))
@@ -50,6 +57,7 @@ def test_human_state_bytes_are_serialize_message(stamp, theta, omega, torque, y_
     assert same_wire_bytes(blob, typed, codec._HUMAN)
     assert codec.decode_hand(blob) == (stamp, y_h)
     assert deserialize_message(blob, JointState) == typed
+    assert codec.decode_joint_values(blob) == (stamp, joint_row(typed))
 
 
 @given(STAMPS, FINITE, FINITE, FINITE)
@@ -59,6 +67,7 @@ def test_plant_state_and_clock_bytes_are_serialize_message(stamp, y_e, v_e, tota
     assert same_wire_bytes(blob, typed, codec._PLANT)
     assert deserialize_message(blob, JointState) == typed
     assert codec.decode_plant_state(blob) == (stamp, y_e, v_e)
+    assert codec.decode_joint_values(blob) == (stamp, joint_row(typed))
     clock = codec.encode_clock(stamp)
     assert same_wire_bytes(clock, clock_msg(stamp_of_ns(stamp)), codec._CLOCK)
     assert stamp_ns(deserialize_message(clock, Clock).clock) == stamp
@@ -83,6 +92,7 @@ def test_other_layouts_are_read_by_joint_name_the_slow_way():
     assert codec.decode_hand(serialize_message(arm)) == (0, 0.07)
     carriage = JointState(name=["rail", "carriage"], position=[1.0, 0.3], velocity=[0.0, -0.1])
     assert codec.decode_plant_state(serialize_message(carriage)) == (0, 0.3, -0.1)
+    assert codec.decode_joint_values(serialize_message(carriage)) == (0, (1.0, 0.3, 0.0, -0.1))
 
 
 @pytest.mark.parametrize("blob", [

@@ -30,7 +30,7 @@ class CompleteObserver:
 
 
 class Idle:
-    def spin_once(self, timeout_sec):
+    def spin_for(self, seconds):
         pass
 
     def sample(self):
@@ -209,7 +209,7 @@ def test_ctrl_c_inside_a_callback_is_raised_between_spins_not_inside_it():
         def __init__(self, signals):
             self.signals, self.inside = list(signals), []
 
-        def spin_once(self, timeout_sec):
+        def spin_until_future_complete(self, future, timeout_sec):
             sig = self.signals.pop(0)
             try:
                 if sig is not None:
@@ -220,7 +220,7 @@ def test_ctrl_c_inside_a_callback_is_raised_between_spins_not_inside_it():
 
     def interrupted(spinning) -> bool:
         try:
-            spinning.spin_once(timeout_sec=0.05)
+            spinning.spin_for(0.05)
         except KeyboardInterrupt:
             return True
         return False

@@ -15,7 +15,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from fad_msgs_py.conversions import force_of, stamp_ns
+from fad_msgs_py.codec import decode_clock, decode_force, decode_joint_values
 from fad_msgs_py.topics import (CLOCK, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
                                 RECORDING_QOS, TOPICS)
 
@@ -68,18 +68,21 @@ class Observer(Node):
         return (arrivals[-1] - arrivals[0]) * 1e-9 if arrivals else 0.0
 
     def series(self) -> Series:
+        """Decoded by the messages' fixed layouts (`fad_msgs_py.codec`): a 60 s realtime run
+        holds 240000 samples, which `deserialize_message` took seconds to read."""
         stamps, values = {}, {}
         for topic, blobs in self.raw.items():
-            messages = [deserialize_message(b, TOPICS[topic]) for b in blobs]
-            stamps[topic] = np.array([stamp_ns(m.clock if topic == CLOCK else m.header.stamp)
-                                      for m in messages], dtype=np.int64)
             if topic == CLOCK:  # the simulated time (s)
+                stamps[topic] = np.array([decode_clock(b) for b in blobs], dtype=np.int64)
                 values[topic] = stamps[topic] * 1e-9
-            elif topic in (FORCE_SENSOR, MOTOR_FORCE):
-                values[topic] = np.array([force_of(m) for m in messages])
-            else:  # position, velocity, effort of every joint, side by side
-                rows = [list(m.position) + list(m.velocity) + list(m.effort) for m in messages]
-                values[topic] = np.array(rows) if rows else np.zeros((0, 0))
+                continue
+            decode = decode_force if topic in (FORCE_SENSOR, MOTOR_FORCE) else \
+                decode_joint_values  # position, velocity, effort of every joint, side by side
+            decoded = [decode(b) for b in blobs]
+            stamps[topic] = np.array([stamp for stamp, _ in decoded], dtype=np.int64)
+            rows = [value for _, value in decoded]
+            values[topic] = np.array(rows) if rows else (
+                np.zeros(0) if decode is decode_force else np.zeros((0, 0)))
         arrivals = {t: np.array(a, dtype=np.int64) for t, a in self.arrivals.items()}
         return Series(stamps, arrivals, values)
 
@@ -88,6 +91,7 @@ def record_for(topic: str, seconds: float, name: str = "fad_probe",
                give_up: float = 60.0) -> Series:
     """Record `topic` in this process from its first sample for `seconds` of wall time."""
     from rclpy.experimental.events_executor import EventsExecutor
+    from fad_ros.node_main import spin_for
     observer = Observer(name, [topic])
     executor = EventsExecutor()
     executor.add_node(observer)
@@ -95,7 +99,7 @@ def record_for(topic: str, seconds: float, name: str = "fad_probe",
     try:
         while time.monotonic() < deadline and not (
                 observer.count(topic) and observer.active_seconds(topic) >= seconds):
-            executor.spin_once(timeout_sec=0.05)
+            spin_for(executor, 0.05)
         return observer.series()
     finally:
         executor.shutdown()
