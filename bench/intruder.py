@@ -116,11 +116,12 @@ def hold_drift(summary_json: str, series: Path) -> dict:
     carriage = recorded["fad_plant_joint_states"][np.isin(stamps["joint_states"], hold)]
     push = recorded["fad_plant_force_sensor"][np.isin(stamps["force_sensor"], hold)]
     offset = carriage[:, 0] - float(plant["held_position"])
-    # the replay steps one period a sample: not for a realtime hold that skipped ticks
+    # the replay steps one period a sample: not for a realtime hold that skipped ticks,
+    # nor for a lone sample (the observer lost the rest)
     period = period_ns(defaults()["rate"])
     difference = float(np.abs(replay_hold(defaults(), *carriage.T, push)
                               - carriage[:, 0]).max()) \
-        if np.all(np.diff(hold) == period) else None
+        if len(hold) > 1 and np.all(np.diff(hold) == period) else None
     return {"tripped_at_s": float(plant["tripped_at"]),
             "speed_at_trip_m_s": float(carriage[0, 1]),
             "hold_s": (hold[-1] - hold[0]) * 1e-9,
@@ -166,7 +167,8 @@ def main() -> int:
                     if t["replay_max_difference_m"] is not None]
         print("  largest |recorded - replayed hold|: "
               + (f"{max(replayed):.1e} m ({len(replayed)} tries" if replayed else "(no try")
-              + f"; {len(held) - len(replayed)} skipped ticks in the hold, not replayed)")
+              + f"; {len(held) - len(replayed)} with skipped ticks or one sample in the hold, "
+              "not replayed)")
         speeds = [abs(t["speed_at_trip_m_s"]) for t in held]
         print(f"  |ye'| at the trip: median {statistics.median(speeds):.3f} m/s, max "
               f"{max(speeds):.3f} m/s")

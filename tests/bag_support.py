@@ -57,10 +57,11 @@ def diagnostics_stamps(bag) -> list[float]:
                 + m.header.stamp.nanosec * 1e-9 for c, _, raw in reader.messages(wanted)]
 
 
-def assert_clean_logs(folder) -> None:
-    """A normal run's node logs: no exception, no FATAL line, no traceback."""
+def assert_clean_logs(folder, nodes: int = 4) -> None:
+    """A normal run's node logs (`nodes` of them: the loop's three and the recorder's):
+    no exception, no FATAL line, no traceback."""
     logs = sorted(folder.glob("*.log"))
-    assert len(logs) >= 4, logs
+    assert len(logs) >= nodes, logs
     for log in logs:
         text = log.read_text(errors="replace")
         for word in ("Exception", "FATAL", "Traceback"):

@@ -18,6 +18,7 @@ from fad_core.trajectory import steady_force
 from fad_msgs_py.params import defaults
 from fad_ros.realtime import MAX_BEHIND
 from fad_msgs_py.scenarios import load_scenario
+from bag_support import assert_clean_logs
 from graph_support import child_pid, ended, isolated_env, launch_json, probe, start, stop
 
 RELAXED = ("--set", "stale_timeout=0.5")
@@ -60,7 +61,8 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     early_lift = ("--set", "lift_start=0.1")  # the lift under way whatever the tick count
     summary = launch_json("--scenario", "paper", "--mode", "realtime", "--duration", "3",
                           "--no-analysis", "--set", "answer_wait=0.1", *RELAXED, *early_lift,
-                          "--series", str(path))
+                          "--series", str(path), "--logs", str(tmp_path / "logs"))
+    assert_clean_logs(tmp_path / "logs", nodes=3)  # no callback after shutdown (issue 13)
     series = np.load(path)
     # the run is cut at its duration between the plant's two publications of a tick
     n = min(summary["messages"][t] for t in ("/fad/plant/force_sensor", "/fad/plant/joint_states"))
