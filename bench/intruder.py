@@ -162,14 +162,14 @@ def main() -> int:
         if values:
             print(f"  {label}: median {1e3 * statistics.median(values):.2f} mm, max "
                   f"{1e3 * max(values):.2f} mm ({len(values)} tries)")
-    if held:  # the drift is the carriage's braking from its speed at the trip
+    if held:
         replayed = [t["replay_max_difference_m"] for t in held
                     if t["replay_max_difference_m"] is not None]
         print("  largest |recorded - replayed hold|: "
               + (f"{max(replayed):.1e} m ({len(replayed)} tries" if replayed else "(no try")
               + f"; {len(held) - len(replayed)} with skipped ticks or one sample in the hold, "
               "not replayed)")
-        speeds = [abs(t["speed_at_trip_m_s"]) for t in held]
+        speeds = [abs(t["speed_at_trip_m_s"]) for t in held]  # the drift grows with it
         print(f"  |ye'| at the trip: median {statistics.median(speeds):.3f} m/s, max "
               f"{max(speeds):.3f} m/s")
     return 0
