@@ -103,7 +103,7 @@ def hold_drift(summary_json: str, series: Path) -> dict:
     plant = json.loads(lines[-1])["health"]["fad_plant"] if lines else {}
     if "tripped_at" not in plant or not series.exists():
         return {"hold_max_drift_m": None}
-    recorded = np.load(series)
+    recorded, params = np.load(series), defaults()  # the bench sets no hold parameter
     # the state it tripped at (the newest at tripped_at) and every later one, on the
     # stamps both plant topics reached the observer with (realtime can lose a few)
     stamps = {topic: recorded[f"fad_plant_{topic}_stamp_ns"]
@@ -118,8 +118,8 @@ def hold_drift(summary_json: str, series: Path) -> dict:
     offset = carriage[:, 0] - float(plant["held_position"])
     # the replay steps one period a sample: not for a realtime hold that skipped ticks,
     # nor for a lone sample (the observer lost the rest)
-    period = period_ns(defaults()["rate"])
-    difference = float(np.abs(replay_hold(defaults(), *carriage.T, push)
+    period = period_ns(params["rate"])
+    difference = float(np.abs(replay_hold(params, *carriage.T, push)
                               - carriage[:, 0]).max()) \
         if len(hold) > 1 and np.all(np.diff(hold) == period) else None
     return {"tripped_at_s": float(plant["tripped_at"]),
@@ -128,7 +128,7 @@ def hold_drift(summary_json: str, series: Path) -> dict:
             "hold_max_drift_m": float(np.abs(offset).max()),
             "hold_end_drift_m": float(offset[-1]),
             "replay_max_difference_m": difference,
-            "rest_offset_m": float(push[-1] / defaults()["safe_stiffness"])}
+            "rest_offset_m": float(push[-1] / params["safe_stiffness"])}
 
 
 def main() -> int:
