@@ -84,10 +84,14 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
 def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running(tmp_path):
     env = isolated_env()
     # a long run, ended by the test: a probe is a process of its own whose start-up and
-    # discovery took up to 20 s on a busy machine
+    # discovery took up to 20 s on a busy machine. The run lasts 45-65 s here, long enough
+    # for a node to be kept off the CPU past a 0.5 s stale_timeout (CI, 2026-12-22: the
+    # runner ended by itself with exit 1, a node's fault, before the test stopped it, what
+    # it printed not shown then); retuning is what is tested here, not the safe state
     path = tmp_path / "retuned.npz"
-    runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *RELAXED,
-                   *WIDE_MARGIN, "--json", "--series", str(path), env=env)
+    runner = start("--mode", "realtime", "--duration", "600", "--no-analysis",
+                   "--set", "stale_timeout=5", *WIDE_MARGIN, "--json", "--series", str(path),
+                   env=env)
     try:
         refused, accepted = probe("set_param.py", "fad_controller", "KA=-5", "KA=30", env=env)
         set_at = time.time_ns()  # realtime stamps are wall-clock time
@@ -99,7 +103,6 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running(tmp_path):
         # before the graph has stepped at all (CI, 2026-12-22: a run stopped 1 s after
         # them had not one motor command in its series)
         probe("topic_rate.py", "/fad/controller/motor_force", "0.5", "0.5", env=env)
-        assert runner.poll() is None
     finally:
         err = stop(runner)
     assert runner.returncode == 130 and "interrupted" in err, err  # stopped by us, no fault
