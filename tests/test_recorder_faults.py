@@ -4,6 +4,8 @@ that outlives its recorder, and margins that follow a parameter change."""
 import json
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 from xml.etree import ElementTree
@@ -13,11 +15,13 @@ import pytest
 
 from bag_support import assert_clean_logs, diagnostics_stamps
 from fad_analysis.bag.report import analyse, read_bag
+from fad_analysis.ros.node import SILENCE_MARGIN
 from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
-from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE, RECORDER_LEASE, RECORDER_SLACK
+from fad_msgs_py.topics import (NODE_NAMES, PLANT_STATE, RECORDER_LEASE, RECORDER_SLACK,
+                                TICK_TOPICS)
 from fad_runner.processes import PROFILES_VARIABLE, recorder_env
-from graph_support import (child_pid, ended, isolated_env, json_lines, next_where, probe,
+from graph_support import (ROOT, child_pid, ended, isolated_env, json_lines, next_where, probe,
                            probe_result, start, start_probe, stop)
 
 
@@ -217,3 +221,26 @@ def test_a_stopped_recorder_holds_a_lockstep_run_and_no_tick_is_lost_unsaid(tmp_
             # Fast DDS (CI 2026-12-17: the human's samples after tick 1854 never came, the
             # plant held at 5853): not recoverable by the recorder, but said, by name.
             assert "recording incomplete: /fad/" in err, (topic, stamps.size, err)
+
+
+def test_a_recorder_on_its_own_gives_up_on_a_silent_lockstep_graph(tmp_path):
+    """Started without the runner, a lockstep recorder whose graph sent 20 of its 1000
+    ticks and went silent closes its bag and exits 1 saying what is missing, after
+    lockstep_timeout + SILENCE_MARGIN: its own 1 Hz margins on /diagnostics (and the
+    nodes' health there) are not the graph's data, and once kept it waiting forever."""
+    env = isolated_env()
+    bag = tmp_path / "silent"
+    recorder = subprocess.Popen(
+        [sys.executable, "-m", "fad_analysis.ros.node", "--ros-args", "-p", "mode:=lockstep",
+         "-p", "duration:=1.0", "-p", "lockstep_timeout:=0.5", "-p", f"bag_path:={bag}"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+    try:
+        assert probe("few_ticks.py", "20", env=env) == {"sent": 20}
+        err = ended(recorder, SILENCE_MARGIN + 60)
+    finally:
+        stop(recorder)
+    assert recorder.returncode == 1, err
+    assert "the graph went silent with messages missing" in err and "980" in err, err
+    data = read_bag(bag)
+    assert all(data.counts[topic] == 20 for topic in TICK_TOPICS), data.counts
+    assert not data.problems, data.problems  # closed properly

@@ -96,11 +96,12 @@ class AnalysisNode(Node):
             reading = RECORDING_QOS if topic in TICK_TOPICS else qos_of(topic)
             self.create_subscription(msg_type, topic, self._on_message(topic), reading,
                                      raw=True)
-        self.last_message = self.last_second = time.monotonic()
+        self.last_second = time.monotonic()
         self.announcements_due = 0
-        # When data last came, for the drain: /diagnostics is not data, and its own 1 Hz
-        # report there had kept the drain going to STOP_LIMIT (10 s) at every stop
-        self.last_data = self.last_message
+        # When data last came, for the drain and the lockstep silence check: /diagnostics
+        # is not data, and our own 1 Hz report there had kept the drain going to STOP_LIMIT
+        # (10 s) at every stop, and a silent lockstep graph recorded forever
+        self.last_data = self.last_second
         self.create_timer(1.0, self.on_second, clock=steady_clock())
         self.reported_ticks = -1
         if self.lockstep and self.recorder is not None:
@@ -126,9 +127,8 @@ class AnalysisNode(Node):
         data = topic != DIAGNOSTICS
 
         def record(blob: bytes) -> None:  # one argument: safe on the EventsExecutor
-            self.last_message = time.monotonic()
             if data:
-                self.last_data = self.last_message
+                self.last_data = time.monotonic()
             if self.lockstep and topic == CLOCK:
                 with contextlib.suppress(Malformed):  # recorded all the same
                     self.sim_now = decode_clock(blob)
@@ -214,14 +214,14 @@ class AnalysisNode(Node):
         now = time.monotonic()
         held_up = now - self.last_second  # this 1 s timer: longer, we were stopped or
         if held_up > 2.0:                 # starved, and the graph's silence is not a fault
-            self.last_message = now
+            self.last_data = now
         if held_up >= RECORDER_LEASE:  # perhaps let go: say our name on the next seconds
             self.announcements_due = ANNOUNCEMENTS
         if self.announcements_due:
             self.announcements_due -= 1
             self.announce_again()
         self.last_second = now
-        silent = now - self.last_message
+        silent = now - self.last_data
         if self.lockstep and self.counts[TICK_TOPICS[0]] and silent > self.params[
                 "lockstep_timeout"] + SILENCE_MARGIN:
             lost = {t: self.ticks - self.counts[t] for t in TICK_TOPICS
