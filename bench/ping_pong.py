@@ -86,5 +86,23 @@ def main(role: str, qos_name: str, kind: str, seconds: float = 0.0) -> None:
         rclpy.try_shutdown()
 
 
+def parsed(args: list[str]) -> tuple | None:
+    """(role, qos, kind[, seconds]) from the command line; None if it is not one."""
+    if len(args) < 3 or args[1] not in QOS or args[2] not in ("typed", "raw"):
+        return None
+    if args[0] == "pong" and len(args) == 3:
+        return tuple(args)
+    try:
+        return (*args[:3], float(args[3])) if args[0] == "ping" and len(args) == 4 \
+            and float(args[3]) > 0 else None
+    except ValueError:
+        return None
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2], sys.argv[3], *map(float, sys.argv[4:5]))
+    command = parsed(sys.argv[1:])
+    if command is None:
+        print(f"ping_pong.py: usage: pong|ping {'|'.join(QOS)} typed|raw, and ping's "
+              "SECONDS > 0", file=sys.stderr)
+        sys.exit(2)
+    main(*command)
