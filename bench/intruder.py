@@ -142,12 +142,13 @@ def main() -> int:
     caught = [t["trip_after_s"] for t in tries if t["trip_after_s"] is not None]
     seen = [t["noticed_after_s"] for t in tries if t["noticed_after_s"] is not None]
     by_gid = sum("gid" in t["line"] for t in tries)
+    by_name = sum("node /intruder" in t["line"] for t in tries)
     named = [t["named_after_trip_s"] for t in tries if t["named_after_trip_s"] is not None]
     held = [t for t in tries if t["hold_max_drift_m"] is not None]
     exits = [t["exit_after_trip_s"] for t in tries if t["exit_after_trip_s"] is not None]
     print(f"{args.mode}: tripped {len(caught)}/{len(tries)}; the runner's line gives a gid "
-          f"{by_gid}/{len(tries)}; the plant's log names node /intruder {len(named)}/"
-          f"{len(tries)}")
+          f"{by_gid}/{len(tries)}, names node /intruder {by_name}/{len(tries)}; the plant's "
+          f"log names it {len(named)}/{len(tries)}")
     for label, values in (("first publish -> safe state (< 0: tripped when it matched)",
                            caught), ("safe state -> named in the plant's log", named),
                           ("first publish -> report seen by the intruder", seen),

@@ -34,3 +34,6 @@ RECORDING_SUFFIX = ": recording"
 RECORDED_TICKS = "recorded_ticks"
 #: The plant's health value while a lockstep run waits for a recorder (what it waits for).
 RECORDER_HOLD = "waiting_for_recorder"
+#: The plant's health value naming who else published motor commands ("node /ns/name
+#: (gid ...)"), by node name once the graph knows it: a trip can come before that.
+COMMAND_INTRUDER = "command_intruder"

@@ -47,6 +47,7 @@ class CommandSource:
         self.topic = topic
         self.trusted: str | None = None  # GID of the controller
         self.refused = False  # an intrusion was seen: every command is refused from then on
+        self.strangers = ""  # who the last refusal named: "node /ns/name (gid ...)", ...
 
     def check(self, publishers: Iterable[Endpoint]) -> str:
         """'' while only our controller publishes; else why the commands are refused."""
@@ -77,7 +78,7 @@ class CommandSource:
 
     def _refuse(self, strangers: list[Endpoint], note: str) -> str:
         self.refused = True
-        names = ", ".join(_who(p) for p in strangers)
+        self.strangers = names = ", ".join(_who(p) for p in strangers)
         return (f"motor commands refused: {self.topic} is also published by {names}"
                 f"{'; ' + note if note else ''} (only the controller the plant started "
                 "with may command it)")

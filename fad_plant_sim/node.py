@@ -17,7 +17,7 @@ from fad_core.fail_safe import FailSafe
 from fad_core.tick import period_ns
 from fad_msgs_py.codec import encode_force, encode_plant_state
 from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
-from fad_msgs_py.names import RECORDER_HOLD
+from fad_msgs_py.names import COMMAND_INTRUDER, RECORDER_HOLD
 from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES,
                                 PLANT_STATE, loop_publisher, loop_subscription)
 from fad_plant_sim.answers import Answers
@@ -46,7 +46,8 @@ class PlantNode(GraphNode):
         self.hand_heard = False  # the human's first state is in
         self.running = False  # our peers were ready and the first state is out
         self.watch_calls = 0
-        self.intruder = ""  # who the graph last showed publishing commands besides ours
+        self.intruder = ""  # why, as the graph last showed who else publishes commands
+        self.intruder_nodes = ""  # and who they are (COMMAND_INTRUDER)
         self.stepper = LockstepStepping(self) if self.lockstep else RealtimeStepping(self)
         self.loop = self.stepper.loop  # run_nodes stops a realtime tick thread first
 
@@ -103,15 +104,16 @@ class PlantNode(GraphNode):
                                         publishers) or self.source.check(publishers))
         if not intruder:
             return
-        if not self.fail_safe.tripped:
-            self.enter_safe_state(intruder, self.plant.applied, self.now(), self.position())
-        elif intruder == self.intruder or (UNKNOWN_NAME in intruder
-                                           and UNKNOWN_NAME not in self.intruder):
+        tripped = self.fail_safe.tripped
+        if tripped and (intruder == self.intruder or (UNKNOWN_NAME in intruder
+                                                      and UNKNOWN_NAME not in self.intruder)):
             return  # nothing new, or the graph forgets a name as the intruder leaves
-        elif self.source.refused:
+        self.intruder, self.intruder_nodes = intruder, self.source.strangers  # in the health
+        if not tripped:
+            self.enter_safe_state(intruder, self.plant.applied, self.now(), self.position())
+        else:
             self.get_logger().error(f"intruder: {intruder}")
             self.health.publish()
-        self.intruder = intruder
 
     def now(self) -> float:
         """The fail-safe's time base (s): simulated in lockstep, monotonic in realtime."""
@@ -173,8 +175,8 @@ class PlantNode(GraphNode):
         level, message, values = super().health_report()
         contacts = self.plant.end_stop_contacts
         values["end_stop_contacts"] = str(contacts)
-        if self.intruder:
-            values["command_intruder"] = self.intruder
+        if self.intruder_nodes:
+            values[COMMAND_INTRUDER] = self.intruder_nodes
         self.stepper.health(values)
         if contacts and level < WARN:
             level, message = WARN, f"the carriage hit an end-stop ({contacts} ticks)"

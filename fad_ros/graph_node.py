@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 import threading
 import time
@@ -19,12 +20,24 @@ from fad_ros.realtime import raise_priority
 from fad_ros.ros_params import declare_all, watch
 from fad_msgs_py.topics import NODE_NAMES
 
-__all__ = ["GraphNode"]
+__all__ = ["GraphNode", "safe_state_logged"]
 
 GIL_SWITCH_INTERVAL = 1e-4  # s
 # Asked to stop, a node answers what its readers still hold, until no input came for this
 # long (s); run_nodes then lets its own readers acknowledge what it published.
 STOP_QUIET = 0.2
+# How a node's log says that its safe state engaged: "[ERROR] [<stamp>] [<node>]: SAFE STATE:
+# <reason>; holding the load at y_e = ...". The runner reads it there in realtime: its
+# /diagnostics reader shares a port with its 4 kHz of samples, and lagged 6-10 s behind
+# the trip on this 2-core machine (2026-12-22).
+SAFE_STATE_LINE = re.compile(r"^\[ERROR\] \[(\d+\.\d+)\] \[([^\]]+)\]: SAFE STATE: (.*?); "
+                             r"holding the load at y_e = ", re.MULTILINE)
+
+
+def safe_state_logged(text: str) -> tuple[float, str, str] | None:
+    """(log stamp in s, node name, reason) of the SAFE STATE line in a node's log text."""
+    found = SAFE_STATE_LINE.search(text)
+    return (float(found[1]), found[2], found[3]) if found else None
 
 
 class GraphNode(Node):

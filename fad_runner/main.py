@@ -18,7 +18,7 @@ from fad_runner.prediction import describe_prediction, prediction
 from fad_runner.processes import (NodeUsage, log_folder, loop_node_command, start_nodes,
                                   stop, write_ros_params)
 from fad_runner.summary import print_summary, save_series, summarise
-from fad_runner.supervisor import drain, supervise
+from fad_runner.supervisor import drain, intruder_named_since, supervise
 
 
 def finish_uninterrupted() -> None:
@@ -130,6 +130,7 @@ def main(argv=None) -> int:
         # what the nodes sent as they stopped, and what a starved observer still holds
         # (an interrupted run too: its summary counts accepted parameter changes)
         drain(observer, executor, quiet=0.5)
+        message = intruder_named_since(message, health)
         series = observer.series()
         active = observer.active_seconds()
         observer.destroy_node()

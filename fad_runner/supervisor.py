@@ -11,10 +11,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_core.tick import tick_count
 from fad_msgs_py.conversions import tick_of_stamp
-from fad_msgs_py.names import LOOP_NODES, RECORDER_HOLD
+from fad_msgs_py.names import COMMAND_INTRUDER, LOOP_NODES, RECORDER_HOLD
 from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
                                 MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE,
                                 RECORDER_SLACK, TOPICS)
+from fad_ros.graph_node import safe_state_logged
 from fad_ros.health import changed_params_in, faults_in, health_values_in, recorded_ticks_in
 from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
 from fad_ros.node_main import spin_for
@@ -38,6 +39,7 @@ RECORDER_LAG, RECORDER_CATCH_UP = RECORDER_SLACK // 2, 3.0
 # last sample to the observer and not to the plant, which the observer would then blame).
 PLANT_VERDICT_GRACE = 2.0
 TIMED_OUT = re.compile(r": no .+ within \S+ s \(")  # a lockstep watchdog's words
+FAIL_SAFE_ROLES = ("plant", "controller")  # the nodes with a safe state
 
 
 def never_joined(external, node_names) -> str:
@@ -46,6 +48,33 @@ def never_joined(external, node_names) -> str:
     and, not knowing why, would be the one blamed."""
     absent = [NODE_NAMES[role] for role in external if NODE_NAMES[role] not in node_names]
     return "".join(f"{name} (--external) never joined the graph; " for name in absent)
+
+
+def intruder_named_since(message: str, health: dict[str, dict[str, str]]) -> str:
+    """`message` and, if it is the plant's refusal of a second motor-command writer, who
+    the plant's newest health says that writer is, when the message named it less: the
+    plant trips as a writer matches, and ROS tells a node's name after its endpoints (the
+    realtime runner's line gave `_NODE_NAME_UNKNOWN_` and a GID in 2 of 4 tries,
+    2026-12-22, the plant's log the name 7-72 ms later)."""
+    who = health.get(NODE_NAMES["plant"], {}).get(COMMAND_INTRUDER, "")
+    if not who or who in message or "motor commands refused" not in message:
+        return message
+    return f"{message}; the graph has named that writer since: {who}"
+
+
+def safe_state_in_logs(logs: Path) -> str:
+    """'<node> reported a fault: safe state: <reason>', as /diagnostics would say it, for
+    the loop node whose log says first that its safe state engaged; '' while none has."""
+    logged = []
+    for role in FAIL_SAFE_ROLES:
+        path = logs / f"{role}.log"
+        if path.exists():
+            logged.append(safe_state_logged(path.read_text(errors="replace")))
+    logged = [entry for entry in logged if entry is not None]
+    if not logged:
+        return ""
+    _, name, reason = min(logged)
+    return f"{name} reported a fault: safe state: {reason}"
 
 
 def plant_hold(health: dict[str, dict[str, str]]) -> str | None:
@@ -79,8 +108,9 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     gets each node's newest health values, `in_force` the parameters as the loop's nodes
     accept changes to them.
 
-    A failure (a node exits non-zero, or reports ERROR health: its safe state) ends the run
-    once the `FaultLinger` is over, so that the recording shows the safe state take over.
+    A failure (a node exits non-zero, or reports ERROR health: its safe state, which in
+    realtime its log tells first) ends the run once the `FaultLinger` is over, so that the
+    recording shows the safe state take over.
     """
     lockstep = params["mode"] == "lockstep"
     in_force = dict(params) if in_force is None else in_force
@@ -162,6 +192,8 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             if lockstep:
                 return ended(1, "")
             print(f"warning: {recording}; the run goes on", file=sys.stderr)
+        if not failure and not lockstep:  # realtime: before /diagnostics, which can lag
+            failure = safe_state_in_logs(logs)
         if not failure and faults:
             name, message = faults[0]
             failure = f"{name} reported a fault: {message}"

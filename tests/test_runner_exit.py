@@ -235,3 +235,43 @@ def test_ctrl_c_inside_a_callback_is_raised_between_spins_not_inside_it():
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)
+
+
+def test_a_realtime_safe_state_is_read_from_the_logs_the_first_one_named(tmp_path):
+    """In realtime the runner reads a safe state in the nodes' logs, where it is written at
+    once (its /diagnostics reader lagged 6-10 s behind the loop's 4 kHz of samples on
+    this machine): the same words as /diagnostics, the node whose line is stamped first.
+    The lines are a plant's and a controller's, as they logged them."""
+    assert supervisor.safe_state_in_logs(tmp_path) == ""  # no logs yet
+    (tmp_path / "plant.log").write_text(
+        "[INFO] [1797924007.969118515] [fad_plant]: realtime at 1000 Hz; stale after 0.5 s\n"
+        "[WARN] [1797924008.317855451] [fad_plant]: this node was starved for 386 ms (its "
+        "own checks that far apart): its inputs' silence over it is not blamed on its peers\n")
+    assert supervisor.safe_state_in_logs(tmp_path) == ""
+    (tmp_path / "controller.log").write_text(
+        "[ERROR] [1797924014.611000000] [fad_controller]: SAFE STATE: nothing on "
+        "/fad/plant/force_sensor for 501 ms (from publisher fad_plant: stopped or stalled); "
+        "holding the load at y_e = 0.0458 m (gravity compensation, damping and stiffness, "
+        "ramped over 0.2 s; latched until restart)\n")
+    assert supervisor.safe_state_in_logs(tmp_path) == (
+        "fad_controller reported a fault: safe state: nothing on /fad/plant/force_sensor for "
+        "501 ms (from publisher fad_plant: stopped or stalled)")
+    with (tmp_path / "plant.log").open("a") as log:
+        log.write(
+            "[ERROR] [1797924014.502950052] [fad_plant]: SAFE STATE: motor commands refused: "
+            "/fad/controller/motor_force is also published by node _NODE_NAMESPACE_UNKNOWN_/"
+            "_NODE_NAME_UNKNOWN_ (gid 01.0f.78.fd.21.2b.68.22.00.00.00.00.00.00.14.03) (only "
+            "the controller the plant started with may command it); holding the load at y_e = "
+            "0.0461 m (gravity compensation, damping and stiffness, ramped over 0.2 s; latched "
+            "until restart)\n")
+    reported = supervisor.safe_state_in_logs(tmp_path)
+    assert reported.startswith("fad_plant reported a fault: safe state: motor commands "
+                               "refused: ") and reported.endswith("may command it)"), reported
+    # the plant's health named that writer since: the runner's line says so
+    who = "node /intruder (gid 01.0f.78.fd.21.2b.68.22.00.00.00.00.00.00.14.03)"
+    health = {"fad_plant": {"command_intruder": who}}
+    assert supervisor.intruder_named_since(reported, health) == (
+        f"{reported}; the graph has named that writer since: {who}")
+    assert supervisor.intruder_named_since(f"{reported} {who}", health) == f"{reported} {who}"
+    assert supervisor.intruder_named_since("fad_human exited with code 1", health) == \
+        "fad_human exited with code 1"
