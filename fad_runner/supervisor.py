@@ -62,13 +62,15 @@ def intruder_named_since(message: str, health: dict[str, dict[str, str]]) -> str
     return f"{message}; the graph has named that writer since: {who}"
 
 
-def safe_state_in_logs(logs: Path) -> str:
+def safe_state_in_logs(logs: Path, started) -> str:
     """'<node> reported a fault: safe state: <reason>', as /diagnostics would say it, for
-    the loop node whose log says first that its safe state engaged; '' while none has."""
+    the loop node whose log says first that its safe state engaged; '' while none has.
+    Only the logs of the nodes the runner `started` (their logs begin empty): a kept
+    folder can hold an --external node's log of an earlier run."""
     logged = []
     for role in FAIL_SAFE_ROLES:
         path = logs / f"{role}.log"
-        if path.exists():
+        if role in started and path.exists():
             logged.append(safe_state_logged(path.read_text(errors="replace")))
     logged = [entry for entry in logged if entry is not None]
     if not logged:
@@ -193,7 +195,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
                 return ended(1, "")
             print(f"warning: {recording}; the run goes on", file=sys.stderr)
         if not failure and not lockstep:  # realtime: before /diagnostics, which can lag
-            failure = safe_state_in_logs(logs)
+            failure = safe_state_in_logs(logs, children)
         if not failure and faults:
             name, message = faults[0]
             failure = f"{name} reported a fault: {message}"

@@ -237,23 +237,26 @@ def test_ctrl_c_inside_a_callback_is_raised_between_spins_not_inside_it():
             signal.signal(sig, handler)
 
 
+STARTED = ("human", "plant", "controller")
+
+
 def test_a_realtime_safe_state_is_read_from_the_logs_the_first_one_named(tmp_path):
     """In realtime the runner reads a safe state in the nodes' logs, where it is written at
     once (its /diagnostics reader lagged 6-10 s behind the loop's 4 kHz of samples on
     this machine): the same words as /diagnostics, the node whose line is stamped first.
     The lines are a plant's and a controller's, as they logged them."""
-    assert supervisor.safe_state_in_logs(tmp_path) == ""  # no logs yet
+    assert supervisor.safe_state_in_logs(tmp_path, STARTED) == ""  # no logs yet
     (tmp_path / "plant.log").write_text(
         "[INFO] [1797924007.969118515] [fad_plant]: realtime at 1000 Hz; stale after 0.5 s\n"
         "[WARN] [1797924008.317855451] [fad_plant]: this node was starved for 386 ms (its "
         "own checks that far apart): its inputs' silence over it is not blamed on its peers\n")
-    assert supervisor.safe_state_in_logs(tmp_path) == ""
+    assert supervisor.safe_state_in_logs(tmp_path, STARTED) == ""
     (tmp_path / "controller.log").write_text(
         "[ERROR] [1797924014.611000000] [fad_controller]: SAFE STATE: nothing on "
         "/fad/plant/force_sensor for 501 ms (from publisher fad_plant: stopped or stalled); "
         "holding the load at y_e = 0.0458 m (gravity compensation, damping and stiffness, "
         "ramped over 0.2 s; latched until restart)\n")
-    assert supervisor.safe_state_in_logs(tmp_path) == (
+    assert supervisor.safe_state_in_logs(tmp_path, STARTED) == (
         "fad_controller reported a fault: safe state: nothing on /fad/plant/force_sensor for "
         "501 ms (from publisher fad_plant: stopped or stalled)")
     with (tmp_path / "plant.log").open("a") as log:
@@ -264,7 +267,10 @@ def test_a_realtime_safe_state_is_read_from_the_logs_the_first_one_named(tmp_pat
             "the controller the plant started with may command it); holding the load at y_e = "
             "0.0461 m (gravity compensation, damping and stiffness, ramped over 0.2 s; latched "
             "until restart)\n")
-    reported = supervisor.safe_state_in_logs(tmp_path)
+    reported = supervisor.safe_state_in_logs(tmp_path, STARTED)
+    # an --external plant's log in a kept folder is an earlier run's, not read
+    assert supervisor.safe_state_in_logs(tmp_path, ("human", "controller")).startswith(
+        "fad_controller reported")
     assert reported.startswith("fad_plant reported a fault: safe state: motor commands "
                                "refused: ") and reported.endswith("may command it)"), reported
     # the plant's health named that writer since: the runner's line says so
