@@ -9,6 +9,7 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterEvent
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -77,10 +78,14 @@ def loop_publisher(node, topic: str):
     return node.create_publisher(TOPICS[topic], topic, DATA_QOS)
 
 
-def loop_subscription(node, topic: str, callback):
+def loop_subscription(node, topic: str, callback, on_matched=None):
     """A raw subscription to one of the loop's topics: `callback(bytes)`, or
-    `callback(bytes, message_info)` (rclpy tells them apart by the signature)."""
-    return node.create_subscription(TOPICS[topic], topic, callback, DATA_QOS, raw=True)
+    `callback(bytes, message_info)` (rclpy tells them apart by the signature).
+    `on_matched(QoSSubscriptionMatchedInfo)`, if given, is called as a writer matches or
+    leaves, on DDS's event: before a new writer's first sample can arrive."""
+    events = SubscriptionEventCallbacks(matched=on_matched) if on_matched else None
+    return node.create_subscription(TOPICS[topic], topic, callback, DATA_QOS, raw=True,
+                                    event_callbacks=events)
 
 
 def ros_type_name(msg_type) -> str:

@@ -5,8 +5,9 @@ commands, and rclpy does not say which writer a sample came from (the message in
 would number each writer's samples raises SystemError in rclpy's EventsExecutor). Two
 things do tell:
   * the subscription's matched-publisher count, which DDS raises when a writer matches,
-    before that writer's first sample can arrive: more than one, checked on every sample,
-    is an intrusion at its first sample, before that sample is applied;
+    before that writer's first sample can arrive: more than one is an intrusion. The plant
+    checks it on DDS's matched event, on every sample (so a sample is never applied while
+    a second writer is matched) and every 10 ms;
   * the graph: who publishes on the topic (node name and endpoint GID), asked then and
     every 100 ms. A node's name reaches the graph after its endpoints (ROS sends it on a
     discovery topic of its own), so an intruder is named once the graph has it, by GID

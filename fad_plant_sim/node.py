@@ -38,7 +38,8 @@ class PlantNode(GraphNode):
         self.fail_safe = FailSafe(self.params)
         self.state_publisher = loop_publisher(self, PLANT_STATE)
         self.force_publisher = loop_publisher(self, FORCE_SENSOR)
-        self.motor_subscription = loop_subscription(self, MOTOR_FORCE, self.on_motor)
+        self.motor_subscription = loop_subscription(self, MOTOR_FORCE, self.on_motor,
+                                                    self.on_motor_writers)
         self.hand_subscription = loop_subscription(self, HUMAN_STATE, self.on_human)
         self.source = CommandSource(NODE_NAMES["controller"], MOTOR_FORCE)
         self.answers = Answers(self.params["pipeline"], self.plant.applied, self.plant.y_h)
@@ -84,8 +85,9 @@ class PlantNode(GraphNode):
 
     def on_watch(self) -> None:
         self.watch_calls += 1
-        # the matched count changes at once; the graph cache can know a publisher before it
-        # matches (and after a flicker), so it is also asked every 100 ms
+        # the matched event comes at once (on_motor_writers) and the count is checked on
+        # every sample; this poll is the fallback, and the graph cache can know a
+        # publisher before it matches (and after a flicker), so it is asked every 100 ms
         if (self.motor_subscription.get_publisher_count() > 1 or self.source.trusted is None
                 or self.watch_calls % 10 == 0):
             self.check_command_source()
@@ -95,6 +97,10 @@ class PlantNode(GraphNode):
             self.running = True
             self.watchdog.progress()
             self.stepper.start()
+
+    def on_motor_writers(self, info) -> None:
+        if info.current_count > 1:  # a second writer: refuse it before its first sample
+            self.check_command_source()
 
     def check_command_source(self) -> None:
         """Refuse every motor command once anyone but our controller publishes them; name

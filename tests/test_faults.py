@@ -83,6 +83,42 @@ def test_an_intruder_that_sends_a_handful_of_samples_and_leaves_is_caught(tmp_pa
     assert abs(carriage[-1, 0] - held) < 0.005, (held, carriage[-1])  # back where it tripped
 
 
+def test_a_second_command_writer_is_heard_as_it_matches_before_any_sample(monkeypatch):
+    """The plant's intruder check runs on DDS's matched event (`loop_subscription`'s
+    on_matched), which comes for a writer that has not published, and as it leaves."""
+    import rclpy
+    from rclpy.experimental.events_executor import EventsExecutor
+    from fad_msgs_py.topics import MOTOR_FORCE, loop_publisher, loop_subscription
+    env = isolated_env()
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        node = rclpy.create_node("fad_matched_check", context=context)
+        counts, samples = [], []
+        loop_subscription(node, MOTOR_FORCE, samples.append,
+                          lambda info: counts.append(info.current_count))
+        executor = EventsExecutor(context=context)  # the nodes' executor
+        executor.add_node(node)
+
+        def spin_until(count):
+            deadline = time.monotonic() + 30
+            while counts[-1:] != [count] and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+        controller = loop_publisher(node, MOTOR_FORCE)
+        spin_until(1)
+        intruder = loop_publisher(node, MOTOR_FORCE)
+        spin_until(2)
+        assert counts == [1, 2] and samples == [], counts  # nobody has published
+        node.destroy_publisher(intruder)
+        spin_until(1)
+        assert counts == [1, 2, 1] and samples == [], counts
+        node.destroy_publisher(controller)
+        executor.shutdown()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 @pytest.mark.slow  # 23 s on a slow day; CI's 10 minutes were reached (2026-12-16)
 def test_graphs_in_two_domains_do_not_see_each_other():
     envs = [isolated_env(), isolated_env()]
