@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 import sys
@@ -11,6 +12,7 @@ from typing import Any
 
 from rclpy.node import Node
 
+from fad_msgs_py.conversions import NonFiniteValue
 from fad_ros.health import CHANGED_PARAM, ERROR, OK, WARN, Health
 from fad_ros.inputs import InputCheck, StaleInputs
 from fad_ros.node_main import NodeFailure
@@ -52,6 +54,9 @@ class GraphNode(Node):
 
     #: the input topics that answer the states this node publishes (see StaleInputs)
     ANSWERS: tuple[str, ...] = ()
+    #: what ended the node (`_end_with`); a class attribute: rclpy's Node.__init__ makes
+    #: entities before ours are set
+    failure: Exception | None = None
 
     def __init__(self, role: str):
         super().__init__(NODE_NAMES[role])
@@ -205,6 +210,36 @@ class GraphNode(Node):
         if now - since < STOP_QUIET or self.finished:
             return
         self.health.publish()  # the final counts, delivered before the node goes
+        finish(self)
+
+    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+        return super().create_subscription(msg_type, topic, self._guarded(callback), *args,
+                                           **kwargs)
+
+    def create_timer(self, period, callback, *args, **kwargs):
+        return super().create_timer(period, self._guarded(callback), *args, **kwargs)
+
+    def _guarded(self, callback):
+        """`callback`, but a failure it raises ends the node here (`_end_with`), and once
+        the node has failed no callback runs. Raised through rclpy's executor, a failure
+        was logged FATAL with a Python traceback before the node's one-line error."""
+        @functools.wraps(callback)  # rclpy reads the callback's signature
+        def guarded(*args):
+            if self.failure is not None:
+                return None
+            try:
+                return callback(*args)
+            except (NodeFailure, NonFiniteValue) as failure:
+                self._end_with(failure)
+                return None
+        return guarded
+
+    def _end_with(self, failure: Exception) -> None:
+        """The node cannot go on: its one `error:` line on stderr at once (the runner reads
+        it in the node's log), exit code 1, and run_nodes stops spinning and tears down."""
+        self.failure = failure
+        print(f"error: {failure}", file=sys.stderr, flush=True)
+        self.exit_code = 1
         finish(self)
 
     def fail(self, reason: str) -> None:

@@ -145,8 +145,10 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         executor = make_executor(executor_kind)
         done = Future()
 
-        def on_finished() -> None:  # a node's `finish` calls it
-            if all(getattr(n, "finished", False) for n in nodes) and not done.done():
+        def on_finished() -> None:  # a node's `finish` calls it; a failed node ends all
+            over = all(getattr(n, "finished", False) for n in nodes) or any(
+                getattr(n, "exit_code", 0) for n in nodes)
+            if over and not done.done():
                 done.set_result(True)
 
         for node in nodes:

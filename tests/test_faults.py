@@ -14,6 +14,7 @@ import pytest
 from fad_msgs_py.params import defaults
 from fad_core.tick import period_ns
 from fad_plant_sim.hold_replay import replay_hold
+from bag_support import assert_clean_logs
 from graph_support import (ROOT, child_pid, ended, isolated_env, launch, one_clean_line, probe,
                            start, stop)
 
@@ -140,7 +141,7 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     env = isolated_env()
     bag = tmp_path / "stalled"
     runner = start("--duration", "600", "--no-analysis", "--bag", str(bag),
-                   "--set", "lockstep_timeout=1", env=env)
+                   "--set", "lockstep_timeout=1", "--logs", str(tmp_path / "logs"), env=env)
     try:
         probe("topic_rate.py", "/fad/plant/joint_states", "1.0", "0.5", env=env)  # running
         os.kill(child_pid(runner, "fad_human_model.node"), signal.SIGSTOP)
@@ -150,6 +151,10 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     assert runner.returncode == 1, err
     # the nodes waiting on it time out too; the runner names the one that held the run up
     assert "fad_human stalled: it never sent its hand position for tick" in err, err
+    # each timeout is its node's one line: no FATAL and no traceback from rclpy's executor
+    assert_clean_logs(tmp_path / "logs", nodes=3)
+    plant_log = (tmp_path / "logs" / "plant.log").read_text()
+    assert "error: fad_plant: no hand position answering state" in plant_log, plant_log
     from fad_analysis.bag.report import analyse, read_bag
     report = analyse(bag)
     stalled_tick = int(err.split("for tick ")[1].split(";")[0])
@@ -188,7 +193,13 @@ def test_a_whole_graph_stall_is_reported_as_ours_not_blamed_on_a_peer():
         time.sleep(1.5)
         for pid in loop:
             os.kill(pid, signal.SIGCONT)
-        probe("topic_rate.py", "/fad/plant/joint_states", "0.5", "0.5", env=env)  # goes on
+        try:
+            probe("topic_rate.py", "/fad/plant/joint_states", "0.5", "0.5", env=env)  # goes on
+        except AssertionError:
+            # a safe state that engaged after the stall ends the run (checked below); a
+            # graph still running that publishes nothing is a fault of its own
+            if runner.poll() is None:
+                raise
     finally:
         err = stop(runner)
     summary = json.loads(runner.final_stdout.strip().splitlines()[-1])
