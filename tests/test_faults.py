@@ -2,6 +2,7 @@
 an unstable run, and two graphs side by side. Each must end in a named, bounded, safe way."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -118,6 +119,51 @@ def test_a_second_command_writer_is_heard_as_it_matches_before_any_sample(monkey
         executor.shutdown()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_a_refused_force_sample_is_never_integrated_or_answered_in_realtime(monkeypatch):
+    """The human node in realtime, fed 200 NaN force samples stamped 1 s and then 5 good
+    ones stamped 2 s: the NaN ones are counted and dropped (before, each stepped the arm
+    and was answered at 1.001 s), the good ones are answered, the arm stepped 5 times."""
+    import rclpy
+    from rclpy.experimental.events_executor import EventsExecutor
+    from fad_human_model.node import HumanNode
+    from fad_msgs_py import codec
+    from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
+    from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, loop_publisher, loop_subscription
+    env = isolated_env()
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
+    rclpy.init(args=["--ros-args", "-p", "mode:=realtime", "-p", "stale_timeout:=10.0"],
+               domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        human = HumanNode()
+        peer = rclpy.create_node("fad_sample_source")
+        answers = []
+        loop_subscription(peer, HUMAN_STATE, lambda blob: answers.append(
+            codec.decode_hand(blob)[0]))
+        forces = loop_publisher(peer, FORCE_SENSOR)
+        executor = EventsExecutor()
+        for node in (human, peer):
+            executor.add_node(node)
+
+        def spin_until(done, limit=30.0):
+            deadline = time.monotonic() + limit
+            while not done() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+        spin_until(lambda: forces.get_subscription_count() >= 1 and human.announced)
+        nan = codec._FORCE[FORCE_SENSOR_FRAME].encode(1_000_000_000, (math.nan,))  # a bad peer
+        for _ in range(200):
+            forces.publish(nan)
+        for k in range(5):
+            forces.publish(codec.encode_force(2_000_000_000 + k, 1.5, FORCE_SENSOR_FRAME))
+        spin_until(lambda: len([a for a in answers if a >= 2_000_000_000]) >= 5)
+        assert dict(human.inputs.rejected) == {FORCE_SENSOR: 200}
+        assert [a for a in answers if a >= 1_000_000_000] == [
+            2_000_000_000 + k + period_ns(1000.0) for k in range(5)], answers
+        assert human.arm.k == 5
+        executor.shutdown()
+    finally:
+        rclpy.try_shutdown()
 
 
 @pytest.mark.slow  # 23 s on a slow day; CI's 10 minutes were reached (2026-12-16)
