@@ -23,6 +23,9 @@ NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_con
               "analysis": "fad_analysis", "player": "fad_player"}
 #: The loop's nodes by fully qualified name, as /parameter_events names them.
 LOOP_NODES = frozenset(f"/{NODE_NAMES[role]}" for role in ("human", "plant", "controller"))
+#: What the graph calls a node before its name is known: ROS sends a node's name on a
+#: discovery topic of its own, after DDS has matched its endpoints.
+UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"
 
 #: Each graph node reports "<node>: health" on /diagnostics (`fad_ros.health`).
 HEALTH_SUFFIX = ": health"

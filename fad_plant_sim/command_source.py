@@ -22,9 +22,10 @@ from __future__ import annotations
 
 from typing import Iterable, Protocol
 
+from fad_msgs_py.names import UNKNOWN_NAME
+
 __all__ = ["CommandSource"]
 
-UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"  # what the graph says before a node's name is known
 
 
 class Endpoint(Protocol):  # rclpy.topic_endpoint_info.TopicEndpointInfo

@@ -17,11 +17,11 @@ from fad_core.fail_safe import FailSafe
 from fad_core.tick import period_ns
 from fad_msgs_py.codec import encode_force, encode_plant_state
 from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
-from fad_msgs_py.names import COMMAND_INTRUDER, RECORDER_HOLD
+from fad_msgs_py.names import COMMAND_INTRUDER, RECORDER_HOLD, UNKNOWN_NAME
 from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES,
                                 PLANT_STATE, loop_publisher, loop_subscription)
 from fad_plant_sim.answers import Answers
-from fad_plant_sim.command_source import UNKNOWN_NAME, CommandSource
+from fad_plant_sim.command_source import CommandSource
 from fad_plant_sim.node_stepping import LockstepStepping, RealtimeStepping
 from fad_plant_sim.plant import PlantModel
 from fad_ros.graph_node import GraphNode

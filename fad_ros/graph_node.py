@@ -13,6 +13,7 @@ from typing import Any
 from rclpy.node import Node
 
 from fad_msgs_py.conversions import NonFiniteValue
+from fad_msgs_py.names import UNKNOWN_NAME
 from fad_ros.health import CHANGED_PARAM, ERROR, OK, WARN, Health
 from fad_ros.inputs import InputCheck, StaleInputs
 from fad_ros.node_main import NodeFailure
@@ -112,7 +113,16 @@ class GraphNode(Node):
             return
         if self.loop is not None and self.loop.failure is not None:
             self.fail(str(self.loop.failure))
+        self._name_sources()
         self.on_watch()
+
+    def _name_sources(self) -> None:
+        """Realtime: who publishes each input, asked again while the graph had no name for
+        it at its first sample (the name comes after the endpoints: a stopped human was
+        reported as publisher _NODE_NAME_UNKNOWN_, 1 run in 13)."""
+        for topic, source in tuple(self.stale.sources.items()):
+            if UNKNOWN_NAME in source:
+                self.stale.sources[topic] = publisher_names(self, (topic,))
 
     def _check_stale(self) -> None:
         if self.stopping is not None:

@@ -4,6 +4,7 @@ an unstable run, and two graphs side by side. Each must end in a named, bounded,
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -121,15 +122,16 @@ def test_a_second_command_writer_is_heard_as_it_matches_before_any_sample(monkey
         rclpy.try_shutdown(context=context)
 
 
-def test_a_refused_force_sample_is_never_integrated_or_answered_in_realtime(monkeypatch):
-    """The human node in realtime, fed 200 NaN force samples stamped 1 s and then 5 good
-    ones stamped 2 s: the NaN ones are counted and dropped (before, each stepped the arm
-    and was answered at 1.001 s), the good ones are answered, the arm stepped 5 times."""
+@pytest.fixture
+def realtime_human(monkeypatch):
+    """The human node in realtime, in this process, with a peer node `fad_sample_source`
+    that publishes force samples (`.forces`) and collects the hand states' stamps
+    (`.answers`); `.spin_until(done)` spins both until `done()` holds (30 s at most)."""
+    import types
     import rclpy
     from rclpy.experimental.events_executor import EventsExecutor
     from fad_human_model.node import HumanNode
     from fad_msgs_py import codec
-    from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
     from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, loop_publisher, loop_subscription
     env = isolated_env()
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
@@ -151,19 +153,52 @@ def test_a_refused_force_sample_is_never_integrated_or_answered_in_realtime(monk
             while not done() and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.05)
         spin_until(lambda: forces.get_subscription_count() >= 1 and human.announced)
-        nan = codec._FORCE[FORCE_SENSOR_FRAME].encode(1_000_000_000, (math.nan,))  # a bad peer
-        for _ in range(200):
-            forces.publish(nan)
-        for k in range(5):
-            forces.publish(codec.encode_force(2_000_000_000 + k, 1.5, FORCE_SENSOR_FRAME))
-        spin_until(lambda: len([a for a in answers if a >= 2_000_000_000]) >= 5)
-        assert dict(human.inputs.rejected) == {FORCE_SENSOR: 200}
-        assert [a for a in answers if a >= 1_000_000_000] == [
-            2_000_000_000 + k + period_ns(1000.0) for k in range(5)], answers
-        assert human.arm.k == 5
+        yield types.SimpleNamespace(human=human, forces=forces, answers=answers,
+                                    spin_until=spin_until)
         executor.shutdown()
     finally:
         rclpy.try_shutdown()
+
+
+def test_a_refused_force_sample_is_never_integrated_or_answered_in_realtime(realtime_human):
+    """200 NaN force samples stamped 1 s, then 5 good ones stamped 2 s: the NaN ones are
+    counted and dropped (before, each stepped the arm and was answered at 1.001 s), the
+    good ones are answered, the arm stepped 5 times."""
+    from fad_msgs_py import codec
+    from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
+    from fad_msgs_py.topics import FORCE_SENSOR
+    graph = realtime_human
+    nan = codec._FORCE[FORCE_SENSOR_FRAME].encode(1_000_000_000, (math.nan,))  # a bad peer
+    for _ in range(200):
+        graph.forces.publish(nan)
+    for k in range(5):
+        graph.forces.publish(codec.encode_force(2_000_000_000 + k, 1.5, FORCE_SENSOR_FRAME))
+    graph.spin_until(lambda: len([a for a in graph.answers if a >= 2_000_000_000]) >= 5)
+    assert dict(graph.human.inputs.rejected) == {FORCE_SENSOR: 200}
+    assert [a for a in graph.answers if a >= 1_000_000_000] == [
+        2_000_000_000 + k + period_ns(1000.0) for k in range(5)], graph.answers
+    assert graph.human.arm.k == 5
+
+
+def test_an_input_first_heard_from_an_unnamed_node_is_named_once_the_graph_knows(
+        realtime_human):
+    """A node's name reaches the graph after its endpoints: an input whose first sample
+    came before it (as here, written in by hand) is asked for again, and a later report
+    names the node (a stopped human had been reported as _NODE_NAME_UNKNOWN_)."""
+    from fad_msgs_py import codec
+    from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
+    from fad_msgs_py.names import UNKNOWN_NAME
+    from fad_msgs_py.topics import FORCE_SENSOR
+    graph = realtime_human
+    graph.forces.publish(codec.encode_force(1_000_000_000, 1.5, FORCE_SENSOR_FRAME))
+    sources = graph.human.stale.sources
+    graph.spin_until(lambda: FORCE_SENSOR in sources)
+    assert sources[FORCE_SENSOR] == "publisher fad_sample_source"
+    sources[FORCE_SENSOR] = f"publisher {UNKNOWN_NAME}"
+    graph.spin_until(lambda: UNKNOWN_NAME not in sources[FORCE_SENSOR])
+    assert sources[FORCE_SENSOR] == "publisher fad_sample_source"
+    assert "from publisher fad_sample_source" in graph.human.stale.describe(
+        [(FORCE_SENSOR, 0.6)], time.monotonic())
 
 
 @pytest.mark.slow  # 23 s on a slow day; CI's 10 minutes were reached (2026-12-16)
@@ -200,7 +235,9 @@ def test_a_stalled_node_in_lockstep_is_named_and_the_bag_survives(tmp_path):
     # each timeout is its node's one line: no FATAL and no traceback from rclpy's executor
     assert_clean_logs(tmp_path / "logs", nodes=3)
     plant_log = (tmp_path / "logs" / "plant.log").read_text()
-    assert "error: fad_plant: no hand position answering state" in plant_log, plant_log
+    # the plant waited for the hand, and in 1 of 5 runs for the motor command as well
+    assert re.search(r"^error: fad_plant: no (motor force and )?hand position answering "
+                     r"state \d+ within 1 s", plant_log, re.M), plant_log
     from fad_analysis.bag.report import analyse, read_bag
     report = analyse(bag)
     stalled_tick = int(err.split("for tick ")[1].split(";")[0])
