@@ -27,7 +27,6 @@ from fad_msgs_py.names import UNKNOWN_NAME
 __all__ = ["CommandSource"]
 
 
-
 class Endpoint(Protocol):  # rclpy.topic_endpoint_info.TopicEndpointInfo
     node_name: str
     node_namespace: str
