@@ -15,8 +15,8 @@ from fad_msgs_py.topics import NODE_NAMES
 from fad_ros.node_main import make_executor, spin_for
 from fad_runner.command_line import check_outputs, make_folder, parse_args, resolve_params
 from fad_runner.prediction import describe_prediction, prediction
-from fad_runner.processes import (NodeUsage, log_folder, loop_node_command, start_nodes,
-                                  stop, write_ros_params)
+from fad_runner.processes import (NodeUsage, external_profile, log_folder, loop_node_command,
+                                  start_nodes, stop, write_ros_params)
 from fad_runner.summary import print_summary, save_series, summarise
 from fad_runner.supervisor import drain, intruder_named_since, supervise
 
@@ -112,7 +112,7 @@ def main(argv=None) -> int:
         for role in args.external:
             command = loop_node_command(role, params, params_file, args)
             say(f"waiting for {NODE_NAMES[role]}, to be started elsewhere with: "
-                f"{' '.join(command)}")
+                f"{external_profile(role, params, folder)}{' '.join(command)}")
         code, message = 0, ""
         usage = NodeUsage(children)
         health: dict[str, dict[str, str]] = {}

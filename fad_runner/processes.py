@@ -21,6 +21,11 @@ NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
 STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
 KILL_WAIT = 30.0  # seconds a SIGKILLed node may take to be gone
 RECORDER_ANNOUNCEMENT = 0.5  # seconds between the recorder participant's announcements
+# Seconds between a reliable writer's heartbeats in realtime (Fast DDS's default: 3 s). A
+# reader that missed a sample delivers nothing after it until the writer's heartbeat has it
+# sent again: after the whole graph stalled, a link stayed silent past the stale_timeout
+# (BENCHMARKS.md, "Writer heartbeat").
+WRITER_HEARTBEAT = 0.05
 PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x reads its XML profiles here
 
 
@@ -56,31 +61,50 @@ def loop_node_command(role: str, params: dict, params_file: Path, args) -> list[
     return node_command(NODE_MODULES[role], params_file, args, False)
 
 
-def write_recorder_profile(folder: Path) -> Path:
-    """A Fast DDS profile for the realtime recorder's process alone: its short lease."""
+def write_realtime_profile(folder: Path, recorder: bool) -> Path:
+    """The Fast DDS profile of a realtime run's processes: every writer's heartbeat every
+    WRITER_HEARTBEAT; for the recorder's process also its participant's short lease."""
     def duration(seconds: float) -> str:
         return f"<sec>{int(seconds)}</sec><nanosec>{round(seconds % 1 * 1e9)}</nanosec>"
-    path = folder / "fad_recorder_profile.xml"
-    path.write_text(
-        '<?xml version="1.0" encoding="UTF-8" ?>\n'
-        '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
+    lease = (
         '  <participant profile_name="fad_recorder" is_default_profile="true">\n'
         '    <rtps><builtin><discovery_config>\n'
         f'      <leaseDuration>{duration(RECORDER_LEASE)}</leaseDuration>\n'
         f'      <leaseAnnouncement>{duration(RECORDER_ANNOUNCEMENT)}</leaseAnnouncement>\n'
         '    </discovery_config></builtin></rtps>\n'
-        '  </participant>\n'
+        '  </participant>\n') if recorder else ""
+    path = folder / ("fad_recorder_profile.xml" if recorder else "fad_loop_profile.xml")
+    path.write_text(
+        '<?xml version="1.0" encoding="UTF-8" ?>\n'
+        '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
+        + lease +
+        '  <publisher profile_name="fad_writer" is_default_profile="true">\n'
+        f'    <times><heartbeatPeriod>{duration(WRITER_HEARTBEAT)}</heartbeatPeriod></times>\n'
+        '  </publisher>\n'
         '</profiles>\n')
     return path
 
 
-def recorder_env(env: dict[str, str], lockstep: bool, folder: Path) -> dict[str, str]:
-    """The recorder's environment: in realtime, its short lease, unless Fast DDS profiles
-    of the user's own are given. Not in lockstep, where the run holds for a stopped
-    recorder (RECORDER_SLACK) and its writers must keep it to repair what it missed."""
+def fast_dds_env(env: dict[str, str], role: str, lockstep: bool,
+                 folder: Path) -> dict[str, str]:
+    """A node's environment: in realtime, the run's Fast DDS profile (the recorder's with
+    its short lease), unless profiles of the user's own are given. Not in lockstep, where
+    nothing times out on a link's repair and the run holds for a stopped recorder
+    (RECORDER_SLACK), whose writers must keep it to repair what it missed."""
     if lockstep or PROFILES_VARIABLE in env:
         return env
-    return {**env, PROFILES_VARIABLE: str(write_recorder_profile(folder))}
+    profile = write_realtime_profile(folder, recorder=role == "analysis")
+    return {**env, PROFILES_VARIABLE: str(profile)}
+
+
+def external_profile(role: str, params: dict, folder: Path) -> str:
+    """'FASTRTPS_DEFAULT_PROFILES_FILE=... ' for a node started elsewhere (`--external`)
+    when the runner's own nodes get the run's profile; else ''."""
+    given = os.environ.get(PROFILES_VARIABLE)
+    env = fast_dds_env({} if given is None else {PROFILES_VARIABLE: given}, role,
+                       params["mode"] == "lockstep", folder)
+    profile = env.get(PROFILES_VARIABLE)
+    return f"{PROFILES_VARIABLE}={profile} " if profile and profile != given else ""
 
 
 def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, subprocess.Popen]:
@@ -109,7 +133,7 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
         orphaned = signal.SIGTERM if role == "analysis" else signal.SIGKILL
         children[role] = subprocess.Popen(
             command, stdout=log, stderr=subprocess.STDOUT,
-            env=recorder_env(env, lockstep, logs) if role == "analysis" else env,
+            env=fast_dds_env(env, role, lockstep, logs),
             start_new_session=True,
             preexec_fn=lambda sig=orphaned: die_with_parent(sig))
     return children

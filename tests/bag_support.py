@@ -59,10 +59,10 @@ def diagnostics_stamps(bag) -> list[float]:
 
 def assert_clean_logs(folder, nodes: int = 4) -> None:
     """A normal run's node logs (`nodes` of them: the loop's three and the recorder's):
-    no exception, no FATAL line, no traceback."""
+    no exception, no FATAL line, no traceback, no Fast DDS profile refused (XMLPARSER)."""
     logs = sorted(folder.glob("*.log"))
     assert len(logs) >= nodes, logs
     for log in logs:
         text = log.read_text(errors="replace")
-        for word in ("Exception", "FATAL", "Traceback"):
+        for word in ("Exception", "FATAL", "Traceback", "XMLPARSER"):
             assert word not in text, f"{log.name}: {text}"

@@ -20,7 +20,8 @@ from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
 from fad_msgs_py.topics import (NODE_NAMES, PLANT_STATE, RECORDER_LEASE, RECORDER_SLACK,
                                 TICK_TOPICS)
-from fad_runner.processes import PROFILES_VARIABLE, recorder_env
+from fad_runner.processes import (PROFILES_VARIABLE, WRITER_HEARTBEAT, external_profile,
+                                  fast_dds_env)
 from graph_support import (ROOT, child_pid, ended, isolated_env, json_lines, next_where, probe,
                            probe_result, start, start_probe, stop)
 
@@ -109,15 +110,33 @@ def test_a_stopped_realtime_recorder_is_let_go_by_its_writers(tmp_path, continue
         stop(runner)  # which continues the recorder first
 
 
-def test_only_a_realtime_recorder_gets_the_short_lease_and_never_over_the_users_profiles(tmp_path):
-    realtime = recorder_env({"A": "1"}, lockstep=False, folder=tmp_path)
-    profile = ElementTree.parse(realtime[PROFILES_VARIABLE]).getroot()
-    lease = profile.find(".//{*}leaseDuration")
-    seconds = int(lease.find("{*}sec").text) + int(lease.find("{*}nanosec").text) * 1e-9
-    assert seconds == RECORDER_LEASE and realtime["A"] == "1"
-    assert recorder_env({"A": "1"}, lockstep=True, folder=tmp_path) == {"A": "1"}
-    own = {PROFILES_VARIABLE: "/theirs.xml"}
-    assert recorder_env(own, lockstep=False, folder=tmp_path) == own
+def test_realtime_nodes_get_fast_heartbeats_the_recorder_its_lease_never_over_the_users(
+        tmp_path):
+    def seconds(profile, tag):
+        found = profile.find(f".//{{*}}{tag}")
+        if found is None:
+            return None
+        return int(found.find("{*}sec").text) + int(found.find("{*}nanosec").text) * 1e-9
+    for role in ("plant", "human", "controller", "composed", "analysis"):
+        realtime = fast_dds_env({"A": "1"}, role, lockstep=False, folder=tmp_path)
+        assert realtime["A"] == "1"
+        profile = ElementTree.parse(realtime[PROFILES_VARIABLE]).getroot()
+        assert seconds(profile, "heartbeatPeriod") == WRITER_HEARTBEAT, role
+        assert seconds(profile, "leaseDuration") == (
+            RECORDER_LEASE if role == "analysis" else None), role
+        assert fast_dds_env({"A": "1"}, role, lockstep=True, folder=tmp_path) == {"A": "1"}
+        own = {PROFILES_VARIABLE: "/theirs.xml"}
+        assert fast_dds_env(own, role, lockstep=False, folder=tmp_path) == own
+
+
+def test_a_node_started_elsewhere_is_told_the_runs_profile_unless_the_user_has_one(
+        tmp_path, monkeypatch):
+    monkeypatch.delenv(PROFILES_VARIABLE, raising=False)
+    told = external_profile("human", {"mode": "realtime"}, tmp_path)
+    assert told == f"{PROFILES_VARIABLE}={tmp_path / 'fad_loop_profile.xml'} "
+    assert external_profile("human", {"mode": "lockstep"}, tmp_path) == ""
+    monkeypatch.setenv(PROFILES_VARIABLE, "/theirs.xml")  # theirs is in the environment
+    assert external_profile("human", {"mode": "realtime"}, tmp_path) == ""
 
 
 def test_live_margins_follow_a_parameter_change(tmp_path):
