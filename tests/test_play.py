@@ -31,14 +31,17 @@ def test_play_publishes_every_recorded_message_byte_for_byte(tmp_path):
         expected[topic][0] += 1
         expected[topic][1].update(data)
     env = isolated_env()
+    # the reader records until the player has exited, which it does once every reader
+    # acknowledged its samples (CI, 2026-12-22: a reader that stopped after 2 s of quiet had
+    # 140-269 of the 400 on each topic, the rest perhaps waiting for a heartbeat's repair)
     reader = subprocess.Popen([sys.executable, str(ROOT / "tests" / "probes" / "record_raw.py"),
-                               "2.0", *TICK_TOPICS], stdout=subprocess.PIPE, text=True,
-                              cwd=ROOT, env=env)
+                               "eof", *TICK_TOPICS], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True, cwd=ROOT, env=env)
     try:
         played = subprocess.run([*CLI, "play", str(bag), "--rate", "4", "--wait-for-readers",
                                  "--json"], capture_output=True, text=True, timeout=120,
                                 cwd=ROOT, env=env)
-        out, _ = reader.communicate(timeout=60)
+        out, _ = reader.communicate(input="", timeout=60)
     finally:
         if reader.poll() is None:
             reader.kill()
@@ -71,15 +74,16 @@ def test_play_remaps_skips_the_start_and_adds_a_clock(tmp_path):
     scheme_like_bag(bag, ticks=200)
     env = isolated_env()
     reader = subprocess.Popen([sys.executable, str(ROOT / "tests" / "probes" / "record_raw.py"),
-                               "2.0", "/fad/human/joint_states", "/clock"],
-                              stdout=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+                               "eof", "/fad/human/joint_states", "/clock"],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT,
+                              env=env)
     try:
         played = subprocess.run([*CLI, "play", str(bag), "--topics", "/fad/plant/joint_states",
                                  "--remap", "/fad/plant/joint_states:=/fad/human/joint_states",
                                  "--start-offset", "0.05", "--clock", "100",
                                  "--wait-for-readers", "--json"],
                                 capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
-        out, _ = reader.communicate(timeout=60)
+        out, _ = reader.communicate(input="", timeout=60)
     finally:
         if reader.poll() is None:
             reader.kill()

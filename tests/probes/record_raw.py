@@ -1,17 +1,25 @@
 """Record the raw bytes of some topics in a process of its own until none came for QUIET
-seconds after the first (or 40 s with none); print per topic the count and a SHA-256 of
-the bytes in arrival order."""
+seconds after the first (or 40 s with none), or, with QUIET `eof`, until its standard input
+closes and then none came for 0.5 s; print per topic the count and a SHA-256 of the bytes
+in arrival order. (`eof`: a writer that exits once every reader acknowledged its samples
+closes it; a quiet window can end while a missed sample waits for its writer's next
+heartbeat, 3 s in Fast DDS by default.)"""
 
 import hashlib
 import json
 import sys
+import threading
 import time
 
 import rclpy
 
 from fad_msgs_py.topics import TOPICS, qos_of
 
-quiet, topics = float(sys.argv[1]), sys.argv[2:]
+until_eof = sys.argv[1] == "eof"
+quiet, topics = 0.5 if until_eof else float(sys.argv[1]), sys.argv[2:]
+closed = threading.Event()
+if until_eof:
+    threading.Thread(target=lambda: (sys.stdin.read(), closed.set()), daemon=True).start()
 rclpy.init()
 node = rclpy.create_node("fad_raw_probe")
 seen = {topic: [0, hashlib.sha256()] for topic in topics}
@@ -29,6 +37,9 @@ def reader(topic):
 for topic in topics:
     node.create_subscription(TOPICS[topic], topic, reader(topic), qos_of(topic), raw=True)
 give_up = time.monotonic() + 40.0
+while until_eof and not closed.is_set():
+    rclpy.spin_once(node, timeout_sec=0.05)
+last[0] = time.monotonic() if until_eof else last[0]
 while (last[0] is None and time.monotonic() < give_up) or \
         (last[0] is not None and time.monotonic() - last[0] < quiet):
     rclpy.spin_once(node, timeout_sec=0.05)
