@@ -126,7 +126,9 @@ def test_a_second_command_writer_is_heard_as_it_matches_before_any_sample(monkey
 def realtime_human(monkeypatch):
     """The human node in realtime, in this process, with a peer node `fad_sample_source`
     that publishes force samples (`.forces`) and collects the hand states' stamps
-    (`.answers`); `.spin_until(done)` spins both until `done()` holds (30 s at most)."""
+    (`.answers`); `.spin_until(done)` spins both until `done()` holds (30 s at most). Its
+    realtime_priority is 0: raised, every thread of this test process would stay
+    SCHED_FIFO for the tests after it."""
     import types
     import rclpy
     from rclpy.experimental.events_executor import EventsExecutor
@@ -135,8 +137,8 @@ def realtime_human(monkeypatch):
     from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, loop_publisher, loop_subscription
     env = isolated_env()
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
-    rclpy.init(args=["--ros-args", "-p", "mode:=realtime", "-p", "stale_timeout:=10.0"],
-               domain_id=int(env["ROS_DOMAIN_ID"]))
+    rclpy.init(args=["--ros-args", "-p", "mode:=realtime", "-p", "stale_timeout:=10.0",
+                     "-p", "realtime_priority:=0"], domain_id=int(env["ROS_DOMAIN_ID"]))
     try:
         human = HumanNode()
         peer = rclpy.create_node("fad_sample_source")
@@ -158,6 +160,7 @@ def realtime_human(monkeypatch):
         executor.shutdown()
     finally:
         rclpy.try_shutdown()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # this process's own scheduling
 
 
 def test_a_refused_force_sample_is_never_integrated_or_answered_in_realtime(realtime_human):
