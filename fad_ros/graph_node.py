@@ -12,11 +12,10 @@ from typing import Any
 
 from rclpy.node import Node
 
-from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.names import UNKNOWN_NAME
 from fad_ros.health import CHANGED_PARAM, ERROR, OK, WARN, Health
 from fad_ros.inputs import InputCheck, StaleInputs
-from fad_ros.node_main import NodeFailure
+from fad_ros.node_main import NODE_FAILURES, NodeFailure
 from fad_ros.lockstep import Watchdog, finish, publisher_names, steady_clock
 from fad_core.tick import period_ns, tick_count
 from fad_ros.realtime import raise_priority
@@ -239,7 +238,7 @@ class GraphNode(Node):
                 return None
             try:
                 return callback(*args)
-            except (NodeFailure, NonFiniteValue) as failure:
+            except NODE_FAILURES as failure:
                 self._end_with(failure)
                 return None
         return guarded

@@ -19,7 +19,7 @@ from rclpy.signals import SignalHandlerOptions
 from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.params import ParamError
 
-__all__ = ["NodeFailure", "make_executor", "spin_for", "run_nodes", "die_with_parent",
+__all__ = ["NodeFailure", "NODE_FAILURES", "make_executor", "spin_for", "run_nodes", "die_with_parent",
            "STOP_LIMIT"]
 
 # Seconds the DDS teardown may take before the process ends itself (exit 1, every thread's
@@ -48,6 +48,11 @@ def die_with_parent(sig: int = signal.SIGTERM) -> None:
 
 class NodeFailure(Exception):
     """A node cannot go on (lost input, bad state): the message is one line, exit code 1."""
+
+
+#: What ends a node with its one `error:` line and exit code 1, raised while it is built
+#: (run_nodes) or in a callback (GraphNode's guard): a value it refused to publish too.
+NODE_FAILURES = (NodeFailure, NonFiniteValue)
 
 
 def make_executor(kind: str = "single"):
@@ -169,7 +174,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     except ParamError as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
-    except (NodeFailure, NonFiniteValue) as exc:
+    except NODE_FAILURES as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 1
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -101,10 +101,9 @@ def external_profile(role: str, params: dict, folder: Path) -> str:
     """'FASTRTPS_DEFAULT_PROFILES_FILE=... ' for a node started elsewhere (`--external`)
     when the runner's own nodes get the run's profile; else ''."""
     given = os.environ.get(PROFILES_VARIABLE)
-    env = fast_dds_env({} if given is None else {PROFILES_VARIABLE: given}, role,
-                       params["mode"] == "lockstep", folder)
-    profile = env.get(PROFILES_VARIABLE)
-    return f"{PROFILES_VARIABLE}={profile} " if profile and profile != given else ""
+    profile = fast_dds_env(dict(os.environ), role, params["mode"] == "lockstep",
+                           folder).get(PROFILES_VARIABLE)
+    return "" if profile == given else f"{PROFILES_VARIABLE}={profile} "
 
 
 def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, subprocess.Popen]:

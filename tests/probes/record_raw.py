@@ -37,9 +37,10 @@ def reader(topic):
 for topic in topics:
     node.create_subscription(TOPICS[topic], topic, reader(topic), qos_of(topic), raw=True)
 give_up = time.monotonic() + 40.0
-while until_eof and not closed.is_set():
-    rclpy.spin_once(node, timeout_sec=0.05)
-last[0] = time.monotonic() if until_eof else last[0]
+if until_eof:
+    while not closed.is_set():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    last[0] = time.monotonic()  # then until none came for `quiet`
 while (last[0] is None and time.monotonic() < give_up) or \
         (last[0] is not None and time.monotonic() - last[0] < quiet):
     rclpy.spin_once(node, timeout_sec=0.05)
