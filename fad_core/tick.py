@@ -8,7 +8,8 @@ hold). The sampled-data analysis in `fad_analysis.theory.sampled` models exactly
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from operator import mul
 
 import numpy as np
 
@@ -35,6 +36,13 @@ class HoldDiscretization:
     Ad: np.ndarray
     G0: np.ndarray
     G1: np.ndarray
+    # each row of [Ad G0 G1] as Python floats: `step` runs once a tick in a node, where
+    # numpy's per-call cost on 2 x 4 matrices was several times the arithmetic
+    _rows: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        rows = np.hstack([self.Ad, self.G0, self.G1]).tolist()
+        object.__setattr__(self, "_rows", tuple(map(tuple, rows)))
 
     @classmethod
     def of(cls, A: np.ndarray, B: np.ndarray, h: float) -> "HoldDiscretization":
@@ -52,8 +60,10 @@ class HoldDiscretization:
         gamma_ramp = block[:n, n + m:]
         return cls(block[:n, :n], gamma_hold - gamma_ramp, gamma_ramp)
 
-    def step(self, x: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
-        return self.Ad @ x + self.G0 @ u0 + self.G1 @ u1
+    def step(self, x, u0, u1) -> list[float]:
+        """x1 from x0 and the inputs at the tick's two ends (sequences of floats)."""
+        inputs = (*x, *u0, *u1)
+        return [sum(map(mul, row, inputs)) for row in self._rows]
 
 
 def tick_count(p) -> int:

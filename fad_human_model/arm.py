@@ -11,8 +11,7 @@ command; the arm's own dynamics are integrated exactly.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import numpy as np
 
@@ -24,8 +23,7 @@ from fad_core.tick import HoldDiscretization, period_ns
 __all__ = ["ArmState", "ArmModel"]
 
 
-@dataclass(frozen=True)
-class ArmState:
+class ArmState(NamedTuple):
     k: int  # tick index
     theta: float  # arm angle theta_h (rad)
     omega: float  # arm rate (rad/s)
@@ -51,7 +49,7 @@ class ArmModel:
     def __init__(self, params: Mapping[str, float], trajectory: MinimumJerkLift | None = None):
         theta0, _ = equilibrium_angles(params, 0.0)
         self.k = 0
-        self.x = np.array([theta0, 0.0])
+        self.x = [theta0, 0.0]
         self.force = steady_force(params, 0.0)
         self.theta_queue = DelayQueue(theta0)
         self.omega_queue = DelayQueue(0.0)
@@ -65,28 +63,41 @@ class ArmModel:
         self.trajectory = trajectory or lift_for(params)
         self.lag1 = params["d1"] / self.h
         self.lag2 = params["d2"] / self.h
+        self._gains = (1.0 + params["Gp"], params["Gv"])
+        self._desired: dict[int, tuple[float, float]] = {}  # tick -> trajectory, two newest
         self.theta_queue.ensure_capacity(DelayQueue.capacity_for(params["d1"], self.h))
         self.omega_queue.ensure_capacity(DelayQueue.capacity_for(params["d2"], self.h))
         self.hold = HoldDiscretization.of(*arm_dynamics(params), self.h)
 
+    def desired(self, k: int) -> tuple[float, float]:
+        """(th_vd, th_vd') at tick k; each tick asks for k and k + 1, so the two newest
+        are kept."""
+        found = self._desired.get(k)
+        if found is None:
+            found = self._desired[k] = self.trajectory(k * self.h)
+            if len(self._desired) > 2:
+                del self._desired[min(self._desired)]
+        return found
+
     def reference(self, k: int) -> float:
         """r = (1 + Gp) th_vd + Gv th_vd' at tick k."""
-        theta_vd, rate_vd = self.trajectory(k * self.h)
-        return (1.0 + self.params["Gp"]) * theta_vd + self.params["Gv"] * rate_vd
+        theta_vd, rate_vd = self.desired(k)
+        position_gain, velocity_gain = self._gains
+        return position_gain * theta_vd + velocity_gain * rate_vd
 
     def state(self) -> ArmState:
         theta, omega = self.x
-        return ArmState(self.k, float(theta), float(omega), float(self.params["la"] * theta),
-                        -self.params["la"] * self.force, self.trajectory(self.k * self.h)[0])
+        la = self.params["la"]
+        return ArmState(self.k, float(theta), float(omega), float(la * theta),
+                        -la * self.force, self.desired(self.k)[0])
 
     def step(self, force: float) -> ArmState:
         """Advance one tick with the interaction force F_e (N) held; return the new state."""
         self.force = force
-        u0 = np.array([self.theta_queue.read(self.lag1), self.omega_queue.read(self.lag2),
-                       self.reference(self.k), force])
-        u1 = np.array([self.theta_queue.read(self.lag1 - 1.0),
-                       self.omega_queue.read(self.lag2 - 1.0),
-                       self.reference(self.k + 1), force])
+        u0 = (self.theta_queue.read(self.lag1), self.omega_queue.read(self.lag2),
+              self.reference(self.k), force)
+        u1 = (self.theta_queue.read(self.lag1 - 1.0), self.omega_queue.read(self.lag2 - 1.0),
+              self.reference(self.k + 1), force)
         self.x = self.hold.step(self.x, u0, u1)
         self.k += 1
         self.theta_queue.push(self.x[0])

@@ -21,7 +21,9 @@ class DelayQueue:
     """
 
     def __init__(self, initial: float, capacity: int = 2) -> None:
-        self._buffer = np.full(max(int(capacity), 2), float(initial))
+        # a list of Python floats: read four times a tick, where numpy's scalar indexing
+        # cost more than the arithmetic
+        self._buffer = [float(initial)] * max(int(capacity), 2)
         self._newest = 0  # index of the newest sample in the ring buffer
 
     @staticmethod
@@ -31,27 +33,27 @@ class DelayQueue:
 
     def ensure_capacity(self, capacity: int) -> None:
         """Grow (never shrink) the queue, keeping history; older slots take the oldest value."""
-        if capacity <= self._buffer.size:
+        size = len(self._buffer)
+        if capacity <= size:
             return
-        ordered = self.newest_first(self._buffer.size)
-        grown = np.full(capacity, ordered[-1])
-        grown[:ordered.size] = ordered
-        self._buffer = grown[::-1].copy()
+        ordered = self.newest_first(size).tolist()
+        grown = ordered + [ordered[-1]] * (capacity - size)
+        self._buffer = grown[::-1]
         self._newest = capacity - 1
 
     def push(self, value: float) -> None:
-        self._newest = (self._newest + 1) % self._buffer.size
-        self._buffer[self._newest] = value
+        self._newest = (self._newest + 1) % len(self._buffer)
+        self._buffer[self._newest] = float(value)
 
     def newest_first(self, count: int) -> np.ndarray:
         """The `count` newest samples, newest first."""
-        indices = (self._newest - np.arange(count)) % self._buffer.size
-        return self._buffer[indices]
+        size = len(self._buffer)
+        return np.array([self._buffer[(self._newest - i) % size] for i in range(count)])
 
     def sample(self, ticks_back: int) -> float:
         """The sample `ticks_back` ticks before the newest (clamped to the oldest held)."""
-        ticks_back = min(ticks_back, self._buffer.size - 1)
-        return float(self._buffer[(self._newest - ticks_back) % self._buffer.size])
+        size = len(self._buffer)
+        return self._buffer[(self._newest - min(ticks_back, size - 1)) % size]
 
     def read(self, lag_ticks: float) -> float:
         """The signal `lag_ticks` ticks before the newest sample, linearly interpolated.

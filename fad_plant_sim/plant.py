@@ -17,8 +17,7 @@ never with NaN or inf.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import numpy as np
 
@@ -37,8 +36,7 @@ class Diverged(ArithmeticError):
     """The carriage state left the physical limits: the message says where and when."""
 
 
-@dataclass(frozen=True)
-class PlantState:
+class PlantState(NamedTuple):
     k: int  # tick index
     y_e: float  # carriage position (m)
     v_e: float  # carriage velocity (m/s)
@@ -60,7 +58,7 @@ class PlantModel:
 
     def __init__(self, params: Mapping[str, float], y_h: float | None = None):
         self.k = 0
-        self.x = np.zeros(2)
+        self.x = [0.0, 0.0]
         theta_h, _ = equilibrium_angles(params, 0.0)
         self.y_h = params["la"] * theta_h if y_h is None else y_h
         self.applied = 0.0
@@ -118,7 +116,7 @@ class PlantModel:
         """Advance one tick: F_A held, y_h ramping to `y_h_next`; return the new state."""
         self.applied = self.saturate(motor_force)
         push = self.applied + self._disturbance(self.k) - self.params["M"] * self.params["g"]
-        self.x = self.hold.step(self.x, np.array([self.y_h, push]), np.array([y_h_next, push]))
+        self.x = self.hold.step(self.x, (self.y_h, push), (y_h_next, push))
         self.y_h = y_h_next
         self.k += 1
         if self.params["end_stops"]:
@@ -147,9 +145,9 @@ class PlantModel:
         """An end-stop absorbs the impact: position clamped, velocity into the stop zeroed."""
         low, high = self.params["travel_min"], self.params["travel_max"]
         if self.x[0] < low:
-            self.x = np.array([low, max(self.x[1], 0.0)])
+            self.x = [low, max(self.x[1], 0.0)]
         elif self.x[0] > high:
-            self.x = np.array([high, min(self.x[1], 0.0)])
+            self.x = [high, min(self.x[1], 0.0)]
         else:
             return
         self.end_stop_contacts += 1
