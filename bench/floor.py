@@ -2,7 +2,7 @@
 the node graph, and nothing else. Every graph figure in BENCHMARKS.md is also given as a
 ratio to this, measured in the same run.
 
-    python bench/floor.py run lockstep|realtime TICKS [--reader]   # JSON: ticks/s, CPU s
+    python bench/floor.py run lockstep|realtime TICKS [--readers N]   # JSON: ticks/s, CPU s
 
 Four roles, each a process of its own spinning rclpy's EventsExecutor on raw CDR bytes
 (the graph's own `fad_msgs_py.codec` blobs, built once): the plant publishes a JointState
@@ -10,8 +10,9 @@ and a WrenchStamped per tick, the human answers each force sample with a JointSt
 stamped a tick later, the controller answers each (state, force) pair with a WrenchStamped.
 In lockstep the plant publishes state k + 1 once the answers to state k - 1 are in (two
 ticks in flight, as `pipeline: 1`); in realtime a thread publishes on absolute 1 ms
-deadlines and the answers are only counted. `--reader`: a fourth process takes every
-sample of the four topics, as the runner's observer does. No physics, no checks, no health.
+deadlines and the answers are only counted. `--readers N` (0-2): N more processes each take
+every sample of the four topics, as the runner's observer and the recorder do. No physics,
+no checks, no health.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-ROLES = ("plant", "human", "controller", "reader")
+LOOP_ROLES = ("plant", "human", "controller")
+READERS = ("reader", "reader2")
 PERIOD_NS = 1_000_000
 SETTLE = 1.0  # s after every endpoint matched, before the first tick (as ping_pong.py)
 
@@ -71,7 +73,7 @@ def child(role: str, mode: str, ticks: int, readers: int) -> None:
     blobs = _blobs()
     done = threading.Event()
     publishers = []
-    if role == "reader":
+    if role in READERS:
         counts = dict.fromkeys((PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE), 0)
         kept: list = []
 
@@ -209,14 +211,13 @@ def _plant(node, executor, mode, ticks, readers, blobs, done, publishers) -> Non
     threading.Thread(target=tick_thread, daemon=True).start()
 
 
-def run(mode: str, ticks: int, reader: bool) -> dict:
+def run(mode: str, ticks: int, readers: int) -> dict:
     """Start the roles, wait for them; {ticks_per_s, cpu_s: {role: user + system s}}."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         env.setdefault(variable, "1")
-    roles = ROLES if reader else ROLES[:3]
-    readers = 1 if reader else 0
+    roles = LOOP_ROLES + READERS[:readers]
     children = {role: subprocess.Popen(
         [sys.executable, __file__, role, mode, str(ticks), str(readers)], env=env,
         stdout=subprocess.PIPE, text=True) for role in roles}
@@ -238,22 +239,28 @@ def run(mode: str, ticks: int, reader: bool) -> dict:
             "cpu_s": cpu}
 
 
-def usage_line() -> str:
-    return ("floor.py: usage: run lockstep|realtime TICKS [--reader] (TICKS an integer "
-            "> 2)")
+def parsed(args: list[str]) -> tuple | None:
+    """('run', mode, ticks, readers) or (role, mode, ticks, readers); None if neither."""
+    try:
+        if len(args) == 4 and args[0] in LOOP_ROLES + READERS:
+            return args[0], args[1], int(args[2]), int(args[3])
+        readers = int(args[4]) if len(args) == 5 and args[3] == "--readers" else \
+            0 if len(args) == 3 else -1
+        if args[0] == "run" and args[1] in ("lockstep", "realtime") and int(args[2]) > 2 \
+                and 0 <= readers <= len(READERS):
+            return "run", args[1], int(args[2]), readers
+    except (ValueError, IndexError):
+        pass
+    return None
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    try:
-        if args and args[0] in ROLES and len(args) == 4:
-            child(args[0], args[1], int(args[2]), int(args[3]))
-            sys.exit(0)
-        if len(args) in (3, 4) and args[0] == "run" and args[1] in ("lockstep", "realtime") \
-                and int(args[2]) > 2 and args[3:] in ([], ["--reader"]):
-            print(json.dumps(run(args[1], int(args[2]), args[3:] == ["--reader"])))
-            sys.exit(0)
-    except ValueError:
-        pass
-    print(usage_line(), file=sys.stderr)
-    sys.exit(2)
+    command = parsed(sys.argv[1:])
+    if command is None:
+        print(f"floor.py: usage: run lockstep|realtime TICKS [--readers 0-{len(READERS)}], "
+              "TICKS an integer > 2", file=sys.stderr)
+        sys.exit(2)
+    if command[0] == "run":
+        print(json.dumps(run(*command[1:])))
+    else:
+        child(*command)

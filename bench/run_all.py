@@ -186,14 +186,14 @@ def bench_reference(duration: float) -> float:
     return median_time(lambda: run_scheme({**defaults(), "duration": duration}), 3)
 
 
-def bench_realtime(seconds: float, extra: list[str], offset: int, hog: bool = False) -> dict:
+def bench_realtime(seconds: float, extra: list[str], offset: int, share: float = 0.0) -> dict:
     """A realtime run recorded with --bag and watched by the runner's observer and by a
-    separate subscriber (bench/jitter_probe.py); `hog`: with a busy loop on CPU 0."""
+    separate subscriber (bench/jitter_probe.py); `share`: with bench/cpu_thief.py taking
+    that share of every millisecond on each core."""
     import tempfile
+    from cpu_thief import thief
     env = _env(offset)
-    hogger = subprocess.Popen(["taskset", "-c", "0", sys.executable, "-c", "while True: pass"]) \
-        if hog else None
-    try:
+    with thief(share):
         with tempfile.TemporaryDirectory() as folder:
             runner = subprocess.Popen(
                 [sys.executable, str(ROOT / "launch_fad.py"), "--mode", "realtime",
@@ -209,14 +209,18 @@ def bench_realtime(seconds: float, extra: list[str], offset: int, hog: bool = Fa
                 out, _ = runner.communicate(timeout=seconds + 60)
             from fad_analysis.bag.report import analyse
             from fad_analysis.ros.observer import RECORDED
+            from fad_analysis.bag.report import recording_problems
             counts = [n for topic, n in analyse(f"{folder}/rt")["topics"].items()
                       if topic in RECORDED]
             result["bag_messages_per_topic_min_max"] = f"{min(counts)}-{max(counts)}"
-    finally:
-        if hogger is not None:
-            hogger.kill()
-            hogger.wait()
-    summary = json.loads(out.strip().splitlines()[-1])
+            summary = json.loads(out.strip().splitlines()[-1])
+            # the report's own checks: every expected sample of every topic is in the bag
+            result["bag_problems"] = len(recording_problems(
+                f"{folder}/rt", ended_early="error" in summary))
+    capacity = summary.get("capacity", {})
+    result["loop_wait_max"] = max((v for k, v in capacity.get("waited_cores", {}).items()
+                                   if k in ("fad_plant", "fad_human", "fad_controller")),
+                                  default=None)
     plant = summary.get("health", {}).get("fad_plant", {})
     ticks = int(plant.get("ticks", 0)) or 1
     late = int(plant.get("late_commands", 0)) + int(plant.get("late_hand_positions", 0))
@@ -343,23 +347,63 @@ def _realtime_rows(runs: dict[str, list[dict]]) -> list[str]:
     return rows
 
 
+THIEF_SHARES = (0.0, 0.4, 0.5)  # bench/cpu_thief.py: the machine as is, 1/0.6 and 2x slower
+
+
+def _realtime_name(share: float) -> str:
+    return "no thief" if not share else f"thief s = {share:g}"
+
+
+def bench_realtime_thief(repeats: int, seconds: float) -> dict[str, list[dict]]:
+    """Realtime `paper --bag` with the CPU thief at each share, interleaved."""
+    runs: dict[str, list[dict]] = {_realtime_name(s): [] for s in THIEF_SHARES}
+    for r in range(repeats):
+        for i, share in enumerate(THIEF_SHARES):
+            runs[_realtime_name(share)].append(
+                bench_realtime(seconds, [], 77 + 5 * r + i, share))
+    return runs
+
+
+def floor_sections(repeats: int) -> list[str]:
+    """The graph against its topology's floor (bench/against_floor.py), in both modes and
+    with --bag: Markdown lines."""
+    from against_floor import compare, rows
+    lines = []
+    for mode, bag in (("lockstep", False), ("realtime", False), ("realtime", True)):
+        lines += [f"### {mode}{', --bag (the floor with a second reader)' if bag else ''}", "",
+                  *rows(compare(mode, repeats, bag), mode), ""]
+    return lines
+
+
+def floor_heading() -> list[str]:
+    return ["## The graph against its topology's floor (bench/against_floor.py, bench/floor.py)",
+            "", "CPU per tick: a 12 s run less a 2 s run of the same kind, per process; the "
+            "floor is the bare probe of the graph's topology (same topics, types, QoS, "
+            "EventsExecutor, pipelining; raw bytes, no physics), its readers in the places of "
+            "the runner's observer (`fad_observer`) and the recorder (`fad_analysis`). Each "
+            "repeat runs the floor, then the graph; the ratio is taken within a repeat.", ""]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true", help="fewer, shorter runs")
+    parser.add_argument("--only", choices=("floor", "realtime"), help="one section, "
+                        "written to BENCHMARKS.md as measured by hand")
     args = parser.parse_args()
     repeats = 1 if args.quick else 5
     duration = 3.0 if args.quick else 10.0
     realtime_seconds = 10.0 if args.quick else 60.0
+    if args.only:
+        write_by_hand(only_section(args.only, repeats, realtime_seconds))
+        return
     analysis = bench_analysis(repeats)
     ping = bench_ping_pong(repeats)
     lockstep = bench_lockstep(repeats, duration)
     ping_after = bench_ping_pong(repeats)  # the machine may have changed meanwhile
     cpu = cpu_per_tick(1 if args.quick else 3, 2.0, duration)
     reference = bench_reference(duration)
-    realtime = {"quiet machine": [bench_realtime(realtime_seconds, [], 77 + r)
-                                  for r in range(repeats)],
-                "busy loop on CPU 0": [bench_realtime(realtime_seconds, [], 83 + r, hog=True)
-                                       for r in range(repeats)]}
+    floor = floor_sections(repeats)
+    realtime = bench_realtime_thief(repeats, realtime_seconds)
     hops = bench_hops(5.0 if args.quick else 20.0)
     profile = bench_profile(3.0 if args.quick else 8.0)
     memory = bench_memory(duration)
@@ -392,8 +436,7 @@ def main() -> None:
         f"## CPU time per tick (lockstep; a {duration:g} s run less a 2 s run, over the ticks "
         "between; from /proc)", "", "| process | us per tick |", "|---|---|",
         *[f"| {k} | {spread(v)} |" for k, v in cpu.items()], "",
-        f"## Realtime, {realtime_seconds:g} s, `paper`, `--bag`, default `stale_timeout`, "
-        "pipelined (seen by a separate subscriber; the plant's own health)", "",
+        *floor_heading(), *floor, *realtime_heading(realtime_seconds),
         *_realtime_rows(realtime), "",
         "## Per-hop latency in realtime (nominal tick time to receipt by the runner, same "
         "clock)", "", *_hop_rows(hops), "",
@@ -410,10 +453,41 @@ def main() -> None:
         *_play_rows(play), "",
     ]
     target = ROOT / "BENCHMARKS.md"
-    kept = target.read_text() if target.exists() else ""
-    by_hand = kept.find(BY_HAND) if BY_HAND in kept else len(kept)
-    kept = kept[kept.rfind("\n## ", 0, by_hand) + 1:] if by_hand < len(kept) else ""
+    made, kept = _split(target)
     target.write_text("\n".join(lines) + ("\n" + kept if kept else ""))  # keep hand-made
+    print("\n".join(lines))
+
+
+def realtime_heading(seconds: float) -> list[str]:
+    return [f"## Realtime, {seconds:g} s, `paper`, `--bag`, default `stale_timeout`, "
+            "pipelined, with and without bench/cpu_thief.py (seen by a separate subscriber; "
+            "the plant's own health; runs interleaved)", ""]
+
+
+def only_section(name: str, repeats: int, realtime_seconds: float) -> list[str]:
+    if name == "floor":
+        lines = floor_heading() + floor_sections(repeats)
+    else:
+        lines = realtime_heading(realtime_seconds) + _realtime_rows(
+            bench_realtime_thief(repeats, realtime_seconds)) + [""]
+    lines[0] += f" {BY_HAND}"
+    return [*lines[:1], "", f"`python bench/run_all.py --only {name}`, "
+            f"{time.strftime('%Y-%m-%d %H:%M')}, {repeats} repeat(s).", *lines[1:]]
+
+
+def _split(target: Path) -> tuple[str, str]:
+    """(what `make bench` made, the sections measured by hand from the first one on)."""
+    text = target.read_text() if target.exists() else ""
+    by_hand = text.find(BY_HAND) if BY_HAND in text else len(text)
+    start = text.rfind("\n## ", 0, by_hand) + 1 if by_hand < len(text) else len(text)
+    return text[:start], text[start:]
+
+
+def write_by_hand(lines: list[str]) -> None:
+    """A section measured on its own, first among the hand-made ones."""
+    target = ROOT / "BENCHMARKS.md"
+    made, kept = _split(target)
+    target.write_text(made + "\n".join(lines) + "\n" + kept)
     print("\n".join(lines))
 
 

@@ -13,6 +13,7 @@ from fad_msgs_py.params import ParamError
 from fad_msgs_py.scenarios import describe
 from fad_msgs_py.topics import NODE_NAMES
 from fad_ros.node_main import make_executor, spin_for
+from fad_runner.capacity import FirstSecond
 from fad_runner.command_line import check_outputs, make_folder, parse_args, resolve_params
 from fad_runner.prediction import describe_prediction, prediction
 from fad_runner.processes import (NodeUsage, external_profile, log_folder, loop_node_command,
@@ -115,6 +116,12 @@ def main(argv=None) -> int:
                 f"{external_profile(role, params, folder)}{' '.join(command)}")
         code, message = 0, ""
         usage = NodeUsage(children)
+        if params["mode"] == "realtime":
+            pids = {NODE_NAMES[role]: child.pid for role, child in children.items()}
+            usage.first_second = FirstSecond(
+                {**pids, "fad_observer": os.getpid()},
+                lambda short, line: print(f"warning: {line}", file=sys.stderr) if short
+                else say(f"capacity: {line}"))
         health: dict[str, dict[str, str]] = {}
         in_force = dict(params)
         started = time.monotonic()
@@ -126,6 +133,7 @@ def main(argv=None) -> int:
             wall = time.monotonic() - started
         finally:
             finish_uninterrupted()
+            usage.sample(force=True)  # the nodes' CPU up to the run's end, before they stop
             stop(children)
         # what the nodes sent as they stopped, and what a starved observer still holds
         # (an interrupted run too: its summary counts accepted parameter changes)
@@ -138,7 +146,9 @@ def main(argv=None) -> int:
 
     doc = summarise(params, series, wall, active, in_force)
     doc["peak_rss_mib"] = usage.mib
-    doc["cpu_seconds"] = usage.cpu  # start-up and run, up to the last reading
+    doc["cpu_seconds"] = {**usage.cpu, "fad_observer": usage.own_cpu()}  # start-up and run
+    if usage.first_second is not None and usage.first_second.result is not None:
+        doc["capacity"] = usage.first_second.result
     doc["health"] = health
     if pred:
         doc["prediction"] = pred

@@ -193,11 +193,20 @@ class NodeUsage:
         self.cpu: dict[str, float] = {}
         self.next_at = 0.0
         self.clock_ticks = os.sysconf("SC_CLK_TCK")
+        self.first_second = None  # realtime: a capacity.FirstSecond, polled with `sample`
 
-    def sample(self) -> None:
-        """At most twice a second: the runner's loop must keep up with 4 kHz of samples."""
+    def own_cpu(self) -> float:
+        """This process's CPU time (s): the runner's observer and its supervision."""
+        times = os.times()
+        return round(times.user + times.system, 2)
+
+    def sample(self, ticking: bool = False, force: bool = False) -> None:
+        """At most twice a second (`force`: now): the runner's loop must keep up with 4 kHz
+        of samples. `ticking`: the run's first tick has been seen."""
         now = time.monotonic()
-        if now < self.next_at:
+        if self.first_second is not None:
+            self.first_second.poll(ticking, now)
+        if now < self.next_at and not force:
             return
         self.next_at = now + 0.5
         for role, child in self.children.items():

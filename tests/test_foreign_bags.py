@@ -85,7 +85,7 @@ def test_another_writers_bag_is_played_and_a_type_this_python_lacks_is_named(tmp
                             capture_output=True, text=True, timeout=120, cwd=ROOT,
                             env=isolated_env())
     assert played.returncode == 0, played.stderr
-    doc = json.loads(played.stdout)
+    doc = json.loads(played.stdout.strip().splitlines()[-1])  # Fast DDS logs to stdout too
     assert doc["played"]["/lab/notes"] == 4 and doc["played"][PLANT_STATE] == 301
     assert "/lab/grip" not in doc["played"]
     assert f"/lab/grip not played: no Python message type {CUSTOM}" in played.stderr

@@ -63,6 +63,11 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
                           "--no-analysis", "--set", "answer_wait=0.1", *RELAXED, *early_lift,
                           "--series", str(path), "--logs", str(tmp_path / "logs"))
     assert_clean_logs(tmp_path / "logs", nodes=3)  # no callback after shutdown (issue 13)
+    # what the graph needed of the machine over its first second: every process read twice
+    capacity = summary["capacity"]
+    assert set(capacity["used_cores"]) == {"fad_plant", "fad_human", "fad_controller",
+                                           "fad_observer"}, capacity
+    assert capacity["seconds"] >= 1.0 and all(v >= 0 for v in capacity["waited_cores"].values())
     series = np.load(path)
     # the run is cut at its duration between the plant's two publications of a tick
     n = min(summary["messages"][t] for t in ("/fad/plant/force_sensor", "/fad/plant/joint_states"))

@@ -46,7 +46,7 @@ def test_play_publishes_every_recorded_message_byte_for_byte(tmp_path):
         if reader.poll() is None:
             reader.kill()
     assert played.returncode == 0, played.stderr
-    doc = json.loads(played.stdout)
+    doc = json.loads(played.stdout.strip().splitlines()[-1])  # Fast DDS logs to stdout too
     assert doc["played"] == {t: 400 for t in TICK_TOPICS}
     assert doc["log_span_seconds"] == 0.399  # stamps = log times in this bag
     late = doc["lateness_us"]  # measured, and ordered (rates and jitter belong in bench)
