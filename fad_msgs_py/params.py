@@ -177,9 +177,12 @@ _TABLE = (
           choices=("lockstep", "realtime")),
     Param("duration", 10.0, "s", "run length; the plant ends a lockstep run there", gt=0,
           le=86400),
-    Param("observers", 0, "", "readers beside the loop's own (recorders) that every tick "
-          "topic, /clock too, must have before the first tick",
+    Param("observers", 0, "", "readers beside the loop's own (the runner's observer, "
+          "recorders) that every data topic must have before the first tick",
           ge=0, le=16),
+    Param("recorders", 0, "", "lockstep: of the observers, the recorders; the plant awaits "
+          "their readers of /clock before the first tick and keeps within reach of the "
+          "progress they report", ge=0, le=16),
     Param("lockstep_timeout", 5.0, "s", "wall time a lockstep node waits for an input",
           gt=0, le=600),
     # Faults: what a node accepts from a topic, and the safe state it falls back to.

@@ -42,7 +42,7 @@ class LockstepStepping:
         self.clock_publisher = loop_publisher(node, CLOCK)
         self.recorded: dict[str, int] = {}  # ticks each reporting recorder has recorded
         self.held_since: float | None = None  # when the run began to wait for one
-        if node.params["observers"]:
+        if node.params["recorders"]:
             node.create_subscription(DiagnosticArray, DIAGNOSTICS, self.on_diagnostics,
                                      DIAGNOSTICS_QOS)
 
@@ -61,9 +61,10 @@ class LockstepStepping:
             self.node.plant.k + 1 - min(self.recorded.values()) > RECORDER_SLACK
 
     def clock_heard(self) -> bool:
-        """/clock has no reader in the loop: a recorder's reader, matched after its others,
-        would miss the first ticks."""
-        return self.clock_publisher.get_subscription_count() >= self.node.params["observers"]
+        """/clock has no reader in the loop, nor in the runner's observer (its summary does
+        not need it, and every reader of a topic costs its writer): a recorder's reader,
+        matched after its others, would miss the first ticks."""
+        return self.clock_publisher.get_subscription_count() >= self.node.params["recorders"]
 
     def start(self) -> None:
         node = self.node

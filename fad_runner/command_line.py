@@ -51,14 +51,16 @@ def parse_args(argv):
 def resolve_params(args) -> dict:
     files = [scenario_path(args.scenario), *args.params]
     params = resolve(files, args.set)
-    if params["observers"] != 0:
-        raise ParamError("launch_fad.py: 'observers' is the runner's to set (1, or 2 with "
-                         f"--bag), not a --set or --params value (got {params['observers']})")
+    for name, value in (("observers", "1, or 2 with --bag"), ("recorders", "1 with --bag")):
+        if params[name] != 0:
+            raise ParamError(f"launch_fad.py: '{name}' is the runner's to set ({value}), not "
+                             f"a --set or --params value (got {params[name]})")
     if args.duration is not None:
         params["duration"] = args.duration
     if args.mode is not None:
         params["mode"] = args.mode
     params["observers"] = 2 if args.bag else 1  # the runner's observer, the recorder
+    params["recorders"] = 1 if args.bag else 0
     if args.bag:
         params["bag_path"] = str(Path(args.bag).resolve())
     return {**params, **validate(params)}

@@ -96,7 +96,6 @@ def main(argv=None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
     from fad_analysis.ros.observer import RECORDED, Observer
-    from fad_msgs_py.topics import TICK_TOPICS
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with log_folder(args.logs) as folder:
@@ -106,8 +105,8 @@ def main(argv=None) -> int:
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         executor = make_executor("single" if args.single_threaded_executor else "events")
         supervised = InterruptsBetweenSpins(executor)
-        # in lockstep it reads /clock too: the plant waits for every observer to hear it
-        observer = Observer(topics=TICK_TOPICS if params["mode"] == "lockstep" else RECORDED)
+        # not /clock: the summary needs none of it, and every reader costs the plant
+        observer = Observer(topics=RECORDED)
         executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)
         for role in args.external:

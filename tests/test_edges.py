@@ -271,6 +271,7 @@ def test_ctrl_c_again_while_the_nodes_stop_is_still_one_line():
 @pytest.mark.parametrize("args,words", [
     (["--bag", ""], ["--bag needs a folder name"]),
     (["--set", "observers=3"], ["'observers' is the runner's to set"]),
+    (["--set", "recorders=1"], ["'recorders' is the runner's to set"]),
     (["--series", "/nonexistent/x.npz"], ["--series", "does not exist"]),
     (["--logs", "/nonexistent/a/b"], ["--logs", "does not exist"]),
 ])
