@@ -33,7 +33,7 @@ class Idle:
     def spin_for(self, seconds):
         pass
 
-    def sample(self):
+    def sample(self, ticking=False, force=False):
         pass
 
 
