@@ -51,7 +51,8 @@ def parse_args(argv):
 def resolve_params(args) -> dict:
     files = [scenario_path(args.scenario), *args.params]
     params = resolve(files, args.set)
-    for name, value in (("observers", "1, or 2 with --bag"), ("recorders", "1 with --bag")):
+    for name, value in (("observers", "its observer and the recorder"),
+                        ("recorders", "1 with --bag")):
         if params[name] != 0:
             raise ParamError(f"launch_fad.py: '{name}' is the runner's to set ({value}), not "
                              f"a --set or --params value (got {params[name]})")
@@ -59,11 +60,21 @@ def resolve_params(args) -> dict:
         params["duration"] = args.duration
     if args.mode is not None:
         params["mode"] = args.mode
-    params["observers"] = 2 if args.bag else 1  # the runner's observer, the recorder
+    # the runner's observer (unless the recorder's bag makes its summary), the recorder
+    params["observers"] = (0 if summary_from_bag(args, params) else 1) + (1 if args.bag else 0)
     params["recorders"] = 1 if args.bag else 0
     if args.bag:
         params["bag_path"] = str(Path(args.bag).resolve())
     return {**params, **validate(params)}
+
+
+def summary_from_bag(args, params: dict) -> bool:
+    """Whether the summary is made from the bag: a realtime run with --bag and no --series.
+    Its observer then reads only the plant's state, for when the run starts (and so ends):
+    every reader of a topic costs its writer a delivery per tick, and the recorder reads
+    the same. A lockstep run's observer reads every topic: it says which node a stall is
+    waiting for."""
+    return bool(args.bag) and params["mode"] == "realtime" and not args.series
 
 
 def check_outputs(args) -> None:

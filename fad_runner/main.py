@@ -11,14 +11,14 @@ import time
 from fad_analysis.outputs import quiet_on_closed_pipe
 from fad_msgs_py.params import ParamError
 from fad_msgs_py.scenarios import describe
-from fad_msgs_py.topics import NODE_NAMES
+from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE
 from fad_ros.node_main import make_executor, spin_for
 from fad_runner.capacity import FirstSecond
-from fad_runner.command_line import check_outputs, make_folder, parse_args, resolve_params
+from fad_runner.command_line import summary_from_bag, check_outputs, make_folder, parse_args, resolve_params
 from fad_runner.prediction import describe_prediction, prediction
 from fad_runner.processes import (NodeUsage, external_profile, log_folder, loop_node_command,
                                   start_nodes, stop, write_ros_params)
-from fad_runner.summary import print_summary, save_series, summarise
+from fad_runner.summary import print_summary, save_series, series_of_bag, summarise
 from fad_runner.supervisor import drain, intruder_named_since, supervise
 
 
@@ -105,8 +105,9 @@ def main(argv=None) -> int:
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         executor = make_executor("single" if args.single_threaded_executor else "events")
         supervised = InterruptsBetweenSpins(executor)
-        # not /clock: the summary needs none of it, and every reader costs the plant
-        observer = Observer(topics=RECORDED)
+        # not /clock, which the summary does not need: every reader costs its writer
+        from_bag = summary_from_bag(args, params)
+        observer = Observer(topics=(PLANT_STATE,) if from_bag else RECORDED)
         executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)
         for role in args.external:
@@ -143,6 +144,16 @@ def main(argv=None) -> int:
         observer.destroy_node()
         rclpy.try_shutdown()
 
+    lockstep = params["mode"] == "lockstep"
+    bag, unreadable = None, ""
+    if args.bag and (code == 0 or lockstep or from_bag):
+        from fad_analysis.bag.report import BagError, read_bag
+        try:
+            bag = read_bag(args.bag)
+        except BagError as exc:
+            unreadable = f"the bag cannot be read: {exc}"
+        if from_bag and bag is not None:
+            series = series_of_bag(bag, series)
     doc = summarise(params, series, wall, active, in_force)
     doc["peak_rss_mib"] = usage.mib
     doc["cpu_seconds"] = {**usage.cpu, "fad_observer": usage.own_cpu()}  # start-up and run
@@ -162,13 +173,10 @@ def main(argv=None) -> int:
     # Lost samples are said, never left for a report to find: after a lockstep run however
     # it ended (the plant stepped only on answers that were sent, so a gap before its last
     # ticks is the recorder's), after a realtime one that went well.
-    lockstep = params["mode"] == "lockstep"
     if args.bag and (code == 0 or lockstep):
-        from fad_analysis.bag.report import BagError, recording_problems
-        try:
-            lost = recording_problems(args.bag, ended_early=code != 0)
-        except BagError as exc:
-            lost = [f"the bag cannot be read: {exc}"]
+        from fad_analysis.bag.report import recording_problems
+        lost = [unreadable] if unreadable else recording_problems(
+            args.bag, ended_early=code != 0, data=bag)
         if lost:
             said = f"recording incomplete: {lost[0]}" + (
                 f" (and {len(lost) - 1} more: fad-analysis bag {args.bag})"

@@ -8,7 +8,7 @@ import numpy as np
 
 from fad_core.tick import tick_count
 from fad_core.trajectory import steady_force
-from fad_msgs_py.topics import FORCE_SENSOR, NODE_NAMES, PLANT_STATE
+from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, NODE_NAMES, PLANT_STATE
 
 
 def summarise(params, series, wall: float, active: float, in_force: dict | None = None
@@ -43,6 +43,19 @@ def summarise(params, series, wall: float, active: float, in_force: dict | None 
         if params["mode"] == "lockstep" and active > 0:
             doc["real_time_factor"] = round(simulated / active, 3)
     return doc
+
+
+def series_of_bag(bag, observed):
+    """The four data topics of a bag (`fad_analysis.bag.report.BagData`) as the observer's
+    Series, for the summary of a run the runner did not read itself: stamps and values;
+    the arrivals at the recorder are not kept, so the observer's (`observed`) stand."""
+    from fad_analysis.ros.observer import RECORDED, Series
+    stamps = {t: np.array(bag.stamps.get(t, []), dtype=np.int64) for t in RECORDED}
+    values = {t: np.array(bag.values.get(t, []), dtype=float) for t in RECORDED}
+    for topic in (PLANT_STATE, HUMAN_STATE):  # rows, also when empty
+        n = len(stamps[topic])
+        values[topic] = values[topic].reshape(n, -1) if n else np.zeros((0, 0))
+    return Series(stamps, dict(observed.arrivals), values)
 
 
 def print_summary(doc: dict) -> None:

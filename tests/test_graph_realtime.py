@@ -137,3 +137,25 @@ def test_runner_names_the_node_that_died():
         stop(runner)
     assert runner.returncode == 1
     assert "fad_human" in err and "-9" in err
+
+
+@pytest.mark.wall
+def test_a_realtime_bag_run_is_summarised_from_its_bag(tmp_path):
+    """With --bag and no --series a realtime run's observer reads only the carriage state
+    (every reader costs the writers a delivery per tick) and its summary is the bag's:
+    the counts and the last carriage position an independent MCAP reader finds there."""
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    bag = tmp_path / "rt"
+    summary = launch_json("--mode", "realtime", "--duration", "2", "--no-analysis", "--bag",
+                          str(bag), *RELAXED, *WIDE_MARGIN)
+    counts, last = {}, None
+    with open(next(bag.glob("*.mcap")), "rb") as stream:
+        for _, channel, message in make_reader(stream).iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == "/fad/plant/joint_states":
+                last = message.data
+    assert summary["messages"] == {topic: counts[topic] for topic in summary["messages"]}
+    assert summary["messages"]["/fad/plant/joint_states"] > 1000, summary["messages"]
+    assert summary["final_y_e"] == deserialize_message(last, JointState).position[0]

@@ -248,12 +248,13 @@ def _completeness(data: BagData, p: dict[str, Any], period: int,
     return problems
 
 
-def recording_problems(path: str | Path, ended_early: bool = False) -> list[str]:
+def recording_problems(path: str | Path, ended_early: bool = False,
+                       data: BagData | None = None) -> list[str]:
     """What `analyse` would list as the bag's problems about its recording alone (damage,
     parameters, missing ticks), without the analysis: the runner's check at a run's end.
     `ended_early`: a lockstep run the runner ended or saw interrupted before its last
-    tick, which the bag is then not expected to reach."""
-    data = read_bag(path)
+    tick, which the bag is then not expected to reach. `data`: the bag, read already."""
+    data = read_bag(path) if data is None else data
     period = int(round(1e9 / data.params["rate"]))
     return data.problems + _completeness(data, data.params, period, ended_early)
 
