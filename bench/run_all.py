@@ -217,10 +217,9 @@ def bench_realtime(seconds: float, extra: list[str], offset: int, share: float =
             # the report's own checks: every expected sample of every topic is in the bag
             result["bag_problems"] = len(recording_problems(
                 f"{folder}/rt", ended_early="error" in summary))
-    capacity = summary.get("capacity", {})
-    result["loop_wait_max"] = max((v for k, v in capacity.get("waited_cores", {}).items()
-                                   if k in ("fad_plant", "fad_human", "fad_controller")),
-                                  default=None)
+    capacity = summary.get("capacity", {})  # the runner's first-second check
+    result["capacity_share"] = round(capacity["used"] / capacity["available"], 3) \
+        if capacity.get("available", 0) > 0 else None
     plant = summary.get("health", {}).get("fad_plant", {})
     ticks = int(plant.get("ticks", 0)) or 1
     late = int(plant.get("late_commands", 0)) + int(plant.get("late_hand_positions", 0))

@@ -1,12 +1,12 @@
 """Realtime: can this machine carry the graph at its rate? Said once, over the first second.
 
-Over the first second of ticks the runner reads, for each of its processes (every node and
-itself), the CPU it used and how long its threads waited for a CPU while runnable
-(/proc/PID/task/*/schedstat). CPU used per second is what the graph needs of the machine;
-a loop node's waiting is what it was not given when its tick was due (the recorder and the
-observer wait whenever a loop node runs, by design: theirs is not counted against the
-machine). A loop that waits for a CPU misses its deadlines: the user hears it at once,
-with the knobs that need less, not as a safe state later.
+Over the first second of ticks the runner reads the CPU time of each of its processes
+(every node and itself) and of every other process on the machine. What its own used per
+second is what the graph needs; the cores less what the others used is what it has. A
+realtime loop needs headroom: a tick that waits for a CPU is late, and late or missed
+ticks end in the safe state. The user hears it at once, with the knobs that need less,
+not as a safe state later. (Per-process CPU time is the kernel's precise run time, so a
+thief that hides from the tick-sampled /proc/stat is counted here.)
 """
 
 from __future__ import annotations
@@ -14,93 +14,87 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from fad_msgs_py.names import NODE_NAMES
-
-__all__ = ["Usage", "read_usage", "capacity", "describe_capacity", "FirstSecond", "WINDOW",
-           "SHORT_OF_CPU"]
+__all__ = ["cpu_seconds", "capacity", "describe_capacity", "FirstSecond", "WINDOW",
+           "HEADROOM"]
 
 WINDOW = 1.0  # s of ticks the check reads, from the first tick the observer sees
-# The graph is short of the machine when a loop node's threads waited for a CPU this share
-# of the window: on this 2-core machine they waited 0.05-0.11 in runs that kept every tick,
-# 0.32-0.61 with bench/cpu_thief.py at 0.4, which tripped within seconds (BENCHMARKS.md)
-SHORT_OF_CPU = 0.2
-# ... or when it needs this share of the machine's cores: a burst of anything else trips it
-NEARLY_ALL = 0.8
-LOOP = tuple(NODE_NAMES[role] for role in ("plant", "human", "controller"))
-
-Usage = dict[str, tuple[float, float]]  # process name -> (CPU s, runnable-waiting s)
+# The graph is short of the machine when it needs more than this share of what the other
+# processes leave it: with bench/cpu_thief.py at 0.4, --bag and a separate subscriber it
+# needed about 0.92 and kept every tick; when it needed all of it (the runner's observer
+# reading every topic beside the recorder) it tripped within seconds (BENCHMARKS.md)
+HEADROOM = 0.95
 
 
-def _process_usage(pid: int) -> tuple[float, float]:
-    stat = Path(f"/proc/{pid}/stat").read_text()
-    fields = stat.rsplit(")", 1)[1].split()  # utime, stime are fields 14, 15
-    cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    waited = 0
-    for task in os.listdir(f"/proc/{pid}/task"):
-        try:  # run time, wait time on a runqueue (ns), timeslices
-            waited += int(Path(f"/proc/{pid}/task/{task}/schedstat").read_text().split()[1])
-        except (OSError, IndexError, ValueError):
-            continue  # a thread that ended meanwhile
-    return cpu, waited * 1e-9
+def _cpu_of(pid: int | str) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
 
 
-def read_usage(pids: dict[str, int]) -> Usage:
-    """(CPU s, waited s) so far of each process still there."""
-    usage = {}
+def cpu_seconds(pids: dict[str, int]) -> tuple[dict[str, float], float]:
+    """({name: CPU s so far} of `pids` still there, CPU s of every other process)."""
+    ours = {}
     for name, pid in pids.items():
         try:
-            usage[name] = _process_usage(pid)
-        except OSError:
+            ours[name] = _cpu_of(pid)
+        except (OSError, IndexError, ValueError):
             continue
-    return usage
+    mine = {str(pid) for pid in pids.values()}
+    others = 0.0
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and entry not in mine:
+            try:
+                others += _cpu_of(entry)
+            except (OSError, IndexError, ValueError):
+                continue  # gone meanwhile
+    return ours, others
 
 
-def capacity(before: Usage, after: Usage, seconds: float, cores: int) -> dict:
-    """What the graph needed and was not given between two readings `seconds` apart:
-    cores used, cores' worth of waiting for a CPU, per process and in all."""
-    names = [n for n in after if n in before]
-    used = {n: round((after[n][0] - before[n][0]) / seconds, 3) for n in names}
-    waited = {n: round((after[n][1] - before[n][1]) / seconds, 3) for n in names}
+def capacity(before: tuple[dict[str, float], float], after: tuple[dict[str, float], float],
+             seconds: float, cores: int) -> dict:
+    """What the graph used and had between two `cpu_seconds` readings `seconds` apart, in
+    cores: per process, in all, what the other processes used, and what that left."""
+    (ours0, others0), (ours1, others1) = before, after
+    used = {n: round((ours1[n] - ours0[n]) / seconds, 3) for n in ours1 if n in ours0}
+    others = round(max(0.0, others1 - others0) / seconds, 3)
     return {"cores": cores, "seconds": round(seconds, 3), "used_cores": used,
-            "waited_cores": waited, "used": round(sum(used.values()), 3),
-            "waited": round(sum(waited.values()), 3)}
+            "used": round(sum(used.values()), 3), "others": others,
+            "available": round(cores - others, 3)}
 
 
 def describe_capacity(result: dict) -> tuple[bool, str]:
     """(short of the machine?, one line saying what the graph needs and has)."""
-    cores, used = result["cores"], result["used"]
+    used, available = result["used"], result["available"]
     busiest = max(result["used_cores"], key=result["used_cores"].get, default="")
-    waits = {n: w for n, w in result["waited_cores"].items() if n in LOOP}
-    waiter = max(waits, key=waits.get, default="")
-    line = (f"the graph used {used:.2f} of this machine's {cores} cores over its first "
-            f"{result['seconds']:g} s (most: {busiest} "
-            f"{result['used_cores'].get(busiest, 0):.2f}); its loop nodes waited for a CPU "
-            f"up to {waits.get(waiter, 0):.0%} of the time ({waiter or 'none seen'})")
-    short = waits.get(waiter, 0) > SHORT_OF_CPU or used > NEARLY_ALL * cores
+    share = used / available if available > 0 else float("inf")
+    line = (f"the graph used {used:.2f} cores over its first {result['seconds']:g} s (most: "
+            f"{busiest} {result['used_cores'].get(busiest, 0):.2f}) of the "
+            f"{available:.2f} that the machine's other work left of its {result['cores']} "
+            f"({share:.0%})")
+    short = share > HEADROOM
     if short:
-        line += ("; at this rate it needs more than the machine gives it, and late or "
-                 "missed ticks end in the safe state: lockstep, --compose, or fewer readers "
-                 "(no --bag, no `ros2 topic echo`) need less")
+        line += ("; a realtime loop needs headroom, and late or missed ticks end in the safe "
+                 "state: lockstep, --compose, or fewer readers (no --bag, --series or "
+                 "`ros2 topic echo`) need less")
     return short, line
 
 
 class FirstSecond:
-    """Reads `pids` as the first tick is seen and WINDOW later; then `result` holds the
-    capacity and `say(short, line)` has been told."""
+    """Reads `pids` and the machine as the first tick is seen and WINDOW later; then
+    `result` holds the capacity and `say(short, line)` has been told."""
 
     def __init__(self, pids: dict[str, int], say):
         self.pids, self.say = pids, say
         self.cores = len(os.sched_getaffinity(0))
-        self.before: tuple[float, Usage] | None = None
+        self.before: tuple[float, tuple] | None = None
         self.result: dict | None = None
 
     def poll(self, ticking: bool, now: float) -> None:
         if self.result is not None or not ticking:
             return
         if self.before is None:
-            self.before = (now, read_usage(self.pids))
+            self.before = (now, cpu_seconds(self.pids))
             return
         started, before = self.before
         if now - started >= WINDOW:
-            self.result = capacity(before, read_usage(self.pids), now - started, self.cores)
+            self.result = capacity(before, cpu_seconds(self.pids), now - started, self.cores)
             self.say(*describe_capacity(self.result))

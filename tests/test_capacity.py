@@ -1,38 +1,36 @@
 """The runner's first-second capacity check (fad_runner.capacity): its arithmetic and its
-verdict, on readings made up here and on this process's own /proc."""
+verdict, on readings made up here and on this machine's own /proc."""
 
 import os
 
-from fad_runner.capacity import (NEARLY_ALL, SHORT_OF_CPU, FirstSecond, capacity,
-                                 describe_capacity, read_usage)
+from fad_runner.capacity import HEADROOM, FirstSecond, capacity, cpu_seconds, describe_capacity
 
-BEFORE = {"fad_plant": (1.0, 0.5), "fad_human": (2.0, 0.0), "fad_analysis": (3.0, 1.0)}
-
-
-def after(plant_wait: float, analysis_wait: float = 2.0) -> dict:
-    return {"fad_plant": (1.3, 0.5 + plant_wait), "fad_human": (2.2, 0.05),
-            "fad_analysis": (3.2, 1.0 + analysis_wait), "gone_meanwhile": (9.0, 9.0)}
+BEFORE = ({"fad_plant": 1.0, "fad_human": 2.0, "fad_analysis": 3.0}, 10.0)
 
 
-def test_capacity_is_cpu_and_waiting_per_second_of_each_process_seen_twice():
-    result = capacity(BEFORE, after(0.1), 0.5, 2)
+def after(others: float) -> tuple:
+    return ({"fad_plant": 1.3, "fad_human": 2.2, "fad_analysis": 3.2, "gone": 9.0},
+            10.0 + others)
+
+
+def test_capacity_is_what_each_process_used_and_what_the_others_left():
+    result = capacity(BEFORE, after(0.4), 0.5, 2)
     assert result["used_cores"] == {"fad_plant": 0.6, "fad_human": 0.4, "fad_analysis": 0.4}
-    assert result["waited_cores"] == {"fad_plant": 0.2, "fad_human": 0.1, "fad_analysis": 4.0}
-    assert result["used"] == 1.4 and result["cores"] == 2
+    assert (result["used"], result["others"], result["available"]) == (1.4, 0.8, 1.2)
 
 
-def test_only_a_loop_node_kept_waiting_makes_the_machine_too_small():
-    # the recorder waits whenever a SCHED_FIFO loop node runs: not the machine's fault
-    short, line = describe_capacity(capacity(BEFORE, after(0.0), 1.0, 2))
-    assert not short and "up to 5% of the time (fad_human)" in line
-    short, line = describe_capacity(capacity(BEFORE, after(SHORT_OF_CPU + 0.01), 1.0, 2))
-    assert short and "(fad_plant)" in line and "lockstep, --compose, or fewer readers" in line
+def test_a_graph_without_headroom_is_told_so_with_the_knobs():
+    short, line = describe_capacity(capacity(BEFORE, after(1.0), 1.0, 2))
+    assert not short and "used 0.70 cores" in line and "of the 1.00 that" in line
+    assert "(70%)" in line and "fad_plant 0.30" in line
+    short, line = describe_capacity(capacity(BEFORE, after(2.0 - 0.7 / HEADROOM + 0.01),
+                                             1.0, 2))
+    assert short and "lockstep, --compose, or fewer readers" in line
 
 
-def test_a_graph_that_needs_nearly_every_core_is_told_so():
-    busy = {name: (cpu + NEARLY_ALL, wait) for name, (cpu, wait) in BEFORE.items()}
-    short, line = describe_capacity(capacity(BEFORE, busy, 1.0, 2))
-    assert short and f"used {3 * NEARLY_ALL:.2f} of this machine's 2 cores" in line
+def test_a_machine_with_nothing_left_is_short_whatever_the_graph_uses():
+    short, line = describe_capacity(capacity(BEFORE, after(2.5), 1.0, 2))
+    assert short and "of the -0.50 that" in line
 
 
 def test_the_first_second_is_read_from_the_first_tick_on_and_said_once():
@@ -43,12 +41,16 @@ def test_the_first_second_is_read_from_the_first_tick_on_and_said_once():
     check.poll(True, 10.0)
     check.poll(True, 10.5)
     assert check.result is None
-    sum(i * i for i in range(200_000))  # some CPU of this process between the readings
     check.poll(True, 11.0)
     check.poll(True, 12.0)
     assert len(said) == 1 and check.result["seconds"] == 1.0
-    assert check.result["used_cores"]["me"] >= 0 and check.result["waited_cores"]["me"] >= 0
+    assert set(check.result["used_cores"]) == {"me"} and check.result["others"] >= 0
 
 
-def test_a_process_that_is_gone_is_left_out():
-    assert set(read_usage({"me": os.getpid(), "none": 2 ** 22 + 7})) == {"me"}
+def test_a_process_that_is_gone_is_left_out_and_the_others_are_counted():
+    ours, others = cpu_seconds({"me": os.getpid(), "none": 2 ** 22 + 7})
+    assert set(ours) == {"me"} and ours["me"] > 0
+    # pid 1 is another process of this machine: its CPU time is among the others'
+    with open("/proc/1/stat") as stat:
+        fields = stat.read().rsplit(")", 1)[1].split()
+    assert others >= (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")

@@ -67,7 +67,8 @@ def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
     capacity = summary["capacity"]
     assert set(capacity["used_cores"]) == {"fad_plant", "fad_human", "fad_controller",
                                            "fad_observer"}, capacity
-    assert capacity["seconds"] >= 1.0 and all(v >= 0 for v in capacity["waited_cores"].values())
+    assert capacity["seconds"] >= 1.0 and capacity["others"] >= 0
+    assert capacity["used"] == pytest.approx(sum(capacity["used_cores"].values()), abs=0.01)
     series = np.load(path)
     # the run is cut at its duration between the plant's two publications of a tick
     n = min(summary["messages"][t] for t in ("/fad/plant/force_sensor", "/fad/plant/joint_states"))
