@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import operator
 import os
 import struct
 import sys
@@ -96,6 +97,11 @@ class FixedLayout:
         self._args: list = [None] * slot
         for constant_slot, constant in self.constants:
             self._args[constant_slot] = constant
+        # Encoding and decoding run several times a tick in every node: the slots are
+        # gathered by one itemgetter each, not by a Python loop over them.
+        self._constant_values = tuple(constant for _, constant in self.constants)
+        self._constant_parts = _tuple_getter([s for s, _ in self.constants])
+        self._field_parts = _tuple_getter(self.field_slots)
 
     def encode(self, stamp: int, values: Sequence[float]) -> bytes:
         """The CDR bytes with header.stamp = `stamp` (ns) and the float fields = `values`."""
@@ -109,11 +115,18 @@ class FixedLayout:
         if len(blob) != self.struct.size:
             return None
         parts = self.struct.unpack(blob)
-        for slot, constant in self.constants:
-            if parts[slot] != constant:
-                return None
-        sec, nanosec, *values = (parts[slot] for slot in self.field_slots)
+        if self._constant_parts(parts) != self._constant_values:
+            return None
+        sec, nanosec, *values = self._field_parts(parts)
         return sec * _NS + nanosec, tuple(values)
+
+
+def _tuple_getter(slots: list[int]) -> Callable[[tuple], tuple]:
+    """parts -> (parts[slot] for slot in slots), as a tuple however many slots."""
+    if len(slots) == 1:
+        only = slots[0]
+        return lambda parts: (parts[only],)
+    return operator.itemgetter(*slots) if slots else lambda parts: ()
 
 
 def _padding(blob: bytes, msg_type, fields: set[int]) -> set[int]:
@@ -152,7 +165,9 @@ def _quiet_stderr():
 
 
 def _finite(what: str, values: Sequence[float]) -> None:
-    if not all(math.isfinite(v) for v in values):
+    # a finite sum is finite values (a NaN or an infinity makes any sum non-finite); an
+    # overflowing sum of finite values is told apart by the slow check
+    if not math.isfinite(sum(values)) and not all(math.isfinite(v) for v in values):
         raise NonFiniteValue(f"refused to publish a non-finite {what} {tuple(values)}")
 
 
