@@ -5,7 +5,7 @@ ratio to this, measured in the same run.
     python bench/floor.py run lockstep|realtime TICKS [--readers N]   # JSON: ticks/s, CPU s
 
 Four roles, each a process of its own spinning rclpy's EventsExecutor on raw CDR bytes
-(the graph's own `fad_msgs_py.codec` blobs, built once): the plant publishes a JointState
+(stamped blobs of the graph's own `fad_msgs_py.codec`): the plant publishes a JointState
 and a WrenchStamped per tick, the human answers each force sample with a JointState
 stamped a tick later, the controller answers each (state, force) pair with a WrenchStamped.
 In lockstep the plant publishes state k + 1 once the answers to state k - 1 are in (two

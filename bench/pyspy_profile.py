@@ -15,10 +15,21 @@ from pathlib import Path
 _FRAME = re.compile(r"^(?P<function>.*?) \((?P<file>[^:()]+)(?::\d+)?\)$")
 
 
+RATE = 250  # samples per second
+
+
+def record_command(pid: int, seconds: float, out: Path, rate: int = RATE,
+                   gil: bool = False) -> list[str]:
+    """py-spy's command line; `gil`: only samples of a thread holding the GIL (a thread
+    waiting in the executor's C++ loop has released it, and reads as busy otherwise)."""
+    return ["py-spy", "record", "--pid", str(pid), "--duration", str(int(seconds)),
+            "--rate", str(rate), "--format", "raw", "--output", str(out), "--nonblocking",
+            *(["--gil"] if gil else [])]
+
+
 def record(pid: int, seconds: float, out: Path, rate: int = 250) -> Path:
-    subprocess.run(["py-spy", "record", "--pid", str(pid), "--duration", str(int(seconds)),
-                    "--rate", str(rate), "--format", "raw", "--output", str(out),
-                    "--nonblocking"], check=True, capture_output=True, timeout=seconds + 60)
+    subprocess.run(record_command(pid, seconds, out, rate), check=True, capture_output=True,
+                   timeout=seconds + 60)
     return out
 
 
@@ -51,3 +62,29 @@ def top(raw: Path, count: int = 8) -> list[tuple[str, float, float]]:
     if not total:
         return []
     return [(name, n / total, inclusive[name] / total) for name, n in own.most_common(count)]
+
+
+#: What a sample was spent on: in rclpy's publish (the middleware's write), in the
+#: executor's own loop (taking messages and dispatching them: the leaf is the function that
+#: spins, whose time is in C), or in the callbacks' Python (the node's code or the probe's).
+CATEGORIES = ("publish", "callbacks' Python", "executor")
+SPINNING = frozenset({"run_nodes", "spin_for", "child"})  # fad_ros.node_main, bench/floor.py
+
+
+def _category(frames: list[str]) -> str:
+    names = [_name(frame).split(" (")[0] for frame in frames]
+    if "Publisher.publish" in names:
+        return "publish"
+    return "executor" if names[-1] in SPINNING else "callbacks' Python"
+
+
+def categories(raw: Path) -> dict[str, float]:
+    """{category: share of the samples} of a raw py-spy record (CATEGORIES), and 'samples'
+    (how many)."""
+    counts: Counter = Counter()
+    for line in raw.read_text().splitlines():
+        stack, _, count = line.rpartition(" ")
+        if stack and count.isdigit():
+            counts[_category(stack.split(";"))] += int(count)
+    total = sum(counts.values())
+    return {**{name: counts[name] / (total or 1) for name in CATEGORIES}, "samples": total}

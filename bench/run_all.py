@@ -287,31 +287,91 @@ def bench_hops(seconds: float) -> dict:
     return out
 
 
-def bench_profile(seconds: float) -> dict:
-    """py-spy samples of the plant and the human in a lockstep run: where the time goes."""
-    import shutil
-    import tempfile
-    from pyspy_profile import record, top
+PROFILED = (("plant", "fad_plant_sim.node"), ("human", "fad_human_model.node"),
+            ("controller", "fad_control.node"))
+
+
+def _profile_children(command: list[str], marks: dict[str, str], seconds: float, offset: int,
+                      folder: str, kind: str, gil: bool = False) -> dict[str, Path]:
+    """py-spy records, all at once, of the children of `command` whose command line holds
+    each role's mark; {role: raw file}."""
+    from pyspy_profile import record_command
     sys.path.insert(0, str(ROOT / "tests"))
     from graph_support import child_pid
+    parent = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              cwd=ROOT, env=_env(offset))
+    try:
+        pids = {role: child_pid(parent, mark) for role, mark in marks.items()}
+        time.sleep(4.0)  # past start-up and discovery
+        recorders = [subprocess.Popen(record_command(pid, seconds,
+                                                     Path(folder) / f"{kind}_{role}.raw",
+                                                     gil=gil),
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                     for role, pid in pids.items()]
+        for process in recorders:
+            process.wait(timeout=seconds + 90)
+    finally:
+        parent.send_signal(signal.SIGINT)
+        try:
+            parent.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            parent.kill()
+            parent.wait()
+    return {role: Path(f"{folder}/{kind}_{role}.raw") for role in marks}
+
+
+def bench_profile(seconds: float) -> dict:
+    """py-spy samples of the loop nodes in a lockstep run, and of their bare counterparts
+    in the floor probe's (bench/floor.py), recorded at once per kind: where the time goes,
+    by function (the graph's) and by category (both)."""
+    import shutil
+    import tempfile
+    from pyspy_profile import categories, top
     if shutil.which("py-spy") is None:
         return {"not measured": "py-spy is not installed (make bench installs it)"}
-    out = {}
-    env = _env(90)
-    runner = subprocess.Popen([sys.executable, str(ROOT / "launch_fad.py"), "--no-analysis",
-                               "--duration", "600"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL, cwd=ROOT, env=env)
-    try:
-        with tempfile.TemporaryDirectory() as folder:
-            for role, module in (("plant", "fad_plant_sim.node"),
-                                 ("human", "fad_human_model.node")):
-                pid = child_pid(runner, module)
-                time.sleep(2.0)  # past start-up
-                out[role] = top(record(pid, seconds, Path(folder) / f"{role}.raw"), 8)
-    finally:
-        runner.send_signal(signal.SIGINT)
-        runner.wait(timeout=60)
+    out: dict = {"functions": {}, "categories": {}, "seconds": seconds}
+    graph_command = [sys.executable, str(ROOT / "launch_fad.py"), "--no-analysis",
+                     "--duration", "600"]
+    floor_command = [sys.executable, str(ROOT / "bench" / "floor.py"), "run", "lockstep",
+                     "2000000", "--readers", "1"]
+    with tempfile.TemporaryDirectory() as folder:
+        graph = _profile_children(graph_command, dict(PROFILED), seconds, 90, folder, "graph")
+        held = _profile_children(graph_command, dict(PROFILED), seconds, 91, folder, "gil",
+                                 gil=True)
+        floor = _profile_children(floor_command, {role: role for role, _ in PROFILED},
+                                  seconds, 92, folder, "floor", gil=True)
+        for role, _ in PROFILED:
+            out["functions"][role] = top(graph[role], 8)
+            out["categories"][role] = {"graph": categories(held[role]),
+                                       "floor": categories(floor[role])}
     return out
+
+
+def _profile_rows(profile: dict) -> list[str]:
+    """By category, the graph's node beside the floor's, then the graph's top functions."""
+    if "not measured" in profile:
+        return ["## Profile (py-spy)", "", profile["not measured"]]
+    from pyspy_profile import CATEGORIES, RATE
+    wall = profile["seconds"] * RATE
+    rows = ["## Profile (py-spy, lockstep; the graph's loop nodes and their bare counterparts "
+            "in bench/floor.py, each kind recorded at once)", "",
+            f"Samples of a thread holding the GIL (`--gil`) over {profile['seconds']:g} s: "
+            "their share of the wall time, and by category (in rclpy's `Publisher.publish`; "
+            "in the callbacks' Python, the node's or the probe's; in the executor's own "
+            "loop), floor / graph. The tick rates differ: compare per tick with the CPU "
+            "table above.", "",
+            "| node | GIL held | " + " | ".join(CATEGORIES) + " |",
+            "|---|---|" + "---|" * len(CATEGORIES)]
+    for role, kinds in profile["categories"].items():
+        floor, graph = kinds["floor"], kinds["graph"]
+        rows.append(f"| {role} | {floor['samples'] / wall:.0%} / {graph['samples'] / wall:.0%}"
+                    f" | " + " | ".join(f"{floor[n]:.0%} / {graph[n]:.0%}" for n in CATEGORIES)
+                    + " |")
+    rows += ["", "On-CPU samples per function of the graph's nodes (without `--gil`):", "",
+             "| node | function | self | inclusive |", "|---|---|---|---|"]
+    rows += [f"| {role} | {name} | {own:.1%} | {incl:.1%} |"
+             for role, top in profile["functions"].items() for name, own, incl in top]
+    return rows
 
 
 def _hop_rows(hops: dict) -> list[str]:
@@ -439,11 +499,7 @@ def main() -> None:
         *_realtime_rows(realtime), "",
         "## Per-hop latency in realtime (nominal tick time to receipt by the runner, same "
         "clock)", "", *_hop_rows(hops), "",
-        "## Profile (py-spy, lockstep run, on-CPU samples per function)", "",
-        "| node | function | self | inclusive |", "|---|---|---|---|",
-        *[f"| {role} | {name} | {own:.1%} | {incl:.1%} |" for role, rows in profile.items()
-          if isinstance(rows, list) for name, own, incl in rows],
-        *[f"{role}: {rows}" for role, rows in profile.items() if isinstance(rows, str)], "",
+        *_profile_rows(profile), "",
         f"## Memory: peak resident set per node (lockstep, {duration:g} s, `--bag`)", "",
         "| node | peak RSS (MiB) |", "|---|---|",
         *[f"| {k} | {v:g} |" for k, v in memory.items()], "",

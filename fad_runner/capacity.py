@@ -19,10 +19,9 @@ __all__ = ["cpu_seconds", "capacity", "describe_capacity", "FirstSecond", "WINDO
 
 WINDOW = 1.0  # s of ticks the check reads, from the first tick the observer sees
 # The graph is short of the machine when it needs more than this share of what the other
-# processes leave it: with bench/cpu_thief.py at 0.4, --bag and a separate subscriber it
-# needed about 0.92 and kept every tick; when it needed all of it (the runner's observer
-# reading every topic beside the recorder) it tripped within seconds (BENCHMARKS.md)
-HEADROOM = 0.95
+# processes leave it: with bench/cpu_thief.py at 0.4 it needed 0.84 and kept every tick,
+# at 0.5 it needed 0.90 and tripped within 10 s (BENCHMARKS.md has more runs)
+HEADROOM = 0.85
 
 
 def _cpu_of(pid: int | str) -> float:
