@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -23,18 +21,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from isolation import bench_env, spread  # noqa: E402
+
 SHORT, LONG = 2.0, 12.0  # s of ticks at 1 kHz
 # the probe's roles, by the graph's process names
 ROLE_NAMES = {"plant": "fad_plant", "human": "fad_human", "controller": "fad_controller",
               "reader": "fad_observer", "reader2": "fad_analysis"}
 
 
-def _env(offset: int) -> dict:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str((os.getpid() + offset) % 100 + 1)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONPATH"] = str(ROOT)
-    return env
+_env = bench_env
 
 
 def floor_run(mode: str, ticks: int, readers: int, offset: int) -> dict:
@@ -83,14 +78,6 @@ def compare(mode: str, repeats: int, bag: bool = False, offset: int = 0) -> list
     with tempfile.TemporaryDirectory() as folder:
         return [one_repeat(mode, folder if bag else None, offset + 3 * r)
                 for r in range(repeats)]
-
-
-def spread(values) -> str:
-    values = [v for v in values if v is not None]
-    if not values:
-        return "n/a"
-    return (f"{statistics.median(values):.4g} ({min(values):.4g}-{max(values):.4g}, "
-            f"n={len(values)})")
 
 
 def rows(runs: list[dict], mode: str) -> list[str]:

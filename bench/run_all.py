@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fad_msgs_py.params import defaults  # noqa: E402
+from isolation import bench_env, spread  # noqa: E402
 
 
 #: the heading mark of sections measured by hand (bench/edge_cases.py, bench/intruder.py):
@@ -36,15 +37,6 @@ def median_time(fn, repeats: int) -> float:
         fn()
         samples.append(time.perf_counter() - start)
     return statistics.median(samples)
-
-
-def spread(values) -> str:
-    """'median (min-max, n)' of repeated measurements."""
-    values = [v for v in values if v is not None]
-    if not values:
-        return "n/a"
-    return (f"{statistics.median(values):.4g} ({min(values):.4g}-{max(values):.4g}, "
-            f"n={len(values)})")
 
 
 PING_PONG = [("reliable5000", "typed"), ("reliable5000", "raw"), ("reliable100", "raw"),
@@ -93,12 +85,7 @@ def bench_analysis(repeats: int) -> dict:
     }
 
 
-def _env(offset: int) -> dict:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str((os.getpid() + offset) % 100 + 1)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONPATH"] = str(ROOT)
-    return env
+_env = bench_env
 
 
 def _launch(args, offset) -> dict:
