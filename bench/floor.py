@@ -218,9 +218,11 @@ def run(mode: str, ticks: int, readers: int) -> dict:
     for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         env.setdefault(variable, "1")
     roles = LOOP_ROLES + READERS[:readers]
-    children = {role: subprocess.Popen(
+    from fad_ros.node_main import die_with_parent
+    children = {role: subprocess.Popen(  # killed with this driver, whatever ends it
         [sys.executable, __file__, role, mode, str(ticks), str(readers)], env=env,
-        stdout=subprocess.PIPE, text=True) for role in roles}
+        stdout=subprocess.PIPE, text=True, preexec_fn=lambda: die_with_parent(signal.SIGKILL))
+        for role in roles}
     cpu, out = {}, {}
     try:
         for role, process in children.items():

@@ -19,8 +19,8 @@ __all__ = ["READ_ONLY", "declare_all", "watch", "changed_in_force"]
 
 #: Fixed for the life of a node: they shape its timers, queues and protocol, or the
 #: experiment `fad-analysis identify` re-derives from the bag's parameters.
-READ_ONLY = frozenset({"rate", "mode", "pipeline", "duration", "observers", "recorders", "bag_path",
-                       "realtime_priority", "perturb_rms", "perturb_start", "perturb_period",
+READ_ONLY = frozenset({"rate", "mode", "pipeline", "duration", "observers", "recorders",
+                       "bag_path", "realtime_priority", "perturb_rms", "perturb_start", "perturb_period",
                        "perturb_low_hz", "perturb_high_hz", "perturb_lines", "perturb_seed",
                        "noise_force", "noise_position", "noise_velocity", "noise_seed"})
 

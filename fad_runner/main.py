@@ -14,7 +14,8 @@ from fad_msgs_py.scenarios import describe
 from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE
 from fad_ros.node_main import make_executor, spin_for
 from fad_runner.capacity import FirstSecond
-from fad_runner.command_line import summary_from_bag, check_outputs, make_folder, parse_args, resolve_params
+from fad_runner.command_line import (check_outputs, make_folder, parse_args, resolve_params,
+                                     summary_from_bag)
 from fad_runner.prediction import describe_prediction, prediction
 from fad_runner.processes import (NodeUsage, external_profile, log_folder, loop_node_command,
                                   start_nodes, stop, write_ros_params)
