@@ -194,16 +194,16 @@ def bench_realtime(seconds: float, extra: list[str], offset: int, share: float =
                 result = json.loads(probe.stdout.strip().splitlines()[-1])
             finally:
                 out, _ = runner.communicate(timeout=seconds + 60)
-            from fad_analysis.bag.report import analyse
+            from fad_analysis.bag.report import read_bag, recording_problems
             from fad_analysis.ros.observer import RECORDED
-            from fad_analysis.bag.report import recording_problems
-            counts = [n for topic, n in analyse(f"{folder}/rt")["topics"].items()
-                      if topic in RECORDED]
+            # read once, not analysed: the whole report of a 60 s bag took minutes
+            bag = read_bag(f"{folder}/rt")
+            counts = [n for topic, n in bag.counts.items() if topic in RECORDED]
             result["bag_messages_per_topic_min_max"] = f"{min(counts)}-{max(counts)}"
             summary = json.loads(out.strip().splitlines()[-1])
             # the report's own checks: every expected sample of every topic is in the bag
             result["bag_problems"] = len(recording_problems(
-                f"{folder}/rt", ended_early="error" in summary))
+                f"{folder}/rt", ended_early="error" in summary, data=bag))
     capacity = summary.get("capacity", {})  # the runner's first-second check
     result["capacity_share"] = round(capacity["used"] / capacity["available"], 3) \
         if capacity.get("available", 0) > 0 else None
