@@ -2,7 +2,8 @@
 
 Over the first second of ticks the runner reads the CPU time of each of its processes
 (every node and itself) and of every other process on the machine. What its own used per
-second is what the graph needs; the cores less what the others used is what it has. A
+tick, times the rate, is what the graph needs (a starved graph ticks less and so uses
+less than it needs); the cores less what the others used is what it has. A
 realtime loop needs headroom: a tick that waits for a CPU is late, and late or missed
 ticks end in the safe state. The user hears it at once, with the knobs that need less,
 not as a safe state later. (Per-process CPU time is the kernel's precise run time, so a
@@ -19,8 +20,9 @@ __all__ = ["cpu_seconds", "capacity", "describe_capacity", "FirstSecond", "WINDO
 
 WINDOW = 1.0  # s of ticks the check reads, from the first tick the observer sees
 # The graph is short of the machine when it needs more than this share of what the other
-# processes leave it: with bench/cpu_thief.py at 0.4 it needed 0.84 and kept every tick,
-# at 0.5 it needed 0.90 and tripped within 10 s (BENCHMARKS.md has more runs)
+# processes leave it: runs without a thief, which kept every tick for 60 s, used 0.48-0.65
+# of it; with bench/cpu_thief.py at 0.4, 0.84-1.4, and most tripped (BENCHMARKS.md,
+# 2026-12-23, before the share counted the ticks a starved graph did not make)
 HEADROOM = 0.85
 
 
@@ -49,24 +51,30 @@ def cpu_seconds(pids: dict[str, int]) -> tuple[dict[str, float], float]:
 
 
 def capacity(before: tuple[dict[str, float], float], after: tuple[dict[str, float], float],
-             seconds: float, cores: int) -> dict:
+             seconds: float, cores: int, ticks: int | None = None, rate: float = 0.0) -> dict:
     """What the graph used and had between two `cpu_seconds` readings `seconds` apart, in
-    cores: per process, in all, what the other processes used, and what that left."""
+    cores: per process, in all, what the other processes used, and what that left. With
+    the `ticks` made meanwhile at `rate` Hz: also what it needs to make every tick."""
     (ours0, others0), (ours1, others1) = before, after
     used = {n: round((ours1[n] - ours0[n]) / seconds, 3) for n in ours1 if n in ours0}
     others = round(max(0.0, others1 - others0) / seconds, 3)
+    total = sum(used.values())
+    due = rate * seconds
+    needed = total * due / ticks if ticks and due > ticks else total
     return {"cores": cores, "seconds": round(seconds, 3), "used_cores": used,
-            "used": round(sum(used.values()), 3), "others": others,
-            "available": round(cores - others, 3)}
+            "used": round(total, 3), "ticks": ticks, "ticks_due": round(due),
+            "needed": round(needed, 3), "others": others, "available": round(cores - others, 3)}
 
 
 def describe_capacity(result: dict) -> tuple[bool, str]:
     """(short of the machine?, one line saying what the graph needs and has)."""
-    used, available = result["used"], result["available"]
+    used, needed, available = result["used"], result["needed"], result["available"]
     busiest = max(result["used_cores"], key=result["used_cores"].get, default="")
-    share = used / available if available > 0 else float("inf")
+    share = needed / available if available > 0 else float("inf")
+    made = "" if needed == used else (f", in {result['ticks']} of its {result['ticks_due']} "
+                                      f"ticks: {needed:.2f} for them all")
     line = (f"the graph used {used:.2f} cores over its first {result['seconds']:g} s (most: "
-            f"{busiest} {result['used_cores'].get(busiest, 0):.2f}) of the "
+            f"{busiest} {result['used_cores'].get(busiest, 0):.2f}{made}) of the "
             f"{available:.2f} that the machine's other work left of its {result['cores']} "
             f"({share:.0%})")
     short = share > HEADROOM
@@ -79,21 +87,24 @@ def describe_capacity(result: dict) -> tuple[bool, str]:
 
 class FirstSecond:
     """Reads `pids` and the machine as the first tick is seen and WINDOW later; then
-    `result` holds the capacity and `say(short, line)` has been told."""
+    `result` holds the capacity and `say(short, line)` has been told. `rate`: the ticks
+    per second due."""
 
-    def __init__(self, pids: dict[str, int], say):
-        self.pids, self.say = pids, say
+    def __init__(self, pids: dict[str, int], rate: float, say):
+        self.pids, self.rate, self.say = pids, rate, say
         self.cores = len(os.sched_getaffinity(0))
-        self.before: tuple[float, tuple] | None = None
+        self.before: tuple[float, int, tuple] | None = None
         self.result: dict | None = None
 
-    def poll(self, ticking: bool, now: float) -> None:
-        if self.result is not None or not ticking:
+    def poll(self, ticks: int, now: float) -> None:
+        """`ticks`: the plant's states seen so far (0: the run has not started)."""
+        if self.result is not None or not ticks:
             return
         if self.before is None:
-            self.before = (now, cpu_seconds(self.pids))
+            self.before = (now, ticks, cpu_seconds(self.pids))
             return
-        started, before = self.before
+        started, first, before = self.before
         if now - started >= WINDOW:
-            self.result = capacity(before, cpu_seconds(self.pids), now - started, self.cores)
+            self.result = capacity(before, cpu_seconds(self.pids), now - started, self.cores,
+                                   ticks - first, self.rate)
             self.say(*describe_capacity(self.result))

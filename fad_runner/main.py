@@ -120,7 +120,7 @@ def main(argv=None) -> int:
         if params["mode"] == "realtime":
             pids = {NODE_NAMES[role]: child.pid for role, child in children.items()}
             usage.first_second = FirstSecond(
-                {**pids, "fad_observer": os.getpid()},
+                {**pids, "fad_observer": os.getpid()}, params["rate"],
                 lambda short, line: print(f"warning: {line}", file=sys.stderr) if short
                 else say(f"capacity: {line}"))
         health: dict[str, dict[str, str]] = {}

@@ -200,12 +200,12 @@ class NodeUsage:
         times = os.times()
         return round(times.user + times.system, 2)
 
-    def sample(self, ticking: bool = False, force: bool = False) -> None:
+    def sample(self, ticks: int = 0, force: bool = False) -> None:
         """At most twice a second (`force`: now): the runner's loop must keep up with 4 kHz
-        of samples. `ticking`: the run's first tick has been seen."""
+        of samples. `ticks`: the plant's states seen so far."""
         now = time.monotonic()
         if self.first_second is not None:
-            self.first_second.poll(ticking, now)
+            self.first_second.poll(ticks, now)
         if now < self.next_at and not force:
             return
         self.next_at = now + 0.5

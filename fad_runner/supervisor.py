@@ -154,7 +154,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
 
     while True:
         executor.spin_for(0.05)
-        usage.sample(ticking=not lockstep and observer.count(PLANT_STATE) > 0)
+        usage.sample(ticks=0 if lockstep else observer.count(PLANT_STATE))
         now = time.monotonic()
         if failure:
             if linger.over(now):

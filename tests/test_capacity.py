@@ -33,17 +33,25 @@ def test_a_machine_with_nothing_left_is_short_whatever_the_graph_uses():
     assert short and "of the -0.50 that" in line
 
 
+def test_a_starved_graph_needs_what_its_missed_ticks_would_have_cost():
+    result = capacity(BEFORE, after(1.0), 1.0, 2, ticks=500, rate=1000.0)
+    assert (result["used"], result["needed"], result["ticks_due"]) == (0.7, 1.4, 1000)
+    short, line = describe_capacity(result)
+    assert short and "in 500 of its 1000 ticks: 1.40 for them all" in line and "(140%)" in line
+    assert capacity(BEFORE, after(1.0), 1.0, 2, ticks=1000, rate=1000.0)["needed"] == 0.7
+
+
 def test_the_first_second_is_read_from_the_first_tick_on_and_said_once():
     said = []
-    check = FirstSecond({"me": os.getpid()}, lambda short, line: said.append(line))
-    check.poll(False, 0.0)
+    check = FirstSecond({"me": os.getpid()}, 1000.0, lambda short, line: said.append(line))
+    check.poll(0, 0.0)
     assert check.before is None  # nothing ticks yet
-    check.poll(True, 10.0)
-    check.poll(True, 10.5)
+    check.poll(3, 10.0)
+    check.poll(500, 10.5)
     assert check.result is None
-    check.poll(True, 11.0)
-    check.poll(True, 12.0)
-    assert len(said) == 1 and check.result["seconds"] == 1.0
+    check.poll(1003, 11.0)
+    check.poll(2000, 12.0)
+    assert len(said) == 1 and check.result["seconds"] == 1.0 and check.result["ticks"] == 1000
     assert set(check.result["used_cores"]) == {"me"} and check.result["others"] >= 0
 
 

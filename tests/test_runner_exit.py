@@ -33,7 +33,7 @@ class Idle:
     def spin_for(self, seconds):
         pass
 
-    def sample(self, ticking=False, force=False):
+    def sample(self, ticks=0, force=False):
         pass
 
 
