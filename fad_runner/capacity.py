@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["cpu_seconds", "capacity", "describe_capacity", "FirstSecond", "WINDOW",
+__all__ = ["process_cpu_seconds", "cpu_seconds", "capacity", "describe_capacity", "FirstSecond", "WINDOW",
            "HEADROOM"]
 
 WINDOW = 1.0  # s of ticks the check reads, from the first tick the observer sees
@@ -26,7 +26,8 @@ WINDOW = 1.0  # s of ticks the check reads, from the first tick the observer see
 HEADROOM = 0.85
 
 
-def _cpu_of(pid: int | str) -> float:
+def process_cpu_seconds(pid: int | str) -> float:
+    """User + system CPU time (s) of process `pid` so far (OSError once it is gone)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
 
@@ -36,7 +37,7 @@ def cpu_seconds(pids: dict[str, int]) -> tuple[dict[str, float], float]:
     ours = {}
     for name, pid in pids.items():
         try:
-            ours[name] = _cpu_of(pid)
+            ours[name] = process_cpu_seconds(pid)
         except (OSError, IndexError, ValueError):
             continue
     mine = {str(pid) for pid in pids.values()}
@@ -44,7 +45,7 @@ def cpu_seconds(pids: dict[str, int]) -> tuple[dict[str, float], float]:
     for entry in os.listdir("/proc"):
         if entry.isdigit() and entry not in mine:
             try:
-                others += _cpu_of(entry)
+                others += process_cpu_seconds(entry)
             except (OSError, IndexError, ValueError):
                 continue  # gone meanwhile
     return ours, others
@@ -61,21 +62,22 @@ def capacity(before: tuple[dict[str, float], float], after: tuple[dict[str, floa
     total = sum(used.values())
     due = rate * seconds
     needed = total * due / ticks if ticks and due > ticks else total
+    available = cores - others
     return {"cores": cores, "seconds": round(seconds, 3), "used_cores": used,
             "used": round(total, 3), "ticks": ticks, "ticks_due": round(due),
-            "needed": round(needed, 3), "others": others, "available": round(cores - others, 3)}
+            "needed": round(needed, 3), "others": others, "available": round(available, 3),
+            "share": round(needed / available, 3) if available > 0 else float("inf")}
 
 
 def describe_capacity(result: dict) -> tuple[bool, str]:
     """(short of the machine?, one line saying what the graph needs and has)."""
-    used, needed, available = result["used"], result["needed"], result["available"]
+    used, needed, share = result["used"], result["needed"], result["share"]
     busiest = max(result["used_cores"], key=result["used_cores"].get, default="")
-    share = needed / available if available > 0 else float("inf")
     made = "" if needed == used else (f", in {result['ticks']} of its {result['ticks_due']} "
                                       f"ticks: {needed:.2f} for them all")
     line = (f"the graph used {used:.2f} cores over its first {result['seconds']:g} s (most: "
             f"{busiest} {result['used_cores'].get(busiest, 0):.2f}{made}) of the "
-            f"{available:.2f} that the machine's other work left of its {result['cores']} "
+            f"{result['available']:.2f} that the machine's other work left of its {result['cores']} "
             f"({share:.0%})")
     short = share > HEADROOM
     if short:

@@ -14,6 +14,7 @@ from pathlib import Path
 import yaml
 
 from fad_msgs_py.topics import NODE_NAMES, RECORDER_LEASE
+from fad_runner.capacity import process_cpu_seconds
 from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
@@ -192,7 +193,6 @@ class NodeUsage:
         self.mib: dict[str, float] = {}
         self.cpu: dict[str, float] = {}
         self.next_at = 0.0
-        self.clock_ticks = os.sysconf("SC_CLK_TCK")
         self.first_second = None  # realtime: a capacity.FirstSecond, polled with `sample`
 
     def own_cpu(self) -> float:
@@ -213,11 +213,10 @@ class NodeUsage:
             name = NODE_NAMES.get(role, role)
             try:
                 status = Path(f"/proc/{child.pid}/status").read_text()
-                stat = Path(f"/proc/{child.pid}/stat").read_text()
+                cpu = process_cpu_seconds(child.pid)
             except OSError:
                 continue  # gone: its last reading stands
             for line in status.splitlines():
                 if line.startswith("VmHWM:"):
                     self.mib[name] = round(int(line.split()[1]) / 1024, 1)
-            fields = stat.rsplit(")", 1)[1].split()  # utime, stime are fields 14, 15
-            self.cpu[name] = round((int(fields[11]) + int(fields[12])) / self.clock_ticks, 2)
+            self.cpu[name] = round(cpu, 2)
