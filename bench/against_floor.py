@@ -29,13 +29,10 @@ ROLE_NAMES = {"plant": "fad_plant", "human": "fad_human", "controller": "fad_con
               "reader": "fad_observer", "reader2": "fad_analysis"}
 
 
-_env = bench_env
-
-
 def floor_run(mode: str, ticks: int, readers: int, offset: int) -> dict:
     out = subprocess.run([sys.executable, str(ROOT / "bench" / "floor.py"), "run", mode,
                           str(ticks), "--readers", str(readers)], capture_output=True,
-                         text=True, timeout=600, env=_env(offset))
+                         text=True, timeout=600, env=bench_env(offset))
     if out.returncode != 0:
         raise RuntimeError(f"floor.py: {out.stderr.strip()}")
     return json.loads(out.stdout)
@@ -45,7 +42,7 @@ def graph_run(mode: str, seconds: float, bag: str | None, offset: int) -> dict:
     args = [sys.executable, str(ROOT / "launch_fad.py"), "--json", "--no-analysis",
             "--mode", mode, "--duration", str(seconds), *(["--bag", bag] if bag else [])]
     out = subprocess.run(args, capture_output=True, text=True, timeout=600, cwd=ROOT,
-                         env=_env(offset))
+                         env=bench_env(offset))
     if out.returncode != 0:
         raise RuntimeError(f"launch_fad.py: {out.stderr.strip()[-400:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])

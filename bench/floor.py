@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import struct
 import subprocess
 import sys
 import threading
@@ -34,11 +33,6 @@ LOOP_ROLES = ("plant", "human", "controller")
 READERS = ("reader", "reader2")
 PERIOD_NS = 1_000_000
 SETTLE = 1.0  # s after every endpoint matched, before the first tick (as ping_pong.py)
-
-
-def _stamp(blob: bytes) -> int:
-    sec, nanosec = struct.unpack_from("<iI", blob, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def _blobs():
@@ -64,6 +58,7 @@ def child(role: str, mode: str, ticks: int, readers: int) -> None:
     from rclpy.experimental.events_executor import EventsExecutor
     from rclpy.node import Node
     from fad_ros.node_main import spin_for
+    from fad_msgs_py.codec import leading_time as stamp_of
     from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
                                     RECORDING_QOS, TOPICS, loop_publisher, loop_subscription)
     rclpy.init(args=[])
@@ -94,7 +89,7 @@ def child(role: str, mode: str, ticks: int, readers: int) -> None:
         answered = [0]
 
         def on_force(blob: bytes) -> None:
-            hand.publish(blobs["hand"](_stamp(blob) // PERIOD_NS + 1))
+            hand.publish(blobs["hand"](stamp_of(blob) // PERIOD_NS + 1))
             answered[0] += 1
             if answered[0] >= ticks:
                 done.set()
@@ -110,7 +105,7 @@ def child(role: str, mode: str, ticks: int, readers: int) -> None:
 
         def pair(mine: set[int], other: set[int]):
             def on_sample(blob: bytes) -> None:
-                stamp = _stamp(blob)
+                stamp = stamp_of(blob)
                 if stamp in other:
                     other.discard(stamp)
                     motor.publish(blobs["motor"](stamp // PERIOD_NS))
@@ -123,21 +118,23 @@ def child(role: str, mode: str, ticks: int, readers: int) -> None:
         loop_subscription(node, FORCE_SENSOR, pair(forces, states))
         loop_subscription(node, PLANT_STATE, pair(states, forces))
     else:
-        _plant(node, executor, mode, ticks, readers, blobs, done, publishers)
+        plant = _plant(node, executor, mode, ticks, readers, blobs, done, publishers)
     try:
         while not done.is_set():
             spin_for(executor, 0.05)
         for publisher in publishers:
             publisher.wait_for_all_acked(Duration(seconds=10))
         if role == "plant":
-            print(json.dumps({"ticks_per_s": _plant.rate}), flush=True)
+            print(json.dumps(plant), flush=True)
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 
 
-def _plant(node, executor, mode, ticks, readers, blobs, done, publishers) -> None:
+def _plant(node, executor, mode, ticks, readers, blobs, done, publishers) -> dict:
+    """Start the plant's ticks; the dict it returns gets `ticks_per_s` once all are answered."""
+    from fad_msgs_py.codec import leading_time as stamp_of
     from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
                                     loop_publisher, loop_subscription)
     state = loop_publisher(node, PLANT_STATE)
@@ -148,13 +145,14 @@ def _plant(node, executor, mode, ticks, readers, blobs, done, publishers) -> Non
     lock = threading.Lock()
     sent = [0]  # states published
     start = [0.0]
+    result: dict = {}
 
     def publish(k: int) -> None:
         state.publish(blobs["state"](k))
         force.publish(blobs["force"](k))
 
     def finished() -> None:
-        _plant.rate = round((ticks - 1) / (time.monotonic() - start[0]), 1)
+        result["ticks_per_s"] = round((ticks - 1) / (time.monotonic() - start[0]), 1)
         done.set()
 
     def advance() -> None:  # lockstep: state k + 1 once state k - 1 is answered
@@ -169,24 +167,19 @@ def _plant(node, executor, mode, ticks, readers, blobs, done, publishers) -> Non
         if sent[0] - 2 in motors and sent[0] - 1 in hands:
             finished()
 
-    def on_motor(blob: bytes) -> None:
-        with lock:
-            motors.add(_stamp(blob) // PERIOD_NS)
-            if mode == "lockstep":
-                advance()
-            elif len(motors) >= ticks and len(hands) >= ticks:
-                finished()
+    def answers(inbox: set[int], ticks_later: int):
+        """An answer stamped `ticks_later` after the state it answers goes to `inbox`."""
+        def on_answer(blob: bytes) -> None:
+            with lock:
+                inbox.add(stamp_of(blob) // PERIOD_NS - ticks_later)
+                if mode == "lockstep":
+                    advance()
+                elif len(motors) >= ticks and len(hands) >= ticks:
+                    finished()
+        return on_answer
 
-    def on_hand(blob: bytes) -> None:
-        with lock:
-            hands.add(_stamp(blob) // PERIOD_NS - 1)
-            if mode == "lockstep":
-                advance()
-            elif len(motors) >= ticks and len(hands) >= ticks:
-                finished()
-
-    motor = loop_subscription(node, MOTOR_FORCE, on_motor)
-    hand = loop_subscription(node, HUMAN_STATE, on_hand)
+    motor = loop_subscription(node, MOTOR_FORCE, answers(motors, 0))
+    hand = loop_subscription(node, HUMAN_STATE, answers(hands, 1))
     _wait(executor, lambda: force.get_subscription_count() >= 2 + readers
           and state.get_subscription_count() >= 1 + readers
           and motor.get_publisher_count() >= 1 and hand.get_publisher_count() >= 1,
@@ -198,7 +191,7 @@ def _plant(node, executor, mode, ticks, readers, blobs, done, publishers) -> Non
     if mode == "lockstep":
         with lock:
             advance()
-        return
+        return result
 
     def tick_thread() -> None:
         deadline = time.monotonic_ns()
@@ -209,6 +202,7 @@ def _plant(node, executor, mode, ticks, readers, blobs, done, publishers) -> Non
             publish(k)
             deadline += PERIOD_NS
     threading.Thread(target=tick_thread, daemon=True).start()
+    return result
 
 
 def run(mode: str, ticks: int, readers: int) -> dict:

@@ -8,7 +8,6 @@ stack (inclusive) or at its top (self).
 from __future__ import annotations
 
 import re
-import subprocess
 from collections import Counter
 from pathlib import Path
 
@@ -25,12 +24,6 @@ def record_command(pid: int, seconds: float, out: Path, rate: int = RATE,
     return ["py-spy", "record", "--pid", str(pid), "--duration", str(int(seconds)),
             "--rate", str(rate), "--format", "raw", "--output", str(out), "--nonblocking",
             *(["--gil"] if gil else [])]
-
-
-def record(pid: int, seconds: float, out: Path, rate: int = 250) -> Path:
-    subprocess.run(record_command(pid, seconds, out, rate), check=True, capture_output=True,
-                   timeout=seconds + 60)
-    return out
 
 
 def _name(frame: str) -> str:

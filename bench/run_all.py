@@ -50,7 +50,7 @@ def bench_ping_pong(repeats: int, seconds: float = 3.0) -> dict[str, list[float]
     for i, (qos, kind) in enumerate(PING_PONG):
         rates = []
         for r in range(repeats):
-            env = _env(20 + 7 * i + r)
+            env = bench_env(20 + 7 * i + r)
             pong = subprocess.Popen([sys.executable, script, "pong", qos, kind], env=env,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             try:
@@ -85,13 +85,10 @@ def bench_analysis(repeats: int) -> dict:
     }
 
 
-_env = bench_env
-
-
 def _launch(args, offset) -> dict:
     out = subprocess.run([sys.executable, str(ROOT / "launch_fad.py"), "--json",
                           "--no-analysis", *args], capture_output=True, text=True,
-                         timeout=600, cwd=ROOT, env=_env(offset))
+                         timeout=600, cwd=ROOT, env=bench_env(offset))
     if out.returncode != 0:
         raise RuntimeError(out.stderr)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -150,7 +147,7 @@ def bench_play(repeats: int, duration: float) -> dict[str, list[dict]]:
                 played = subprocess.run(
                     [sys.executable, "-m", "fad_analysis.cli", "play", f"{folder}/p",
                      "--rate", rate, "--json"], capture_output=True, text=True, timeout=600,
-                    cwd=ROOT, env=_env(91 + r))
+                    cwd=ROOT, env=bench_env(91 + r))
                 if played.returncode != 0:
                     raise RuntimeError(played.stderr)
                 runs.append(json.loads(played.stdout))
@@ -179,7 +176,7 @@ def bench_realtime(seconds: float, extra: list[str], offset: int, share: float =
     that share of every millisecond on each core."""
     import tempfile
     from cpu_thief import thief
-    env = _env(offset)
+    env = bench_env(offset)
     with thief(share):
         with tempfile.TemporaryDirectory() as folder:
             runner = subprocess.Popen(
@@ -205,8 +202,7 @@ def bench_realtime(seconds: float, extra: list[str], offset: int, share: float =
             result["bag_problems"] = len(recording_problems(
                 f"{folder}/rt", ended_early="error" in summary, data=bag))
     capacity = summary.get("capacity", {})  # the runner's first-second check
-    result["capacity_share"] = round(capacity["used"] / capacity["available"], 3) \
-        if capacity.get("available", 0) > 0 else None
+    result["capacity_share"] = capacity.get("share")
     plant = summary.get("health", {}).get("fad_plant", {})
     ticks = int(plant.get("ticks", 0)) or 1
     late = int(plant.get("late_commands", 0)) + int(plant.get("late_hand_positions", 0))
@@ -230,7 +226,7 @@ def _start_realtime_series(seconds: float, folder: str, offset: int, host=None,
                "--series", f"{folder}/series.npz", "--logs", f"{folder}/logs",
                "--set", "stale_timeout=0.5",
                *[arg for role in external for arg in ("--external", role)]]
-    env = _env(offset)
+    env = bench_env(offset)
     if host is not None:
         command, env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = host.command(*command), "SUBNET"
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -286,7 +282,7 @@ def _profile_children(command: list[str], marks: dict[str, str], seconds: float,
     sys.path.insert(0, str(ROOT / "tests"))
     from graph_support import child_pid
     parent = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              cwd=ROOT, env=_env(offset))
+                              cwd=ROOT, env=bench_env(offset))
     try:
         pids = {role: child_pid(parent, mark) for role, mark in marks.items()}
         time.sleep(4.0)  # past start-up and discovery
@@ -495,7 +491,7 @@ def main() -> None:
         *_play_rows(play), "",
     ]
     target = ROOT / "BENCHMARKS.md"
-    made, kept = _split(target)
+    _, kept = _split(target)
     target.write_text("\n".join(lines) + ("\n" + kept if kept else ""))  # keep hand-made
     print("\n".join(lines))
 
