@@ -118,9 +118,8 @@ def main(argv=None) -> int:
         code, message = 0, ""
         usage = NodeUsage(children)
         if params["mode"] == "realtime":
-            pids = {NODE_NAMES[role]: child.pid for role, child in children.items()}
             usage.first_second = FirstSecond(
-                {**pids, "fad_observer": os.getpid()}, params["rate"],
+                {**usage.pids(), "fad_observer": os.getpid()}, params["rate"],
                 lambda short, line: print(f"warning: {line}", file=sys.stderr) if short
                 else say(f"capacity: {line}"))
         health: dict[str, dict[str, str]] = {}

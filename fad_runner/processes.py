@@ -200,6 +200,10 @@ class NodeUsage:
         times = os.times()
         return round(times.user + times.system, 2)
 
+    def pids(self) -> dict[str, int]:
+        """Each child's pid by the name its figures go under (the composed child: "composed")."""
+        return {NODE_NAMES.get(role, role): child.pid for role, child in self.children.items()}
+
     def sample(self, ticks: int = 0, force: bool = False) -> None:
         """At most twice a second (`force`: now): the runner's loop must keep up with 4 kHz
         of samples. `ticks`: the plant's states seen so far."""
@@ -209,11 +213,10 @@ class NodeUsage:
         if now < self.next_at and not force:
             return
         self.next_at = now + 0.5
-        for role, child in self.children.items():
-            name = NODE_NAMES.get(role, role)
+        for name, pid in self.pids().items():
             try:
-                status = Path(f"/proc/{child.pid}/status").read_text()
-                cpu = process_cpu_seconds(child.pid)
+                status = Path(f"/proc/{pid}/status").read_text()
+                cpu = process_cpu_seconds(pid)
             except OSError:
                 continue  # gone: its last reading stands
             for line in status.splitlines():

@@ -51,22 +51,24 @@ def test_realtime_stamps_are_contiguous_ticks_in_another_process_and_ctrl_c_stop
 
 
 @pytest.mark.wall
-def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path):
+@pytest.mark.parametrize("processes", [(), ("--compose",)], ids=["separate", "composed"])
+def test_paced_realtime_is_the_lockstep_scheme_on_the_wall_clock(tmp_path, processes):
     """The plant waits for the answers to each state (here up to 100 ms, its limit, so that
     hardly any is late): then every tick is computed as in lockstep, whatever this
     machine's scheduling, and the plant's series equals the single-process scheme's bit for
-    bit. K_A = 125 with the pipeline and its two-tick lead: the paper lift, which held
-    commands destabilise."""
+    bit, in separate processes and composed in one. K_A = 125 with the pipeline and its
+    two-tick lead: the paper lift, which held commands destabilise."""
     path = tmp_path / "paced.npz"
     early_lift = ("--set", "lift_start=0.1")  # the lift under way whatever the tick count
     summary = launch_json("--scenario", "paper", "--mode", "realtime", "--duration", "3",
                           "--no-analysis", "--set", "answer_wait=0.1", *RELAXED, *early_lift,
-                          "--series", str(path), "--logs", str(tmp_path / "logs"))
-    assert_clean_logs(tmp_path / "logs", nodes=3)  # no callback after shutdown (issue 13)
+                          "--series", str(path), "--logs", str(tmp_path / "logs"), *processes)
+    # no callback after shutdown (issue 13)
+    assert_clean_logs(tmp_path / "logs", nodes=1 if processes else 3)
     # what the graph needed of the machine over its first second: every process read twice
     capacity = summary["capacity"]
-    assert set(capacity["used_cores"]) == {"fad_plant", "fad_human", "fad_controller",
-                                           "fad_observer"}, capacity
+    nodes = {"composed"} if processes else {"fad_plant", "fad_human", "fad_controller"}
+    assert set(capacity["used_cores"]) == nodes | {"fad_observer"}, capacity
     assert capacity["seconds"] >= 1.0 and capacity["others"] >= 0
     assert capacity["used"] == pytest.approx(sum(capacity["used_cores"].values()), abs=0.01)
     series = np.load(path)
