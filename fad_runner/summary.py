@@ -27,21 +27,22 @@ def summarise(params, series, wall: float, active: float, in_force: dict | None 
         short = {topic: ticks - n for topic, n in counts.items() if n < ticks}
         if short:
             doc["observer_missed"] = short  # of a run that ended early, or samples lost
-    y = series.values[PLANT_STATE][:, 0] if counts[PLANT_STATE] else np.array([])
-    force = series.values[FORCE_SENSOR]
-    if y.size:
-        stamps = series.stamps[FORCE_SENSOR] * 1e-9
+    # a topic can be absent: a realtime --bag run reads only the carriage state itself, and
+    # its bag can be unreadable (the recorder killed before it wrote a chunk)
+    if not counts.get(PLANT_STATE):
+        return doc
+    y = series.values[PLANT_STATE][:, 0]
+    doc.update({"final_y_e": float(y[-1]), "target_y_e": params["lift_height"],
+                "max_abs_y_e": float(np.max(np.abs(y)))})
+    if counts.get(FORCE_SENSOR):
+        force, stamps = series.values[FORCE_SENSOR], series.stamps[FORCE_SENSOR] * 1e-9
         tail = stamps >= stamps[-1] - min(1.0, 0.2 * (stamps[-1] - stamps[0] + 1e-9))
+        doc.update({"steady_force": float(np.mean(force[tail])),
+                    "expected_steady_force": steady_force(params, float(y[-1])),
+                    "force_peak_to_peak_last_second": float(np.ptp(force[tail]))})
+    if params["mode"] == "lockstep" and active > 0:
         simulated = (series.stamps[PLANT_STATE][-1] - series.stamps[PLANT_STATE][0]) * 1e-9
-        doc.update({
-            "final_y_e": float(y[-1]), "target_y_e": params["lift_height"],
-            "steady_force": float(np.mean(force[tail])),
-            "expected_steady_force": steady_force(params, float(y[-1])),
-            "force_peak_to_peak_last_second": float(np.ptp(force[tail])),
-            "max_abs_y_e": float(np.max(np.abs(y))),
-        })
-        if params["mode"] == "lockstep" and active > 0:
-            doc["real_time_factor"] = round(simulated / active, 3)
+        doc["real_time_factor"] = round(simulated / active, 3)
     return doc
 
 
@@ -71,6 +72,7 @@ def print_summary(doc: dict) -> None:
     if "final_y_e" in doc:
         print(f"carriage: final y_e = {doc['final_y_e']:.4f} m (target {doc['target_y_e']} m), "
               f"max |y_e| = {doc['max_abs_y_e']:.4f} m")
+    if "steady_force" in doc:
         print(f"human force: {doc['steady_force']:.4f} N over the last second (expected "
               f"(W + Kp y_e)/KA = {doc['expected_steady_force']:.4f} N), peak-to-peak "
               f"{doc['force_peak_to_peak_last_second']:.4f} N")

@@ -67,6 +67,7 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
         stop(runner)
     assert runner.returncode == 1, err
     assert "recording failed: fad_analysis exited with code -9" in err and "goes on" in err
+    assert out.strip(), err
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["error"].startswith("recording failed")
     # the whole 20 s, not cut short: the plant's own count, in its last (1 Hz) health

@@ -281,3 +281,21 @@ def test_a_realtime_safe_state_is_read_from_the_logs_the_first_one_named(tmp_pat
     assert supervisor.intruder_named_since(f"{reported} {who}", health) == f"{reported} {who}"
     assert supervisor.intruder_named_since("fad_human exited with code 1", health) == \
         "fad_human exited with code 1"
+
+
+def test_a_summary_of_the_carriage_state_alone_says_what_it_can(capsys):
+    """A realtime --bag run's observer reads only the carriage state; when its bag cannot
+    be read (the recorder killed before it wrote a chunk) the summary is made of that
+    alone: the carriage's figures, no force figures, and no traceback."""
+    import numpy as np
+    from fad_analysis.ros.observer import Series
+    from fad_runner.summary import print_summary, summarise
+    stamps = np.arange(5, dtype=np.int64) * 1_000_000
+    rows = np.column_stack([np.linspace(0.0, 0.2, 5), np.zeros(5), np.full(5, 229.6)])
+    series = Series({"/fad/plant/joint_states": stamps}, {"/fad/plant/joint_states": stamps},
+                    {"/fad/plant/joint_states": rows})
+    doc = summarise({**defaults(), "mode": "realtime"}, series, wall=1.0, active=1.0)
+    assert doc["final_y_e"] == 0.2 and doc["max_abs_y_e"] == 0.2
+    assert "steady_force" not in doc
+    print_summary(doc)
+    assert "carriage: final y_e = 0.2000 m" in capsys.readouterr().out
