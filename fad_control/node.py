@@ -50,7 +50,7 @@ class ControllerNode(GraphNode):
             # We subscribe once the plant and the recorders hear us: the plant starts when
             # we (and they) hear it, so no command of the run can be missed by a recorder,
             # in realtime too, where we answer the first tick at once.
-            if self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
+            if self.heard(self.publisher, MOTOR_FORCE, 1 + self.params["observers"]):
                 self.listening = True
                 loop_subscription(self, FORCE_SENSOR, self.on_force)
                 loop_subscription(self, PLANT_STATE, self.on_state)

@@ -45,7 +45,7 @@ class HumanNode(GraphNode):
 
     def on_watch(self) -> None:
         if not self.announced:
-            if self.publisher.get_subscription_count() >= 1 + self.params["observers"]:
+            if self.heard(self.publisher, HUMAN_STATE, 1 + self.params["observers"]):
                 self.announced = True  # the plant needs y_h at tick 0 before its first tick
                 self.publish(self.arm.state(), 0)
             return

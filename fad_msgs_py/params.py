@@ -180,9 +180,10 @@ _TABLE = (
     Param("observers", 0, "", "readers beside the loop's own (the runner's observer, "
           "recorders) that every data topic must have before the first tick",
           ge=0, le=16),
-    Param("recorders", 0, "", "lockstep: of the observers, the recorders; the plant awaits "
-          "their readers of /clock before the first tick and keeps within reach of the "
-          "progress they report", ge=0, le=16),
+    Param("recorders", 0, "", "of the observers, the recorders (fad_analysis): every loop "
+          "node awaits their readers by name before the first tick, the plant their "
+          "readers of /clock too, and in lockstep it keeps within reach of the progress they "
+          "report", ge=0, le=16),
     Param("lockstep_timeout", 5.0, "s", "wall time a lockstep node waits for an input",
           gt=0, le=600),
     # Faults: what a node accepts from a topic, and the safe state it falls back to.

@@ -76,8 +76,8 @@ class PlantNode(GraphNode):
         too: the graph must also show the controller's reader of our state."""
         readers = 1 + self.params["observers"]
         controller = NODE_NAMES["controller"]
-        return (self.force_publisher.get_subscription_count() >= 1 + readers
-                and self.state_publisher.get_subscription_count() >= readers
+        return (self.heard(self.force_publisher, FORCE_SENSOR, 1 + readers)
+                and self.heard(self.state_publisher, PLANT_STATE, readers)
                 and self.stepper.clock_heard()
                 and self.hand_heard and self.motor_subscription.get_publisher_count() >= 1
                 and any(info.node_name == controller

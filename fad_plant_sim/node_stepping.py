@@ -64,7 +64,7 @@ class LockstepStepping:
         """/clock has no reader in the loop, nor in the runner's observer (its summary does
         not need it, and every reader of a topic costs its writer): a recorder's reader,
         matched after its others, would miss the first ticks."""
-        return self.clock_publisher.get_subscription_count() >= self.node.params["recorders"]
+        return self.node.heard(self.clock_publisher, CLOCK, self.node.params["recorders"])
 
     def start(self) -> None:
         node = self.node

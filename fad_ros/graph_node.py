@@ -162,6 +162,18 @@ class GraphNode(Node):
         """Start-up and lockstep watchdog checks."""
         raise NotImplementedError
 
+    def heard(self, publisher, topic: str, readers: int) -> bool:
+        """Do `readers` readers hear `publisher` on `topic`, the recorders among them? They
+        are counted (another reader, a probe or `ros2 topic echo`, counts too, which is why
+        the recorders are also looked for by name: a probe that matched first must not
+        start a run whose first samples the recorder then misses)."""
+        if publisher.get_subscription_count() < readers:
+            return False
+        recorders = self.params["recorders"]
+        return not recorders or recorders <= sum(
+            info.node_name == NODE_NAMES["analysis"]
+            for info in self.get_subscriptions_info_by_topic(topic))
+
     def arrived(self, topic: str) -> None:
         """Realtime: an input came in now (the first time, note who publishes it, and raise
         the priority of this node's threads: DDS has started)."""

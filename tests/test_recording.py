@@ -175,3 +175,26 @@ def test_fig5_with_motor_saturation_stays_bounded(tmp_path):
                           "--set", "end_stops=false", "--set", "motor_force_limit=300",
                           "--no-analysis", *WIDE_LIMITS)
     assert summary["max_abs_y_e"] < 0.5  # the paper's explanation of its stable prototype
+
+
+def test_a_reader_that_came_first_does_not_stand_for_the_recorder():
+    """A loop node starts when its readers hear it; they are counted, and a subscriber
+    that came first (a probe, `ros2 topic echo`) counts too, so the recorder is also looked
+    for by name: a run started without it would lose its first samples from the bag."""
+    from types import SimpleNamespace
+    from fad_ros.graph_node import GraphNode
+
+    def node(readers: list[str], recorders: int = 1):
+        infos = [SimpleNamespace(node_name=name) for name in readers]
+        return SimpleNamespace(params={"recorders": recorders},
+                               get_subscriptions_info_by_topic=lambda topic: infos), \
+            SimpleNamespace(get_subscription_count=lambda: len(readers))
+
+    loop = ["fad_human", "fad_controller"]
+    for readers, recorders, heard in ((loop + ["fad_jitter_probe"], 1, False),
+                                      (loop + ["fad_analysis"], 1, True),
+                                      (loop + ["fad_jitter_probe", "fad_analysis"], 1, True),
+                                      (loop + ["fad_jitter_probe"], 0, True),
+                                      (loop, 0, False)):
+        self, publisher = node(readers, recorders)
+        assert GraphNode.heard(self, publisher, "/fad/plant/force_sensor", 3) is heard, readers
