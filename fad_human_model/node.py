@@ -47,7 +47,9 @@ class HumanNode(GraphNode):
         if not self.announced:
             if self.heard(self.publisher, HUMAN_STATE, 1 + self.params["observers"]):
                 self.announced = True  # the plant needs y_h at tick 0 before its first tick
-                self.publish(self.arm.state(), 0)
+                # stamped now: tick 0 in lockstep, the wall clock before the plant's first
+                # tick in realtime (not 0: a bag of 1970 and 2026)
+                self.publish(self.arm.state(), self.stamp_ns())
             return
         if self.lockstep:
             self.watchdog.check(f"force sensor sample for tick {self.arm.k}", (FORCE_SENSOR,))

@@ -11,11 +11,11 @@ from typing import Any, Callable
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter import Parameter, parameter_value_to_python
 
 from fad_msgs_py.params import SCHEMA, ParamError, validate, validate_one
 
-__all__ = ["READ_ONLY", "declare_all", "watch", "changed_in_force"]
+__all__ = ["READ_ONLY", "declare_all", "watch", "changed_in_force", "as_declared"]
 
 #: Fixed for the life of a node: they shape its timers, queues and protocol, or the
 #: experiment `fad-analysis identify` re-derives from the bag's parameters.
@@ -33,8 +33,25 @@ def declare_all(node: Node) -> dict[str, Any]:
             additional_constraints=p.rule(), read_only=p.name in READ_ONLY,
             dynamic_typing=p.kind is float)  # accept 150 as well as 150.0
         node.declare_parameter(p.name, p.default, descriptor)
+    # a number's type stays double, as stock tools and bags expect, whether a params file
+    # or `ros2 param set` wrote it as 150 or 150.0 (dynamic typing only lets 150 in)
+    node.add_pre_set_parameters_callback(as_declared)
+    integral = as_declared([node.get_parameter(name) for name in SCHEMA])
+    node.set_parameters([p for p in integral if p.name in NUMBERS and
+                         node.get_parameter(p.name).type_ is not Parameter.Type.DOUBLE])
     values = {name: node.get_parameter(name).value for name in SCHEMA}
     return {**values, **validate(values)}
+
+
+#: The schema's real-valued parameters: declared double, kept double.
+NUMBERS = frozenset(p.name for p in SCHEMA.values() if p.kind is float)
+
+
+def as_declared(parameters: list[Parameter]) -> list[Parameter]:
+    """`parameters` with each integer given to a real-valued parameter made a double."""
+    return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            if p.name in NUMBERS and p.type_ is Parameter.Type.INTEGER else p
+            for p in parameters]
 
 
 def changed_in_force(event, in_force: dict[str, Any], nodes) -> dict[str, Any] | None:

@@ -176,9 +176,10 @@ def test_a_refused_force_sample_is_never_integrated_or_answered_in_realtime(real
         graph.forces.publish(nan)
     for k in range(5):
         graph.forces.publish(codec.encode_force(2_000_000_000 + k, 1.5, FORCE_SENSOR_FRAME))
-    graph.spin_until(lambda: len([a for a in graph.answers if a >= 2_000_000_000]) >= 5)
+    graph.spin_until(lambda: len(graph.answers) >= 6)  # its own first state, 5 answers
     assert dict(graph.human.inputs.rejected) == {FORCE_SENSOR: 200}
-    assert [a for a in graph.answers if a >= 1_000_000_000] == [
+    # the first is the human's own state before any sample, stamped on the wall clock
+    assert graph.answers[0] > 1e18 and graph.answers[1:] == [
         2_000_000_000 + k + period_ns(1000.0) for k in range(5)], graph.answers
     assert graph.human.arm.k == 5
 
@@ -294,7 +295,7 @@ def test_a_whole_graph_stall_is_reported_as_ours_not_blamed_on_a_peer():
     if runner.returncode != 130:  # a safe state engaged after the stall: it says why
         assert "itself starved" in err, err
     else:
-        assert "safe state" not in err, err
+        assert "safe state:" not in err, err  # a trip's report (not the capacity warning)
 
 
 @pytest.mark.wall

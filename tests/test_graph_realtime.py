@@ -106,7 +106,9 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running(tmp_path):
         assert not refused["successful"]
         assert "KA" in refused["reason"] and "> 0" in refused["reason"]
         assert refused["value"] == 20.0
+        # 30 an integer, as `ros2 param set` sends it: accepted, and K_A stays a double
         assert accepted["successful"] and accepted["value"] == 30.0
+        assert accepted["type"] == "DOUBLE", accepted
         # commands after the sets, seen by a reader of our own: the sets can be taken
         # before the graph has stepped at all (CI, 2026-12-22: a run stopped 1 s after
         # them had not one motor command in its series)
@@ -153,12 +155,19 @@ def test_a_realtime_bag_run_is_summarised_from_its_bag(tmp_path):
     bag = tmp_path / "rt"
     summary = launch_json("--mode", "realtime", "--duration", "2", "--no-analysis", "--bag",
                           str(bag), *RELAXED, *WIDE_MARGIN)
-    counts, last = {}, None
+    counts, last, first = {}, None, {}
     with open(next(bag.glob("*.mcap")), "rb") as stream:
         for _, channel, message in make_reader(stream).iter_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == "/fad/plant/joint_states":
                 last = message.data
+            if channel.topic.endswith("/joint_states") and channel.topic not in first:
+                stamp = deserialize_message(message.data, JointState).header.stamp
+                first[channel.topic] = stamp.sec + 1e-9 * stamp.nanosec
+    # the human's first state (its hand before the run) is stamped on the wall clock too,
+    # before the plant's first tick (once stamped 0: a bag of 1970 and 2026)
+    start = first["/fad/plant/joint_states"]
+    assert start - 30.0 < first["/fad/human/joint_states"] < start, first
     assert summary["messages"] == {topic: counts[topic] for topic in summary["messages"]}
     assert summary["messages"]["/fad/plant/joint_states"] > 1000, summary["messages"]
     assert summary["final_y_e"] == deserialize_message(last, JointState).position[0]

@@ -6,7 +6,8 @@ lockstep stamp is a tick index). The controller answers each state with a comman
 like it; the human answers each force sample with a state stamped one tick later (its own
 first state, at tick 0, comes before the run). A lockstep run ends at the plant's tick
 N - 1, which the human does not answer. Stamps beyond these (the realtime human's first
-state, commands of the safe state stamped by the wall clock) are not checked.
+state, stamped by the wall clock before the plant's first tick; commands of the safe state,
+stamped by the wall clock) are not checked.
 
 A realtime tick lost on both plant topics at once leaves no trace in the stamps (a
 recorder stopped longer than the writers' history loses every topic's samples of those

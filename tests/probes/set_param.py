@@ -1,13 +1,14 @@
 """Set parameters on a running node through its set_parameters service, one NAME=VALUE
 after the other (one process: each probe's start-up and discovery cost seconds on a busy
 machine), once the loop runs (a motor command has come); print as JSON the list of
-answers, with the value read back after each."""
+answers, with the value and its type read back after each."""
 
 import json
 import sys
 import time
 
 import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
 
@@ -35,14 +36,17 @@ while not commands:
     rclpy.spin_once(node, timeout_sec=0.1)
 answers = []
 for name, value in settings:
+    # typed as written, as `ros2 param set` does: 30 an integer, 30.0 a double
+    value = int(value) if value.lstrip("-").isdigit() else float(value)
     future = setter.call_async(SetParameters.Request(
-        parameters=[Parameter(name, value=float(value)).to_parameter_msg()]))
+        parameters=[Parameter(name, value=value).to_parameter_msg()]))
     rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
     result = future.result().results[0]
     future = getter.call_async(GetParameters.Request(names=[name]))
     rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
-    now = future.result().values[0].double_value
-    answers.append({"successful": result.successful, "reason": result.reason, "value": now})
+    now = Parameter.from_parameter_msg(ParameterMsg(name=name, value=future.result().values[0]))
+    answers.append({"successful": result.successful, "reason": result.reason,
+                    "value": now.value, "type": now.type_.name})
 print(json.dumps(answers))
 node.destroy_node()
 rclpy.try_shutdown()
