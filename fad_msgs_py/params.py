@@ -331,19 +331,46 @@ def load_file(path: str | Path) -> dict[str, Any]:
         return {}
     if not isinstance(data, dict):
         raise ParamError(f"parameter file {path} must hold a mapping of names to values")
-    data = _unwrap_ros_params(data)
+    data = _without_ros_owned(_unwrap_ros_params(data, path), path)
     data.pop("description", None)
     return validate(data)
 
 
-def _unwrap_ros_params(data: dict) -> dict:
-    """Accept ``{/**: {ros__parameters: {...}}}`` as written by ROS tools."""
-    if len(data) == 1:
-        (inner,) = data.values()
-        if isinstance(inner, dict) and set(inner) == {"ros__parameters"}:
-            params = inner["ros__parameters"]
-            return dict(params) if isinstance(params, dict) else {}
-    return dict(data)
+#: Parameters every ROS 2 node has, which `ros2 param dump` writes beside fad's: the runner
+#: decides them per node (the loop's nodes count ticks by stamp, the lockstep recorder
+#: follows /clock), so a file's values are read and left to it.
+ROS_OWNED = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+def _unwrap_ros_params(data: dict, path: Path) -> dict:
+    """A ROS params file's parameters: ``{NODE: {ros__parameters: {...}}}`` for one or more
+    NODE (``/**``, ``/fad_controller``, as `ros2 param dump` writes), merged; a file where
+    two nodes disagree on a value is refused. A flat mapping is returned as it is."""
+    if not data or not all(isinstance(v, dict) and set(v) == {"ros__parameters"}
+                           for v in data.values()):
+        return dict(data)
+    merged: dict[str, Any] = {}
+    for node, inner in data.items():
+        params = inner["ros__parameters"]
+        if not isinstance(params, dict):
+            raise ParamError(f"parameter file {path}: {node}: ros__parameters must hold a "
+                             "mapping of names to values")
+        for name, value in params.items():
+            if name in merged and merged[name] != value and name not in ROS_OWNED:
+                raise ParamError(f"parameter file {path}: '{name}' is {merged[name]!r} for one "
+                                 f"node and {value!r} for {node}; one run has one value")
+            merged[name] = value
+    return merged
+
+
+def _without_ros_owned(data: dict, path: Path) -> dict:
+    """`data` less the ROS-owned parameters (checked to be what ROS would accept)."""
+    for name in [n for n in data if n in ROS_OWNED or str(n).startswith("qos_overrides.")]:
+        if name in ROS_OWNED and not isinstance(data[name], bool):
+            raise ParamError(f"parameter file {path}: '{name}' must be true or false "
+                             f"(got {data[name]!r})")
+        del data[name]
+    return data
 
 
 def resolve(files: Iterable[str | Path] = (), assignments: Iterable[str] = ()) -> dict[str, Any]:

@@ -7,6 +7,7 @@ import gc
 import signal
 import sys
 import time
+from pathlib import Path
 from typing import Callable
 
 import rclpy
@@ -128,6 +129,15 @@ def deliver(nodes: list[Node]) -> None:
         print(f"every reader acknowledged our samples after {took:.1f} s", file=sys.stderr)
 
 
+def print_usage(program: str, factories: list[Callable[[], Node]]) -> None:
+    """What `NODE --help` prints: how to start it, and what its module says it is."""
+    about = (sys.modules[factories[0].__module__].__doc__ or "").strip().split("\n\n")[0]
+    print(f"usage: {Path(program).name} [--single-threaded-executor] "
+          "[--ros-args [--params-file FILE] [-p NAME:=VALUE ...]]\n\n"
+          f"{about}\n\nParameters: docs/parameters.md, or `ros2 param describe` on the "
+          "running node. A node started alone waits for its peers (docs/running.md).")
+
+
 def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None) -> int:
     """Build the nodes and spin them on one executor until they finish, fail or are stopped.
 
@@ -136,6 +146,10 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     `--ros-args`) picks SingleThreadedExecutor.
     """
     argv = sys.argv if args is None else args
+    ours = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in ours or "--help" in ours:
+        print_usage(argv[0], factories)
+        return 0
     # `kill -USR1 <pid>` writes every thread's Python stack to the node's log: where a
     # stalled node is stuck
     faulthandler.register(signal.SIGUSR1, all_threads=True)

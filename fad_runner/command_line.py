@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from fad_analysis.outputs import OutputError, check_file, check_folder
-from fad_msgs_py.params import ParamError, resolve, validate
+from fad_msgs_py.params import ParamError, defaults, resolve, validate
 from fad_msgs_py.scenarios import scenario_names, scenario_path
 from fad_runner.processes import NODE_MODULES
 
@@ -48,14 +48,16 @@ def parse_args(argv):
     return parser.parse_known_args(argv)
 
 
+#: Set by the runner for each run, from its options; what a file or --set says of them must
+#: agree (a `ros2 param dump` of a node of a run like this one does).
+RUNNERS_OWN = {"observers": "its observer, unless the bag makes the summary, and the recorder",
+               "recorders": "1 with --bag", "bag_path": "--bag's folder"}
+
+
 def resolve_params(args) -> dict:
     files = [scenario_path(args.scenario), *args.params]
     params = resolve(files, args.set)
-    for name, value in (("observers", "its observer and the recorder"),
-                        ("recorders", "1 with --bag")):
-        if params[name] != 0:
-            raise ParamError(f"launch_fad.py: '{name}' is the runner's to set ({value}), not "
-                             f"a --set or --params value (got {params[name]})")
+    given = {name: params[name] for name in RUNNERS_OWN}
     if args.duration is not None:
         params["duration"] = args.duration
     if args.mode is not None:
@@ -63,8 +65,13 @@ def resolve_params(args) -> dict:
     # the runner's observer (unless the recorder's bag makes its summary), the recorder
     params["observers"] = (0 if summary_from_bag(args, params) else 1) + (1 if args.bag else 0)
     params["recorders"] = 1 if args.bag else 0
-    if args.bag:
-        params["bag_path"] = str(Path(args.bag).resolve())
+    params["bag_path"] = str(Path(args.bag).resolve()) if args.bag else ""
+    for name, value in given.items():
+        if value != defaults()[name] and value != params[name]:
+            raise ParamError(
+                f"launch_fad.py: '{name}' is the runner's to set ({RUNNERS_OWN[name]}: "
+                f"{params[name]!r} for this run), and a --set or --params value says "
+                f"{value!r}; drop it, or run as the run it came from did")
     return {**params, **validate(params)}
 
 

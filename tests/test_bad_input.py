@@ -45,6 +45,17 @@ def test_node_refuses_bad_parameter_at_startup(module):
     assert_error(result, ["'M' must be a number >= 0.01"])
 
 
+@pytest.mark.parametrize("module", ["fad_plant_sim.node", "fad_human_model.node",
+                                    "fad_control.node", "fad_analysis.ros.node"])
+def test_a_node_asked_for_help_prints_it_and_starts_nothing(module):
+    """`fad-human-node --help` once started a node that waited for peers for ever."""
+    result = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True,
+                            text=True, timeout=60, cwd=ROOT, env=isolated_env())
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("usage: ") and "--params-file" in result.stdout
+    assert "-node`:" in result.stdout  # what the node is, from its module
+
+
 def test_ros_params_file_and_set_parser(tmp_path):
     path = tmp_path / "ros.yaml"
     path.write_text("/**:\n  ros__parameters:\n    KA: 150\n    d1: 0.05\n")
@@ -52,3 +63,51 @@ def test_ros_params_file_and_set_parser(tmp_path):
     assert parse_assignments(["KA=200", "end_stops=true"]) == {"KA": 200.0, "end_stops": True}
     with pytest.raises(ParamError, match="'Gv' must be a number >= 0"):
         parse_assignments(["Gv=-1"])
+
+
+# Written by the real `ros2 param dump` (ros2cli 0.32.2 on these wheels) of each loop node of
+# `launch_fad.py --mode realtime` on 2026-12-23: the ROS-owned keys and the runner's own.
+DUMPS = ROOT / "tests" / "ros2_param_dump"
+
+
+def resolved(*argv: str) -> dict:
+    from fad_runner.command_line import parse_args, resolve_params
+    args, _ = parse_args(list(argv))
+    return resolve_params(args)
+
+
+@pytest.mark.parametrize("node", ["fad_controller", "fad_human", "fad_plant"])
+def test_a_ros2_param_dump_of_each_node_loads_for_a_run_like_its_own(node):
+    import yaml
+    dumped = yaml.safe_load((DUMPS / f"{node}.yaml").read_text())[f"/{node}"]["ros__parameters"]
+    params = resolved("--params", str(DUMPS / f"{node}.yaml"))
+    for name, value in dumped.items():
+        if name not in ("use_sim_time", "start_type_description_service"):
+            assert params[name] == value, name
+
+
+def test_a_dump_whose_runner_values_disagree_says_which_to_drop():
+    """The dump's run had the runner's observer only; a lockstep --bag run has two readers."""
+    with pytest.raises(ParamError, match=r"'observers' is the runner's to set .* 2 for this "
+                                         r"run.* says 1; drop it"):
+        resolved("--params", str(DUMPS / "fad_controller.yaml"), "--mode", "lockstep",
+                 "--bag", "/tmp/never-made")
+
+
+@pytest.mark.parametrize("text,words", [
+    ("/fad_controller:\n  ros__parameters:\n    KA: 150\n/fad_human:\n  ros__parameters:\n"
+     "    KA: 160\n", ["'KA' is 150", "160 for /fad_human", "one run has one value"]),
+    ("/**:\n  ros__parameters:\n    use_sim_time: 'yes'\n", ["'use_sim_time' must be true or false"]),
+    ("/fad_human:\n  ros__parameters: 5\n", ["/fad_human", "ros__parameters must hold a mapping"]),
+])
+def test_ros_params_files_that_cannot_be_one_run_are_refused(tmp_path, text, words):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert_error(launch("--params", str(path), "--no-analysis"), words)
+
+
+def test_a_dump_runs_the_graph():
+    result = launch("--params", str(DUMPS / "fad_plant.yaml"), "--mode", "lockstep",
+                    "--duration", "0.1", "--no-analysis", env=isolated_env())
+    assert result.returncode == 0, result.stderr
+    assert "messages:" in result.stdout
