@@ -6,11 +6,15 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test test-all bench figures clean
 
-$(STAMP): pyproject.toml
+AMENT := package.xml fad_ros/ament/fad $(wildcard fad_ros/ament/lib/*)
+
+$(STAMP): pyproject.toml $(AMENT)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	# setuptools warns (UserWarning) about every editable install; nothing to act on
 	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install --quiet -e ".[test]"
+	# an editable install leaves out the data files `ros2 run fad NODE` needs
+	$(BIN)/python fad_ros/ament/install.py
 	touch $(STAMP)
 
 run: $(STAMP)
