@@ -335,7 +335,8 @@ def _build_parser() -> Parser:
                    help="times the recorded pace (log time: sim time for lockstep bags)")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     p.add_argument("--wait-for-readers", action="store_true",
-                   help="start 1 s after every topic played has a reader (30 s at most)")
+                   help="start once every topic played has a reader (30 s at most) and "
+                   "it has had time to match (docs/recording.md says how long)")
     p.add_argument("--start-offset", type=bounded(0.0, 86400.0), default=0.0, metavar="S",
                    help="skip the first S seconds of log time")
     p.add_argument("--loop", action="store_true", help="play again until Ctrl-C")
