@@ -87,7 +87,7 @@ class GraphNode(Node):
             # in while this process was starved is handled before this timer's late call,
             # so our own starvation never reads as a peer's silence.
             period = min(0.005, max(0.001, self.params["stale_timeout"] / 10))
-            self._last_check = time.monotonic()
+            self._last_check: float | None = None  # set by the first check, once spinning
             self.create_timer(period, self._check_stale, clock=steady_clock())
         # also warms up rcutils logging: a node's first log line costs tens of ms, which
         # must not fall on the first fault report
@@ -113,6 +113,9 @@ class GraphNode(Node):
         if self.loop is not None and self.loop.failure is not None:
             self.fail(str(self.loop.failure))
         self._name_sources()
+        if not self.watchdog.started and not self.stale.last:
+            # the start-up limit, also for a node whose readers never match (started alone)
+            self.watchdog.check("its peers to match its topics")
         self.on_watch()
 
     def _name_sources(self) -> None:
@@ -127,7 +130,9 @@ class GraphNode(Node):
         if self.stopping is not None:
             return  # the peers are stopping too: their silence is no fault
         now = time.monotonic()
-        gap, self._last_check = now - self._last_check, now
+        # from the first check on: the time from construction to the first spin (the
+        # node's start-up, a gc.freeze) is not a starvation
+        gap, self._last_check = now - (self._last_check or now), now
         if gap > self.stale.timeout / 2:
             longest = self.stale.longest_starvation
             self.stale.starved_for(gap, now)

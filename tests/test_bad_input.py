@@ -111,3 +111,15 @@ def test_a_dump_runs_the_graph():
                     "--duration", "0.1", "--no-analysis", env=isolated_env())
     assert result.returncode == 0, result.stderr
     assert "messages:" in result.stdout
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_node_started_alone_gives_up_at_the_start_up_limit(mode):
+    """With no peers a node once waited for ever (its watchdog began when its readers
+    matched); docs/running.md promises the 20 s start-up limit."""
+    from fad_ros.lockstep import STARTUP_LIMIT
+    result = subprocess.run([sys.executable, "-m", "fad_control.node", "--ros-args", "-p",
+                             f"mode:={mode}"], capture_output=True, text=True,
+                            timeout=STARTUP_LIMIT + 40, cwd=ROOT, env=isolated_env())
+    assert result.returncode == 1, result.stderr
+    assert "fad_controller: peers never appeared" in result.stderr, result.stderr
