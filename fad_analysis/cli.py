@@ -44,6 +44,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
 
 MAX_SIMULATE_STEPS = 2_000_000  # RK4 steps of `simulate`: 8 floats each, two arrays
 MAX_RATE_SEARCHED = 2e6  # Hz: the highest `sampled --max-rate`
+DEFAULT_MAX_RATE = 20000.0  # Hz: `sampled --min-rate` searches up to this
 MIN_CHART_GRID = 20  # points per axis below which a chart cannot show the curves
 MAX_REPLAY_RATE = 1000.0  # fastest `play --rate`, times the recorded pace
 
@@ -153,12 +154,15 @@ def cmd_sampled(p, args):
         "spectral_radius": result.spectral_radius, "growth_rate": result.growth_rate,
         "dominant_frequency_hz": _number(result.dominant_frequency_hz),
         "one_tick_late": {"stable": late.stable, "growth_rate": late.growth_rate},
-        "min_stable_rate_hz": sampled.min_stable_rate(p, d1, d2, highest=args.max_rate),
         "continuous": {"stable": continuous.stable,
                        "spectral_abscissa": continuous.spectral_abscissa},
     }
-    doc["min_stable_rate_note"] = sampled.describe_min_rate(doc["min_stable_rate_hz"],
-                                                            args.max_rate)
+    # asked for only: the search checks hundreds of rates (3.5 min of CPU for one operator)
+    if args.min_rate or args.max_rate is not None:
+        highest = DEFAULT_MAX_RATE if args.max_rate is None else args.max_rate
+        doc["min_stable_rate_hz"] = sampled.min_stable_rate(p, d1, d2, highest=highest)
+        doc["min_stable_rate_note"] = sampled.describe_min_rate(doc["min_stable_rate_hz"],
+                                                                highest)
     if args.max_gain:
         doc["max_stable_KA"] = sampled.max_stable_gain(p, rate, d1, d2)
     if args.critical_delay:
@@ -174,7 +178,8 @@ def cmd_sampled(p, args):
                  + ("" if late.growth_rate is None else f" ({late.growth_rate:+.4f} 1/s)"))
     lines.append(f"  continuous loop: spectral abscissa {continuous.spectral_abscissa:+.4f} 1/s"
                  f" ({'stable' if continuous.stable else 'unstable'})")
-    lines.append("  lowest stable rate: " + doc["min_stable_rate_note"])
+    lines.append("  lowest stable rate: " + doc.get(
+        "min_stable_rate_note", "not searched (--min-rate searches it; it can take minutes)"))
     for key, label in (("max_stable_KA", "largest stable K_A"),
                        ("sampled_critical_delay", "sampled critical equal delay")):
         if key in doc:
@@ -295,8 +300,12 @@ def _build_parser() -> Parser:
     p.add_argument("--rate", type=ruled("rate"))
     p.add_argument("--d1", type=_delay)
     p.add_argument("--d2", type=_delay)
-    p.add_argument("--max-rate", type=positive, default=20000.0,
-                   help="highest rate searched for min_stable_rate_hz")
+    p.add_argument("--min-rate", action="store_true",
+                   help="also the lowest stable rate (a search of hundreds of rates: seconds "
+                   "to minutes)")
+    p.add_argument("--max-rate", type=positive,
+                   help=f"highest rate --min-rate searches (default {DEFAULT_MAX_RATE:g} Hz; "
+                   "implies --min-rate)")
     p.add_argument("--max-gain", action="store_true", help="also the largest stable K_A")
     p.add_argument("--critical-delay", action="store_true",
                    help="also the sampled loop's critical equal delay")

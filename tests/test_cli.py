@@ -47,7 +47,7 @@ def test_roots_and_sampled():
     assert {"re", "im"} <= set(roots["rightmost"][0])
     same_tick = ("--set", "pipeline=0")
     sampled = cli_json("sampled", *same_tick, "--set", "zoh_lead=0", "--rate", "1000",
-                       "--d1", "0.04", "--d2", "0.04")
+                       "--d1", "0.04", "--d2", "0.04", "--min-rate")
     assert sampled["stable"] is False and sampled["spectral_radius"] > 1
     assert 1500 < sampled["min_stable_rate_hz"] < 2200
     lead = cli_json("sampled", *same_tick, "--set", "zoh_lead=0.5", "--d1", "0.04",
@@ -55,6 +55,8 @@ def test_roots_and_sampled():
     assert lead["stable"] is True and lead["one_tick_late"]["stable"] is False
     pipelined = cli_json("sampled", "--d1", "0.04", "--d2", "0.04")  # the defaults
     assert pipelined["pipeline"] == 1 and pipelined["stable"] is True
+    # the lowest-rate search (minutes for some operators) runs only when asked
+    assert "min_stable_rate_hz" not in pipelined and "min_stable_rate_hz" not in lead
     assert pipelined["growth_rate"] <= lead["growth_rate"]
 
 

@@ -153,7 +153,7 @@ def test_every_place_that_quotes_the_lowest_rate_prints_the_same_number(
     paper = sampled.min_stable_rate(defaults(), 0.04, 0.04)
     for column, rate in ((3, lowest_rate_same_tick[1]), (6, paper)):
         assert row.split("|")[column].strip().strip("*") == f"{rate:.1f} Hz", row
-    code, out, _ = run_cli(capsys, "sampled", "--json")
+    code, out, _ = run_cli(capsys, "sampled", "--min-rate", "--json")
     doc = json.loads(out)
     assert doc["min_stable_rate_note"] == sampled.describe_min_rate(
         doc["min_stable_rate_hz"], 20000.0)
