@@ -45,6 +45,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
 MAX_SIMULATE_STEPS = 2_000_000  # RK4 steps of `simulate`: 8 floats each, two arrays
 MAX_RATE_SEARCHED = 2e6  # Hz: the highest `sampled --max-rate`
 DEFAULT_MAX_RATE = 20000.0  # Hz: `sampled --min-rate` searches up to this
+GAIN_SEARCHED = 1e6  # `sampled --max-gain` searches K_A from 1 up to this
 MIN_CHART_GRID = 20  # points per axis below which a chart cannot show the curves
 MAX_REPLAY_RATE = 1000.0  # fastest `play --rate`, times the recorded pace
 
@@ -164,7 +165,11 @@ def cmd_sampled(p, args):
         doc["min_stable_rate_note"] = sampled.describe_min_rate(doc["min_stable_rate_hz"],
                                                                 highest)
     if args.max_gain:
-        doc["max_stable_KA"] = sampled.max_stable_gain(p, rate, d1, d2)
+        bands = sampled.stable_gain_bands(p, rate, d1, d2, highest=GAIN_SEARCHED)
+        doc["stable_KA_bands"] = [list(band) for band in bands]
+        doc["stable_KA_searched"] = [1.0, GAIN_SEARCHED]
+        doc["max_stable_KA"] = bands[-1][1] if bands else None
+        doc["stable_KA_note"] = sampled.describe_bands(bands, 1.0, GAIN_SEARCHED)
     if args.critical_delay:
         doc["sampled_critical_delay"] = sampled.sampled_critical_delay(p, rate)
     scheme = "pipelined" if p["pipeline"] else "same-tick"
@@ -180,10 +185,12 @@ def cmd_sampled(p, args):
                  f" ({'stable' if continuous.stable else 'unstable'})")
     lines.append("  lowest stable rate: " + doc.get(
         "min_stable_rate_note", "not searched (--min-rate searches it; it can take minutes)"))
-    for key, label in (("max_stable_KA", "largest stable K_A"),
+    for key, label in (("stable_KA_note", "stable K_A"),
+                       ("max_stable_KA", "largest stable K_A"),
                        ("sampled_critical_delay", "sampled critical equal delay")):
         if key in doc:
-            lines.append(f"  {label}: {doc[key]}")
+            value = doc[key]
+            lines.append(f"  {label}: {f'{value:.6g}' if isinstance(value, float) else value}")
     return doc, "\n".join(lines)
 
 
@@ -306,7 +313,8 @@ def _build_parser() -> Parser:
     p.add_argument("--max-rate", type=positive,
                    help=f"highest rate --min-rate searches (default {DEFAULT_MAX_RATE:g} Hz; "
                    "implies --min-rate)")
-    p.add_argument("--max-gain", action="store_true", help="also the largest stable K_A")
+    p.add_argument("--max-gain", action="store_true",
+                   help="also the stable bands of K_A (from 1 to 1e6) and the largest stable")
     p.add_argument("--critical-delay", action="store_true",
                    help="also the sampled loop's critical equal delay")
     p.set_defaults(run=cmd_sampled)

@@ -55,6 +55,10 @@ def test_roots_and_sampled():
     assert lead["stable"] is True and lead["one_tick_late"]["stable"] is False
     pipelined = cli_json("sampled", "--d1", "0.04", "--d2", "0.04")  # the defaults
     assert pipelined["pipeline"] == 1 and pipelined["stable"] is True
+    gains = cli_json("sampled", "--d1", "0.01", "--d2", "0.01", "--max-gain")
+    assert gains["stable_KA_bands"] and gains["stable_KA_searched"] == [1.0, 1e6]
+    assert gains["max_stable_KA"] == gains["stable_KA_bands"][-1][1]
+    assert gains["stable_KA_note"].endswith("(searched 1 to 1e+06)")
     # the lowest-rate search (minutes for some operators) runs only when asked
     assert "min_stable_rate_hz" not in pipelined and "min_stable_rate_hz" not in lead
     assert pipelined["growth_rate"] <= lead["growth_rate"]

@@ -32,7 +32,8 @@ from fad_core.tick import HoldDiscretization, period_ns
 
 __all__ = ["SampledResult", "transition_matrix", "sampled_stability", "growth_rate",
            "unstable_count_winding", "min_stable_rate", "describe_min_rate", "max_stable_gain",
-           "sampled_critical_delay", "largest_stable"]
+           "sampled_critical_delay", "largest_stable", "stable_bands", "stable_gain_bands",
+           "describe_bands"]
 
 MAX_HISTORY = 2_000_000  # past samples the winding count folds in (16 unit-circle points each)
 _DENSE_LIMIT = 2500  # beyond this many states only the winding-number verdict is computed
@@ -352,6 +353,59 @@ def largest_stable(stable: Callable[[float], bool], lowest: float = 1.0,
         else:
             bad = mid
     return float(good)
+
+
+BAND_GRID_RATIO = 1.1  # stable_bands: grid of gains 10 % apart, then bisection
+
+
+def stable_bands(stable: Callable[[float], bool], lowest: float = 1.0,
+                 highest: float = 1e6, tolerance: float = 0.001,
+                 ratio: float = BAND_GRID_RATIO) -> list[tuple[float, float]]:
+    """Every band [a, b] of gains in [lowest, highest] where `stable` holds: a geometric
+    grid of `ratio` from `lowest` to `highest` (both included), each change of verdict
+    between neighbours bisected to `tolerance` (relative); a and b are stable gains found,
+    the unstable ones beside them within `tolerance`. The stable set need not be one
+    interval (a loop can be stable at low gain, unstable above, and stable again higher
+    up). A band, or a gap, narrower than the grid's step can be missed."""
+    count = max(1, math.ceil(math.log(highest / lowest) / math.log(ratio)))
+    grid = [lowest * (highest / lowest) ** (i / count) for i in range(count + 1)]
+    verdicts = [stable(g) for g in grid]
+
+    def edge(good: float, bad: float) -> float:
+        """The stable end of a change of verdict between `good` and `bad`."""
+        while max(good, bad) / min(good, bad) > 1.0 + tolerance:
+            mid = math.sqrt(good * bad)
+            if stable(mid):
+                good = mid
+            else:
+                bad = mid
+        return float(good)
+
+    bands, start = [], grid[0] if verdicts[0] else None
+    for (g0, v0), (g1, v1) in zip(zip(grid, verdicts), zip(grid[1:], verdicts[1:])):
+        if v0 and not v1:
+            bands.append((float(start), edge(g0, g1)))
+        elif v1 and not v0:
+            start = edge(g1, g0)
+    if verdicts[-1]:
+        bands.append((float(start), float(grid[-1])))
+    return bands
+
+
+def stable_gain_bands(p: Mapping[str, float], rate: float, d1: float, d2: float,
+                      highest: float = 1e6, tolerance: float = 0.001, lowest: float = 1.0
+                      ) -> list[tuple[float, float]]:
+    """The bands of K_A in [lowest, highest] that give a stable sampled loop."""
+    return stable_bands(lambda gain: _stable({**p, "KA": gain}, rate, d1, d2), lowest,
+                        highest, tolerance)
+
+
+def describe_bands(bands: list[tuple[float, float]], lowest: float, highest: float) -> str:
+    """The one wording of `stable_bands`' answer."""
+    if not bands:
+        return f"none from {lowest:g} to {highest:g}"
+    return ", ".join(f"{a:.4g} to {b:.4g}" + (" (the search's limit)" if b >= highest else "")
+                     for a, b in bands) + f" (searched {lowest:g} to {highest:g})"
 
 
 def max_stable_gain(p: Mapping[str, float], rate: float, d1: float, d2: float,
