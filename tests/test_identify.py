@@ -184,6 +184,14 @@ def test_identify_margins_are_within_10_percent_or_say_they_cannot_be(recorded, 
                       ("d_c", equal_delay(truth, D_C_LIMIT).sweep.critical_delay)):
         assert holds(margins["ci95"][key], true), (key, true, margins)
         assert close_or_wide(margins[key], true, margins["ci95"][key]), (key, true, margins)
+    # the largest stable K_A upward from the run's: the interval holds the true boundary
+    # (once it did not: [2808.36, 2810.33] against 2811.8, narrower than the search's step)
+    from fad_analysis.operator.margins import GAIN_TOLERANCE, HIGHEST_GAIN
+    from fad_analysis.theory.sampled import largest_stable, sampled_stability
+    true_gain = largest_stable(
+        lambda g: sampled_stability({**truth, "KA": g}, p["rate"], d1, d2).stable, p["KA"],
+        HIGHEST_GAIN, GAIN_TOLERANCE)
+    assert holds(margins["ci95"]["max_stable_KA"]["sampled"], true_gain), (true_gain, margins)
 
 
 def test_identify_refuses_bad_input_in_one_line(tmp_path, capsys):

@@ -28,7 +28,7 @@ from fad_analysis.theory.spectrum import rightmost_roots
 
 __all__ = ["operator_margins", "point_margins", "stable_probability"]
 
-GAIN_TOLERANCE = 0.002  # relative, of the largest stable K_A
+GAIN_TOLERANCE = 1e-4  # relative, of the largest stable K_A (0.002 was wider than its interval)
 RAY_LIMIT = 10.0  # the ray margin is searched up to this factor; beyond, None
 D_C_LIMIT = 2.0  # s, equal_delay's search for d_c
 HIGHEST_GAIN = 1e6  # searched up to; beyond, "no bound found" (null)
@@ -117,7 +117,10 @@ def _gain_interval(q: Mapping[str, float], fit: FisherEstimate, gain: float | No
     if sigma is None:
         return None
     sigma /= d_gain
-    return [max(q["KA"], gain - 1.96 * sigma), gain + 1.96 * sigma]
+    # the search stops with the boundary between `gain` (stable) and gain (1 + tolerance):
+    # the interval holds that whole bracket (a first-order spread narrower than the
+    # tolerance once excluded the true boundary, 2811.8 against [2808.36, 2810.33])
+    return [max(q["KA"], gain - 1.96 * sigma), gain * (1.0 + GAIN_TOLERANCE) + 1.96 * sigma]
 
 
 def point_margins(p: Mapping[str, float], theta: np.ndarray, KA: float | None = None
