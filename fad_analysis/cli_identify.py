@@ -71,6 +71,7 @@ def _identify_design(args):
 
 
 def _identify_text(doc: dict) -> str:
+    from fad_analysis.theory.sampled import describe_bands
     if not doc["identifiable"]:
         return doc["reason"]
     lines = ["operator (95 % interval; '-' where this record cannot tell):"]
@@ -93,6 +94,8 @@ def _identify_text(doc: dict) -> str:
     lines.append("  largest stable K_A from the run's: " + ", ".join(
         f"{kind} {_fmt(gains[kind]) if gains[kind] else 'none below %g' % m['max_stable_KA_searched_to']}"
         for kind in ("continuous", "sampled")))
+    lines.append("  stable K_A, sampled, the fitted arm: " + describe_bands(
+        [tuple(band) for band in m["stable_KA_bands"]], 1.0, m["max_stable_KA_searched_to"]))
     return "\n".join(lines)
 
 

@@ -170,6 +170,9 @@ def test_identify_finds_the_operator_within_its_intervals(identified):
     for key in ("ray_margin", "d_c"):
         assert holds(margins["ci95"][key], margins[key]), (key, margins)
     assert margins["sampled_stable"] and margins["stable_probability"] > 0.9
+    # the band holding the run's K_A ends where the search upward from it stops
+    band = next(b for b in margins["stable_KA_bands"] if b[0] <= margins["KA"] <= b[1])
+    assert band[1] == pytest.approx(margins["max_stable_KA"]["sampled"], rel=2e-3), margins
     assert plot.stat().st_size > 10_000
 
 

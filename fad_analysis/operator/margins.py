@@ -23,7 +23,7 @@ from fad_analysis.operator.arm_impedance import from_linear, params_with, to_lin
 from fad_analysis.operator.fit import FisherEstimate
 from fad_analysis.theory.equal_delay import equal_delay
 from fad_analysis.theory.margins import ray_margin
-from fad_analysis.theory.sampled import largest_stable, sampled_stability
+from fad_analysis.theory.sampled import largest_stable, sampled_stability, stable_gain_bands
 from fad_analysis.theory.spectrum import rightmost_roots
 
 __all__ = ["operator_margins", "point_margins", "stable_probability"]
@@ -171,6 +171,10 @@ def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | No
         "verdict_certain": True,  # False when a plausible parameter set disagrees
         "sampled_growth_rate": growth,
         "max_stable_KA": gains, "max_stable_KA_searched_to": HIGHEST_GAIN,
+        # every band of K_A from 1 where the sampled loop with the fitted arm is stable
+        # (point values: the stable set need not be one interval, docs/analysis.md)
+        "stable_KA_bands": [list(band) for band in stable_gain_bands(
+            q, rate, q["d1"], q["d2"], highest=HIGHEST_GAIN)],
         "ray_margin_searched_to": RAY_LIMIT, "d_c_searched_to": D_C_LIMIT,
         # P(sampled growth rate < 0) under the growth rate's interval (`stable_probability`)
         "stable_probability": stable_probability(growth, growth_interval, sampled_ok),
