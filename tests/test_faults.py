@@ -46,6 +46,18 @@ def test_a_growing_run_trips_the_safe_state_at_the_device_limits_and_never_publi
     carriage = np.array(data.values["/fad/plant/joint_states"])
     assert np.all(np.isfinite(carriage)) and np.abs(carriage[:, 0]).max() < 1.0
     assert np.abs(carriage[-1, 1]) < 1.5  # held: slower than the speed limit at the end
+    # the report: the run ended in a safe state, when and why, and what it observed of the
+    # loop ends there (the hold after it once read as the loop's growth)
+    from fad_analysis.bag.report import analyse
+    report = analyse(bag)
+    trip = report["safe_state"]
+    assert trip["node"] in ("fad_plant", "fad_controller") and 0.0 < trip["at_s"] < 3.0, trip
+    assert trip["reason"].startswith("safe state: ")
+    summary = report["verdict"]["summary"]
+    assert f"safe state at t = {trip['at_s']:g} s" in summary, summary
+    identified = report["identified"]
+    assert identified["window_s"] == 0.0 or \
+        identified["from_s"] + identified["window_s"] <= trip["at_s"] + 1e-3, identified
 
 
 def test_an_intruder_that_sends_a_handful_of_samples_and_leaves_is_caught(tmp_path):

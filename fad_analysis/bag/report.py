@@ -357,11 +357,20 @@ def analyse(path: str | Path) -> dict[str, Any]:
     }
     report["steady_force"] = None
     report["identified"] = {"frequency_hz": None, "growth_rate": None}
+    trip = _safe_state(data)
+    force_stamps = np.array(data.stamps.get(FORCE, []), dtype=np.int64)
+    plant_stamps = np.array(data.stamps.get(PLANT, []), dtype=np.int64)
+    if trip is not None and plant_stamps.size:
+        # what follows the trip is the hold, not the loop: the observation ends there
+        trip["at_s"] = round((trip.pop("stamp_ns") - int(plant_stamps.min())) * 1e-9, 6)
+        report["safe_state"] = trip
+        end = int(plant_stamps.min()) + int(round(trip["at_s"] * 1e9))
+        force, force_stamps = force[force_stamps < end], force_stamps[force_stamps < end]
+        plant, plant_stamps = plant[plant_stamps < end], plant_stamps[plant_stamps < end]
     if force.size and plant.size:
-        order = np.argsort(np.array(data.stamps[FORCE]))
-        force = force[order]
-        t = (np.sort(np.array(data.stamps[PLANT], dtype=np.int64)) - data.stamps[PLANT][0]) * 1e-9
-        y_e = plant[np.argsort(np.array(data.stamps[PLANT]))][:, 0]
+        force = force[np.argsort(force_stamps)]
+        t = (np.sort(plant_stamps) - plant_stamps[0]) * 1e-9
+        y_e = plant[np.argsort(plant_stamps)][:, 0]
         last = max(1, int(round(1.0 / (period * 1e-9))))
         weight = p["M"] * p["g"]
         report["steady_force"] = float(np.mean(force[-last:]))
@@ -371,8 +380,7 @@ def analyse(path: str | Path) -> dict[str, Any]:
         rise, settling = _rise_and_settling(t, y_e, p["lift_start"], p["lift_height"])
         report["lift"] = {"final_y_e": float(y_e[-1]), "target": p["lift_height"],
                           "rise_time_s": rise, "settling_time_s": settling}
-        force_t = (np.sort(np.array(data.stamps[FORCE], dtype=np.int64))
-                   - data.stamps[PLANT][0]) * 1e-9
+        force_t = (np.sort(force_stamps) - plant_stamps[0]) * 1e-9
         report["identified"] = _identify(force_t, force, p, sampled.dominant_frequency_hz,
                                          period * 1e-9)
         report["diverged"] = _diverged(t, y_e, p)
@@ -386,6 +394,18 @@ def analyse(path: str | Path) -> dict[str, Any]:
         report["verdict"]["faults"] = faults
         report["verdict"]["summary"] = "; ".join(faults + [report["verdict"]["summary"]])
     return report
+
+
+def _safe_state(data: BagData) -> dict[str, Any] | None:
+    """The first safe state of the run, from the nodes' health on /diagnostics: which node,
+    why, and when (the stamp, ns, on the run's clock); None when none engaged."""
+    trips = []
+    for node, health in data.health.items():
+        at = float(health.get("values", {}).get("tripped_at", 0.0) or 0.0)
+        if at > 0.0:
+            trips.append({"node": node, "stamp_ns": int(round(at * 1e9)),
+                          "reason": health["first_error"]})
+    return min(trips, key=lambda trip: trip["stamp_ns"]) if trips else None
 
 
 def _verdict(report: dict[str, Any]) -> dict[str, Any]:
@@ -426,6 +446,10 @@ def _verdict(report: dict[str, Any]) -> dict[str, Any]:
         notes.append(f"the continuous loop of the paper is {out['predicted_continuous']} "
                      f"({continuous['growth_rate']:+.4f} 1/s): sampling at {sampled['rate']:g} "
                      "Hz changes the verdict")
+    trip = report.get("safe_state")
+    if trip:  # said first: what came after it is the hold, left out of the observation
+        notes.insert(0, f"the run ended in {trip['node']}'s safe state at "
+                        f"t = {trip['at_s']:g} s (its FAULT above); observed up to then only")
     out["summary"] = "; ".join(notes)
     return out
 
