@@ -64,3 +64,28 @@ def test_every_fig4_point_is_observed_as_the_sampled_analysis_predicts(tmp_path,
     if point == "p7":
         assert verdict["observed"] == "unstable" and sampled["stable"] is False
         assert "sampling at 1000 Hz changes the verdict" in verdict["summary"]
+
+
+def test_a_long_record_is_fitted_with_a_bounded_pencil():
+    """A minute of 1 kHz force (15 000 samples decimated): the matrix pencil, its length
+    capped (with n / 3 the report took 226 s and 2.2 GB), still finds a known mode."""
+    from fad_analysis.theory.identify import MAX_PENCIL, dominant_mode
+    h = 1e-3
+    t = np.arange(60_000) * h
+    y = np.exp(-1.15 * t) * np.cos(2 * np.pi * 12.4 * t) + 0.3 * np.exp(-8.0 * t)
+    mode = dominant_mode(y, h)
+    assert 60_000 // 4 // 3 > MAX_PENCIL  # the cap is what this record meets
+    assert mode.frequency_hz == pytest.approx(12.4, rel=1e-6)
+    assert mode.growth_rate == pytest.approx(-1.15, rel=1e-6)
+
+
+def test_a_perturbed_run_is_not_read_for_free_growth(tmp_path):
+    """The `identify` experiment's multisine drives the loop to the end: a forced response
+    (before, a 60 s record read `observed unstable (+0.0035 1/s)` against a stable
+    prediction). The report says so and where to read the operator instead."""
+    params = {**defaults(), **load_scenario("identify"), "duration": 8.0}
+    report = scheme_bag(tmp_path / "perturbed", params)
+    assert report["verdict"]["observed"] is None, report["verdict"]
+    assert report["identified"]["growth_rate"] is None
+    summary = report["verdict"]["summary"]
+    assert "a perturbed run" in summary and "fad-analysis identify" in summary, summary

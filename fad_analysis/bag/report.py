@@ -276,6 +276,13 @@ def _identify(t: np.ndarray, force: np.ndarray, p: dict[str, Any], predicted_hz:
     needed = max(MIN_QUIET_S, 2.0 / predicted_hz if predicted_hz > 0 else 0.0)
     out: dict[str, Any] = {"frequency_hz": None, "growth_rate": None, "window_s": window,
                            "from_s": start}
+    if p["perturb_rms"]:  # driven from perturb_start to the end: no free growth to see
+        out.update(window_s=0.0, note=(
+            f"a perturbed run: a multisine of {p['perturb_rms']:g} N rms drives the loop "
+            f"from t = {p['perturb_start']:g} s to the end, a forced response, not free "
+            f"growth or decay; `fad-analysis identify BAG` identifies the operator from "
+            f"it and gives that operator's margins"))
+        return out
     if window < needed:
         out["note"] = (f"not enough data where the input is quiet: {window:.2f} s after "
                        f"t = {start:g} s (the lift and any pulse), {needed:.2f} s needed")

@@ -20,11 +20,17 @@ class Mode:
     amplitude: float  # at the start of the window
 
 
+MAX_PENCIL = 500  # matrix_pencil's longest pencil (samples)
+
+
 def matrix_pencil(y: np.ndarray, h: float, order: int = 8) -> list[Mode]:
     """Modes of `y` sampled every `h` seconds (at most `order` poles), largest first."""
     y = np.asarray(y, dtype=float)
     n = y.size
-    pencil = n // 3
+    # n / 3 is the pencil length that best averages noise; past MAX_PENCIL the SVD's cost
+    # (n^3) buys nothing for at most `order` modes: a minute of 1 kHz force (15 000
+    # samples decimated) took 226 s and 2.2 GB with n / 3
+    pencil = min(n // 3, MAX_PENCIL)
     Y = np.lib.stride_tricks.sliding_window_view(y, pencil + 1)
     u, sigma, vt = np.linalg.svd(Y, full_matrices=False)
     rank = int(min(order, np.sum(sigma > sigma[0] * 1e-9)))
