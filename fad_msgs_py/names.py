@@ -4,6 +4,8 @@
 post-hoc report, the figures) imports the names from here.
 """
 
+import json
+
 HUMAN_STATE = "/fad/human/joint_states"  # JointState: arm [th_h, th_h', tau_h], hand [y_h, y_h', F_e]
 PLANT_STATE = "/fad/plant/joint_states"  # JointState: carriage [y_e, y_e', F]
 FORCE_SENSOR = "/fad/plant/force_sensor"  # WrenchStamped: F_e in force.z
@@ -29,6 +31,16 @@ UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"
 
 #: Each graph node reports "<node>: health" on /diagnostics (`fad_ros.health`).
 HEALTH_SUFFIX = ": health"
+#: A node's health carries each parameter it changed at runtime as "param NAME": JSON value,
+#: so that a reader that missed the /parameter_events message still learns it.
+CHANGED_PARAM = "param "
+
+
+def changed_params_in(values: dict[str, str]) -> dict[str, object]:
+    """{name: value} of the runtime changes in one node's health values."""
+    return {key[len(CHANGED_PARAM):]: json.loads(text) for key, text in values.items()
+            if key.startswith(CHANGED_PARAM)}
+
 #: The analysis node's live stability margins on /diagnostics.
 MARGINS_STATUS = "fad: stability margins"
 #: A recorder's progress on /diagnostics in lockstep ("<node>: recording", the value

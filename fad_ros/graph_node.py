@@ -12,8 +12,8 @@ from typing import Any
 
 from rclpy.node import Node
 
-from fad_msgs_py.names import UNKNOWN_NAME
-from fad_ros.health import CHANGED_PARAM, ERROR, OK, WARN, Health
+from fad_msgs_py.names import CHANGED_PARAM, UNKNOWN_NAME
+from fad_ros.health import ERROR, OK, WARN, Health
 from fad_ros.inputs import InputCheck, StaleInputs
 from fad_ros.node_main import NODE_FAILURES, NodeFailure
 from fad_ros.lockstep import Watchdog, finish, publisher_names, steady_clock

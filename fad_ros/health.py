@@ -7,7 +7,6 @@ or has failed; the runner stops the run on it and names the node. `faults_in` re
 
 from __future__ import annotations
 
-import json
 
 from typing import Callable
 
@@ -19,7 +18,7 @@ from fad_ros.lockstep import steady_clock
 from fad_msgs_py.names import HEALTH_SUFFIX, RECORDED_TICKS, RECORDING_SUFFIX
 from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS
 
-__all__ = ["Health", "HEALTH_SUFFIX", "CHANGED_PARAM", "changed_params_in", "faults_in",
+__all__ = ["Health", "HEALTH_SUFFIX", "faults_in",
            "health_values_in", "recorded_ticks_in", "OK", "WARN", "ERROR"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -60,17 +59,6 @@ def faults_in(array: DiagnosticArray) -> list[tuple[str, str]]:
     """[(node name, message)] of the ERROR health statuses in a /diagnostics message."""
     return [(s.name[:-len(HEALTH_SUFFIX)], s.message) for s in array.status
             if s.name.endswith(HEALTH_SUFFIX) and s.level == ERROR]
-
-
-#: A node's health carries each parameter it changed at runtime as "param NAME": JSON value,
-#: so that a reader that missed the /parameter_events message still learns it.
-CHANGED_PARAM = "param "
-
-
-def changed_params_in(values: dict[str, str]) -> dict[str, object]:
-    """{name: value} of the runtime changes in one node's health values."""
-    return {key[len(CHANGED_PARAM):]: json.loads(text) for key, text in values.items()
-            if key.startswith(CHANGED_PARAM)}
 
 
 def health_values_in(array: DiagnosticArray) -> dict[str, dict[str, str]]:

@@ -11,12 +11,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_core.tick import tick_count
 from fad_msgs_py.conversions import tick_of_stamp
-from fad_msgs_py.names import COMMAND_INTRUDER, LOOP_NODES, RECORDER_HOLD
+from fad_msgs_py.names import COMMAND_INTRUDER, LOOP_NODES, RECORDER_HOLD, changed_params_in
 from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_STATE,
                                 MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE,
                                 RECORDER_SLACK, TOPICS)
 from fad_ros.graph_node import safe_state_logged
-from fad_ros.health import changed_params_in, faults_in, health_values_in, recorded_ticks_in
+from fad_ros.health import faults_in, health_values_in, recorded_ticks_in
 from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
 from fad_ros.node_main import spin_for
 from fad_ros.ros_params import changed_in_force, with_changes

@@ -20,10 +20,11 @@ TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)
 
 def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
               values: Mapping[str, Sequence[float]] | None = None,
-              plant_ticks: int | None = None) -> None:
+              plant_ticks: int | None = None, plant_health: dict | None = None) -> None:
     """One message per stamp (ns) and topic; `values` (per topic, one per stamp) fills the
     carriage position y_e (plant state), the force (force sensor, motor) or y_h (human);
-    `plant_ticks`: a last health report of the plant that counts so many ticks published."""
+    `plant_ticks`: a last health report of the plant that counts so many ticks published,
+    with `plant_health`'s values beside."""
     topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000))
               for t in (*TICK_TOPICS, DIAGNOSTICS)}
     recorder = BagRecorder(path, topics, {"fad_params": json.dumps(params)})
@@ -40,8 +41,9 @@ def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
             recorder.put(topic, int(ns), serialize_message(msg))
     if plant_ticks is not None:
         last = max(int(max(s, default=0)) for s in stamps.values())
+        health = {"ticks": str(plant_ticks), **(plant_health or {})}
         status = DiagnosticStatus(name=NODE_NAMES["plant"] + HEALTH_SUFFIX, message="ok",
-                                  values=[KeyValue(key="ticks", value=str(plant_ticks))])
+                                  values=[KeyValue(key=k, value=v) for k, v in health.items()])
         report = DiagnosticArray(status=[status])
         report.header.stamp = stamp_of_ns(last)
         recorder.put(DIAGNOSTICS, last + 1, serialize_message(report))

@@ -135,3 +135,17 @@ def test_a_lockstep_run_ended_early_owes_everything_but_its_answers_in_flight(tm
         f"{HUMAN_STATE}: {1500 - in_flight - 1100 + 1} of its {1500 - in_flight + 1} expected "
         f"samples missing (ticks 1100-{1500 - in_flight}): lost by the recorder or never "
         "sent"]
+
+
+def test_a_change_the_recorder_never_heard_of_is_taken_from_the_nodes_health(tmp_path):
+    """A parameter set during start-up is in force but can miss the recorder's reader of
+    /parameter_events; each node repeats its changes in its health, so the report predicts
+    with it (before: K_A 125 from the recorded parameters, 1.9097 N expected against 1.5914
+    N measured at K_A 150)."""
+    params = {**defaults(), "mode": "lockstep", "duration": 1.0}
+    run = lockstep_run(1000)
+    write_bag(tmp_path / "bag", run, params, plant_ticks=1000,
+              plant_health={"param KA": "150.0"})
+    report = analyse(tmp_path / "bag")
+    assert report["params"]["KA"] == 150.0
+    assert report["parameter_changes"] == [["/fad_plant", "KA", 150.0]]

@@ -24,7 +24,8 @@ from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_
 from fad_core.tick import tick_count
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
                                HUMAN_STATE as HUMAN, MOTOR_FORCE as MOTOR, NODE_NAMES,
-                               PARAMETER_EVENTS, PLANT_STATE as PLANT, TYPE_NAMES)
+                               PARAMETER_EVENTS, PLANT_STATE as PLANT, TYPE_NAMES,
+                               changed_params_in)
 
 __all__ = ["BagError", "BagData", "bag_messages", "mcap_file", "read_bag", "analyse",
            "recording_problems", "markdown_report"]
@@ -158,6 +159,16 @@ def read_bag(path: str | Path) -> BagData:
             data.params.update(validate({name: value}))
         except ParamError:
             data.problems.append(f"ignored refused change {node}: {name}={value!r}")
+    # a change the recorder's /parameter_events reader missed (made while it matched, at
+    # start-up) is still in its node's health, which every node repeats
+    for node, health in sorted(data.health.items()):
+        for name, value in changed_params_in(health.get("values", {})).items():
+            if name in SCHEMA and data.params.get(name) != value:
+                try:
+                    data.params.update(validate({name: value}))
+                except ParamError:
+                    continue
+                data.parameter_changes.append((f"/{node}", name, value))
     return data
 
 
