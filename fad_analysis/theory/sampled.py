@@ -344,9 +344,14 @@ def largest_stable(stable: Callable[[float], bool], lowest: float = 1.0,
             bad = gain
             break
         good, gain = gain, gain * 2.0
-    if bad is None:
-        return float(good)
-    while bad / good > 1.0 + tolerance:
+    return float(good) if bad is None else _stable_edge(stable, good, bad, tolerance)
+
+
+def _stable_edge(stable: Callable[[float], bool], good: float, bad: float,
+                 tolerance: float) -> float:
+    """Bisect (geometrically) between a stable gain `good` and an unstable `bad`, on
+    either side of it, to `tolerance` (relative): the stable end."""
+    while max(good, bad) / min(good, bad) > 1.0 + tolerance:
         mid = math.sqrt(good * bad)
         if stable(mid):
             good = mid
@@ -370,23 +375,12 @@ def stable_bands(stable: Callable[[float], bool], lowest: float = 1.0,
     count = max(1, math.ceil(math.log(highest / lowest) / math.log(ratio)))
     grid = [lowest * (highest / lowest) ** (i / count) for i in range(count + 1)]
     verdicts = [stable(g) for g in grid]
-
-    def edge(good: float, bad: float) -> float:
-        """The stable end of a change of verdict between `good` and `bad`."""
-        while max(good, bad) / min(good, bad) > 1.0 + tolerance:
-            mid = math.sqrt(good * bad)
-            if stable(mid):
-                good = mid
-            else:
-                bad = mid
-        return float(good)
-
     bands, start = [], grid[0] if verdicts[0] else None
     for (g0, v0), (g1, v1) in zip(zip(grid, verdicts), zip(grid[1:], verdicts[1:])):
         if v0 and not v1:
-            bands.append((float(start), edge(g0, g1)))
+            bands.append((float(start), _stable_edge(stable, g0, g1, tolerance)))
         elif v1 and not v0:
-            start = edge(g1, g0)
+            start = _stable_edge(stable, g1, g0, tolerance)
     if verdicts[-1]:
         bands.append((float(start), float(grid[-1])))
     return bands
