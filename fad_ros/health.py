@@ -7,7 +7,6 @@ or has failed; the runner stops the run on it and names the node. `faults_in` re
 
 from __future__ import annotations
 
-
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue

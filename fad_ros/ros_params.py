@@ -36,8 +36,8 @@ def declare_all(node: Node) -> dict[str, Any]:
     # a number's type stays double, as stock tools and bags expect, whether a params file
     # or `ros2 param set` wrote it as 150 or 150.0 (dynamic typing only lets 150 in)
     node.add_pre_set_parameters_callback(as_declared)
-    integral = as_declared([node.get_parameter(name) for name in SCHEMA])
-    node.set_parameters([p for p in integral if p.name in NUMBERS and
+    declared = as_declared([node.get_parameter(name) for name in SCHEMA])
+    node.set_parameters([p for p in declared if p.name in NUMBERS and
                          node.get_parameter(p.name).type_ is not Parameter.Type.DOUBLE])
     values = {name: node.get_parameter(name).value for name in SCHEMA}
     return {**values, **validate(values)}
