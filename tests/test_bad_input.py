@@ -113,13 +113,22 @@ def test_a_dump_runs_the_graph():
     assert "messages:" in result.stdout
 
 
-@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
-def test_a_node_started_alone_gives_up_at_the_start_up_limit(mode):
+def test_a_node_started_alone_gives_up_at_the_start_up_limit():
     """With no peers a node once waited for ever (its watchdog began when its readers
-    matched); docs/running.md promises the 20 s start-up limit."""
+    matched); docs/running.md promises the 20 s start-up limit. Both modes at once, each
+    on a domain of its own (the limit is the test's time)."""
     from fad_ros.lockstep import STARTUP_LIMIT
-    result = subprocess.run([sys.executable, "-m", "fad_control.node", "--ros-args", "-p",
-                             f"mode:={mode}"], capture_output=True, text=True,
-                            timeout=STARTUP_LIMIT + 40, cwd=ROOT, env=isolated_env())
-    assert result.returncode == 1, result.stderr
-    assert "fad_controller: peers never appeared" in result.stderr, result.stderr
+    alone = {mode: subprocess.Popen([sys.executable, "-m", "fad_control.node", "--ros-args",
+                                     "-p", f"mode:={mode}"], stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                                    env=isolated_env())
+             for mode in ("lockstep", "realtime")}
+    for mode, node in alone.items():
+        try:
+            _, err = node.communicate(timeout=STARTUP_LIMIT + 40)
+        finally:
+            if node.poll() is None:
+                node.kill()
+                node.wait()
+        assert node.returncode == 1, (mode, err)
+        assert "fad_controller: peers never appeared" in err, (mode, err)
