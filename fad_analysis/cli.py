@@ -158,7 +158,7 @@ def cmd_sampled(p, args):
         "continuous": {"stable": continuous.stable,
                        "spectral_abscissa": continuous.spectral_abscissa},
     }
-    # asked for only: the search checks hundreds of rates (3.5 min of CPU for one operator)
+    # asked for only: the search checks hundreds of rates (minutes for some operators)
     if args.min_rate or args.max_rate is not None:
         highest = DEFAULT_MAX_RATE if args.max_rate is None else args.max_rate
         doc["min_stable_rate_hz"] = sampled.min_stable_rate(p, d1, d2, highest=highest)

@@ -51,7 +51,7 @@ def test_play_publishes_every_recorded_message_byte_for_byte(tmp_path):
     assert doc["log_span_seconds"] == 0.399  # stamps = log times in this bag
     late = doc["lateness_us"]  # measured, and ordered (rates and jitter belong in bench)
     assert 0 <= late["p50"] <= late["p99"] <= late["max"]
-    got = json.loads(out)
+    got = json.loads(out.strip().splitlines()[-1])  # Fast DDS may log to stdout first
     assert got == {t: [n, digest.hexdigest()] for t, (n, digest) in expected.items()}
 
 
@@ -88,7 +88,7 @@ def test_play_remaps_skips_the_start_and_adds_a_clock(tmp_path):
         if reader.poll() is None:
             reader.kill()
     assert played.returncode == 0, played.stderr
-    got = json.loads(out)
+    got = json.loads(out.strip().splitlines()[-1])  # Fast DDS may log to stdout first
     assert got["/fad/human/joint_states"][0] == 150  # ticks 50..199, under the new name
     assert got["/clock"][0] == 15  # 10 ms apart over 0.149 s of log time
 

@@ -119,7 +119,7 @@ def _gain_interval(q: Mapping[str, float], fit: FisherEstimate, gain: float | No
     sigma /= d_gain
     # the search stops with the boundary between `gain` (stable) and gain (1 + tolerance):
     # the interval holds that whole bracket (a first-order spread narrower than the
-    # tolerance once excluded the true boundary, 2811.8 against [2808.36, 2810.33])
+    # tolerance once excluded the true boundary)
     return [max(q["KA"], gain - 1.96 * sigma), gain * (1.0 + GAIN_TOLERANCE) + 1.96 * sigma]
 
 

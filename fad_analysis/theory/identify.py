@@ -28,8 +28,8 @@ def matrix_pencil(y: np.ndarray, h: float, order: int = 8) -> list[Mode]:
     y = np.asarray(y, dtype=float)
     n = y.size
     # n / 3 is the pencil length that best averages noise; past MAX_PENCIL the SVD's cost
-    # (n^3) buys nothing for at most `order` modes: a minute of 1 kHz force (15 000
-    # samples decimated) took 226 s and 2.2 GB with n / 3
+    # (cubic in n) buys nothing for at most `order` modes, and a minute of 1 kHz force
+    # took minutes and gigabytes (docs/recording.md)
     pencil = min(n // 3, MAX_PENCIL)
     Y = np.lib.stride_tricks.sliding_window_view(y, pencil + 1)
     u, sigma, vt = np.linalg.svd(Y, full_matrices=False)
