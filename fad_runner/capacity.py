@@ -15,14 +15,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["process_cpu_seconds", "cpu_seconds", "capacity", "describe_capacity", "FirstSecond", "WINDOW",
-           "HEADROOM"]
+__all__ = ["process_cpu_seconds", "cpu_seconds", "capacity", "describe_capacity",
+           "FirstSecond", "WINDOW", "HEADROOM"]
 
 WINDOW = 1.0  # s of ticks the check reads, from the first tick the observer sees
 # The graph is short of the machine when it needs more than this share of what the other
-# processes leave it: runs without a thief, which kept every tick for 60 s, used 0.48-0.65
-# of it; with bench/cpu_thief.py at 0.4, 0.84-1.4, and most tripped (BENCHMARKS.md,
-# 2026-12-23, before the share counted the ticks a starved graph did not make)
+# processes leave it: between what the runs that kept every tick needed and what the runs
+# with bench/cpu_thief.py that tripped needed (BENCHMARKS.md, 2026-12-23)
 HEADROOM = 0.85
 
 
@@ -77,8 +76,8 @@ def describe_capacity(result: dict) -> tuple[bool, str]:
                                       f"ticks: {needed:.2f} for them all")
     line = (f"the graph used {used:.2f} cores over its first {result['seconds']:g} s (most: "
             f"{busiest} {result['used_cores'].get(busiest, 0):.2f}{made}) of the "
-            f"{result['available']:.2f} that the machine's other work left of its {result['cores']} "
-            f"({share:.0%})")
+            f"{result['available']:.2f} that the machine's other work left of its "
+            f"{result['cores']} ({share:.0%})")
     short = share > HEADROOM
     if short:
         line += ("; a realtime loop needs headroom, and late or missed ticks end in the safe "

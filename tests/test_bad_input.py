@@ -97,7 +97,8 @@ def test_a_dump_whose_runner_values_disagree_says_which_to_drop():
 @pytest.mark.parametrize("text,words", [
     ("/fad_controller:\n  ros__parameters:\n    KA: 150\n/fad_human:\n  ros__parameters:\n"
      "    KA: 160\n", ["'KA' is 150", "160 for /fad_human", "one run has one value"]),
-    ("/**:\n  ros__parameters:\n    use_sim_time: 'yes'\n", ["'use_sim_time' must be true or false"]),
+    ("/**:\n  ros__parameters:\n    use_sim_time: 'yes'\n",
+     ["'use_sim_time' must be true or false"]),
     ("/fad_human:\n  ros__parameters: 5\n", ["/fad_human", "ros__parameters must hold a mapping"]),
 ])
 def test_ros_params_files_that_cannot_be_one_run_are_refused(tmp_path, text, words):

@@ -52,8 +52,8 @@ def test_the_ament_index_finds_the_package_and_its_executables():
     ament_index_python: the package under this venv's prefix, its lib/fad/ executables,
     and one of them run through its shim (to this prefix's Python)."""
     env = {**os.environ, "AMENT_PREFIX_PATH": sys.prefix}
-    code = ("from ament_index_python.packages import get_package_prefix as p; "
-            "import os; print(p('fad')); print(' '.join(sorted(os.listdir(p('fad') + '/lib/fad'))))")
+    code = ("from ament_index_python.packages import get_package_prefix as p; import os; "
+            "print(p('fad')); print(' '.join(sorted(os.listdir(p('fad') + '/lib/fad'))))")
     found = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            env=env, timeout=60)
     assert found.returncode == 0, found.stderr

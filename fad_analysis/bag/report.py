@@ -352,7 +352,7 @@ def analyse(path: str | Path) -> dict[str, Any]:
                               "health": data.health, "foreign_topics": data.foreign}
     # In lockstep a stamp is a tick index, so a gap is a lost message; in realtime stamps
     # are wall-clock times and a gap is a late tick (the next ones catch up).
-    # (the human's first state, stamped 0, comes before a realtime run's first tick)
+    # (the human's first state, stamped before a realtime run's first tick, is left out)
     first = min(data.stamps.get(PLANT) or [0])
     report["gaps"] = {topic: _gaps(np.array([t for t in s if t >= first], dtype=np.int64),
                                    period)
