@@ -368,7 +368,10 @@ def test_a_stopped_human_in_realtime_is_named_for_the_states_it_left_unanswered(
     finally:
         stop(runner)
     assert runner.returncode == 1, err
-    report = next(line for line in err.splitlines() if "fad_plant reported a fault" in line)
+    report = next((line for line in err.splitlines() if "fad_plant reported a fault" in line),
+                  None)
+    assert report is not None, err  # what the runner said instead (a bare StopIteration
+    # hid it in CI, 2026-12-23)
     assert "safe state: nothing on /fad/human/joint_states for" in report, err
     assert "from publisher fad_human" in report and "of our states unanswered" in report, err
     assert "motor_force" not in report, err
