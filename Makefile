@@ -30,7 +30,12 @@ test: $(STAMP)
 	$(ONE_THREAD) $(BIN)/python -m pytest -m "not wall and not slow" -n 2 --dist loadfile
 	$(ONE_THREAD) $(BIN)/python -m pytest -m "wall and not slow"
 
-test-all: $(STAMP)
+# the run page's check in a real browser (tests/test_report_page.py) needs Debian's chromium
+CHROMIUM := /usr/bin/chromium
+$(CHROMIUM):
+	apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium
+
+test-all: $(STAMP) $(CHROMIUM)
 	FAD_FUZZ=random $(ONE_THREAD) $(BIN)/python -m pytest -m "not wall" -n 2 --dist loadfile
 	FAD_FUZZ=random $(ONE_THREAD) $(BIN)/python -m pytest -m wall
 

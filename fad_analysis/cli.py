@@ -20,7 +20,7 @@ try:
     import numpy as np
 
     from fad_analysis.cli_arguments import Parser, UsageError, bounded, positive, ruled
-    from fad_analysis.cli_bags import cmd_bag, cmd_play
+    from fad_analysis.cli_bags import cmd_bag, cmd_play, cmd_report
     from fad_analysis.cli_identify import cmd_identify
     from fad_analysis.outputs import OutputError, check_file, check_folder, quiet_on_closed_pipe
     from fad_analysis.theory.budget import BeyondBudget
@@ -345,6 +345,11 @@ def _build_parser() -> Parser:
     p.add_argument("--report", metavar="FILE.md")
     p.add_argument("--plots", metavar="DIR")
     p.set_defaults(run=cmd_bag)
+    p = sub.add_parser("report", help="a recorded run on one self-contained HTML page")
+    p.add_argument("path")
+    p.add_argument("--output", metavar="FILE.html",
+                   help="where the page goes (default: the bag's name + .html, here)")
+    p.set_defaults(run=cmd_report)
     p = sub.add_parser("play", help="replay a recorded bag onto its topics")
     p.add_argument("path")
     p.add_argument("--rate", type=bounded(0.0, MAX_REPLAY_RATE, above=True), default=1.0,
@@ -397,7 +402,9 @@ def _check_sizes(args) -> None:
                           f"{MAX_RATE_SEARCHED:g} Hz (got {args.max_rate:g})")
 
 
-OUTPUT_OPTIONS = ("csv", "plot", "report", "plots", "out")
+OUTPUT_OPTIONS = ("csv", "plot", "report", "plots", "out", "output")
+#: Commands that read a bag: its parameters are the recorded ones.
+BAG_COMMANDS = ("bag", "play", "report")
 
 
 def _check_outputs(args) -> None:
@@ -410,6 +417,12 @@ def _check_outputs(args) -> None:
             check_file(args.plot, "--plot", plot=True)
         if getattr(args, "report", None) is not None:
             check_file(args.report, "--report")
+        if args.command == "report":
+            if args.output is None:
+                args.output = f"{Path(args.path).stem or 'run'}.html"
+            if Path(args.output).suffix.lower() not in (".html", ".htm"):
+                raise OutputError(f"--output {args.output}: a page is an .html file")
+            check_file(args.output, "--output")
         for option in ("plots", "out"):
             if getattr(args, option, None) is not None:
                 check_folder(getattr(args, option), f"--{option}")
@@ -452,6 +465,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         _check_sizes(args)
+        if args.command in BAG_COMMANDS and (args.set or args.params):
+            raise UsageError(f"fad-analysis {args.command}: --set and --params do not apply: "
+                             "a bag's parameters are the ones it was recorded with")
         params = resolve(args.params, args.set)
         _check_outputs(args)
         _check_work(params, args)

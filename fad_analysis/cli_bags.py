@@ -7,7 +7,7 @@ from pathlib import Path
 
 from fad_analysis.cli_arguments import UsageError
 
-__all__ = ["cmd_bag", "cmd_play"]
+__all__ = ["cmd_bag", "cmd_play", "cmd_report"]
 
 
 def cmd_bag(p, args):
@@ -31,6 +31,19 @@ def cmd_bag(p, args):
     lines.append("  " + report["verdict"]["summary"])
     lines += [f"  problem: {x}" for x in report["problems"]]
     return report, "\n".join(lines)
+
+
+def cmd_report(p, args):
+    from fad_analysis.run_page import run_page
+    from fad_analysis.bag.report import BagError
+    try:
+        page, doc = run_page(args.path)
+    except BagError as exc:
+        raise UsageError(f"fad-analysis report: {exc}") from None
+    Path(args.output).write_text(page, encoding="utf-8")
+    doc["page"] = args.output
+    return doc, (f"wrote {args.output} ({len(page) / 1e6:.2f} MB; figures: "
+                 f"{', '.join(doc['figures']) or 'none'}) for {args.path}: {doc['verdict']}")
 
 
 def cmd_play(p, args):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from fad_analysis.cli_arguments import UsageError, ruled
+from fad_analysis.operator.text import identification_text, number, span
 from fad_msgs_py.params import resolve
 
 __all__ = ["cmd_identify"]
@@ -41,7 +42,7 @@ def cmd_identify(p, args):
     if args.plot and doc.get("identifiable"):
         from fad_analysis.operator.plot import plot_identification
         doc["plot"] = str(plot_identification(found, args.plot))
-    return doc, _identify_text(doc)
+    return doc, identification_text(doc)
 
 
 def _identify_design(args):
@@ -65,45 +66,6 @@ def _identify_design(args):
         relative = doc["relative_sigma"][name]
         lines.append(f"  {name:3s} {doc['operator'][name]:<8.4g} +- {sigma:.3g}"
                      + (f" ({100 * relative:.3g} %)" if relative is not None else ""))
-    lines.append(f"ray margin {_fmt(doc['margins']['ray_margin'])}, predicted 95 % "
-                 f"{_span(doc['margins']['ci95']['ray_margin'])}")
+    lines.append(f"ray margin {number(doc['margins']['ray_margin'])}, predicted 95 % "
+                 f"{span(doc['margins']['ci95']['ray_margin'])}")
     return doc, "\n".join(lines)
-
-
-def _identify_text(doc: dict) -> str:
-    from fad_analysis.theory.sampled import describe_bands
-    if not doc["identifiable"]:
-        return doc["reason"]
-    lines = ["operator (95 % interval; '-' where this record cannot tell):"]
-    for name, value in doc["best_fit"].items():
-        low, high = doc["ci95"][name]
-        shown_value = "-" if doc["estimate"][name] is None else f"{value:.4g}"
-        lines.append(f"  {name:3s} {shown_value:>9s} {doc['units'][name]:10s} "
-                     f"[{low:.4g}, {high:.4g}]")
-    if doc["reason"]:
-        lines.append("  " + doc["reason"])
-    m = doc["margins"]
-    gains = m["max_stable_KA"]
-    lines.append(f"margins at K_A = {m['KA']:g}, {m['rate']:g} Hz (95 % intervals):")
-    lines.append(f"  ray margin {_fmt(m['ray_margin'])} {_span(m['ci95']['ray_margin'])}, "
-                 f"equal-delay d_c {_fmt(m['d_c'])} s {_span(m['ci95']['d_c'])}")
-    lines.append(f"  continuous {'stable' if m['continuous_stable'] else 'unstable'}, sampled "
-                 f"{'stable' if m['sampled_stable'] else 'unstable'} (growth rate "
-                 f"{_fmt(m['sampled_growth_rate'])} 1/s {_span(m['ci95']['sampled_growth_rate'])}"
-                 f"{'' if m['verdict_certain'] else '; a plausible fit disagrees'})")
-    lines.append("  largest stable K_A from the run's: " + ", ".join(
-        f"{kind} {_fmt(gains[kind]) if gains[kind] else 'none below %g' % m['max_stable_KA_searched_to']}"
-        for kind in ("continuous", "sampled")))
-    lines.append("  stable K_A, sampled, the fitted arm: " + describe_bands(
-        [tuple(band) for band in m["stable_KA_bands"]], 1.0, m["max_stable_KA_searched_to"]))
-    return "\n".join(lines)
-
-
-def _span(interval) -> str:
-    if interval is None:
-        return "[unknown]"
-    return f"[{_fmt(interval[0])}, {'open' if interval[1] is None else _fmt(interval[1])}]"
-
-
-def _fmt(x) -> str:
-    return "none" if x is None else f"{x:.4g}"

@@ -9,7 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
-__all__ = ["steady_force", "equilibrium_angles", "MinimumJerkLift", "lift_for", "input_quiet_from"]
+__all__ = ["steady_force", "equilibrium_angles", "MinimumJerkLift", "lift_for", "input_quiet_from",
+           "input_quiet_over"]
 
 
 def steady_force(p: Mapping[str, float], ye: float) -> float:
@@ -69,3 +70,11 @@ def input_quiet_from(p: Mapping[str, float]) -> float:
     if p["pulse_force"]:
         start = max(start, p["pulse_start"] + p["pulse_duration"])
     return start
+
+
+def input_quiet_over(p: Mapping[str, float], first: float, last: float) -> bool:
+    """Whether the input is quiet over the whole of [first, last] (s from the run's
+    start): after the lift and any pulse, and before a perturbation's multisine, which
+    drives the loop from `perturb_start` to the end (a forced response, not free motion)."""
+    driven_from = p["perturb_start"] if p["perturb_rms"] else float("inf")
+    return first >= input_quiet_from(p) and last < driven_from

@@ -20,11 +20,12 @@ TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)
 
 def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
               values: Mapping[str, Sequence[float]] | None = None,
-              plant_ticks: int | None = None, plant_health: dict | None = None) -> None:
+              plant_ticks: int | None = None, plant_health: dict | None = None,
+              statuses: Sequence[tuple[int, DiagnosticStatus]] = ()) -> None:
     """One message per stamp (ns) and topic; `values` (per topic, one per stamp) fills the
     carriage position y_e (plant state), the force (force sensor, motor) or y_h (human);
     `plant_ticks`: a last health report of the plant that counts so many ticks published,
-    with `plant_health`'s values beside."""
+    with `plant_health`'s values beside; `statuses`: more /diagnostics, each at its stamp."""
     topics = {t: (ros_type_name(TOPICS[t]), qos_profile(5000))
               for t in (*TICK_TOPICS, DIAGNOSTICS)}
     recorder = BagRecorder(path, topics, {"fad_params": json.dumps(params)})
@@ -39,6 +40,10 @@ def write_bag(path, stamps: Mapping[str, Sequence[int]], params: dict,
             else:
                 msg = force_msg(stamp, value if column is not None else 1.9, "s")
             recorder.put(topic, int(ns), serialize_message(msg))
+    for ns, status in statuses:
+        report = DiagnosticArray(status=[status])
+        report.header.stamp = stamp_of_ns(int(ns))
+        recorder.put(DIAGNOSTICS, int(ns), serialize_message(report))
     if plant_ticks is not None:
         last = max(int(max(s, default=0)) for s in stamps.values())
         health = {"ticks": str(plant_ticks), **(plant_health or {})}

@@ -234,6 +234,7 @@ def test_the_graphs_own_bag_gives_the_same_identification(recorded, identified, 
     """The experiment run by the node graph and recorded by its analysis node gives the
     very answer the scheme's record gives (the graph equals the scheme bit for bit; the
     bag adds /fad/human/joint_states, which identify never reads)."""
+    p, _ = recorded
     from graph_support import launch
     bag = tmp_path / "graph"
     run = launch("--scenario", "identify", "--duration", "35", "--bag", str(bag),
@@ -245,6 +246,13 @@ def test_the_graphs_own_bag_gives_the_same_identification(recorded, identified, 
     for doc in (from_graph, from_scheme):
         doc.pop("bag"), doc.pop("plot", None)
     assert from_graph == from_scheme
+    # the live margins never took the multisine's forced response for growth (before:
+    # "data disagree: identified +0.610 1/s" in 77 of 91 reports of a 65 s run)
+    from fad_analysis.bag.report import read_bag
+    margins = read_bag(bag).margins
+    driven = [values for stamp, _, values in margins if stamp * 1e-9 > p["perturb_start"] + 1]
+    assert len(driven) >= 10, len(margins)
+    assert not any("identified_growth_rate" in values for values in driven), driven[-1]
 
 
 @pytest.mark.slow

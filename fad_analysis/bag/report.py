@@ -23,7 +23,8 @@ from fad_msgs_py.safe_yaml import MAX_FILE_BYTES, load_path
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import tick_count
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
-                               HUMAN_STATE as HUMAN, MOTOR_FORCE as MOTOR, NODE_NAMES,
+                               HUMAN_STATE as HUMAN, MARGINS_STATUS, MOTOR_FORCE as MOTOR,
+                               NODE_NAMES,
                                PARAMETER_EVENTS, PLANT_STATE as PLANT, TYPE_NAMES,
                                changed_params_in)
 
@@ -48,6 +49,11 @@ class BagData:
     params: dict[str, Any] = field(default_factory=dict)
     health: dict[str, dict[str, Any]] = field(default_factory=dict)  # per graph node
     foreign: dict[str, str] = field(default_factory=dict)  # not fad's topics: topic -> type
+    # the live margins as the analysis node published them: (stamp ns, level, values)
+    margins: list[tuple[int, str, dict[str, str]]] = field(default_factory=list)
+    # what happened when, for a time axis: (stamp ns, what): parameter changes and each
+    # node's health changing level
+    events: list[tuple[int, str]] = field(default_factory=list)
 
 
 def mcap_file(path: Path) -> Path:
@@ -186,12 +192,12 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> b
             value = _parameter_value(p.value)
             if p.name in SCHEMA and value is not None:
                 data.parameter_changes.append((msg.node, p.name, value))
+                data.events.append((_ns(msg.stamp), f"{msg.node}: {p.name} = {value}"))
         return True
     header = getattr(msg, "header", None)
     if header is None:
         return True
-    data.stamps.setdefault(topic, []).append(header.stamp.sec * 1_000_000_000 +
-                                             header.stamp.nanosec)
+    data.stamps.setdefault(topic, []).append(_ns(header.stamp))
     if topic in (FORCE, MOTOR):
         data.values.setdefault(topic, []).append(msg.wrench.force.z)
     elif topic in (PLANT, HUMAN):
@@ -203,16 +209,28 @@ LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 LEVEL_OF_NAME = {name: level for level, name in LEVEL_NAMES.items()}
 
 
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def _health(data: BagData, msg) -> None:
-    """Keep each node's worst health, its first ERROR and its last report."""
+    """Keep each node's worst health, its first ERROR and its last report; the live
+    margins; and each change of a node's level, as an event."""
     for status in msg.status:
+        level = int(status.level[0] if isinstance(status.level, bytes) else status.level)
+        if status.name == MARGINS_STATUS:
+            data.margins.append((_ns(msg.header.stamp), LEVEL_NAMES.get(level, str(level)),
+                                 {kv.key: kv.value for kv in status.values}))
         if not status.name.endswith(HEALTH_SUFFIX):
             continue
-        level = int(status.level[0] if isinstance(status.level, bytes) else status.level)
-        node = data.health.setdefault(status.name[:-len(HEALTH_SUFFIX)],
-                                      {"worst": "OK", "first_error": None})
-        if level > LEVEL_OF_NAME[node["worst"]]:
-            node["worst"] = LEVEL_NAMES.get(level, str(level))
+        name = status.name[:-len(HEALTH_SUFFIX)]
+        node = data.health.setdefault(name, {"worst": "OK", "first_error": None})
+        level_name = LEVEL_NAMES.get(level, str(level))
+        if node.get("last_level", "OK") != level_name:
+            data.events.append((_ns(msg.header.stamp), f"{name}: {level_name} {status.message}"))
+        node["last_level"] = level_name
+        if level > LEVEL_OF_NAME.get(node["worst"], level):
+            node["worst"] = level_name
         if level >= 2 and node["first_error"] is None:
             node["first_error"] = status.message
         node["last"] = status.message
@@ -335,13 +353,13 @@ def _rise_and_settling(t: np.ndarray, y: np.ndarray, start: float, target: float
     return rise, settling
 
 
-def analyse(path: str | Path) -> dict[str, Any]:
-    """The report of a bag as a JSON-ready dictionary."""
+def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
+    """The report of a bag as a JSON-ready dictionary (`data`: the bag, read already)."""
     from fad_analysis.theory.sampled import sampled_stability
     from fad_analysis.theory.spectrum import rightmost_roots
     from fad_core.trajectory import steady_force
 
-    data = read_bag(path)
+    data = read_bag(path) if data is None else data
     p = data.params
     period = int(round(1e9 / p["rate"]))
     report: dict[str, Any] = {"bag": str(path), "topics": dict(sorted(data.counts.items())),

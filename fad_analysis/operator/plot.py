@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from fad_analysis.operator.arm_impedance import NAMES, measured_impedance
@@ -13,7 +11,7 @@ from fad_analysis.operator.report import Identification
 __all__ = ["plot_identification"]
 
 
-def plot_identification(found: Identification, path) -> Path:
+def plot_identification(found: Identification, path):
     """Magnitude and phase of -la F_e / theta_h at the lines (with 95 % bars from the
     measured noise), the fitted model, the coherence and the normalised residuals, from
     the line spectra the identification fitted."""
@@ -47,6 +45,6 @@ def plot_identification(found: Identification, path) -> Path:
                          for n, v in doc["estimate"].items())
     fig.suptitle(f"arm impedance: {estimate}", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, format="png", dpi=120)
     plt.close(fig)
-    return Path(path)
+    return path

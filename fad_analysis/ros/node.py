@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from fad_analysis.ros.live import background_pool, live_margins, live_mode
-from fad_core.trajectory import input_quiet_from
+from fad_core.trajectory import input_quiet_over
 from fad_msgs_py.codec import Malformed, decode_clock, decode_force, leading_time
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_ros.lockstep import finish as finish_node, steady_clock
@@ -230,7 +230,9 @@ class AnalysisNode(Node):
             self.exit_code = 1
             self.get_logger().error(f"error: the graph went silent with messages missing: {lost}")
             return
-        if self._pending_mode is None and self.window_is_quiet():
+        if not self.window_is_quiet():
+            self.mode = None  # of a window the input drives now: not the loop's any more
+        elif self._pending_mode is None:
             h = period_ns(self.params["rate"]) * 1e-9
             self._pending_mode = self.pool.submit(live_mode, list(self.recent_force), h)
             self._pending_mode.add_done_callback(self._on_mode)
@@ -246,15 +248,16 @@ class AnalysisNode(Node):
                                                      DIAGNOSTICS_QOS))
 
     def window_is_quiet(self) -> bool:
-        """A whole `identify_window` of force data, all of it after the lift and any pulse
-        (`input_quiet_from`): an input-driven transient is not free growth."""
+        """A whole `identify_window` of force data, all of it where the input is quiet
+        (`input_quiet_over`): an input-driven response is not free growth."""
         recent = self.recent_force
         if len(recent) < recent.maxlen or self.first_force_ns is None:
             return False
-        oldest = stamp_of(recent[0])
-        if oldest is None:
+        oldest, newest = stamp_of(recent[0]), stamp_of(recent[-1])
+        if oldest is None or newest is None:
             return False
-        return (oldest - self.first_force_ns) * 1e-9 >= input_quiet_from(self.in_force)
+        return input_quiet_over(self.in_force, (oldest - self.first_force_ns) * 1e-9,
+                                (newest - self.first_force_ns) * 1e-9)
 
     def _on_mode(self, future) -> None:
         self._pending_mode = None

@@ -1,0 +1,118 @@
+"""The run page's figures as PNG bytes: the run over time, and its live margins over time.
+
+Times are seconds from the carriage's first state, the run's own clock (sim time in
+lockstep, the wall clock in realtime), as the report's `safe_state.at_s`.
+"""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+import numpy as np
+
+from fad_msgs_py.names import FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE
+
+__all__ = ["run_figure", "margins_figure", "EVENTS_DRAWN"]
+
+EVENTS_DRAWN = 12  # events marked on the time axis (all of them are in the page's table)
+
+
+def _png(fig) -> bytes:
+    import matplotlib.pyplot as plt
+    out = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(out, format="png", dpi=100)
+    plt.close(fig)
+    return out.getvalue()
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _series(data, topic: str, column: int | None, origin: int) -> tuple[np.ndarray, np.ndarray]:
+    stamps = np.array(data.stamps.get(topic, []), dtype=np.int64)
+    values = np.array(data.values.get(topic, []), dtype=float)
+    if not stamps.size or values.shape[0] != stamps.size:
+        return np.empty(0), np.empty(0)
+    order = np.argsort(stamps)
+    values = values[order] if column is None else values[order][:, column]
+    return (stamps[order] - origin) * 1e-9, values
+
+
+def _mark(axes, report: dict[str, Any], events: list[tuple[float, str]]) -> None:
+    """The safe state (red) and the first EVENTS_DRAWN events (grey) on every axis."""
+    trip = report.get("safe_state")
+    for ax in axes:
+        for at, _ in events[:EVENTS_DRAWN]:
+            ax.axvline(at, color="0.6", lw=0.8, ls=":")
+        if trip:
+            ax.axvline(trip["at_s"], color="tab:red", lw=1.2, ls="--",
+                       label=f"safe state ({trip['node']})")
+    if trip:
+        axes[0].legend(loc="best", fontsize=8)
+
+
+def run_figure(data, report: dict[str, Any], origin: int,
+               events: list[tuple[float, str]]) -> bytes | None:
+    """Human force F_e, carriage position y_e and motor force F_A against time, the
+    safe state and the events marked; None if the bag holds none of them."""
+    rows = [(FORCE_SENSOR, None, "$F_e$, human force (N)", "tab:red"),
+            (PLANT_STATE, 0, "$y_e$, carriage (m)", "tab:blue"),
+            (MOTOR_FORCE, None, "$F_A$, motor force (N)", "tab:green")]
+    series = [(_series(data, topic, column, origin), label, color)
+              for topic, column, label, color in rows]
+    series = [s for s in series if s[0][0].size]
+    if not series:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(series), 1, figsize=(9, 2.3 * len(series)), sharex=True,
+                             squeeze=False)
+    axes = axes[:, 0]
+    for ax, ((t, y), label, color) in zip(axes, series):
+        ax.plot(t, y, lw=0.9, color=color)
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    _mark(axes, report, events)
+    return _png(fig)
+
+
+def margins_figure(data, report: dict[str, Any], origin: int,
+                   events: list[tuple[float, str]]) -> bytes | None:
+    """The sampled loop's predicted growth rate (live, from the analysis node) and the
+    growth rate identified from the data, against time; points coloured by the level
+    the analysis node gave. None without live margins in the bag."""
+    rows = []
+    for stamp, level, values in data.margins:
+        try:
+            rows.append(((stamp - origin) * 1e-9, level, float(values["sampled_growth_rate"]),
+                         float(values["identified_growth_rate"])
+                         if "identified_growth_rate" in values else np.nan))
+        except (KeyError, ValueError):
+            continue
+    if not rows:
+        return None
+    plt = _pyplot()
+    t = np.array([r[0] for r in rows])
+    predicted = np.array([r[2] for r in rows])
+    identified = np.array([r[3] for r in rows])
+    colors = {"OK": "tab:green", "WARN": "tab:orange", "ERROR": "tab:red"}
+    fig, ax = plt.subplots(figsize=(9, 3))
+    ax.plot(t, predicted, lw=1, color="0.3", label="sampled loop, predicted")
+    for level, color in colors.items():
+        chosen = np.array([r[1] == level for r in rows])
+        if chosen.any():
+            ax.plot(t[chosen], predicted[chosen], "o", ms=4, color=color, label=level)
+    if np.isfinite(identified).any():
+        ax.plot(t, identified, "x", ms=5, color="tab:purple", label="identified from the data")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set(xlabel="t (s)", ylabel="growth rate (1/s)")
+    ax.grid(True, alpha=0.3)
+    _mark([ax], report, events)
+    ax.legend(loc="best", fontsize=8)
+    return _png(fig)
