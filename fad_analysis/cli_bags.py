@@ -23,7 +23,7 @@ def cmd_bag(p, args):
         from fad_analysis.figures import plot_bag
         report["plots"] = [str(x) for x in plot_bag(read_bag(args.path), args.plots)]
     counts = ", ".join(f"{t}: {n}" for t, n in report["topics"].items())
-    lines = [f"Bag {args.path}: {counts}"]
+    lines = [f"Bag {args.path} ({', '.join(report['files'])}): {counts}"]
     if report["steady_force"] is not None:
         lines.append(f"  human force {report['steady_force']:.4f} N (expected "
                      f"{report['effort']['expected_N']:.4f} N), final y_e "

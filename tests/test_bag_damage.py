@@ -154,3 +154,82 @@ def test_a_bag_cut_short_keeps_every_chunk_before_the_cut(bag, tmp_path):
     assert any("cut short" in p for p in report["problems"]), report["problems"]
     kept = sum(report["topics"].get(topic, 0) for topic in TICK_TOPICS)
     assert kept >= sum(chunk_messages(bag, span) for span in spans[:3])
+
+
+def test_a_bag_without_its_footer_is_said_to_be_cut(bag, tmp_path):
+    """The last 100 bytes gone (footer, end magic): every message is still in the
+    chunks, and the loss of the file's end is said (rosbags: 'File end magic is
+    invalid')."""
+    report = damaged(bag, tmp_path, lambda blob: blob[:-100])
+    assert all(report["topics"][topic] == TICKS for topic in TICK_TOPICS)
+    assert any("does not end with the MCAP end magic" in p
+               for p in report["problems"]), report["problems"]
+
+
+def test_a_damaged_summary_fails_its_crc(bag, tmp_path):
+    import struct
+
+    def flip_summary(blob):
+        footer = len(blob) - 8 - 9 - 20
+        (summary_start,) = struct.unpack_from("<Q", blob, footer + 9)
+        for i in range(summary_start + 100, summary_start + 300):
+            blob[i] ^= 0xFF
+        return blob
+    report = damaged(bag, tmp_path, flip_summary)
+    assert all(report["topics"][topic] == TICKS for topic in TICK_TOPICS)
+    assert any("summary section" in p and "CRC does not match" in p
+               for p in report["problems"]), report["problems"]
+
+
+def copy_bag(bag, folder):
+    folder.mkdir()
+    for item in bag.iterdir():
+        (folder / item.name).write_bytes(item.read_bytes())
+    return folder
+
+
+def test_garbage_metadata_is_a_problem_and_the_bag_is_read(bag, tmp_path):
+    folder = copy_bag(bag, tmp_path / "bag")
+    (folder / "metadata.yaml").write_text("}}} not: [yaml\n")
+    data = read_bag(folder)
+    assert all(data.counts[topic] == TICKS for topic in TICK_TOPICS)
+    assert any(p.startswith("metadata.yaml unreadable") for p in data.problems), data.problems
+    assert data.files == ["bag.mcap"]
+
+
+def test_only_the_files_metadata_lists_are_the_bag(bag, tmp_path):
+    """A stray, truncated a_old.mcap beside the bag's file (alphabetically first) is
+    named and not read; without metadata.yaml the reader asks which file to read."""
+    from fad_analysis.bag.report import BagError
+    folder = copy_bag(bag, tmp_path / "bag")
+    (folder / "a_old.mcap").write_bytes((bag / "bag.mcap").read_bytes()[:200_000])
+    report = analyse(folder)
+    assert report["files"] == ["bag.mcap"]
+    assert all(report["topics"][topic] == TICKS for topic in TICK_TOPICS)
+    assert report["problems"] == ["a_old.mcap is not one of the bag's files (metadata.yaml "
+                                  "lists bag.mcap): not read"]
+    (folder / "metadata.yaml").unlink()
+    with pytest.raises(BagError, match="2 .mcap files .* give the file to read"):
+        read_bag(folder)
+    assert read_bag(folder / "bag.mcap").counts == report["topics"]  # the file, named
+
+
+def test_a_split_bag_is_read_file_after_file_and_a_short_file_is_counted(bag, tmp_path):
+    """metadata.yaml lists two files: both are read, in order; a file holding fewer
+    messages than metadata.yaml counts for it is said to."""
+    import yaml
+    folder = copy_bag(bag, tmp_path / "bag")
+    (folder / "bag_1.mcap").write_bytes((bag / "bag.mcap").read_bytes())
+    meta = yaml.safe_load((folder / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = ["bag.mcap", "bag_1.mcap"]
+    first = dict(info["files"][0])
+    info["files"] = [first, {**first, "path": "bag_1.mcap",
+                             "message_count": first["message_count"] + 7}]
+    (folder / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    data = read_bag(folder)
+    assert data.files == ["bag.mcap", "bag_1.mcap"]
+    assert all(data.counts[topic] == 2 * TICKS for topic in TICK_TOPICS)
+    listed = first["message_count"]
+    assert f"bag_1.mcap: {listed} of the {listed + 7} messages metadata.yaml counts could be " \
+        "read" in data.problems, data.problems

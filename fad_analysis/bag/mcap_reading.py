@@ -5,14 +5,17 @@ are framed by hand (opcode, length, body) and each is parsed on its own by the l
 record classes, chunks broken up with their CRCs checked: a chunk that fails (CRC,
 compression, a length that runs past the end) is skipped and named in `problems`, and
 reading goes on at the next record, or, when the framing itself is damaged, at the next
-byte run that is a well-formed chunk header. The summary's schemas and channels come first when the footer can be read, so
-that the chunks after a damaged first one (which held them) still decode.
+byte run that is a well-formed chunk header. The summary's schemas and channels come first
+when the footer can be read, so that the chunks after a damaged first one (which held them)
+still decode. A file that does not end in a footer and the end magic (cut short, never
+closed), or whose summary fails its CRC, is said to be so.
 """
 
 from __future__ import annotations
 
 import mmap
 import struct
+import zlib
 from io import BytesIO
 from typing import Iterator
 
@@ -25,6 +28,8 @@ _FRAME = struct.Struct("<BQ")  # opcode, record length
 #: uncompressed CRC, then the compression name (u32 length + text) and the records' length
 _CHUNK_HEAD = struct.Struct("<QQQII")
 _COMPRESSIONS = (b"", b"zstd", b"lz4")
+#: the footer's body: summary start, summary offset start, summary CRC
+_FOOTER = struct.Struct("<QQI")
 MAX_EXPANSION = 1000  # zstd of CDR samples gives 3-20x; 1000x is a damaged size field
 
 
@@ -42,6 +47,27 @@ def mcap_records(path, problems: list[str]) -> Iterator:
                 return
             yield from _summary_definitions(stream)
             yield from _data_records(data, size, problems)
+            problems.extend(_end_problems(data, size))
+
+
+def _end_problems(data, size: int) -> list[str]:
+    """What is wrong with the file's end: no footer and end magic (the summary, its
+    indexes and counts, lost), or a summary whose CRC does not match."""
+    footer_at = size - len(MAGIC) - _FRAME.size - _FOOTER.size
+    if footer_at < len(MAGIC) or data[size - len(MAGIC):] != MAGIC:
+        return ["the file does not end with the MCAP end magic: cut short or never closed "
+                "(its summary is lost; the records before the cut are read)"]
+    opcode, length = _FRAME.unpack_from(data, footer_at)
+    if opcode != FOOTER or length != _FOOTER.size:
+        return ["no MCAP footer before the end magic: the file's end is damaged"]
+    summary_start, _, summary_crc = _FOOTER.unpack_from(data, footer_at + _FRAME.size)
+    # the CRC covers the summary and the footer up to the CRC itself (0: not computed)
+    covered_to = footer_at + _FRAME.size + _FOOTER.size - 4
+    if summary_crc and 0 < summary_start < footer_at and \
+            zlib.crc32(data[summary_start:covered_to]) != summary_crc:
+        return [f"the summary section (bytes {summary_start}-{footer_at}) is damaged: its "
+                "CRC does not match"]
+    return []
 
 
 def _summary_definitions(stream) -> Iterator:

@@ -13,13 +13,13 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
-import yaml
 
+from fad_analysis.bag.bag_files import BagError, BagFiles, bag_files
 from fad_analysis.bag.completeness import (describe_missing, expected_stamps, missing_stamps,
                                            unrecorded_ticks)
 from fad_analysis.bag.mcap_reading import mcap_records
 from fad_analysis.bag.recorder import PARAMS_FILE
-from fad_msgs_py.safe_yaml import MAX_FILE_BYTES, load_path
+from fad_msgs_py.safe_yaml import MAX_FILE_BYTES
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import tick_count
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
@@ -28,14 +28,10 @@ from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX
                                PARAMETER_EVENTS, PLANT_STATE as PLANT, TYPE_NAMES,
                                changed_params_in)
 
-__all__ = ["BagError", "BagData", "bag_messages", "mcap_file", "read_bag", "analyse",
+__all__ = ["BagError", "BagData", "bag_messages", "read_bag", "analyse",
            "recording_problems", "markdown_report"]
 
 _HIGHEST_RATE = 2e6  # Hz: the highest rate the report searches for one that would be stable
-
-
-class BagError(Exception):
-    """A bag that cannot be read at all; the message is one line."""
 
 
 @dataclass
@@ -54,15 +50,8 @@ class BagData:
     # what happened when, for a time axis: (stamp ns, what): parameter changes and each
     # node's health changing level
     events: list[tuple[int, str]] = field(default_factory=list)
-
-
-def mcap_file(path: Path) -> Path:
-    if path.is_file():
-        return path
-    files = sorted(path.glob("*.mcap"))
-    if not files:
-        raise BagError(f"no .mcap file in {path}")
-    return files[0]
+    files: list[str] = field(default_factory=list)  # the MCAP files read, in order
+    metadata: dict[str, Any] | None = None  # metadata.yaml's, when it could be read
 
 
 def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
@@ -76,14 +65,13 @@ def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
                 return _recorded(params, json.loads(source.read_text()), data)
             except (ValueError, OSError):
                 data.problems.append(f"{source.name} unreadable; using defaults")
-    metadata = folder / "metadata.yaml"
-    if metadata.is_file():
+    if data.metadata:  # read with the bag's files (a problem said there if unreadable)
         try:
-            info = load_path(metadata)["rosbag2_bagfile_information"]
-            stored = json.loads((info.get("custom_data") or {}).get("fad_params", "{}"))
+            stored = json.loads((data.metadata.get("custom_data") or {}).get("fad_params",
+                                                                             "{}"))
             return _recorded(params, stored, data)
-        except (KeyError, TypeError, ValueError, OSError, yaml.YAMLError):
-            data.problems.append("metadata.yaml unreadable")
+        except (AttributeError, TypeError, ValueError):
+            data.problems.append("metadata.yaml's fad_params unreadable")
     data.problems.append("no recorded parameters; the paper's defaults are assumed")
     return params
 
@@ -107,25 +95,36 @@ def _recorded(params: dict[str, Any], stored: Any, data: BagData) -> dict[str, A
 
 
 def bag_messages(path: str | Path, types: dict[str, str], problems: list[str],
-                 channel_metadata: dict[str, dict[str, str]] | None = None
-                 ) -> Iterator[tuple[str, int, bytes]]:
+                 channel_metadata: dict[str, dict[str, str]] | None = None,
+                 files: BagFiles | None = None) -> Iterator[tuple[str, int, bytes]]:
     """(topic, log time in ns, serialized message) of every message of the bag at `path`,
-    in file order; `types` gets each topic's type name, `channel_metadata` (if given) each
-    topic's MCAP channel metadata (rosbag2: offered_qos_profiles, topic_type_hash). A bag
-    that was not closed, or is damaged, is read as far as it goes, and `problems` says so."""
-    from mcap.records import Channel, Message, Schema
+    file after file, in file order; `types` gets each topic's type name, `channel_metadata`
+    (if given) each topic's MCAP channel metadata (rosbag2: offered_qos_profiles,
+    topic_type_hash). A bag that was not closed, or is damaged, is read as far as it goes,
+    and `problems` says so. `files`: the bag's files, found already (`bag_files`)."""
+    files = bag_files(path, problems) if files is None else files
+    read_any = False
+    for mcap_path in files.files:
+        count = 0
+        for message in _file_messages(mcap_path, types, problems, channel_metadata):
+            count += 1
+            yield message
+        read_any = read_any or count > 0
+        listed = files.listed_count(mcap_path)
+        if listed is not None and count < listed:
+            problems.append(f"{mcap_path.name}: {count} of the {listed} messages "
+                            "metadata.yaml counts could be read")
+    if not read_any and not types:
+        raise BagError(f"{', '.join(str(f) for f in files.files)} holds no readable MCAP "
+                       "records" + (f" ({problems[-1]})" if problems else ""))
 
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f"no bag at {path}")
-    folder = path if path.is_dir() else path.parent
+
+def _file_messages(mcap_path: Path, types: dict[str, str], problems: list[str],
+                   channel_metadata: dict[str, dict[str, str]] | None
+                   ) -> Iterator[tuple[str, int, bytes]]:
+    from mcap.records import Channel, Message, Schema
     schemas: dict[int, str] = {}
     channels: dict[int, str] = {}
-    mcap_path = mcap_file(path)
-    if not (folder / "metadata.yaml").is_file():
-        problems.append("no metadata.yaml: the bag was not closed (recovering the "
-                        "MCAP records written before the recorder stopped)")
-    read = 0
     for record in mcap_records(mcap_path, problems):
         if isinstance(record, Schema):
             schemas[record.id] = record.name
@@ -135,11 +134,7 @@ def bag_messages(path: str | Path, types: dict[str, str], problems: list[str],
             if channel_metadata is not None:
                 channel_metadata[record.topic] = dict(record.metadata)
         elif isinstance(record, Message) and record.channel_id in channels:
-            read += 1
             yield channels[record.channel_id], record.log_time, record.data
-    if not read and not channels:
-        raise BagError(f"{mcap_path} holds no readable MCAP records"
-                       + (f" ({problems[-1]})" if problems else ""))
 
 
 def read_bag(path: str | Path) -> BagData:
@@ -149,7 +144,9 @@ def read_bag(path: str | Path) -> BagData:
     data = BagData()
     store = get_typestore(Stores.ROS2_JAZZY)
     undecodable: dict[str, int] = {}
-    for topic, _, payload in bag_messages(path, data.types, data.problems):
+    files = bag_files(path, data.problems)
+    data.files, data.metadata = [f.name for f in files.files], files.info
+    for topic, _, payload in bag_messages(path, data.types, data.problems, files=files):
         if TYPE_NAMES.get(topic) != data.types[topic]:  # another writer's topic (or a fad
             # name with another type): listed and counted, not read
             data.foreign[topic] = data.types[topic]
@@ -362,7 +359,7 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
     data = read_bag(path) if data is None else data
     p = data.params
     period = int(round(1e9 / p["rate"]))
-    report: dict[str, Any] = {"bag": str(path), "topics": dict(sorted(data.counts.items())),
+    report: dict[str, Any] = {"bag": str(path), "files": data.files, "topics": dict(sorted(data.counts.items())),
                               "types": data.types, "problems": data.problems,
                               "params": {k: p[k] for k in ("KA", "Kd", "Kp", "zoh_lead", "d1",
                                                            "d2", "Gp", "Gv", "rate", "mode")},
