@@ -227,6 +227,27 @@ def test_fixing_what_is_known_narrows_the_rest(recorded, identified):
     fixed = json.loads(result.stdout)
     assert fixed["best_fit"]["d1"] == 0.09 and fixed["fixed"] == {"d1": 0.09, "d2": 0.07}
     assert fixed["fit"]["sigma"]["K"] < 0.7 * free["fit"]["sigma"]["K"]
+    # the intervals too: a fixed delay is its value, and K's interval is narrower (before,
+    # plausible sets free in all seven kept d1 at [0.046, 0.106] and K's as wide)
+    assert fixed["ci95"]["d1"] == [0.09, 0.09] and fixed["ci95"]["d2"] == [0.07, 0.07]
+    width = {doc is fixed: doc["ci95"]["K"][1] - doc["ci95"]["K"][0] for doc in (free, fixed)}
+    assert width[True] < 0.7 * width[False], width
+    for doc in (free, fixed):  # what is called determined is what has an estimate
+        assert {n: v is not None for n, v in doc["estimate"].items()} == \
+            doc["fit"]["determined"], doc["fit"]["determined"]
+
+
+@pytest.mark.slow
+def test_a_fully_fixed_operator_has_no_interval(recorded):
+    _, bag = recorded
+    truth = {**OPERATOR}
+    result = identify_cli(str(bag), "--json", *[f"--fix={n}={v}" for n, v in truth.items()])
+    assert result.returncode == 0, result.stderr
+    doc = json.loads(result.stdout)
+    assert doc["estimate"] == truth and doc["reason"] == ""
+    assert all(doc["ci95"][n] == [v, v] for n, v in truth.items()), doc["ci95"]
+    text = identify_cli(str(bag), *[f"--fix={n}={v}" for n, v in truth.items()]).stdout
+    assert text.count("fixed") == 7 and "[" not in text.split("margins")[0], text
 
 
 @pytest.mark.slow

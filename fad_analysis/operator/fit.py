@@ -264,16 +264,21 @@ def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = No
     return ArmFit(theta, covariance, phi_covariance, cost=best, dof=dof, p_value=p_value,
                   alternatives=distinct, la=la, inflation=inflation,
                   plausible=_plausible(costs, beta, [t for t, _ in solutions],
-                                       scale * inflation), rivals=rivals)
+                                       scale * inflation, bool(fixed)), rivals=rivals)
 
 
 def _plausible(costs: np.ndarray, beta: np.ndarray, refined: list, scale: float,
-               count: int = PLAUSIBLE) -> np.ndarray:
+               held: bool = False, count: int = PLAUSIBLE) -> np.ndarray:
     """Parameter sets the record cannot reject: the grid's closed-form fits whose cost is
     within the chi-square 95 % quantile of 7 dof of the grid's best (physical ones only),
     and the refined minima; at most `count`, the extremes of each delay first. Where the
     best fit sits on a bound (Gp = 0) or in a curved valley, its Fisher matrix knows
-    nothing of the far side; these sets do, and the intervals are widened to hold them."""
+    nothing of the far side; these sets do, and the intervals are widened to hold them.
+    `held`: some parameters are fixed; the grid's fits, free in all seven, are not among
+    the sets that hold them, and only the refined minima (which do) are."""
+    refined = [t for t in refined if np.all((t >= LOWER) & (t <= UPPER))]
+    if held:
+        return np.array(refined) if refined else np.zeros((0, 7))
     threshold = costs.min() + scale * stats.chi2.ppf(0.95, 7)
     i, j = np.nonzero(costs <= threshold)
     b = beta[i, j]
@@ -288,5 +293,4 @@ def _plausible(costs: np.ndarray, beta: np.ndarray, refined: list, scale: float,
         rest = [k for k in np.linspace(0, theta.shape[0] - 1, count).astype(int)
                 if k not in extremes][:max(0, count - len(extremes))]
         theta = theta[sorted(extremes) + rest]
-    refined = [t for t in refined if np.all((t >= LOWER) & (t <= UPPER))]
     return np.vstack([theta, *refined]) if refined else theta

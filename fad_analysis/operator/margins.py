@@ -174,7 +174,7 @@ def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | No
         # every band of K_A from 1 where the sampled loop with the fitted arm is stable
         # (point values: the stable set need not be one interval, docs/analysis.md)
         "stable_KA_bands": [list(band) for band in stable_gain_bands(
-            q, rate, q["d1"], q["d2"], highest=HIGHEST_GAIN)],
+            q, rate, q["d1"], q["d2"], highest=HIGHEST_GAIN, tolerance=GAIN_TOLERANCE)],
         "ray_margin_searched_to": RAY_LIMIT, "d_c_searched_to": D_C_LIMIT,
         # P(sampled growth rate < 0) under the growth rate's interval (`stable_probability`)
         "stable_probability": stable_probability(growth, growth_interval, sampled_ok),

@@ -112,6 +112,7 @@ def identification(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: 
             summary), p, spectra)
     low, high, determined, notes = _intervals(fit, dict(fixed or {}))
     summary["confounded"] = [list(c) for c in fit.confounded(determined)]  # as `reason` says
+    summary["determined"] = {n: bool(v) for n, v in determined.items()}  # as the estimates
     if p.get("mode") == "realtime":
         notes.append(REALTIME_NOTE)
     margins = operator_margins(p, fit, KA)

@@ -14,8 +14,8 @@ def identification_text(doc: dict) -> str:
     for name, value in doc["best_fit"].items():
         low, high = doc["ci95"][name]
         shown_value = "-" if doc["estimate"][name] is None else f"{value:.4g}"
-        lines.append(f"  {name:3s} {shown_value:>9s} {doc['units'][name]:10s} "
-                     f"[{low:.4g}, {high:.4g}]")
+        interval = "fixed" if name in doc.get("fixed", {}) else f"[{low:.4g}, {high:.4g}]"
+        lines.append(f"  {name:3s} {shown_value:>9s} {doc['units'][name]:10s} {interval}")
     if doc["reason"]:
         lines.append("  " + doc["reason"])
     m = doc["margins"]
