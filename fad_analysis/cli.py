@@ -102,9 +102,19 @@ def cmd_critical_delay(p, args):
     if not result.stable_at_zero_delay:
         doc["message"] = "unstable at zero delay: d_c = 0"
         text = "Unstable at zero delay (d_c = 0)."
-    elif critical is None:
+    elif critical is None and sweep.beyond is None:
         doc["message"] = "no imaginary-axis crossing: stable for every equal delay"
         text = "Stable for every equal delay d1 = d2 = d (no crossing): d_c does not exist."
+    elif critical is None:  # the first crossing lies past the range searched
+        critical = sweep.beyond
+        doc.update(d_c=critical.delay, omega_c=critical.omega, T=critical.T,
+                   d_c_beyond_max_delay=True,
+                   message=f"no crossing below --max-delay {args.max_delay:g} s; the first "
+                   "is past it")
+        text = (f"Critical equal delay d_c = {critical.delay:.6g} s at w = "
+                f"{critical.omega:.6g} rad/s (Rekasius T = {critical.T:.6g}), beyond "
+                f"--max-delay {args.max_delay:g} s: stable on all of the range searched; "
+                "the crossings and intervals below stop at it")
     else:
         text = (f"Critical equal delay d_c = {critical.delay:.6g} s at w = {critical.omega:.6g} "
                 f"rad/s (Rekasius T = {critical.T:.6g})")

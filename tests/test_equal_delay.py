@@ -60,6 +60,27 @@ def test_no_crossing_means_no_critical_delay(paper):
     assert result.sweep.critical_delay is None
 
 
+@pytest.mark.parametrize("max_delay", [0.0, 0.1, 0.159])
+def test_a_range_short_of_the_first_crossing_still_gives_it(paper, max_delay):
+    """Below d_c no crossing is in range, yet the loop crosses: the first crossing past
+    the range is d_c, the one a full range finds (before: 'd_c does not exist')."""
+    short, full = equal_delay(paper, max_delay=max_delay), equal_delay(paper, max_delay=2.0)
+    assert short.sweep.crossings == [] and short.critical is None
+    assert short.sweep.beyond == full.sweep.crossings[0]
+    assert equal_delay({**paper, "Gp": 0.0, "Gv": 0.0}, max_delay=0.1).sweep.beyond is None
+
+
+def test_critical_delay_beyond_max_delay_is_said(paper):
+    import json
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, "-m", "fad_analysis.cli", "critical-delay",
+                          "--max-delay", "0.1", "--json"], capture_output=True, text=True)
+    doc = json.loads(run.stdout)
+    assert doc["d_c"] == pytest.approx(PAPER_EQUAL_DELAY["d_c"], abs=5e-5)
+    assert doc["d_c_beyond_max_delay"] is True and "past it" in doc["message"]
+
+
 def test_unstable_at_zero_delay_gives_zero(paper):
     result = equal_delay({**paper, "Kd": -200.0})  # outside the schema, on purpose
     assert not result.stable_at_zero_delay

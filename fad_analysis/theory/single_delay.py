@@ -33,6 +33,7 @@ class DelaySweep:
     unstable_at_zero: int
     crossings: list[Crossing] = field(default_factory=list)
     max_delay: float = 2.0
+    beyond: Crossing | None = None  # the first crossing at or after max_delay, if any
 
     @property
     def intervals(self) -> list[tuple[float, float, int]]:
@@ -104,6 +105,7 @@ def delay_sweep(p: np.ndarray, q: np.ndarray, max_delay: float = 2.0) -> DelaySw
         raise BeyondBudget(f"the loop crosses the imaginary axis up to w = {omegas.max():.3g} "
                            f"rad/s: over {MAX_CROSSINGS} crossings below a delay of "
                            f"{max_delay:g} s")
+    beyond: list[Crossing] = []
     for w in omegas:
         s = 1j * w
         qs = np.polyval(q, s)
@@ -112,15 +114,22 @@ def delay_sweep(p: np.ndarray, q: np.ndarray, max_delay: float = 2.0) -> DelaySw
         phasor = -np.polyval(p, s) / qs  # e^{-j w d}
         d0 = np.mod(-np.angle(phasor), 2 * np.pi) / w
         T = float(np.tan(w * d0 / 2) / w)
-        for n in range(int(np.floor((max_delay - d0) * w / (2 * np.pi))) + 1):
-            d = d0 + 2 * np.pi * n / w
-            if d <= 0.0 or d >= max_delay:
-                continue
+
+        def crossing(d: float) -> Crossing:
             e = np.exp(-s * d)
             dP_ds = np.polyval(np.polyder(p), s) + (np.polyval(np.polyder(q), s) - d * qs) * e
             dP_dd = -s * qs * e
-            direction = int(np.sign((-dP_dd / dP_ds).real))
-            crossings.append(Crossing(float(w), float(d), T, direction))
+            return Crossing(float(w), float(d), T, int(np.sign((-dP_dd / dP_ds).real)))
+        last = int(np.floor((max_delay - d0) * w / (2 * np.pi)))
+        for n in range(last + 1):
+            d = d0 + 2 * np.pi * n / w
+            if 0.0 < d < max_delay:
+                crossings.append(crossing(d))
+        # the first one past the range: where the answer lies when none is inside it
+        d = next(d0 + 2 * np.pi * n / w for n in range(max(last, 0), last + 3)
+                 if d0 + 2 * np.pi * n / w >= max_delay and d0 + 2 * np.pi * n / w > 0.0)
+        beyond.append(crossing(d))
     crossings.sort(key=lambda c: c.delay)
     unstable = unstable_roots_of_polynomial(np.polyadd(p, q))
-    return DelaySweep(unstable, crossings, max_delay)
+    return DelaySweep(unstable, crossings, max_delay,
+                      min(beyond, key=lambda c: c.delay) if beyond else None)
