@@ -148,10 +148,26 @@ def test_existing_bag_path_is_refused(tmp_path):
     assert result.returncode == 2 and "exists already" in result.stderr
 
 
-# Fig. 5's lift grows far past the device's limits (which would trip the safe state, as
-# test_faults.py shows); these tests follow it, so they lift the limits out of its way.
-WIDE_LIMITS = ("--set", "max_position=1e4", "--set", "max_velocity=1e5", "--set",
-               "max_force=1e9")
+def description_settings(scenario: str) -> tuple[str, ...]:
+    """The `--set` options a scenario's description gives, as the runner's arguments."""
+    from fad_msgs_py.scenarios import describe
+    words = describe(scenario).split()
+    return tuple(x for i, w in enumerate(words) if w == "--set" for x in ("--set", words[i + 1]))
+
+
+def test_fig5_as_shipped_trips_as_its_description_says():
+    """Fig. 5 at 1 kHz grows at +543 1/s: the plant refuses the command once it passes
+    its 2000 N input limit and holds the load (before, the description promised a run
+    bounded by the end-stops, and every run ended so, exit 1)."""
+    run = launch("--scenario", "fig5_gv03")
+    assert run.returncode == 1, run.stderr
+    assert "out-of-range force" in run.stderr and "limit 2000" in run.stderr, run.stderr
+    assert "max_force=1e12" in description_settings("fig5_gv03")
+
+
+# Fig. 5's lift grows far past the device's limits (which trip the safe state, above);
+# these tests follow it, so they lift the limits out of its way as the description says.
+WIDE_LIMITS = description_settings("fig5_gv03")
 
 
 @pytest.mark.slow  # the report's search for a stable rate up to 2 MHz: 80-100 s of it

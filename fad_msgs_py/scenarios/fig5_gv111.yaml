@@ -1,4 +1,4 @@
-description: "Fig. 5: K_A = 1e5, Gv = 1.11, d1 = d2 = 40 ms; diverges at any practical rate, end-stops keep it bounded"
+description: "Fig. 5a: K_A = 1e5, Gv = 1.11, d1 = d2 = 40 ms; unstable in continuous time too, at 1 kHz it grows at +543 1/s: within a second the command passes the plant's 2000 N input limit and the plant holds the load in its safe state (exit 1); --set max_force=1e12 --set max_velocity=1e5 --set max_position=1e4 --duration 3 lets it run into the end-stops"
 KA: 100000.0
 Gv: 1.11
 d1: 0.04
