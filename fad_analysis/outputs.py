@@ -1,6 +1,7 @@
 """Output paths checked before any work: a run or an analysis never ends in a failed save.
 
-A file's folder must exist and be writable, and the file must not be a folder; a plot's
+A file's folder must exist and be writable (a file is made there and removed, to know),
+and the file must not be a folder; a plot's
 suffix must be a format matplotlib writes. A folder asked for (`--out DIR`, `--plots DIR`)
 may be created, but only that one: its parent must exist.
 """
@@ -8,6 +9,7 @@ may be created, but only that one: its parent must exist.
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 __all__ = ["OutputError", "check_file", "check_folder", "plot_formats", "quiet_on_closed_pipe"]
@@ -42,6 +44,12 @@ def _writable_folder(folder: Path, option: str, what: Path) -> None:
         raise OutputError(f"{option} {_shown(what)}: folder {_shown(folder)} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise OutputError(f"{option} {_shown(what)}: folder {_shown(folder)} is not writable")
+    try:  # access() says yes to root, and /proc or a read-only mount still refuse
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise OutputError(f"{option} {_shown(what)}: folder {_shown(folder)} is not writable "
+                          f"({exc.strerror or exc})") from None
 
 
 def check_file(path: str | os.PathLike, option: str, plot: bool = False) -> Path:

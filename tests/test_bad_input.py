@@ -18,6 +18,26 @@ def test_runner_rejects_bad_set(assignment, words):
     assert_error(launch("--set", assignment, "--no-analysis"), words)
 
 
+@pytest.mark.parametrize("command", [
+    ("launch", "--bag", "/proc/fad"), ("launch", "--series", "/proc/fad.npz"),
+    ("launch", "--logs", "/proc/fad"), ("cli", "identify", "BAG", "--plot", "/proc/fad.png"),
+    ("cli", "report", "BAG", "--output", "/proc/fad.html"),
+    ("cli", "bag", "BAG", "--report", "/proc/fad.md"),
+])
+def test_an_output_where_nothing_can_be_written_is_refused_before_any_work(command, tmp_path):
+    """/proc passes access(W_OK) for root and refuses every new file: the check makes a
+    file to know (before, --bag, --series and --plot were refused after the work)."""
+    kind, *args = command
+    if kind == "launch":
+        result = launch(*args, "--no-analysis")
+    else:
+        bag = tmp_path / "no_bag_needed"  # the outputs are checked before the bag is read
+        result = subprocess.run([sys.executable, "-m", "fad_analysis.cli",
+                                 *[str(bag) if a == "BAG" else a for a in args]],
+                                capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert_error(result, [args[-2], "/proc", "not writable"])
+
+
 def test_runner_rejects_unknown_scenario():
     assert_error(launch("--scenario", "nope"), ["unknown scenario 'nope'"])
 
