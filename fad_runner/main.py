@@ -145,8 +145,10 @@ def main(argv=None) -> int:
         rclpy.try_shutdown()
 
     lockstep = params["mode"] == "lockstep"
+    recorder = children.get("analysis")
+    recorder_failed = recorder is not None and recorder.returncode not in (0, None)
     bag, unreadable = None, ""
-    if args.bag and (code == 0 or lockstep or from_bag):
+    if args.bag and (code == 0 or lockstep or from_bag or recorder_failed):
         from fad_analysis.bag.report import BagError, read_bag
         try:
             bag = read_bag(args.bag)
@@ -182,12 +184,26 @@ def main(argv=None) -> int:
                 f" (and {len(lost) - 1} more: fad-analysis bag {args.bag})"
                 if len(lost) > 1 else "")
             code, message = code or 1, f"{message}; {said}" if message else said
+    if args.bag and recorder_failed and not lockstep:  # how much the failure cost
+        message = f"{message}; {bag_holds(bag, health) if bag is not None else unreadable}"
     if message:
         doc["error"] = message
         print(f"error: {message}", file=sys.stderr)
     # a reader that closed the pipe (`| head`) gets no traceback; the exit code is the run's
     quiet_on_closed_pipe(lambda: print(json.dumps(doc)) if args.json else print_summary(doc))
     return code
+
+
+def bag_holds(bag, health: dict[str, dict[str, str]]) -> str:
+    """What a realtime bag kept of the run: its carriage states against the ticks the
+    plant's last health report counts."""
+    held = len(bag.stamps.get(PLANT_STATE, []))
+    published = health.get(NODE_NAMES["plant"], {}).get("ticks", "")
+    if not published.isdigit():
+        return f"the bag holds {held} carriage states (the plant's count of its ticks unknown)"
+    lost = max(int(published) - held, 0)
+    return (f"the bag holds {held} of the {published} carriage states the plant published "
+            f"({lost} lost, {100 * lost / max(int(published), 1):.1f} %)")
 
 
 def entry() -> int:

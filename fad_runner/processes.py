@@ -139,6 +139,18 @@ def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, 
     return children
 
 
+def how_it_ended(code: int, logs: Path, role: str) -> str:
+    """'exited with code 3: <its last error line>', or 'was killed by SIGKILL': a process
+    a signal ended wrote nothing about it, and its last line would be whatever it said
+    before (a killed recorder's read as a resource_tracker warning)."""
+    if code < 0:
+        try:
+            return f"was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with code {code}: {last_error_line(logs, role)}"
+
+
 def last_error_line(logs: Path, role: str) -> str:
     lines = (logs / f"{role}.log").read_text(errors="replace").strip().splitlines()
     errors = [line for line in lines if "error" in line.lower()] or lines

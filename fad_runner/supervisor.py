@@ -20,7 +20,7 @@ from fad_ros.health import faults_in, health_values_in, recorded_ticks_in
 from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
 from fad_ros.node_main import spin_for
 from fad_ros.ros_params import changed_in_force, with_changes
-from fad_runner.processes import NodeUsage, last_error_line, stop
+from fad_runner.processes import NodeUsage, how_it_ended, last_error_line, stop
 
 # Seconds a lockstep node may take to exit once every tick is in. Fast DDS 2.14.5 (the
 # only one these wheels offer) can livelock destroying a participant while others leave
@@ -183,14 +183,14 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             if role != "analysis":
                 name = NODE_NAMES.get(role, role)
                 failure = (never_joined(external, observer.get_node_names())
-                           + f"{name} exited with code {code}: {last_error_line(logs, role)}")
+                           + f"{name} {how_it_ended(code, logs, role)}")
                 exited = role
                 continue
             # A recording fault, not the graph's: no node is blamed. A lockstep run (which
             # can be rerun) ends now; a realtime one, a device in use, runs on to its end.
             del watched[role]
-            recording = (f"recording failed: fad_analysis exited with code {code}: "
-                         f"{last_error_line(logs, role)}; the bag holds what it wrote before")
+            recording = (f"recording failed: fad_analysis {how_it_ended(code, logs, role)}; "
+                         "the bag holds what it wrote before")
             if lockstep:
                 return ended(1, "")
             print(f"warning: {recording}; the run goes on", file=sys.stderr)

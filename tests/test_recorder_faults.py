@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from bag_support import assert_clean_logs, diagnostics_stamps
-from fad_analysis.bag.report import analyse, read_bag
+from fad_analysis.bag.report import BagError, analyse, read_bag
 from fad_analysis.ros.node import SILENCE_MARGIN
 from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
@@ -39,7 +39,7 @@ def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
     finally:
         stop(runner)
     # a recording fault, said so; no graph node is blamed for it
-    assert runner.returncode == 1 and "recording failed: fad_analysis exited with code -9" \
+    assert runner.returncode == 1 and "recording failed: fad_analysis was killed by SIGKILL" \
         in err, err
     assert "stalled" not in err, err
     report = analyse(path)
@@ -66,7 +66,7 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
     finally:
         stop(runner)
     assert runner.returncode == 1, err
-    assert "recording failed: fad_analysis exited with code -9" in err and "goes on" in err
+    assert "recording failed: fad_analysis was killed by SIGKILL" in err and "goes on" in err
     assert out.strip(), err
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["error"].startswith("recording failed")
@@ -76,6 +76,15 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
     # runner's reader lost 4856 of 7702 states on 2026-12-21)
     plant = summary["health"]["fad_plant"]
     assert int(plant["ticks"]) + int(plant["skipped_ticks"]) >= 18_000, plant
+    # and what the kill cost is said, against the plant's own count (before: nothing);
+    # killed before its first chunk was written, the bag holds nothing readable
+    try:
+        held = len(read_bag(tmp_path / "killed").stamps["/fad/plant/joint_states"])
+    except BagError:
+        assert "the bag cannot be read" in summary["error"], summary["error"]
+    else:
+        assert f"the bag holds {held} of the {plant['ticks']} carriage states" in \
+            summary["error"], summary["error"]
 
 
 # found again by name in 5 of 5 runs (2026-12-22), but not always on every topic
