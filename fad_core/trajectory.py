@@ -9,8 +9,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
+import numpy as np
+
 __all__ = ["steady_force", "equilibrium_angles", "MinimumJerkLift", "lift_for", "input_quiet_from",
-           "input_quiet_over"]
+           "input_quiet_over", "last_second"]
+
+
+def last_second(stamps_ns: np.ndarray) -> np.ndarray:
+    """Which of the (sorted) stamps fall in the run's last second: within 1 s of the last
+    one, so 1000 samples at 1 kHz; every sample of a shorter run. The one window of "the
+    human force over the last second" the runner and the bag report both give."""
+    stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
+    if not stamps_ns.size:
+        return np.zeros(0, dtype=bool)
+    return stamps_ns > stamps_ns[-1] - 1_000_000_000
 
 
 def steady_force(p: Mapping[str, float], ye: float) -> float:

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from fad_core.tick import tick_count
-from fad_core.trajectory import steady_force
+from fad_core.trajectory import last_second, steady_force
 from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, NODE_NAMES, PLANT_STATE
 
 
@@ -35,9 +35,11 @@ def summarise(params, series, wall: float, active: float, in_force: dict | None 
     doc.update({"final_y_e": float(y[-1]), "target_y_e": params["lift_height"],
                 "max_abs_y_e": float(np.max(np.abs(y)))})
     if counts.get(FORCE_SENSOR):
-        force, stamps = series.values[FORCE_SENSOR], series.stamps[FORCE_SENSOR] * 1e-9
-        tail = stamps >= stamps[-1] - min(1.0, 0.2 * (stamps[-1] - stamps[0] + 1e-9))
+        order = np.argsort(series.stamps[FORCE_SENSOR], kind="stable")
+        force = series.values[FORCE_SENSOR][order]
+        tail = last_second(series.stamps[FORCE_SENSOR][order])
         doc.update({"steady_force": float(np.mean(force[tail])),
+                    "steady_force_window_s": round(float(tail.sum()) / params["rate"], 6),
                     "expected_steady_force": steady_force(params, float(y[-1])),
                     "force_peak_to_peak_last_second": float(np.ptp(force[tail]))})
     if params["mode"] == "lockstep" and active > 0:
@@ -73,7 +75,9 @@ def print_summary(doc: dict) -> None:
         print(f"carriage: final y_e = {doc['final_y_e']:.4f} m (target {doc['target_y_e']} m), "
               f"max |y_e| = {doc['max_abs_y_e']:.4f} m")
     if "steady_force" in doc:
-        print(f"human force: {doc['steady_force']:.4f} N over the last second (expected "
+        window = doc.get("steady_force_window_s", 1.0)
+        over = "the last second" if window >= 1.0 else f"the whole run ({window:g} s)"
+        print(f"human force: {doc['steady_force']:.4f} N over {over} (expected "
               f"(W + Kp y_e)/KA = {doc['expected_steady_force']:.4f} N), peak-to-peak "
               f"{doc['force_peak_to_peak_last_second']:.4f} N")
     if "real_time_factor" in doc:

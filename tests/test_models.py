@@ -7,7 +7,8 @@ from numpy.testing import assert_allclose
 from fad_control.controller import AugmentingController
 from fad_human_model.arm import ArmModel
 from fad_human_model.delay_queue import DelayQueue
-from fad_core.trajectory import MinimumJerkLift, equilibrium_angles, steady_force
+from fad_core.trajectory import (MinimumJerkLift, equilibrium_angles, last_second,
+                                 steady_force)
 from fad_core.tick import HoldDiscretization
 from fad_plant_sim.plant import PlantModel
 
@@ -107,3 +108,9 @@ def test_disturbance_pulse_moves_the_carriage(paper):
     assert abs(quiet.state().y_e) < 1e-15  # at rest but for rounding
     assert_allclose(pushed.state().y_e, 0.5 * 50 / 23.4 * 0.01**2 + 50 / 23.4 * 0.01 * 0.01,
                     rtol=0.05)
+
+
+def test_the_last_second_is_1000_samples_at_1_khz_or_all_of_a_shorter_run():
+    stamps = np.arange(3000) * 1_000_000
+    assert last_second(stamps).sum() == 1000 and last_second(stamps)[-1000:].all()
+    assert last_second(stamps[:400]).all() and last_second(np.array([], dtype=np.int64)).size == 0

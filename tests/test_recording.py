@@ -17,11 +17,25 @@ DURATION = 8.0
 
 
 @pytest.fixture(scope="module")
-def paper_bag(tmp_path_factory):
+def paper_run(tmp_path_factory):
     path = tmp_path_factory.mktemp("bags") / "paper"
-    launch_json("--scenario", "paper", "--duration", str(DURATION), "--bag", str(path),
-                "--logs", str(path.parent / "logs"))
-    return path
+    summary = launch_json("--scenario", "paper", "--duration", str(DURATION), "--bag",
+                          str(path), "--logs", str(path.parent / "logs"))
+    return path, summary
+
+
+@pytest.fixture(scope="module")
+def paper_bag(paper_run):
+    return paper_run[0]
+
+
+def test_the_runner_and_the_bag_report_give_one_human_force(paper_run):
+    """The same window, the last second, read by the runner's observer and from the bag:
+    the same number (before, the runner averaged min(1 s, a fifth of the run))."""
+    path, summary = paper_run
+    report = analyse(path)
+    assert summary["steady_force_window_s"] == 1.0
+    assert summary["steady_force"] == report["steady_force"]
 
 
 def test_a_lockstep_run_has_one_clock_and_clean_logs(paper_bag):

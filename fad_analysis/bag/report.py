@@ -354,7 +354,7 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
     """The report of a bag as a JSON-ready dictionary (`data`: the bag, read already)."""
     from fad_analysis.theory.sampled import sampled_stability
     from fad_analysis.theory.spectrum import rightmost_roots
-    from fad_core.trajectory import steady_force
+    from fad_core.trajectory import last_second, steady_force
 
     data = read_bag(path) if data is None else data
     p = data.params
@@ -404,9 +404,8 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
         force = force[np.argsort(force_stamps)]
         t = (np.sort(plant_stamps) - plant_stamps[0]) * 1e-9
         y_e = plant[np.argsort(plant_stamps)][:, 0]
-        last = max(1, int(round(1.0 / (period * 1e-9))))
         weight = p["M"] * p["g"]
-        report["steady_force"] = float(np.mean(force[-last:]))
+        report["steady_force"] = float(np.mean(force[last_second(np.sort(force_stamps))]))
         report["effort"] = {"weight_N": weight, "human_force_N": report["steady_force"],
                             "expected_N": steady_force(p, float(y_e[-1])),
                             "fraction_of_weight": report["steady_force"] / weight}
