@@ -24,7 +24,7 @@ try:
     from fad_analysis.cli_identify import cmd_identify
     from fad_analysis.outputs import OutputError, check_file, check_folder, quiet_on_closed_pipe
     from fad_analysis.theory.budget import BeyondBudget
-    from fad_msgs_py.params import ParamError, defaults, resolve, shown
+    from fad_msgs_py.params import SCHEMA, ParamError, defaults, resolve, shown
 except KeyboardInterrupt:  # Ctrl-C while starting up: one line, as at any other moment
     sys.stderr.write("fad-analysis: interrupted\n")
     sys.exit(130)
@@ -42,12 +42,15 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON only")
 
 
-MAX_SIMULATE_STEPS = 2_000_000  # RK4 steps of `simulate`: 8 floats each, two arrays
+MAX_SIMULATE_STEPS = 600_000  # RK4 steps of `simulate`: one answer, not a wait
 MAX_RATE_SEARCHED = 2e6  # Hz: the highest `sampled --max-rate`
 DEFAULT_MAX_RATE = 20000.0  # Hz: `sampled --min-rate` searches up to this
 GAIN_SEARCHED = 1e6  # `sampled --max-gain` searches K_A from 1 up to this
 MIN_CHART_GRID = 20  # points per axis below which a chart cannot show the curves
+MAX_COUNT = 2000  # --num, --n1, --n2, --count
 MAX_REPLAY_RATE = 1000.0  # fastest `play --rate`, times the recorded pace
+DEFAULT_SIMULATE_STEP = 1e-4  # s
+SWEEP_ROWS_SHOWN = 15  # `sweep`'s text: about this many rows (JSON: every value)
 
 
 def _progress(enabled: bool, label: str) -> Callable[[int, int], None] | None:
@@ -222,11 +225,15 @@ def cmd_sweep(p, args):
         from fad_analysis.figures import plot_sweep
         doc["plot"] = str(plot_sweep(values, curves, args.param, args.plot))
     lines = [f"{args.param:>10} {'d_c':>10} {'d1_c':>10} {'d2_c':>10}"]
-    step = max(1, len(values) // 15)
-    for value, row in list(zip(values, rows))[::step]:
+    step = max(1, len(values) // SWEEP_ROWS_SHOWN)
+    shown = sorted(set(range(0, len(values), step)) | {len(values) - 1})  # both ends
+    for value, row in ((values[i], rows[i]) for i in shown):
         lines.append(f"{value:10.4g} " + " ".join(
             f"{row[k]:10.5f}" if row[k] is not None else f"{'none':>10}"
             for k in ("d_c", "d1_c", "d2_c")))
+    if len(shown) < len(values):
+        lines.append(f"({len(shown)} of the {len(values)} values shown, every {step}th and "
+                     "the last; --json or --plot for all)")
     return doc, "\n".join(lines)
 
 
@@ -256,7 +263,7 @@ def cmd_chart(p, args):
 def cmd_simulate(p, args):
     from fad_analysis.theory.simulate import simulate
     from fad_core.trajectory import steady_force
-    step = 1e-3 if args.method == "rk4-1ms" else args.step
+    step = simulate_step(args)
     run = simulate(p, args.duration, step)
     finite = bool(np.all(np.isfinite(run.x)))
     tail = run.t >= run.t[-1] - min(1.0, run.t[-1] / 4)
@@ -281,6 +288,10 @@ def cmd_simulate(p, args):
             f"(expected {doc['expected_steady_force']:.4f} N), tail F_e peak-to-peak "
             f"{doc['tail_force_peak_to_peak']} N")
     return doc, text
+
+
+def simulate_step(args) -> float:
+    return 1e-3 if args.method == "rk4-1ms" else (args.step or DEFAULT_SIMULATE_STEP)
 
 
 def cmd_figures(p, args):
@@ -320,7 +331,7 @@ def _build_parser() -> Parser:
     p.add_argument("--min-rate", action="store_true",
                    help="also the lowest stable rate (a search of hundreds of rates: seconds "
                    "to minutes)")
-    p.add_argument("--max-rate", type=positive,
+    p.add_argument("--max-rate", type=bounded(10.0, MAX_RATE_SEARCHED),
                    help=f"highest rate --min-rate searches (default {DEFAULT_MAX_RATE:g} Hz; "
                    "implies --min-rate)")
     p.add_argument("--max-gain", action="store_true",
@@ -344,7 +355,7 @@ def _build_parser() -> Parser:
     p.set_defaults(run=cmd_chart)
     p = sub.add_parser("simulate", help="continuous reference simulation of the delay loop")
     p.add_argument("--duration", type=ruled("duration"))
-    p.add_argument("--step", type=positive, default=1e-4)
+    p.add_argument("--step", type=positive, help="RK4 step, s (default 1e-4; rk4-1ms: 1 ms)")
     p.add_argument("--method", choices=("rk4", "rk4-1ms"), default="rk4",
                    help="rk4-1ms: the paper's RK4 at 1 ms")
     p.add_argument("--csv", metavar="FILE")
@@ -397,19 +408,18 @@ def _build_parser() -> Parser:
 
 
 def _check_sizes(args) -> None:
+    """Counts, each with one rule and one wording; what sweep can sweep."""
     for name in ("num", "n1", "n2", "count"):
         value = getattr(args, name, None)
-        if value is not None and not 1 <= value <= 2000:
-            raise UsageError(f"fad-analysis: --{name} must be between 1 and 2000 (got {value})")
-    for name in ("n1", "n2"):
-        value = getattr(args, name, None)
-        if value is not None and value < MIN_CHART_GRID:
-            raise UsageError(f"fad-analysis chart: --{name} {value} is too coarse to show the "
-                              f"crossing curves; use at least {MIN_CHART_GRID}")
-    if getattr(args, "max_rate", None) is not None and \
-            not 10 <= args.max_rate <= MAX_RATE_SEARCHED:
-        raise UsageError(f"fad-analysis sampled: --max-rate must be between 10 and "
-                          f"{MAX_RATE_SEARCHED:g} Hz (got {args.max_rate:g})")
+        least = MIN_CHART_GRID if name in ("n1", "n2") else 1
+        if value is not None and not least <= value <= MAX_COUNT:
+            why = " (a coarser grid cannot show the crossing curves)" if value < least > 1 else ""
+            raise UsageError(f"fad-analysis {args.command}: --{name} must be between {least} "
+                             f"and {MAX_COUNT} (got {value}){why}")
+    if args.command == "sweep" and args.param in SCHEMA and \
+            SCHEMA[args.param].kind not in (int, float):
+        raise UsageError(f"fad-analysis sweep: --param {args.param} is not a number "
+                         f"({SCHEMA[args.param].rule()}): sweep takes a numeric parameter")
 
 
 OUTPUT_OPTIONS = ("csv", "plot", "report", "plots", "out", "output")
@@ -444,7 +454,10 @@ def _check_work(params: dict, args) -> None:
     """Refuse up front what would need more than the stated budget."""
     if args.command == "simulate":
         from fad_analysis.theory.simulate import rk4_step_limit
-        step = 1e-3 if args.method == "rk4-1ms" else args.step
+        if args.method == "rk4-1ms" and args.step is not None:
+            raise UsageError("fad-analysis simulate: --step does not apply to --method "
+                             "rk4-1ms, whose step is the paper's 1 ms")
+        step = simulate_step(args)
         duration = params["duration"] if args.duration is None else args.duration
         steps = duration / step
         if steps > MAX_SIMULATE_STEPS:

@@ -31,10 +31,20 @@ _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
     list("-+0123456789."))
+# An integer is decimal: YAML 1.1 also reads 0x10 as 16, 010 as 8 and 1:30 as 90, which
+# in a gain or a delay is a typo far more often than a wish; those stay text, and the
+# parameter's rule refuses them by name.
+_INT = "tag:yaml.org,2002:int"
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, pattern) for tag, pattern in resolvers if tag != _INT]
+    for first, resolvers in _Loader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(_INT, re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"),
+                              list("-+0123456789"))
 
 
 class YamlLimitError(ValueError):
-    """YAML beyond a bound; the message is one line naming where, never the value."""
+    """YAML beyond a bound, or a key given twice; the message is one line naming where,
+    never the value."""
 
 
 def _where(keys: list[str | None]) -> str:
@@ -50,6 +60,7 @@ def check(text: str) -> None:
     # per open collection: for a mapping, whether its next node is a key; None: a sequence
     expect_key: list[bool | None] = []
     keys: list[str | None] = []  # per open collection: the mapping key being read
+    seen: list[set[str]] = []  # per open collection: the keys a mapping has had
     count = 0
     for event in yaml.parse(text, Loader=_Loader):
         if isinstance(event, yaml.CollectionStartEvent):
@@ -60,11 +71,13 @@ def check(text: str) -> None:
             mapping = isinstance(event, yaml.MappingStartEvent)
             expect_key.append(True if mapping else None)
             keys.append(None)
+            seen.append(set())
             continue
         if isinstance(event, yaml.CollectionEndEvent):
             anchor, start = starts.pop()
             expect_key.pop()
             keys.pop()
+            seen.pop()
             if anchor:
                 sizes[anchor] = count - start + 1
         elif isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent)):
@@ -74,6 +87,10 @@ def check(text: str) -> None:
                 sizes[event.anchor] = 1
             if is_scalar and expect_key and expect_key[-1]:
                 keys[-1] = str(event.value)[:40]
+                if event.value in seen[-1]:  # PyYAML would keep the last one, silently
+                    raise YamlLimitError(f"{_where(keys)} is given twice (line "
+                                         f"{event.start_mark.line + 1})")
+                seen[-1].add(event.value)
         else:
             continue
         if count > MAX_VALUES:

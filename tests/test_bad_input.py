@@ -45,6 +45,11 @@ def test_runner_rejects_unknown_scenario():
 @pytest.mark.parametrize("text,words", [
     ("KA: [1, 2\n", ["malformed YAML", "line"]), ("- 1\n- 2\n", ["mapping"]),
     ("M: -3\n", ["'M'"]), ("travel_min: 1.0\ntravel_max: 0.5\n", ["travel_min"]),
+    # PyYAML keeps the last of a key given twice, silently; YAML 1.1 reads 0x10 as 16
+    ("KA: 100\nKd: 3.0\nKA: 200\n", ["'KA' is given twice", "line 3"]),
+    ("fad_controller:\n  ros__parameters:\n    KA: 1.0\n    KA: 2.0\n",
+     ["'fad_controller.ros__parameters.KA' is given twice"]),
+    ("KA: 0x10\n", ["'KA'", "'0x10'"]),
 ])
 def test_runner_rejects_bad_parameter_file(tmp_path, text, words):
     path = tmp_path / "bad.yaml"

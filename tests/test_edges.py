@@ -112,8 +112,30 @@ def test_the_argument_principle_agrees_with_the_direct_method_across_the_plane()
 
 
 def test_a_chart_too_coarse_to_show_the_curves_is_refused(capsys):
-    assert_one_line(*run_cli(capsys, "chart", "--n1", "1", "--n2", "1")[::2], 2, "--n1",
-                    "at least 20")
+    """One rule, one wording: the range says 20 (before: 'between 1 and 2000' for 0 and
+    'at least 20' for 1)."""
+    for n in ("0", "1"):
+        assert_one_line(*run_cli(capsys, "chart", "--n1", n, "--n2", "40")[::2], 2, "--n1",
+                        "between 20 and 2000", "cannot show the crossing curves")
+
+
+@pytest.mark.parametrize("args,words", [
+    (["sampled", "--max-rate", "0"], ["--max-rate", ">= 10 and <= 2e+06"]),
+    (["sampled", "--max-rate", "5", "--min-rate"], ["--max-rate", ">= 10 and <= 2e+06"]),
+    (["sweep", "--param", "mode"], ["--param mode is not a number", "lockstep, realtime"]),
+    (["simulate", "--method", "rk4-1ms", "--step", "0.0001"], ["--step", "rk4-1ms"]),
+    (["sampled", "--set", "KA=0x10"], ["'KA'", "'0x10'"]),
+    (["sampled", "--set", "KA=010"], ["'KA'", "'010'"]),
+])
+def test_what_would_be_ignored_or_misread_is_refused_in_one_line(capsys, args, words):
+    assert_one_line(*run_cli(capsys, *args)[::2], 2, *words)
+
+
+def test_a_sweep_shows_its_last_value_and_says_what_it_left_out(capsys):
+    code, out, _ = run_cli(capsys, "sweep", "--num", "200", "--to", "100")
+    lines = out.strip().splitlines()
+    assert code == 0 and lines[-2].split()[0] == "100"
+    assert lines[-1].startswith("(17 of the 200 values shown")
 
 
 def test_chart_points_are_counted_at_the_point_not_the_nearest_cell(capsys):
