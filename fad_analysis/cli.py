@@ -44,7 +44,6 @@ def _common(parser: argparse.ArgumentParser) -> None:
 
 MAX_SIMULATE_STEPS = 600_000  # RK4 steps of `simulate`: one answer, not a wait
 MAX_RATE_SEARCHED = 2e6  # Hz: the highest `sampled --max-rate`
-DEFAULT_MAX_RATE = 20000.0  # Hz: `sampled --min-rate` searches up to this
 GAIN_SEARCHED = 1e6  # `sampled --max-gain` searches K_A from 1 up to this
 MIN_CHART_GRID = 20  # points per axis below which a chart cannot show the curves
 MAX_COUNT = 2000  # --num, --n1, --n2, --count
@@ -173,7 +172,7 @@ def cmd_sampled(p, args):
     }
     # asked for only: the search checks hundreds of rates (minutes for some operators)
     if args.min_rate or args.max_rate is not None:
-        highest = DEFAULT_MAX_RATE if args.max_rate is None else args.max_rate
+        highest = sampled.DEFAULT_HIGHEST_RATE if args.max_rate is None else args.max_rate
         doc["min_stable_rate_hz"] = sampled.min_stable_rate(p, d1, d2, highest=highest)
         doc["min_stable_rate_note"] = sampled.describe_min_rate(doc["min_stable_rate_hz"],
                                                                 highest)
@@ -312,6 +311,7 @@ def cmd_figures(p, args):
 
 
 def _build_parser() -> Parser:
+    from fad_analysis.theory.sampled import DEFAULT_HIGHEST_RATE
     parser = Parser(prog="fad-analysis", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     p = sub.add_parser("routh", help="Routh-Hurwitz at zero delay")
@@ -332,7 +332,7 @@ def _build_parser() -> Parser:
                    help="also the lowest stable rate (a search of hundreds of rates: seconds "
                    "to minutes)")
     p.add_argument("--max-rate", type=bounded(10.0, MAX_RATE_SEARCHED),
-                   help=f"highest rate --min-rate searches (default {DEFAULT_MAX_RATE:g} Hz; "
+                   help=f"highest rate --min-rate searches (default {DEFAULT_HIGHEST_RATE:g} Hz; "
                    "implies --min-rate)")
     p.add_argument("--max-gain", action="store_true",
                    help="also the stable bands of K_A (from 1 to 1e6) and the largest stable")

@@ -184,7 +184,7 @@ def test_fig5_as_shipped_trips_as_its_description_says():
 WIDE_LIMITS = description_settings("fig5_gv03")
 
 
-@pytest.mark.slow  # the report's search for a stable rate up to 2 MHz: 80-100 s of it
+@pytest.mark.slow  # a graph run into the end-stops
 def test_fig5_in_the_graph_diverges_and_the_report_says_why(tmp_path):
     path = tmp_path / "fig5"
     launch_json("--scenario", "fig5_gv03", "--duration", "3", "--bag", str(path), "--no-analysis",
@@ -192,8 +192,11 @@ def test_fig5_in_the_graph_diverges_and_the_report_says_why(tmp_path):
     report = analyse(path)
     assert report["predicted"]["continuous"]["stable"]  # Fig. 5b: stable in continuous time
     assert not report["predicted"]["sampled"]["stable"]
-    assert 5e5 < report["predicted"]["sampled"]["min_stable_rate_hz"] < 1e6
-    assert "stable at every rate checked from" in report["verdict"]["summary"]
+    # it needs about 708 kHz (fad-analysis sampled --min-rate --max-rate 2e6, 31 s); the
+    # report points there and answers in seconds (before: 80-100 s of search to 2 MHz)
+    assert "min_stable_rate_hz" not in report["predicted"]["sampled"]
+    assert "grows because of its sampling (`fad-analysis sampled --min-rate`" in \
+        report["verdict"]["summary"]
     assert report["verdict"]["observed"] == "unstable"
     assert report["lift"]["final_y_e"] == 0.6  # it diverged into the upper end-stop
 

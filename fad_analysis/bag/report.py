@@ -31,7 +31,6 @@ from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX
 __all__ = ["BagError", "BagData", "bag_messages", "read_bag", "analyse",
            "recording_problems", "markdown_report"]
 
-_HIGHEST_RATE = 2e6  # Hz: the highest rate the report searches for one that would be stable
 
 
 @dataclass
@@ -416,10 +415,6 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
         report["identified"] = _identify(force_t, force, p, sampled.dominant_frequency_hz,
                                          period * 1e-9)
         report["diverged"] = _diverged(t, y_e, p)
-    if not sampled.stable:  # say what rate this loop would need
-        from fad_analysis.theory.sampled import min_stable_rate
-        report["predicted"]["sampled"]["min_stable_rate_hz"] = min_stable_rate(
-            p, p["d1"], p["d2"], highest=_HIGHEST_RATE)
     report["verdict"] = _verdict(report)
     faults = _fault_notes(report)
     if faults:
@@ -468,10 +463,8 @@ def _verdict(report: dict[str, Any]) -> dict[str, Any]:
                  f"{prediction}"]
     out["marginal"] = bool(abs(sampled["growth_rate"]) < 0.05)
     if not sampled["stable"]:
-        from fad_analysis.theory.sampled import describe_min_rate
-        needed = sampled.get("min_stable_rate_hz")
-        notes.append("the graph's loop grows because of its sampling; it is "
-                     + describe_min_rate(needed, _HIGHEST_RATE) + " (fad-analysis sampled)"
+        notes.append("the graph's loop grows because of its sampling (`fad-analysis sampled "
+                     "--min-rate` finds the rate it would need)"
                      if report["predicted"]["continuous"]["stable"]
                      else "the loop is unstable in continuous time too")
     if out["predicted_sampled"] != out["predicted_continuous"]:

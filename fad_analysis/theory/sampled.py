@@ -273,13 +273,16 @@ def _stable(p: Mapping[str, float], rate: float, d1: float, d2: float) -> bool:
 
 
 MIN_RATE_RESOLUTION = 1e-4  # relative: min_stable_rate to 0.01 %
+#: Hz: where min_stable_rate stops unless asked for more (the loop's delay queues grow
+#: with the rate, and so does each rate's eigenproblem: to 2 MHz takes minutes)
+DEFAULT_HIGHEST_RATE = 20000.0
 # rates checked between the boundary and the grid rate above it; fewer where each verdict
 # needs the winding count (states beyond _EIG_VERDICT_LIMIT: seconds each at 100s of kHz)
 _LOCAL_CHECKS, _LOCAL_CHECKS_COSTLY = 32, 8
 
 
 def min_stable_rate(p: Mapping[str, float], d1: float, d2: float, lowest: float = 50.0,
-                    highest: float = 20000.0) -> float | None:
+                    highest: float = DEFAULT_HIGHEST_RATE) -> float | None:
     """Lowest rate r (Hz, to 0.01 %) above which every rate checked up to `highest` is
     stable. Stability need not be monotone in the rate (the delay queues' taps change with
     it), so "checked" is: a geometric grid of ratio 1.25 from `lowest`; the first grid rate
