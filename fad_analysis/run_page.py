@@ -62,8 +62,8 @@ def run_page(path: str | Path) -> tuple[str, dict[str, Any]]:
     """The page of the bag at `path`, and what it holds as a JSON-ready dictionary."""
     data = read_bag(path)
     report = analyse(path, data)
-    plant = data.stamps.get(PLANT_STATE) or [0]
-    origin = min(plant)
+    plant = data.stamps.get(PLANT_STATE, ())
+    origin = int(min(plant)) if len(plant) else 0
     events = [((stamp - origin) * 1e-9, what) for stamp, what in sorted(data.events)]
     figures = {"run": run_figure(data, report, origin, events),
                "margins": margins_figure(data, report, origin, events)}

@@ -61,7 +61,7 @@ def test_human_on_another_host_gives_the_single_host_bag(tmp_path):
                 "/fad/human/joint_states": scheme.theta_h}
     for topic, values in expected.items():
         assert bag.counts[topic] == ticks, topic
-        assert bag.stamps[topic] == [k * 1_000_000 for k in range(ticks)], topic
+        assert bag.stamps[topic].tolist() == [k * 1_000_000 for k in range(ticks)], topic
         recorded = np.array(bag.values[topic])
         recorded = recorded[:, 0] if topic == "/fad/human/joint_states" else recorded
         assert np.array_equal(recorded, values[:ticks]), topic

@@ -8,6 +8,7 @@ CDR payloads are decoded with rosbags' Jazzy type store. No rclpy.
 from __future__ import annotations
 
 import json
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -36,8 +37,11 @@ __all__ = ["BagError", "BagData", "bag_messages", "read_bag", "analyse",
 @dataclass
 class BagData:
     counts: dict[str, int] = field(default_factory=dict)
-    stamps: dict[str, list[int]] = field(default_factory=dict)  # header stamps, ns
-    values: dict[str, list[Any]] = field(default_factory=dict)
+    # per tick topic, in file order: header stamps (ns, int64), and the force (N) or the
+    # joint state's positions then velocities (one row a message); numpy arrays once read,
+    # 8 bytes a number, so that an hour of 1 kHz record fits in memory
+    stamps: dict[str, Any] = field(default_factory=dict)
+    values: dict[str, Any] = field(default_factory=dict)
     parameter_changes: list[tuple[str, str, Any]] = field(default_factory=list)
     types: dict[str, str] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
@@ -50,6 +54,7 @@ class BagData:
     # node's health changing level
     events: list[tuple[int, str]] = field(default_factory=list)
     files: list[str] = field(default_factory=list)  # the MCAP files read, in order
+    widths: dict[str, int] = field(default_factory=dict)  # numbers a joint state row holds
     metadata: dict[str, Any] | None = None  # metadata.yaml's, when it could be read
 
 
@@ -154,6 +159,11 @@ def read_bag(path: str | Path) -> BagData:
             undecodable[topic] = undecodable.get(topic, 0) + 1
     data.problems.extend(f"{n} undecodable message(s) on {topic}"
                          for topic, n in undecodable.items())
+    for topic in list(data.stamps):  # the compact buffers as arrays (their memory, shared)
+        data.stamps[topic] = np.frombuffer(data.stamps[topic], dtype=np.int64)
+        values = np.frombuffer(data.values.get(topic, array("d")), dtype=float)
+        data.values[topic] = values.reshape(data.stamps[topic].size, -1) \
+            if topic in (PLANT, HUMAN) else values
     path = Path(path)
     data.params = _load_params(path if path.is_dir() else path.parent, data)
     for node, name, value in data.parameter_changes:
@@ -193,11 +203,16 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> b
     header = getattr(msg, "header", None)
     if header is None:
         return True
-    data.stamps.setdefault(topic, []).append(_ns(header.stamp))
-    if topic in (FORCE, MOTOR):
-        data.values.setdefault(topic, []).append(msg.wrench.force.z)
-    elif topic in (PLANT, HUMAN):
-        data.values.setdefault(topic, []).append(list(msg.position) + list(msg.velocity))
+    if topic in (PLANT, HUMAN):
+        row = [*msg.position, *msg.velocity]
+        width = data.widths.setdefault(topic, len(row))
+        if len(row) != width:  # every state of a topic has the same joints
+            data.counts[topic] -= 1
+            return False
+        data.values.setdefault(topic, array("d")).extend(row)
+    elif topic in (FORCE, MOTOR):
+        data.values.setdefault(topic, array("d")).append(msg.wrench.force.z)
+    data.stamps.setdefault(topic, array("q")).append(_ns(header.stamp))
     return True
 
 
@@ -287,6 +302,10 @@ def recording_problems(path: str | Path, ended_early: bool = False,
 #: The shortest free response the mode identification reads: this long, and 2 periods of
 #: the predicted dominant mode.
 MIN_QUIET_S = 1.0
+#: The longest it reads, from the start of the quiet input: the pencil's Hankel matrix,
+#: and its memory, grow with the window, and a stable mode has decayed far below its start
+#: by then (at -1.15 1/s, by 1e-5 in 10 s)
+MAX_QUIET_S = 10.0
 
 
 def _identify(t: np.ndarray, force: np.ndarray, p: dict[str, Any], predicted_hz: float,
@@ -296,7 +315,7 @@ def _identify(t: np.ndarray, force: np.ndarray, p: dict[str, Any], predicted_hz:
     from fad_analysis.theory.identify import dominant_mode
     from fad_core.trajectory import input_quiet_from
     start = input_quiet_from(p)
-    quiet = force[t >= start]
+    quiet = force[(t >= start) & (t < start + MAX_QUIET_S)]
     window = quiet.size * h
     needed = max(MIN_QUIET_S, 2.0 / predicted_hz if predicted_hz > 0 else 0.0)
     out: dict[str, Any] = {"frequency_hz": None, "growth_rate": None, "window_s": window,
@@ -367,9 +386,9 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
     # In lockstep a stamp is a tick index, so a gap is a lost message; in realtime stamps
     # are wall-clock times and a gap is a late tick (the next ones catch up).
     # (the human's first state, stamped before a realtime run's first tick, is left out)
-    first = min(data.stamps.get(PLANT) or [0])
-    report["gaps"] = {topic: _gaps(np.array([t for t in s if t >= first], dtype=np.int64),
-                                   period)
+    plant_first = data.stamps.get(PLANT, np.zeros(1, dtype=np.int64))
+    first = int(plant_first.min()) if plant_first.size else 0
+    report["gaps"] = {topic: _gaps(s[s >= first], period)
                       for topic, s in data.stamps.items() if topic in (FORCE, PLANT, MOTOR, HUMAN)}
     if p["mode"] == "realtime":
         for gap in report["gaps"].values():
