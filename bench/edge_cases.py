@@ -87,7 +87,8 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str | None]]:
     ]
 
 
-def run(argv, env) -> tuple[int | str, str, float, float]:
+def run(argv, env, limit: float = LIMIT_S) -> tuple[int | str, str, float, float]:
+    """(exit code, the last line, wall s, peak MiB) of `argv`, killed after `limit` s."""
     def cap():
         resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
     start = time.monotonic()
@@ -96,12 +97,12 @@ def run(argv, env) -> tuple[int | str, str, float, float]:
     child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, env=env, cwd=ROOT, preexec_fn=cap, start_new_session=True)
     try:
-        stdout, stderr = child.communicate(timeout=LIMIT_S)
+        stdout, stderr = child.communicate(timeout=limit)
         code: int | str = child.returncode
     except subprocess.TimeoutExpired:
         os.killpg(child.pid, 9)
         stdout, stderr = child.communicate()
-        code = f"killed at {LIMIT_S} s"
+        code = f"killed at {limit:g} s"
     wall = time.monotonic() - start
     text = Path(measured.name).read_text().split()
     peak = int(text[-1]) / 1024 if text and text[-1].isdigit() else float("nan")  # MiB

@@ -141,7 +141,7 @@ def test_runner_names_the_node_that_died():
     finally:
         stop(runner)
     assert runner.returncode == 1
-    assert "fad_human" in err and "-9" in err
+    assert "fad_human was killed by SIGKILL" in err, err
 
 
 @pytest.mark.wall

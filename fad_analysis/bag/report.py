@@ -55,6 +55,7 @@ class BagData:
     events: list[tuple[int, str]] = field(default_factory=list)
     files: list[str] = field(default_factory=list)  # the MCAP files read, in order
     widths: dict[str, int] = field(default_factory=dict)  # numbers a joint state row holds
+    # (0: the topic's values are not kept)
     metadata: dict[str, Any] | None = None  # metadata.yaml's, when it could be read
 
 
@@ -141,11 +142,15 @@ def _file_messages(mcap_path: Path, types: dict[str, str], problems: list[str],
             yield channels[record.channel_id], record.log_time, record.data
 
 
-def read_bag(path: str | Path) -> BagData:
-    """Every decodable message of the bag; problems are listed, not raised, where possible."""
+def read_bag(path: str | Path, human_values: bool = False) -> BagData:
+    """Every decodable message of the bag; problems are listed, not raised, where possible.
+    The human's joint states are counted and stamped; their values, which no report reads
+    (a third of an hour's record), are kept only if asked (`human_values`)."""
     from rosbags.typesys import Stores, get_typestore
 
     data = BagData()
+    if not human_values:
+        data.widths[HUMAN] = 0
     store = get_typestore(Stores.ROS2_JAZZY)
     undecodable: dict[str, int] = {}
     files = bag_files(path, data.problems)
@@ -161,7 +166,9 @@ def read_bag(path: str | Path) -> BagData:
                          for topic, n in undecodable.items())
     for topic in list(data.stamps):  # the compact buffers as arrays (their memory, shared)
         data.stamps[topic] = np.frombuffer(data.stamps[topic], dtype=np.int64)
-        values = np.frombuffer(data.values.get(topic, array("d")), dtype=float)
+        if topic not in data.values:  # the human's, not asked for
+            continue
+        values = np.frombuffer(data.values[topic], dtype=float)
         data.values[topic] = values.reshape(data.stamps[topic].size, -1) \
             if topic in (PLANT, HUMAN) else values
     path = Path(path)
@@ -203,7 +210,7 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> b
     header = getattr(msg, "header", None)
     if header is None:
         return True
-    if topic in (PLANT, HUMAN):
+    if topic in (PLANT, HUMAN) and data.widths.get(topic) != 0:  # 0: values not kept
         row = [*msg.position, *msg.velocity]
         width = data.widths.setdefault(topic, len(row))
         if len(row) != width:  # every state of a topic has the same joints
@@ -394,8 +401,8 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
         for gap in report["gaps"].values():
             gap["late_ticks"] = gap.pop("missing_ticks", 0)
     data.problems.extend(_completeness(data, p, period))
-    force = np.array(data.values.get(FORCE, []), dtype=float)
-    plant = np.array(data.values.get(PLANT, []), dtype=float)
+    force = np.asarray(data.values.get(FORCE, ()), dtype=float)  # the arrays read, not copies
+    plant = np.asarray(data.values.get(PLANT, ()), dtype=float)
     continuous = rightmost_roots(p, p["d1"], p["d2"])
     sampled = sampled_stability(p, p["rate"], p["d1"], p["d2"])
     top = continuous.roots[0]
@@ -409,8 +416,8 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
     report["steady_force"] = None
     report["identified"] = {"frequency_hz": None, "growth_rate": None}
     trip = _safe_state(data)
-    force_stamps = np.array(data.stamps.get(FORCE, []), dtype=np.int64)
-    plant_stamps = np.array(data.stamps.get(PLANT, []), dtype=np.int64)
+    force_stamps = np.asarray(data.stamps.get(FORCE, ()), dtype=np.int64)
+    plant_stamps = np.asarray(data.stamps.get(PLANT, ()), dtype=np.int64)
     if trip is not None and plant_stamps.size:
         # what follows the trip is the hold, not the loop: the observation ends there
         trip["at_s"] = round((trip.pop("stamp_ns") - int(plant_stamps.min())) * 1e-9, 6)
