@@ -35,7 +35,7 @@ h1 { font-size: 1.5em; } h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; }
 table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
 td, th { border: 1px solid #ccc; padding: 2px 6px; text-align: left; vertical-align: top; }
 .verdict { padding: 0.5em; background: #eef5ee; border-left: 4px solid #393; }
-.tripped { background: #fbeeee; border-left-color: #c33; }
+.alarm { background: #fbeeee; border-left-color: #c33; }
 .changed { font-weight: bold; }
 img { max-width: 100%; }
 pre { background: #f6f6f6; padding: 0.5em; font-size: 0.85em; overflow-x: auto; }
@@ -108,9 +108,11 @@ def _table(header: list[str], rows: list[list[Any]]) -> str:
 
 
 def _verdict(report: dict[str, Any]) -> str:
-    tripped = " tripped" if report.get("safe_state") else ""
-    return (f"<h2>Verdict</h2><p class=\"verdict{tripped}\">"
-            f"{_e(report['verdict']['summary'])}</p>")
+    verdict = report["verdict"]
+    alarming = report.get("safe_state") or "unstable" in (
+        verdict.get("observed"), verdict.get("predicted_sampled"))
+    return (f"<h2>Verdict</h2><p class=\"verdict{' alarm' if alarming else ''}\">"
+            f"{_e(verdict['summary'])}</p>")
 
 
 def _what_ran(data: BagData, scenario: str | None) -> str:

@@ -16,6 +16,7 @@ from fad_msgs_py.names import FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE
 __all__ = ["run_figure", "margins_figure", "EVENTS_DRAWN"]
 
 EVENTS_DRAWN = 12  # events marked on the time axis (all of them are in the page's table)
+POINTS_DRAWN = 20_000  # per signal; a longer one is drawn as its min-max envelope
 
 
 def _png(fig) -> bytes:
@@ -57,6 +58,19 @@ def _mark(axes, report: dict[str, Any], events: list[tuple[float, str]]) -> None
         axes[0].legend(loc="best", fontsize=8)
 
 
+def _draw(ax, t: np.ndarray, y: np.ndarray, color: str) -> None:
+    """The signal, or for more than POINTS_DRAWN samples its envelope: the least and the
+    largest value of each run of samples (an hour at 1 kHz, every oscillation's extent)."""
+    if t.size <= POINTS_DRAWN:
+        ax.plot(t, y, lw=0.9, color=color)
+        return
+    width = -(-t.size // POINTS_DRAWN)
+    runs = np.pad(y, (0, -t.size % width), mode="edge").reshape(-1, width)  # the last, too
+    ax.fill_between(t[::width], runs.min(axis=1), runs.max(axis=1), color=color,
+                    lw=0.5, label=f"min-max of each {width} samples")
+    ax.legend(loc="best", fontsize=7)
+
+
 def run_figure(data, report: dict[str, Any], origin: int,
                events: list[tuple[float, str]]) -> bytes | None:
     """Human force F_e, carriage position y_e and motor force F_A against time, the
@@ -74,7 +88,7 @@ def run_figure(data, report: dict[str, Any], origin: int,
                              squeeze=False)
     axes = axes[:, 0]
     for ax, ((t, y), label, color) in zip(axes, series):
-        ax.plot(t, y, lw=0.9, color=color)
+        _draw(ax, t, y, color)
         ax.set_ylabel(label, fontsize=9)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t (s)")

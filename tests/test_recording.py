@@ -173,7 +173,7 @@ def test_fig5_as_shipped_trips_as_its_description_says():
     """Fig. 5 at 1 kHz grows at +543 1/s: the plant refuses the command once it passes
     its 2000 N input limit and holds the load (before, the description promised a run
     bounded by the end-stops, and every run ended so, exit 1)."""
-    run = launch("--scenario", "fig5_gv03")
+    run = launch("--scenario", "fig5_gv03", "--no-analysis")
     assert run.returncode == 1, run.stderr
     assert "out-of-range force" in run.stderr and "limit 2000" in run.stderr, run.stderr
     assert "max_force=1e12" in description_settings("fig5_gv03")

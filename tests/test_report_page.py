@@ -190,3 +190,22 @@ def test_the_page_renders_in_a_headless_chromium(page, tmp_path):
                            capture_output=True, text=True, timeout=120, env=env)
     assert taken.returncode == 0 and shot.is_file(), taken.stderr[-2000:]
     assert png_size(shot.read_bytes()) == (1000, 1400)
+
+
+def test_a_long_signal_is_drawn_as_its_envelope_with_every_extreme():
+    """An hour at 1 kHz is not 3.6 million points on a 900-pixel plot: the page draws the
+    least and largest of each run of samples, so no oscillation's extent is lost."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from fad_analysis.run_page_plots import POINTS_DRAWN, _draw
+    t = np.arange(5 * POINTS_DRAWN + 3) * 1e-3  # a last, partial run of samples
+    y = np.sin(2 * np.pi * 12.4 * t) * np.exp(-0.01 * t)
+    y[77_777], y[-1] = 3.0, -2.0  # a spike, and the last sample
+    fig, ax = plt.subplots()
+    _draw(ax, t, y, "tab:red")
+    (band,) = ax.collections
+    vertices = np.concatenate([path.vertices for path in band.get_paths()])
+    plt.close(fig)
+    assert vertices[:, 1].max() == 3.0 and vertices[:, 1].min() == -2.0
+    assert len(vertices) <= 2 * POINTS_DRAWN + 10
