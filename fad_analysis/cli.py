@@ -332,8 +332,8 @@ def _build_parser() -> Parser:
                    help="also the lowest stable rate (a search of hundreds of rates: seconds "
                    "to minutes)")
     p.add_argument("--max-rate", type=bounded(10.0, MAX_RATE_SEARCHED),
-                   help=f"highest rate --min-rate searches (default {DEFAULT_HIGHEST_RATE:g} Hz; "
-                   "implies --min-rate)")
+                   help=f"highest rate --min-rate searches (default "
+                   f"{DEFAULT_HIGHEST_RATE:g} Hz; implies --min-rate)")
     p.add_argument("--max-gain", action="store_true",
                    help="also the stable bands of K_A (from 1 to 1e6) and the largest stable")
     p.add_argument("--critical-delay", action="store_true",
@@ -413,7 +413,8 @@ def _check_sizes(args) -> None:
         value = getattr(args, name, None)
         least = MIN_CHART_GRID if name in ("n1", "n2") else 1
         if value is not None and not least <= value <= MAX_COUNT:
-            why = " (a coarser grid cannot show the crossing curves)" if value < least > 1 else ""
+            coarse = name in ("n1", "n2") and value < least
+            why = " (a coarser grid cannot show the crossing curves)" if coarse else ""
             raise UsageError(f"fad-analysis {args.command}: --{name} must be between {least} "
                              f"and {MAX_COUNT} (got {value}){why}")
     if args.command == "sweep" and args.param in SCHEMA and \

@@ -25,13 +25,11 @@ from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_
 from fad_core.tick import tick_count
 from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
                                HUMAN_STATE as HUMAN, MARGINS_STATUS, MOTOR_FORCE as MOTOR,
-                               NODE_NAMES,
-                               PARAMETER_EVENTS, PLANT_STATE as PLANT, TYPE_NAMES,
-                               changed_params_in)
+                               NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE as PLANT,
+                               TYPE_NAMES, changed_params_in)
 
 __all__ = ["BagError", "BagData", "bag_messages", "read_bag", "analyse",
            "recording_problems", "markdown_report"]
-
 
 
 @dataclass
@@ -384,7 +382,8 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
     data = read_bag(path) if data is None else data
     p = data.params
     period = int(round(1e9 / p["rate"]))
-    report: dict[str, Any] = {"bag": str(path), "files": data.files, "topics": dict(sorted(data.counts.items())),
+    report: dict[str, Any] = {"bag": str(path), "files": data.files,
+                              "topics": dict(sorted(data.counts.items())),
                               "types": data.types, "problems": data.problems,
                               "params": {k: p[k] for k in ("KA", "Kd", "Kp", "zoh_lead", "d1",
                                                            "d2", "Gp", "Gv", "rate", "mode")},

@@ -27,11 +27,12 @@ def identification_text(doc: dict) -> str:
                  f"{'stable' if m['sampled_stable'] else 'unstable'} (growth rate "
                  f"{number(m['sampled_growth_rate'])} 1/s {span(m['ci95']['sampled_growth_rate'])}"
                  f"{'' if m['verdict_certain'] else '; a plausible fit disagrees'})")
+    limit = m["max_stable_KA_searched_to"]
     lines.append("  largest stable K_A from the run's: " + ", ".join(
-        f"{kind} {number(gains[kind]) if gains[kind] else 'none below %g' % m['max_stable_KA_searched_to']}"
+        f"{kind} {number(gains[kind]) if gains[kind] else f'none below {limit:g}'}"
         for kind in ("continuous", "sampled")))
     lines.append("  stable K_A, sampled, the fitted arm: " + describe_bands(
-        [tuple(band) for band in m["stable_KA_bands"]], 1.0, m["max_stable_KA_searched_to"]))
+        [tuple(band) for band in m["stable_KA_bands"]], 1.0, limit))
     return "\n".join(lines)
 
 
