@@ -122,14 +122,11 @@ def plot_bag(data, folder: str | Path) -> list[Path]:
             (PLANT_STATE, "$y_e$ (m)", "carriage.png", 0),
             (FORCE_SENSOR, "$F_e$ (N)", "human_force.png", None),
             (MOTOR_FORCE, "$F_A$ (N)", "motor_force.png", None)):
-        if topic not in data.values:
+        stamps, y = data.in_time_order(topic, column)
+        if not stamps.size:
             continue
-        stamps = np.array(data.stamps[topic], dtype=np.int64)
-        order = np.argsort(stamps)
-        values = np.array(data.values[topic], dtype=float)[order]
-        y = values[:, column] if column is not None else values
         fig, ax = plt.subplots(figsize=(6.4, 3.2))
-        ax.plot((stamps[order] - stamps[order][0]) * 1e-9, y, lw=1)
+        ax.plot((stamps - stamps[0]) * 1e-9, y, lw=1)
         ax.set(xlabel="t (s)", ylabel=label, title=f"{topic}, $K_A$ = {data.params['KA']:g}, "
                f"$d_1$ = {data.params['d1']:g} s, $d_2$ = {data.params['d2']:g} s")
         ax.grid(True, alpha=0.3)

@@ -36,13 +36,8 @@ def _pyplot():
 
 
 def _series(data, topic: str, column: int | None, origin: int) -> tuple[np.ndarray, np.ndarray]:
-    stamps = np.array(data.stamps.get(topic, []), dtype=np.int64)
-    values = np.array(data.values.get(topic, []), dtype=float)
-    if not stamps.size or values.shape[0] != stamps.size:
-        return np.empty(0), np.empty(0)
-    order = np.argsort(stamps)
-    values = values[order] if column is None else values[order][:, column]
-    return (stamps[order] - origin) * 1e-9, values
+    stamps, values = data.in_time_order(topic, column)
+    return (stamps - origin) * 1e-9, values
 
 
 def _mark(axes, report: dict[str, Any], events: list[tuple[float, str]]) -> None:

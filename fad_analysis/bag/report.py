@@ -56,6 +56,18 @@ class BagData:
     # (0: the topic's values are not kept)
     metadata: dict[str, Any] | None = None  # metadata.yaml's, when it could be read
 
+    def in_time_order(self, topic: str, column: int | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps ns, values) of a tick topic sorted by stamp, `column` of a joint state's
+        rows if given; both empty when the topic has no values."""
+        stamps = np.asarray(self.stamps.get(topic, ()), dtype=np.int64)
+        values = np.asarray(self.values.get(topic, ()), dtype=float)
+        if not stamps.size or values.shape[:1] != stamps.shape:
+            return np.empty(0, dtype=np.int64), np.empty(0)
+        order = np.argsort(stamps, kind="stable")
+        values = values[order]
+        return stamps[order], values if column is None else values[:, column]
+
 
 def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
     params = defaults()
@@ -400,8 +412,8 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
         for gap in report["gaps"].values():
             gap["late_ticks"] = gap.pop("missing_ticks", 0)
     data.problems.extend(_completeness(data, p, period))
-    force = np.asarray(data.values.get(FORCE, ()), dtype=float)  # the arrays read, not copies
-    plant = np.asarray(data.values.get(PLANT, ()), dtype=float)
+    force_stamps, force = data.in_time_order(FORCE)
+    plant_stamps, y_e = data.in_time_order(PLANT, 0)
     continuous = rightmost_roots(p, p["d1"], p["d2"])
     sampled = sampled_stability(p, p["rate"], p["d1"], p["d2"])
     top = continuous.roots[0]
@@ -415,28 +427,24 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
     report["steady_force"] = None
     report["identified"] = {"frequency_hz": None, "growth_rate": None}
     trip = _safe_state(data)
-    force_stamps = np.asarray(data.stamps.get(FORCE, ()), dtype=np.int64)
-    plant_stamps = np.asarray(data.stamps.get(PLANT, ()), dtype=np.int64)
     if trip is not None and plant_stamps.size:
         # what follows the trip is the hold, not the loop: the observation ends there
-        trip["at_s"] = round((trip.pop("stamp_ns") - int(plant_stamps.min())) * 1e-9, 6)
+        trip["at_s"] = round((trip.pop("stamp_ns") - int(plant_stamps[0])) * 1e-9, 6)
         report["safe_state"] = trip
-        end = int(plant_stamps.min()) + int(round(trip["at_s"] * 1e9))
+        end = int(plant_stamps[0]) + int(round(trip["at_s"] * 1e9))
         force, force_stamps = force[force_stamps < end], force_stamps[force_stamps < end]
-        plant, plant_stamps = plant[plant_stamps < end], plant_stamps[plant_stamps < end]
-    if force.size and plant.size:
-        force = force[np.argsort(force_stamps)]
-        t = (np.sort(plant_stamps) - plant_stamps[0]) * 1e-9
-        y_e = plant[np.argsort(plant_stamps)][:, 0]
+        y_e, plant_stamps = y_e[plant_stamps < end], plant_stamps[plant_stamps < end]
+    if force.size and y_e.size:
+        t = (plant_stamps - plant_stamps[0]) * 1e-9
         weight = p["M"] * p["g"]
-        report["steady_force"] = float(np.mean(force[last_second(np.sort(force_stamps))]))
+        report["steady_force"] = float(np.mean(force[last_second(force_stamps)]))
         report["effort"] = {"weight_N": weight, "human_force_N": report["steady_force"],
                             "expected_N": steady_force(p, float(y_e[-1])),
                             "fraction_of_weight": report["steady_force"] / weight}
         rise, settling = _rise_and_settling(t, y_e, p["lift_start"], p["lift_height"])
         report["lift"] = {"final_y_e": float(y_e[-1]), "target": p["lift_height"],
                           "rise_time_s": rise, "settling_time_s": settling}
-        force_t = (np.sort(force_stamps) - plant_stamps[0]) * 1e-9
+        force_t = (force_stamps - plant_stamps[0]) * 1e-9
         report["identified"] = _identify(force_t, force, p, sampled.dominant_frequency_hz,
                                          period * 1e-9)
         report["diverged"] = _diverged(t, y_e, p)

@@ -14,7 +14,8 @@ __all__ = ["plot_identification"]
 def plot_identification(found: Identification, path):
     """Magnitude and phase of -la F_e / theta_h at the lines (with 95 % bars from the
     measured noise), the fitted model, the coherence and the normalised residuals, from
-    the line spectra the identification fitted."""
+    the line spectra the identification fitted. `path`: a file name or a binary file (the
+    run page's); returned as given."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
