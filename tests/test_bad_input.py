@@ -139,6 +139,7 @@ def test_a_dump_runs_the_graph():
     assert "messages:" in result.stdout
 
 
+@pytest.mark.slow  # the 20 s start-up limit is its time; CI reached 399 s (2026-12-23)
 def test_a_node_started_alone_gives_up_at_the_start_up_limit():
     """With no peers a node once waited for ever (its watchdog began when its readers
     matched); docs/running.md promises the 20 s start-up limit. Both modes at once, each

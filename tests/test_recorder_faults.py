@@ -89,7 +89,8 @@ def test_a_realtime_run_outlives_its_recorder(tmp_path):
 
 # found again by name in 5 of 5 runs (2026-12-22), but not always on every topic
 # (docs/faults.md): CI does not wait for it
-@pytest.mark.parametrize("continued", [False, pytest.param(True, marks=pytest.mark.slow)])
+@pytest.mark.slow  # 14-23 s, a realtime run beside the other tests; CI reached 399 s (2026-12-23)
+@pytest.mark.parametrize("continued", [False, True])
 def test_a_stopped_realtime_recorder_is_let_go_by_its_writers(tmp_path, continued):
     """A realtime recorder that stops answering costs every writer of its topics dearly
     (docs/faults.md) until its participant's lease runs out: 20 s by Fast DDS's default,
@@ -149,6 +150,7 @@ def test_a_node_started_elsewhere_is_told_the_runs_profile_unless_the_user_has_o
     assert external_profile("human", {"mode": "realtime"}, tmp_path) == ""
 
 
+@pytest.mark.slow  # 17-19 s; CI reached 399 s of its 6 minutes (2026-12-23)
 def test_live_margins_follow_a_parameter_change(tmp_path):
     env = isolated_env()
     # lockstep: the margins follow the parameters in force, whatever the clock; a run far
@@ -207,6 +209,7 @@ def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
 
 
 @pytest.mark.wall
+@pytest.mark.slow  # 27 s alone (an 8 s stop); CI reached 399 s (2026-12-23)
 def test_a_stopped_recorder_holds_a_lockstep_run_and_no_tick_is_lost_unsaid(tmp_path):
     """SIGSTOPped for 8 s, longer than the writers' 5000-sample history lasts at 1 kHz
     (a 7 s stop lost ticks 2637-3854 before the hold), the recorder holds the lockstep run

@@ -169,6 +169,7 @@ def description_settings(scenario: str) -> tuple[str, ...]:
     return tuple(x for i, w in enumerate(words) if w == "--set" for x in ("--set", words[i + 1]))
 
 
+@pytest.mark.slow  # a graph run into the end-stops, 8-9 s
 def test_fig5_as_shipped_trips_as_its_description_says():
     """Fig. 5 at 1 kHz grows at +543 1/s: the plant refuses the command once it passes
     its 2000 N input limit and holds the load (before, the description promised a run
