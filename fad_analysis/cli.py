@@ -44,7 +44,6 @@ def _common(parser: argparse.ArgumentParser) -> None:
 
 MAX_SIMULATE_STEPS = 600_000  # RK4 steps of `simulate`: one answer, not a wait
 MAX_RATE_SEARCHED = 2e6  # Hz: the highest `sampled --max-rate`
-GAIN_SEARCHED = 1e6  # `sampled --max-gain` searches K_A from 1 up to this
 MIN_CHART_GRID = 20  # points per axis below which a chart cannot show the curves
 MAX_COUNT = 2000  # --num, --n1, --n2, --count
 MAX_REPLAY_RATE = 1000.0  # fastest `play --rate`, times the recorded pace
@@ -177,11 +176,12 @@ def cmd_sampled(p, args):
         doc["min_stable_rate_note"] = sampled.describe_min_rate(doc["min_stable_rate_hz"],
                                                                 highest)
     if args.max_gain:
-        bands = sampled.stable_gain_bands(p, rate, d1, d2, highest=GAIN_SEARCHED)
+        from fad_analysis.theory import gain_bands
+        bands = gain_bands.gain_bands(p, rate, d1, d2)
         doc["stable_KA_bands"] = [list(band) for band in bands]
-        doc["stable_KA_searched"] = [1.0, GAIN_SEARCHED]
+        doc["stable_KA_searched"] = [gain_bands.LOWEST_GAIN, gain_bands.HIGHEST_GAIN]
         doc["max_stable_KA"] = bands[-1][1] if bands else None
-        doc["stable_KA_note"] = sampled.describe_bands(bands, 1.0, GAIN_SEARCHED)
+        doc["stable_KA_note"] = gain_bands.describe_bands(bands)
     if args.critical_delay:
         doc["sampled_critical_delay"] = sampled.sampled_critical_delay(p, rate)
     scheme = "pipelined" if p["pipeline"] else "same-tick"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 
 def prediction(params: dict) -> dict:
+    from fad_analysis.theory.gain_bands import gain_bands
     from fad_analysis.theory.margins import one_tick_late, safe_hold
     from fad_analysis.theory.sampled import sampled_stability
     from fad_analysis.theory.spectrum import rightmost_roots
@@ -15,10 +16,13 @@ def prediction(params: dict) -> dict:
             "continuous_stable": continuous.stable, "sampled_stable": sampled.stable,
             "sampled_growth_rate": sampled.growth_rate,
             "one_tick_late_stable": late.stable, "one_tick_late_growth_rate": late.growth_rate,
-            "safe_hold_stable": hold.stable, "safe_hold_growth_rate": hold.growth_rate}
+            "safe_hold_stable": hold.stable, "safe_hold_growth_rate": hold.growth_rate,
+            "stable_KA_bands": [list(band) for band in gain_bands(
+                params, params["rate"], params["d1"], params["d2"])]}
 
 
 def describe_prediction(params: dict, pred: dict) -> str:
+    from fad_analysis.theory.gain_bands import describe_bands
     rate = params["rate"]
     lines = [f"continuous loop: spectral abscissa {pred['continuous_abscissa']:+.3f} 1/s "
              f"({'stable' if pred['continuous_stable'] else 'UNSTABLE'})"]
@@ -32,6 +36,8 @@ def describe_prediction(params: dict, pred: dict) -> str:
             + (f"{doubling:.2f} s" if doubling >= 0.1 else f"{1e3 * doubling:.2f} ms"))
         lines.append(f"WARNING: sampled loop at {rate:g} Hz is UNSTABLE{detail}. "
                      "See `fad-analysis sampled` for the rate it needs.")
+    lines.append(f"stable K_A at {rate:g} Hz with this operator: "
+                 + describe_bands(pred["stable_KA_bands"]))
     late = pred["one_tick_late_growth_rate"]
     lines.append("with every answer a tick later, for good: "
                  + ("stable" if pred["one_tick_late_stable"] else "UNSTABLE")

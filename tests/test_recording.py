@@ -38,6 +38,20 @@ def test_the_runner_and_the_bag_report_give_one_human_force(paper_run):
     assert summary["steady_force"] == report["steady_force"]
 
 
+def test_the_stable_bands_of_k_a_reach_the_summary_and_the_live_margins(paper_run):
+    """The runner's --json prediction and every live margins report in the bag give the
+    bands of `gain_bands` (the two-band operator in-process: test_gain_bands.py)."""
+    from fad_analysis.bag.report import read_bag
+    from fad_analysis.theory.gain_bands import gain_bands
+    from fad_msgs_py.params import defaults
+    path, summary = paper_run
+    p = defaults()
+    truth = [list(band) for band in gain_bands(p, p["rate"], p["d1"], p["d2"])]
+    assert summary["prediction"]["stable_KA_bands"] == truth
+    live = [values for _, _, values in read_bag(path).margins]
+    assert live and all(json.loads(v["stable_KA_bands"]) == truth for v in live), live
+
+
 def test_a_lockstep_run_has_one_clock_and_clean_logs(paper_bag):
     stamps = diagnostics_stamps(paper_bag)
     assert len(stamps) >= 4 and all(0.0 <= s <= DURATION for s in stamps), stamps  # sim time

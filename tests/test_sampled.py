@@ -167,7 +167,14 @@ def test_max_stable_gain_and_critical_delay(paper, scheme):
     else:  # the pipeline's two-tick lead gives back the continuous loop's critical delay
         assert d == pytest.approx(0.159933, abs=0.002)
     assert not sampled.sampled_stability(paper, 1000.0, d, d).stable
-    assert sampled.sampled_stability(paper, 1000.0, d - 1e-5, d - 1e-5).stable
+    assert sampled.sampled_stability(paper, 1000.0, d - 1e-6, d - 1e-6).stable
+    if paper["zoh_lead"] == 0.0:  # a plain bisection by the eigenvalues finds it too
+        good, bad = 0.0, 0.04
+        while bad - good > 1e-7:
+            mid = 0.5 * (good + bad)
+            good, bad = (mid, bad) if sampled.sampled_stability(
+                paper, 1000.0, mid, mid).stable else (good, mid)
+        assert d == pytest.approx(bad, abs=1e-6)
 
 
 def test_stable_bands_finds_every_band_of_a_known_stable_set():
@@ -185,25 +192,3 @@ def test_stable_bands_finds_every_band_of_a_known_stable_set():
         assert ta <= a <= ta * 1.001 and tb / 1.001 <= b <= tb, (bands, truth)
     assert len(calls) < 200  # a grid of 145 and a bisection per edge
     assert sampled.stable_bands(lambda g: False, 1.0, 1e6) == []
-
-
-def test_the_stable_k_a_of_an_operator_can_be_two_bands():
-    """Issue 30's operator at 1 kHz (d1 0.11 s, d2 0.06 s, Gp 1, Gv 0.3, K 6, B 1.5): stable
-    at low K_A, unstable from about 7 to about 50, stable again to about 2819. Each band's
-    ends, and 24 gains drawn across the search, checked by the winding count (the argument
-    principle), independent of the eigenvalues the bands were found with (to 0.1 %)."""
-    from fad_msgs_py.params import defaults
-    p = {**defaults(), "Gp": 1.0, "Gv": 0.3, "K": 6.0, "B": 1.5}
-
-    def winding_stable(gain):
-        return sampled.unstable_count_winding({**p, "KA": gain}, 1000.0, 0.11, 0.06) == 0
-    bands = sampled.stable_gain_bands(p, 1000.0, 0.11, 0.06)
-    assert len(bands) == 2 and bands[0][0] == 1.0, bands
-    assert 6.0 < bands[0][1] < 7.0 and 40.0 < bands[1][0] < 55.0 and 2700 < bands[1][1] < 2900
-    for a, b in bands:  # 0.2 % inside each end and outside it (the winding count, less
-        # exact than the eigenvalues right at the unit circle, is asked a step away)
-        assert winding_stable(a * 1.002) and winding_stable(b / 1.002)
-        assert a == 1.0 or not winding_stable(a / 1.002)
-        assert not winding_stable(b * 1.002)
-    for gain in np.exp(np.random.default_rng(30).uniform(0.0, np.log(1e4), 24)):
-        assert winding_stable(gain) == any(a <= gain <= b for a, b in bands), gain

@@ -23,7 +23,8 @@ from fad_analysis.operator.arm_impedance import from_linear, params_with, to_lin
 from fad_analysis.operator.fit import FisherEstimate
 from fad_analysis.theory.equal_delay import equal_delay
 from fad_analysis.theory.margins import ray_margin
-from fad_analysis.theory.sampled import largest_stable, sampled_stability, stable_gain_bands
+from fad_analysis.theory.gain_bands import HIGHEST_GAIN, gain_bands
+from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
 
 __all__ = ["operator_margins", "point_margins", "stable_probability"]
@@ -31,7 +32,6 @@ __all__ = ["operator_margins", "point_margins", "stable_probability"]
 GAIN_TOLERANCE = 1e-4  # relative, of the largest stable K_A (0.002 was wider than its interval)
 RAY_LIMIT = 10.0  # the ray margin is searched up to this factor; beyond, None
 D_C_LIMIT = 2.0  # s, equal_delay's search for d_c
-HIGHEST_GAIN = 1e6  # searched up to; beyond, "no bound found" (null)
 
 
 def _gradient(value, phi: np.ndarray, base: float) -> np.ndarray:
@@ -173,8 +173,7 @@ def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | No
         "max_stable_KA": gains, "max_stable_KA_searched_to": HIGHEST_GAIN,
         # every band of K_A from 1 where the sampled loop with the fitted arm is stable
         # (point values: the stable set need not be one interval, docs/analysis.md)
-        "stable_KA_bands": [list(band) for band in stable_gain_bands(
-            q, rate, q["d1"], q["d2"], highest=HIGHEST_GAIN, tolerance=GAIN_TOLERANCE)],
+        "stable_KA_bands": [list(band) for band in gain_bands(q, rate, q["d1"], q["d2"])],
         "ray_margin_searched_to": RAY_LIMIT, "d_c_searched_to": D_C_LIMIT,
         # P(sampled growth rate < 0) under the growth rate's interval (`stable_probability`)
         "stable_probability": stable_probability(growth, growth_interval, sampled_ok),

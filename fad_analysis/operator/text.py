@@ -7,7 +7,7 @@ __all__ = ["identification_text", "number", "span"]
 
 def identification_text(doc: dict) -> str:
     """`identify`'s answer in words: the operator with its intervals, and its margins."""
-    from fad_analysis.theory.sampled import describe_bands
+    from fad_analysis.theory.gain_bands import describe_bands
     if not doc["identifiable"]:
         return doc["reason"]
     lines = ["operator (95 % interval; '-' where this record cannot tell):"]
@@ -32,7 +32,7 @@ def identification_text(doc: dict) -> str:
         f"{kind} {number(gains[kind]) if gains[kind] else f'none below {limit:g}'}"
         for kind in ("continuous", "sampled")))
     lines.append("  stable K_A, sampled, the fitted arm: " + describe_bands(
-        [tuple(band) for band in m["stable_KA_bands"]], 1.0, limit))
+        [tuple(band) for band in m["stable_KA_bands"]], highest=limit))
     return "\n".join(lines)
 
 

@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from fad_analysis.ros.live import background_pool, live_margins, live_mode
+from fad_analysis.theory.gain_bands import describe_bands
 from fad_core.trajectory import input_quiet_over
 from fad_msgs_py.codec import Malformed, decode_clock, decode_force, leading_time
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
@@ -277,6 +278,9 @@ class AnalysisNode(Node):
                                     "sampled_growth_rate", "one_tick_late_growth_rate",
                                     "safe_hold_growth_rate", "verdict")}
         values["pipeline"] = self.params["pipeline"]
+        values["stable_KA_bands"] = json.dumps(m["stable_KA_bands"])
+        if not m["sampled_stable"]:
+            message += "; stable K_A: " + describe_bands(m["stable_KA_bands"])
         if not m["safe_hold_stable"]:
             message += "; the safe state's hold is UNSTABLE with these delays"
             level = "ERROR" if level == "ERROR" else "WARN"

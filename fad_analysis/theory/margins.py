@@ -7,6 +7,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from fad_analysis.theory.equal_delay import critical_delays, equal_delay
+from fad_analysis.theory.gain_bands import gain_bands
 from fad_analysis.theory.independent import crossing_curves
 from fad_analysis.theory.sampled import sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
@@ -97,5 +98,7 @@ def margins(p: Mapping[str, float]) -> dict[str, Any]:
         "one_tick_late_growth_rate": late.growth_rate, "one_tick_late_stable": late.stable,
         "continuous_stable": continuous.stable, "sampled_stable": sampled.stable,
         "safe_hold_growth_rate": hold.growth_rate, "safe_hold_stable": hold.stable,
+        # every band of K_A (1 to 1e6) that keeps this loop stable: need not be one
+        "stable_KA_bands": [list(band) for band in gain_bands(p, rate, d1, d2)],
         "verdict": verdict(continuous.stable, sampled.stable, margin),
     }

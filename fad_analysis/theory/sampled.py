@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Callable, Mapping
 
 import numpy as np
@@ -32,8 +33,7 @@ from fad_core.tick import HoldDiscretization, period_ns
 
 __all__ = ["SampledResult", "transition_matrix", "sampled_stability", "growth_rate",
            "unstable_count_winding", "min_stable_rate", "describe_min_rate", "max_stable_gain",
-           "sampled_critical_delay", "largest_stable", "stable_bands", "stable_gain_bands",
-           "describe_bands"]
+           "sampled_critical_delay", "largest_stable", "stable_bands"]
 
 MAX_HISTORY = 2_000_000  # past samples the winding count folds in (16 unit-circle points each)
 _DENSE_LIMIT = 2500  # beyond this many states only the winding-number verdict is computed
@@ -125,6 +125,20 @@ def _delay_row(lag_ticks: float, index: Callable[[int], int], n: int) -> np.ndar
     return row
 
 
+def _hold(A: np.ndarray, B: np.ndarray, h: float) -> HoldDiscretization:
+    """`HoldDiscretization.of`, remembered: searches over delays or gains build the loop
+    hundreds of times with the same arm and plant, and the matrix exponential was half of
+    each build."""
+    A, B = (np.ascontiguousarray(M, dtype=float) for M in (A, B))
+    return _hold_of(A.tobytes(), A.shape, B.tobytes(), B.shape, h)
+
+
+@lru_cache(maxsize=64)
+def _hold_of(A: bytes, a_shape, B: bytes, b_shape, h: float) -> HoldDiscretization:
+    return HoldDiscretization.of(np.frombuffer(A).reshape(a_shape),
+                                 np.frombuffer(B).reshape(b_shape), h)
+
+
 def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float,
                latency: int | None = None, hand_latency: int | None = None
                ) -> tuple[np.ndarray, _Layout]:
@@ -147,7 +161,7 @@ def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float,
     hand = p["la"] * unit(layout.theta(H))
     force = p["E"] * (hand - y_e)
 
-    arm = HoldDiscretization.of(*arm_dynamics(p), h)
+    arm = _hold(*arm_dynamics(p), h)
     start = [_delay_row(d1 / h, layout.theta, n), _delay_row(d2 / h, layout.omega, n),
              np.zeros(n), force]
     end = [_delay_row(d1 / h - 1.0, layout.theta, n), _delay_row(d2 / h - 1.0, layout.omega, n),
@@ -159,7 +173,7 @@ def _core_rows(p: Mapping[str, float], rate: float, d1: float, d2: float,
                              y_e, v_e)
     applied = motor if L == 0 else unit(layout.motor(L))
     hand_next = p["la"] * (arm_next[0] if H == 0 else unit(layout.theta(H - 1)))
-    plant = HoldDiscretization.of(*plant_dynamics(p), h)
+    plant = _hold(*plant_dynamics(p), h)
     plant_next = plant.Ad @ np.vstack([y_e, v_e]) + \
         plant.G0 @ np.vstack([hand, applied]) + plant.G1 @ np.vstack([hand_next, applied])
     rows = [plant_next, arm_next, force[None]] + ([motor[None]] if L >= 1 else [])
@@ -188,9 +202,10 @@ def transition_matrix(p: Mapping[str, float], rate: float, d1: float, d2: float,
 
 
 def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: float,
-                           latency: int | None = None, hand_latency: int | None = None
-                           ) -> int:
-    """Eigenvalues of Phi outside the unit circle, by the argument principle; no eig needed.
+                           latency: int | None = None, hand_latency: int | None = None,
+                           radius: float = 1.0) -> int:
+    """Eigenvalues of Phi outside the unit circle (or the circle of `radius`), by the
+    argument principle; no eig needed.
 
     The history entries of an eigenvector are powers of 1 / lambda times their core
     quantity, so det(lambda I - Phi) = lambda^L f(lambda) with f = det(lambda I_c - M(lambda)),
@@ -204,29 +219,42 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
                            f"{d2:g} s holds {layout.size - layout.core} past samples; the "
                            f"limit is {MAX_HISTORY:,}: lower the rate or the delays")
     core, layout = _core_rows(p, rate, d1, d2, latency, hand_latency)
-    c = layout.core
-    history = layout.size - c
-    samples = max(4096, 16 * history)
-    used = set(np.flatnonzero(np.any(core != 0.0, axis=0)).tolist())  # the taps read
-    taps = [(column, back, core[:, start + back - 1])
-            for column, start, length in layout.chains
-            for back in range(1, length + 1) if start + back - 1 in used]
+    samples = max(4096, 16 * (layout.size - layout.core))
+    taps = _history_taps(core, layout)
     # lambda_k^-back = exp(-2 pi i k back / samples), looked up by the exact integer phase
     # (k back mod samples): a complex power per sample is far slower at high rates
     unit = np.exp(2j * np.pi * np.arange(samples) / samples)
     turned, previous = 0.0, None  # total change of arg f, summed increment by increment
     for begin in range(0, samples + 1, _WINDING_CHUNK):  # chunks bound the memory
         k = np.arange(begin, min(begin + _WINDING_CHUNK, samples + 1))
-        lam = unit[k % samples]
-        folded = np.broadcast_to(core[:, :c].astype(complex), (k.size, c, c)).copy()
-        for column, back, weights in taps:
-            folded[:, :, column] += weights[None, :] * unit[(-k * back) % samples][:, None]
-        f = np.linalg.det(lam[:, None, None] * np.eye(c)[None] - folded)
+        f = folded_characteristic(core, layout, taps, radius * unit[k % samples],
+                                  lambda back: radius ** -back * unit[(-k * back) % samples])
         chain = f if previous is None else np.concatenate([[previous], f])
         turned += float(np.sum(np.angle(chain[1:] / chain[:-1])))
         previous = f[-1]
     winding = int(round(turned / (2 * np.pi)))
-    return c - winding
+    return layout.core - winding
+
+
+def _history_taps(core: np.ndarray, layout: _Layout) -> list[tuple[int, int, np.ndarray]]:
+    """(core column, ticks back, weights) of every history entry the core rows read."""
+    used = set(np.flatnonzero(np.any(core != 0.0, axis=0)).tolist())
+    return [(column, back, core[:, start + back - 1])
+            for column, start, length in layout.chains
+            for back in range(1, length + 1) if start + back - 1 in used]
+
+
+def folded_characteristic(core: np.ndarray, layout: _Layout,
+                          taps: list[tuple[int, int, np.ndarray]], lam: np.ndarray,
+                          inverse_power: Callable[[int], np.ndarray]) -> np.ndarray:
+    """f(lambda) = det(lambda I_c - M(lambda)) at each lambda: the core with each history
+    column folded in as lambda^-back (`inverse_power(back)`, one value per lambda), so that
+    det(lambda I - Phi) = lambda^history f(lambda) (`unstable_count_winding`)."""
+    c = layout.core
+    folded = np.broadcast_to(core[:, :c].astype(complex), (lam.size, c, c)).copy()
+    for column, back, weights in taps:
+        folded[:, :, column] += weights[None, :] * inverse_power(back)[:, None]
+    return np.linalg.det(lam[:, None, None] * np.eye(c)[None] - folded)
 
 
 @dataclass(frozen=True)
@@ -264,12 +292,15 @@ def growth_rate(p: Mapping[str, float], rate: float, d1: float, d2: float,
     return sampled_stability(p, rate, d1, d2, latency, hand_latency).growth_rate
 
 
-def _stable(p: Mapping[str, float], rate: float, d1: float, d2: float) -> bool:
-    """The verdict alone: eigenvalues for short queues (exact even next to the unit circle),
-    the winding count, far cheaper, for long ones."""
+def _stable(p: Mapping[str, float], rate: float, d1: float, d2: float,
+            radius: float = 1.0) -> bool:
+    """The verdict alone (every eigenvalue inside the unit circle, or the circle of
+    `radius`): eigenvalues for short queues (exact even next to the circle), the winding
+    count, far cheaper, for long ones."""
     if _layout(p, rate, d1, d2, None).size <= _EIG_VERDICT_LIMIT:
-        return bool(np.max(np.abs(np.linalg.eigvals(transition_matrix(p, rate, d1, d2)))) < 1.0)
-    return unstable_count_winding(p, rate, d1, d2) == 0
+        eig = np.linalg.eigvals(transition_matrix(p, rate, d1, d2))
+        return bool(np.max(np.abs(eig)) < radius)
+    return unstable_count_winding(p, rate, d1, d2, radius=radius) == 0
 
 
 MIN_RATE_RESOLUTION = 1e-4  # relative: min_stable_rate to 0.01 %
@@ -389,22 +420,6 @@ def stable_bands(stable: Callable[[float], bool], lowest: float = 1.0,
     return bands
 
 
-def stable_gain_bands(p: Mapping[str, float], rate: float, d1: float, d2: float,
-                      highest: float = 1e6, tolerance: float = 0.001, lowest: float = 1.0
-                      ) -> list[tuple[float, float]]:
-    """The bands of K_A in [lowest, highest] that give a stable sampled loop."""
-    return stable_bands(lambda gain: _stable({**p, "KA": gain}, rate, d1, d2), lowest,
-                        highest, tolerance)
-
-
-def describe_bands(bands: list[tuple[float, float]], lowest: float, highest: float) -> str:
-    """The one wording of `stable_bands`' answer."""
-    if not bands:
-        return f"none from {lowest:g} to {highest:g}"
-    return ", ".join(f"{a:.4g} to {b:.4g}" + (" (the search's limit)" if b >= highest else "")
-                     for a, b in bands) + f" (searched {lowest:g} to {highest:g})"
-
-
 def max_stable_gain(p: Mapping[str, float], rate: float, d1: float, d2: float,
                     highest: float = 1e6, tolerance: float = 0.001, lowest: float = 1.0
                     ) -> float | None:
@@ -413,9 +428,34 @@ def max_stable_gain(p: Mapping[str, float], rate: float, d1: float, d2: float,
                           highest, tolerance)
 
 
+_DELAY_RESOLUTION = 1e-6  # s, of sampled_critical_delay
+
+
+def _sign_change(f: Callable[[float], float], good: float, bad: float,
+                 tolerance: float = _DELAY_RESOLUTION) -> float:
+    """The smallest x of a bracket [good, bad] with f(good) < 0 <= f(bad), narrowed to
+    `tolerance` by the Illinois method; its answer is a point where f >= 0."""
+    f_good, f_bad, kept = f(good), f(bad), 0
+    while bad - good > tolerance:
+        x = (good * f_bad - bad * f_good) / (f_bad - f_good)
+        x = min(max(x, good + 0.25 * tolerance), bad - 0.25 * tolerance)
+        fx = f(x)
+        if fx < 0.0:
+            good, f_good = x, fx
+            f_bad, kept = (0.5 * f_bad if kept == -1 else f_bad), -1
+        else:
+            bad, f_bad = x, fx
+            f_good, kept = (0.5 * f_good if kept == 1 else f_good), 1
+    return float(bad)
+
+
 def sampled_critical_delay(p: Mapping[str, float], rate: float, max_delay: float = 0.5,
                            step: float | None = None) -> float | None:
-    """Smallest equal delay d at which the sampled loop is unstable (scan, then bisect)."""
+    """Smallest equal delay d at which the sampled loop is unstable, to 1e-6 s: a scan
+    of `step` by the winding count (a few ms a delay, where eigenvalues take tens), each
+    unstable verdict confirmed by the eigenvalues (the winding count can miss a root just
+    outside the circle), then the growth rate's sign change found by the Illinois method
+    (regula falsi; 3-6 eigenvalue problems where bisection takes 11)."""
     h = period_ns(rate) * 1e-9
     step = step or max(h, 0.002)
     if not _stable(p, rate, 0.0, 0.0):
@@ -423,14 +463,13 @@ def sampled_critical_delay(p: Mapping[str, float], rate: float, max_delay: float
     good = 0.0
     d = step
     while d <= max_delay:
-        if not _stable(p, rate, d, d):
-            bad = d
-            while bad - good > 1e-6:
-                mid = 0.5 * (good + bad)
-                if _stable(p, rate, mid, mid):
-                    good = mid
-                else:
-                    bad = mid
-            return float(bad)
-        good, d = d, d + step
+        if unstable_count_winding(p, rate, d, d) == 0 or _stable(p, rate, d, d):
+            good, d = d, d + step
+            continue
+        if _layout(p, rate, d, d, None).size > _DENSE_LIMIT:  # no growth rate: bisect
+            while d - good > _DELAY_RESOLUTION:
+                mid = 0.5 * (good + d)
+                good, d = (mid, d) if _stable(p, rate, mid, mid) else (good, mid)
+            return float(d)
+        return _sign_change(lambda x: growth_rate(p, rate, x, x), good, d)
     return None
