@@ -18,6 +18,7 @@ import numpy as np
 from fad_human_model.delay_queue import DelayQueue
 from fad_core.trajectory import (MinimumJerkLift, equilibrium_angles, lift_for,
                                         steady_force)
+from fad_core.operator_schedule import OPERATOR, largest, operator_at, parse_schedule
 from fad_core.tick import HoldDiscretization, period_ns
 
 __all__ = ["ArmState", "ArmModel"]
@@ -57,17 +58,37 @@ class ArmModel:
 
     def retune(self, params: Mapping[str, float],
                trajectory: MinimumJerkLift | None = None) -> None:
-        """Apply new parameters; the arm's state and its reflex history carry over."""
+        """Apply new parameters; the arm's state and its reflex history carry over.
+
+        With an `operator_schedule` the operator's parameters follow it from the values
+        given (`fad_core.operator_schedule`). Retuned during a run, the operator's
+        parameters set now take effect now, the others stay as in force, and of the
+        schedule only the changes that begin from now on are kept (one under way ends)."""
+        previous = getattr(self, "params", None)
         self.params = dict(params)
         self.h = period_ns(params["rate"]) * 1e-9
         self.trajectory = trajectory or lift_for(params)
-        self.lag1 = params["d1"] / self.h
-        self.lag2 = params["d2"] / self.h
-        self._gains = (1.0 + params["Gp"], params["Gv"])
+        changes = parse_schedule(params.get("operator_schedule", ""))
+        base = {name: params[name] for name in OPERATOR}
+        if previous is not None and self.k > 0:
+            now = self.k * self.h
+            changes = tuple(c for c in changes if c.at >= now)
+            base = {**self.operator, **{name: params[name] for name in OPERATOR
+                                        if params[name] != previous[name]}}
+        self.base, self.schedule = base, changes
+        for queue, delay in ((self.theta_queue, "d1"), (self.omega_queue, "d2")):
+            queue.ensure_capacity(DelayQueue.capacity_for(largest(base, changes, delay), self.h))
         self._desired: dict[int, tuple[float, float]] = {}  # tick -> trajectory, two newest
-        self.theta_queue.ensure_capacity(DelayQueue.capacity_for(params["d1"], self.h))
-        self.omega_queue.ensure_capacity(DelayQueue.capacity_for(params["d2"], self.h))
-        self.hold = HoldDiscretization.of(*arm_dynamics(params), self.h)
+        self._apply(operator_at(base, changes, self.k * self.h))
+
+    def _apply(self, operator: Mapping[str, float]) -> None:
+        """Put the operator's parameters in force: reflex lags, gains, the arm's one-tick map."""
+        self.operator = dict(operator)
+        p = {**self.params, **operator}
+        self.lag1 = p["d1"] / self.h
+        self.lag2 = p["d2"] / self.h
+        self._gains = (1.0 + p["Gp"], p["Gv"])
+        self.hold = HoldDiscretization.of(*arm_dynamics(p), self.h)
 
     def desired(self, k: int) -> tuple[float, float]:
         """(th_vd, th_vd') at tick k; each tick asks for k and k + 1, so the two newest
@@ -93,6 +114,10 @@ class ArmModel:
 
     def step(self, force: float) -> ArmState:
         """Advance one tick with the interaction force F_e (N) held; return the new state."""
+        if self.schedule:
+            operator = operator_at(self.base, self.schedule, self.k * self.h)
+            if operator != self.operator:
+                self._apply(operator)
         self.force = force
         u0 = (self.theta_queue.read(self.lag1), self.omega_queue.read(self.lag2),
               self.reference(self.k), force)

@@ -14,6 +14,7 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from fad_core.operator_schedule import parse_schedule
 from fad_msgs_py.safe_yaml import YamlLimitError, load_path, load_text
 
 __all__ = [
@@ -66,6 +67,8 @@ class Param:
             parts.append(f"<= {self.le:g}")
         if self.kind is bool:
             return "true or false"
+        if self.kind is str:
+            return "text"
         kind = "an integer" if self.kind is int else "a number"
         return f"{kind} {' and '.join(parts)}" if parts else kind
 
@@ -171,6 +174,9 @@ _TABLE = (
           ge=0, le=1),
     Param("d1", 0.04, "s", "position-reflex delay", ge=0, le=5.0),
     Param("d2", 0.04, "s", "velocity-reflex delay", ge=0, le=5.0),
+    Param("operator_schedule", "", "", "changes of the operator during the run, `AT RAMP "
+          "NAME=VALUE ...` separated by `;` (s of run time, s of linear ramp, new values of "
+          "J, B, K, Gp, Gv, d1, d2); empty: the operator stays as given"),
     # The node graph.
     Param("rate", 1000.0, "Hz", "tick rate of every node", ge=10, le=20000),
     Param("mode", "lockstep", "", "lockstep (sim time, deterministic) or realtime (wall clock)",
@@ -281,7 +287,23 @@ def validate(values: Mapping[str, Any]) -> dict[str, Any]:
         raise ParamError(
             f"parameter 'perturb_low_hz' must be <= perturb_high_hz "
             f"(got {merged['perturb_low_hz']} > {merged['perturb_high_hz']})")
+    if checked.get("operator_schedule"):
+        _check_schedule(checked["operator_schedule"])
     return checked
+
+
+def _check_schedule(text: str) -> None:
+    """The schedule's form (`fad_core.operator_schedule`) and each value's own rule."""
+    try:
+        changes = parse_schedule(text)
+        for number, change in enumerate(changes, 1):
+            for name, value in change.values.items():
+                try:
+                    validate_one(name, value)
+                except ParamError as exc:
+                    raise ValueError(f"change {number}: {exc}") from None
+    except ValueError as exc:
+        raise ParamError(f"parameter 'operator_schedule': {exc}") from None
 
 
 def parse_assignments(items: Iterable[str]) -> dict[str, Any]:

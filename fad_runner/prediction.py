@@ -18,7 +18,26 @@ def prediction(params: dict) -> dict:
             "one_tick_late_stable": late.stable, "one_tick_late_growth_rate": late.growth_rate,
             "safe_hold_stable": hold.stable, "safe_hold_growth_rate": hold.growth_rate,
             "stable_KA_bands": [list(band) for band in gain_bands(
-                params, params["rate"], params["d1"], params["d2"])]}
+                params, params["rate"], params["d1"], params["d2"])],
+            "operator_changes": _after_each_change(params)}
+
+
+def _after_each_change(params: dict) -> list[dict]:
+    """The sampled loop with the operator as each change of its schedule leaves it."""
+    from fad_analysis.theory.gain_bands import gain_bands
+    from fad_analysis.theory.sampled import sampled_stability
+    from fad_core.operator_schedule import operator_at, parse_schedule
+    changes = parse_schedule(params["operator_schedule"])
+    out = []
+    for change in changes:
+        end = change.at + change.ramp
+        q = {**params, **operator_at(params, changes, end)}
+        loop = sampled_stability(q, q["rate"], q["d1"], q["d2"])
+        out.append({"from_s": end, "operator": operator_at(params, changes, end),
+                    "sampled_stable": loop.stable, "sampled_growth_rate": loop.growth_rate,
+                    "stable_KA_bands": [list(b) for b in gain_bands(q, q["rate"], q["d1"],
+                                                                    q["d2"])]})
+    return out
 
 
 def describe_prediction(params: dict, pred: dict) -> str:
@@ -38,6 +57,13 @@ def describe_prediction(params: dict, pred: dict) -> str:
                      "See `fad-analysis sampled` for the rate it needs.")
     lines.append(f"stable K_A at {rate:g} Hz with this operator: "
                  + describe_bands(pred["stable_KA_bands"]))
+    for change in pred["operator_changes"]:
+        growth = change["sampled_growth_rate"]
+        lines.append(f"{'' if change['sampled_stable'] else 'WARNING: '}from "
+                     f"{change['from_s']:g} s (operator_schedule): sampled loop "
+                     f"{'stable' if change['sampled_stable'] else 'UNSTABLE'} (growth "
+                     f"{growth:+.3f} 1/s), stable K_A: "
+                     + describe_bands(change["stable_KA_bands"]))
     late = pred["one_tick_late_growth_rate"]
     lines.append("with every answer a tick later, for good: "
                  + ("stable" if pred["one_tick_late_stable"] else "UNSTABLE")

@@ -11,9 +11,10 @@ from graph_support import launch_json
 from reference_dde import solve_reference
 
 DURATION = 6.0  # the lift ends at 2.5 s; y_e is within 3e-8 of its target by 6 s
+SCHEDULE = "3.5 1 Gp=2.5 K=4.5 d1=0.045; 5 0 Gv=0.35"  # a ramp, then a step
 EXPERIMENT = ("--set", "perturb_rms=20", "--set", "perturb_start=3", "--set",
               "perturb_period=2", "--set", "noise_force=0.05", "--set", "noise_position=1e-5",
-              "--set", "noise_velocity=1e-4")
+              "--set", "noise_velocity=1e-4", "--set", f"operator_schedule={SCHEDULE}")
 
 
 @pytest.fixture(scope="module")
@@ -57,11 +58,12 @@ def test_paper_lift_reaches_target_with_about_two_newtons(runs, paper_params):
 
 def test_the_composed_experiment_equals_its_scheme_exactly(runs, paper_params):
     """Separate processes and one composed process each equal their per-tick scheme bit for
-    bit: the composed run with the multisine and the sensor noise, tick-indexed draws."""
+    bit: the composed run with the multisine and the sensor noise, tick-indexed draws, and
+    an operator who changes (a ramp of three parameters, a delay among them, and a step)."""
     _, series = runs["composed"]
     experiment = {**paper_params, "perturb_rms": 20.0, "perturb_start": 3.0,
                   "perturb_period": 2.0, "noise_force": 0.05, "noise_position": 1e-5,
-                  "noise_velocity": 1e-4}
+                  "noise_velocity": 1e-4, "operator_schedule": SCHEDULE}
     scheme = run_scheme(experiment)
     n = int(DURATION * 1000)
     assert np.array_equal(series["fad_plant_joint_states"][:, 0], scheme.y_e[:n])
@@ -73,6 +75,9 @@ def test_the_composed_experiment_equals_its_scheme_exactly(runs, paper_params):
     clean = run_scheme(paper_params)
     assert 0.02 < np.std(scheme.force_sensor[:2900] - clean.force_sensor[:2900]) < 0.08
     assert np.ptp(scheme.y_e[3000:n] - clean.y_e[3000:n]) > 1e-4
+    unchanged = run_scheme({**experiment, "operator_schedule": ""})
+    assert np.array_equal(scheme.theta_h[:3501], unchanged.theta_h[:3501])  # from 3.5 s on
+    assert not np.array_equal(scheme.theta_h[:3600], unchanged.theta_h[:3600])
 
 
 def test_graph_equals_the_single_process_scheme_exactly(runs, paper_params):
