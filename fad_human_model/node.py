@@ -8,11 +8,12 @@ position at the end of that tick.
 
 from __future__ import annotations
 
+import json
 import sys
-
 
 from fad_human_model.arm import ArmModel, ArmState
 from fad_msgs_py.codec import encode_human_state
+from fad_msgs_py.names import OPERATOR_IN_FORCE
 from fad_msgs_py.conversions import tick_of_ns
 from fad_ros.graph_node import GraphNode
 from fad_ros.lockstep import finish
@@ -37,6 +38,12 @@ class HumanNode(GraphNode):
 
     def retune(self, params) -> None:
         self.arm.retune(params)
+
+    def health_report(self):
+        """Also the operator's parameters in force (they follow `operator_schedule`)."""
+        level, message, values = super().health_report()
+        values[OPERATOR_IN_FORCE] = json.dumps(self.arm.operator)
+        return level, message, values
 
     def publish(self, state: ArmState, stamp: int) -> None:
         self.publisher.publish(encode_human_state(

@@ -36,6 +36,11 @@ HEALTH_SUFFIX = ": health"
 CHANGED_PARAM = "param "
 
 
+#: The human's health carries the operator's parameters in force (J, B, K, Gp, Gv, d1, d2,
+#: as JSON): they follow `operator_schedule`, so a recorded run holds its true operator.
+OPERATOR_IN_FORCE = "operator"
+
+
 def changed_params_in(values: dict[str, str]) -> dict[str, object]:
     """{name: value} of the runtime changes in one node's health values."""
     return {key[len(CHANGED_PARAM):]: json.loads(text) for key, text in values.items()

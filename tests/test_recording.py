@@ -52,6 +52,22 @@ def test_the_stable_bands_of_k_a_reach_the_summary_and_the_live_margins(paper_ru
     assert live and all(json.loads(v["stable_KA_bands"]) == truth for v in live), live
 
 
+def test_the_human_reports_the_operator_in_force(paper_bag):
+    """The truth a report compares an estimate with (it follows `operator_schedule`)."""
+    from rosbags.highlevel import AnyReader
+    from fad_core.operator_schedule import OPERATOR
+    from fad_msgs_py.names import OPERATOR_IN_FORCE
+    from fad_msgs_py.params import defaults
+    seen = []
+    with AnyReader([paper_bag]) as reader:
+        connections = [c for c in reader.connections if c.topic == "/diagnostics"]
+        for connection, _, raw in reader.messages(connections=connections):
+            for status in reader.deserialize(raw, connection.msgtype).status:
+                if status.name == "fad_human: health":
+                    seen.append({kv.key: kv.value for kv in status.values}[OPERATOR_IN_FORCE])
+    assert seen and all(json.loads(v) == {n: defaults()[n] for n in OPERATOR} for v in seen)
+
+
 def test_a_lockstep_run_has_one_clock_and_clean_logs(paper_bag):
     stamps = diagnostics_stamps(paper_bag)
     assert len(stamps) >= 4 and all(0.0 <= s <= DURATION for s in stamps), stamps  # sim time
