@@ -87,15 +87,17 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str | None]]:
     ]
 
 
-def run(argv, env, limit: float = LIMIT_S) -> tuple[int | str, str, float, float]:
-    """(exit code, the last line, wall s, peak MiB) of `argv`, killed after `limit` s."""
+def run(argv, env, limit: float = LIMIT_S, cwd: Path = ROOT
+        ) -> tuple[int | str, str, float, float]:
+    """(exit code, the last line, wall s, peak MiB) of `argv` run in `cwd`, killed after
+    `limit` s."""
     def cap():
         resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
     start = time.monotonic()
     measured = tempfile.NamedTemporaryFile(suffix=".rss")
     argv = ["/usr/bin/time", "-q", "-f", "%M", "-o", measured.name, *argv]
     child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True, env=env, cwd=ROOT, preexec_fn=cap, start_new_session=True)
+                             text=True, env=env, cwd=cwd, preexec_fn=cap, start_new_session=True)
     try:
         stdout, stderr = child.communicate(timeout=limit)
         code: int | str = child.returncode

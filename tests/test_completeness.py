@@ -149,3 +149,18 @@ def test_a_change_the_recorder_never_heard_of_is_taken_from_the_nodes_health(tmp
     report = analyse(tmp_path / "bag")
     assert report["params"]["KA"] == 150.0
     assert report["parameter_changes"] == [["/fad_plant", "KA", 150.0]]
+
+
+def test_stamps_out_of_order_or_repeated_give_what_sorted_ones_give():
+    """The reads that skip a sort for stamps in file order (an hour of record is 29 MB a
+    copy) against the same stamps shuffled and with repeats: the same missing stamps,
+    from the binary search and from setdiff1d."""
+    rng = np.random.default_rng(30)
+    run = lockstep_run(5000)
+    for topic in TICK_TOPICS:
+        run[topic] = np.delete(run[topic], rng.choice(5000, 40, replace=False))
+    found = missing_stamps(run, PERIOD, lockstep=True, ticks=5000)
+    shuffled = {t: np.concatenate([rng.permutation(s), s[:7]]) for t, s in run.items()}
+    again = missing_stamps(shuffled, PERIOD, lockstep=True, ticks=5000)
+    assert found.keys() == again.keys() and all(np.array_equal(found[t], again[t]) for t in found)
+    assert sum(g.size for g in found.values()) >= 40 * 3  # every topic's 40, less overlaps

@@ -22,16 +22,27 @@ import numpy as np
 
 from fad_msgs_py.names import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES, PLANT_STATE
 
-__all__ = ["expected_stamps", "missing_stamps", "describe_missing", "unrecorded_ticks"]
+__all__ = ["expected_stamps", "missing_stamps", "describe_missing", "unrecorded_ticks",
+           "is_sorted"]
 
 #: Runs of missing stamps a problem line names before it says how many more there are.
 SHOWN_RUNS = 3
 
 
+def is_sorted(values: np.ndarray) -> bool:
+    """Ascending (ties allowed): a recorder's file order is time order but for a fault,
+    and an hour of 1 kHz stamps is 29 MB a copy that sorting it again would cost."""
+    return values.size < 2 or bool(np.all(values[1:] >= values[:-1]))
+
+
 def _plant_stamps(stamps: Mapping[str, Sequence[int]]) -> np.ndarray:
     """The ticks the bag holds of the plant: the union of its two topics' stamps (ns)."""
-    return np.union1d(np.asarray(stamps.get(PLANT_STATE, ()), dtype=np.int64),
-                      np.asarray(stamps.get(FORCE_SENSOR, ()), dtype=np.int64))
+    states, forces = (np.asarray(stamps.get(topic, ()), dtype=np.int64)
+                      for topic in (PLANT_STATE, FORCE_SENSOR))
+    if np.array_equal(states, forces) and is_sorted(states) and (
+            states.size < 2 or np.all(states[1:] != states[:-1])):
+        return states  # the usual bag: no sort, no copy
+    return np.union1d(states, forces)
 
 
 def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: bool,
@@ -50,21 +61,41 @@ def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: 
     answered = asked + period
     if lockstep:
         answered = answered[answered <= (ticks - 1) * period] if ticks else answered
-        answered = np.union1d([0], answered)
+        # the human's first state, at tick 0, before its answers (sorted already: no
+        # union1d, whose sort of an hour's stamps cost two more copies)
+        answered = answered if answered.size and answered[0] == 0 else np.concatenate(
+            [np.zeros(1, dtype=np.int64), answered])
     return {PLANT_STATE: published, FORCE_SENSOR: published, MOTOR_FORCE: asked,
             HUMAN_STATE: answered}
 
 
 def missing_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: bool,
-                   ticks: int | None = None, unanswered: int = 0) -> dict[str, np.ndarray]:
-    """Per tick topic with any, the expected stamps (ns) that are not in the bag."""
+                   ticks: int | None = None, unanswered: int = 0,
+                   expected: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """Per tick topic with any, the expected stamps (ns) that are not in the bag
+    (`expected`: `expected_stamps`' answer for the same arguments, if at hand)."""
     missing = {}
-    for topic, expected in expected_stamps(stamps, period, lockstep, ticks,
-                                           unanswered).items():
-        gone = np.setdiff1d(expected, np.asarray(stamps.get(topic, ()), dtype=np.int64))
+    if expected is None:
+        expected = expected_stamps(stamps, period, lockstep, ticks, unanswered)
+    for topic, expected in expected.items():
+        gone = _absent(expected, np.asarray(stamps.get(topic, ()), dtype=np.int64))
         if gone.size:
             missing[topic] = gone
     return missing
+
+
+def _absent(expected: np.ndarray, held: np.ndarray) -> np.ndarray:
+    """The stamps of `expected` (sorted, unique) that `held` lacks: by binary search when
+    `held` is sorted (no sorted copy of both, as setdiff1d makes)."""
+    if not is_sorted(held):
+        return np.setdiff1d(expected, held)
+    if not held.size:
+        return expected
+    if held.size == expected.size and np.array_equal(held, expected):
+        return expected[:0]  # the usual bag: nothing missing, no index arrays
+    where = np.searchsorted(held, expected)
+    np.minimum(where, held.size - 1, out=where)
+    return expected[held[where] != expected]
 
 
 def unrecorded_ticks(stamps: Mapping[str, Sequence[int]], published: int) -> str | None:

@@ -16,8 +16,8 @@ from typing import Any, Iterator
 import numpy as np
 
 from fad_analysis.bag.bag_files import BagError, BagFiles, bag_files
-from fad_analysis.bag.completeness import (describe_missing, expected_stamps, missing_stamps,
-                                           unrecorded_ticks)
+from fad_analysis.bag.completeness import (describe_missing, expected_stamps, is_sorted,
+                                           missing_stamps, unrecorded_ticks)
 from fad_analysis.bag.mcap_reading import mcap_records
 from fad_analysis.bag.recorder import PARAMS_FILE
 from fad_msgs_py.safe_yaml import MAX_FILE_BYTES
@@ -64,9 +64,10 @@ class BagData:
         values = np.asarray(self.values.get(topic, ()), dtype=float)
         if not stamps.size or values.shape[:1] != stamps.shape:
             return np.empty(0, dtype=np.int64), np.empty(0)
-        order = np.argsort(stamps, kind="stable")
-        values = values[order]
-        return stamps[order], values if column is None else values[:, column]
+        if not is_sorted(stamps):
+            order = np.argsort(stamps, kind="stable")
+            stamps, values = stamps[order], values[order]
+        return stamps, values if column is None else values[:, column]
 
 
 def _load_params(folder: Path, data: BagData) -> dict[str, Any]:
@@ -174,8 +175,14 @@ def read_bag(path: str | Path, human_values: bool = False) -> BagData:
             undecodable[topic] = undecodable.get(topic, 0) + 1
     data.problems.extend(f"{n} undecodable message(s) on {topic}"
                          for topic, n in undecodable.items())
+    kept: list[np.ndarray] = []
     for topic in list(data.stamps):  # the compact buffers as arrays (their memory, shared)
-        data.stamps[topic] = np.frombuffer(data.stamps[topic], dtype=np.int64)
+        stamps = np.frombuffer(data.stamps[topic], dtype=np.int64)
+        # topics stamped alike (the plant's two, the controller's answers) share one
+        # array: an hour of 1 kHz stamps is 29 MB a topic
+        data.stamps[topic] = next((k for k in kept if np.array_equal(k, stamps)), stamps)
+        if data.stamps[topic] is stamps:
+            kept.append(stamps)
         if topic not in data.values:  # the human's, not asked for
             continue
         values = np.frombuffer(data.values[topic], dtype=float)
@@ -274,9 +281,12 @@ def _parameter_value(value) -> Any:
 def _gaps(stamps: np.ndarray, period: int) -> dict[str, Any]:
     if stamps.size < 2:
         return {"gaps": 0, "largest_gap_s": 0.0}
-    steps = np.diff(np.sort(stamps))
-    missing = np.sum(np.maximum(np.round(steps / period) - 1, 0))
-    return {"gaps": int(np.sum(steps > 1.5 * period)), "missing_ticks": int(missing),
+    steps = np.diff(stamps if is_sorted(stamps) else np.sort(stamps))
+    # a step of n periods (rounded half up) misses n - 1 ticks: only steps of 1.5 periods
+    # or more miss any, so only they are rounded (no more arrays of an hour's length)
+    long = steps[steps >= 2 * period - period // 2]
+    missing = int(np.sum((long + period // 2) // period - 1))
+    return {"gaps": int(np.count_nonzero(steps > (3 * period) // 2)), "missing_ticks": missing,
             "largest_gap_s": float(steps.max() * 1e-9)}
 
 
@@ -291,8 +301,8 @@ def _completeness(data: BagData, p: dict[str, Any], period: int,
     unanswered = p["pipeline"] + 1 if ended_early else 0
     expected = expected_stamps(data.stamps, period, lockstep, ticks, unanswered)
     origin = int(expected[PLANT][0]) if expected else 0
-    for topic, gone in missing_stamps(data.stamps, period, lockstep, ticks,
-                                      unanswered).items():
+    for topic, gone in missing_stamps(data.stamps, period, lockstep, ticks, unanswered,
+                                      expected).items():
         problems.append(describe_missing(topic, gone, expected[topic].size, period,
                                          lockstep, origin))
     if lockstep and expected and expected[PLANT].size < ticks and not ended_early:
@@ -370,19 +380,32 @@ def _diverged(t: np.ndarray, y_e: np.ndarray, p: dict[str, Any]) -> str | None:
             f"t = {t[hit[0]]:.3f} s")
 
 
+def _seconds_from(stamps: np.ndarray, origin: int, chunk: int = 1 << 20) -> np.ndarray:
+    """(stamps - origin) in seconds, exact in integers first (wall-clock stamps are beyond
+    float64's 2^53 ns), a chunk at a time: no integer copy of an hour's stamps."""
+    out = np.empty(stamps.size)
+    for begin in range(0, stamps.size, chunk):
+        out[begin:begin + chunk] = (stamps[begin:begin + chunk] - origin) * 1e-9
+    return out
+
+
 def _rise_and_settling(t: np.ndarray, y: np.ndarray, start: float, target: float):
     if target == 0 or t.size < 10:
         return None, None
+    # first and last indices by argmax of masks, one float array worked in place: an
+    # hour's record is 29 MB an array, and index arrays of nearly every sample were 58 MB
     moving = t >= start
-    rel = (y - y[0]) / target
-    rise = None
-    above10, above90 = np.nonzero(moving & (rel >= 0.1))[0], np.nonzero(moving & (rel >= 0.9))[0]
-    if above10.size and above90.size:
-        rise = float(t[above90[0]] - t[above10[0]])
-    outside = np.nonzero(np.abs(rel - 1.0) > 0.02)[0]
-    settling = float(t[outside[-1] + 1] - start) if outside.size and outside[-1] + 1 < t.size \
-        else (None if outside.size else 0.0)
-    return rise, settling
+    rel = y - y[0]
+    rel /= target
+    above10, above90 = moving & (rel >= 0.1), moving & (rel >= 0.9)
+    rise = float(t[np.argmax(above90)] - t[np.argmax(above10)]) \
+        if above10.any() and above90.any() else None
+    rel -= 1.0
+    outside = np.abs(rel, out=rel) > 0.02
+    if not outside.any():
+        return rise, 0.0
+    last = outside.size - 1 - int(np.argmax(outside[::-1]))
+    return rise, float(t[last + 1] - start) if last + 1 < t.size else None
 
 
 def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
@@ -406,7 +429,8 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
     # (the human's first state, stamped before a realtime run's first tick, is left out)
     plant_first = data.stamps.get(PLANT, np.zeros(1, dtype=np.int64))
     first = int(plant_first.min()) if plant_first.size else 0
-    report["gaps"] = {topic: _gaps(s[s >= first], period)
+    report["gaps"] = {topic: _gaps(s if not s.size or s.min() >= first else s[s >= first],
+                                   period)
                       for topic, s in data.stamps.items() if topic in (FORCE, PLANT, MOTOR, HUMAN)}
     if p["mode"] == "realtime":
         for gap in report["gaps"].values():
@@ -435,7 +459,7 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
         force, force_stamps = force[force_stamps < end], force_stamps[force_stamps < end]
         y_e, plant_stamps = y_e[plant_stamps < end], plant_stamps[plant_stamps < end]
     if force.size and y_e.size:
-        t = (plant_stamps - plant_stamps[0]) * 1e-9
+        t = _seconds_from(plant_stamps, int(plant_stamps[0]))
         weight = p["M"] * p["g"]
         report["steady_force"] = float(np.mean(force[last_second(force_stamps)]))
         report["effort"] = {"weight_N": weight, "human_force_N": report["steady_force"],
@@ -444,7 +468,8 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
         rise, settling = _rise_and_settling(t, y_e, p["lift_start"], p["lift_height"])
         report["lift"] = {"final_y_e": float(y_e[-1]), "target": p["lift_height"],
                           "rise_time_s": rise, "settling_time_s": settling}
-        force_t = (force_stamps - plant_stamps[0]) * 1e-9
+        force_t = t if np.array_equal(force_stamps, plant_stamps) else _seconds_from(
+            force_stamps, int(plant_stamps[0]))
         report["identified"] = _identify(force_t, force, p, sampled.dominant_frequency_hz,
                                          period * 1e-9)
         report["diverged"] = _diverged(t, y_e, p)

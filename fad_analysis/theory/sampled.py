@@ -460,16 +460,30 @@ def sampled_critical_delay(p: Mapping[str, float], rate: float, max_delay: float
     step = step or max(h, 0.002)
     if not _stable(p, rate, 0.0, 0.0):
         return 0.0
+    grown: dict[float, float] = {}
+
+    def growth(x: float) -> float:  # each delay's eigenvalue problem solved once
+        if x not in grown:
+            grown[x] = growth_rate(p, rate, x, x)
+        return grown[x]
     good = 0.0
     d = step
     while d <= max_delay:
-        if unstable_count_winding(p, rate, d, d) == 0 or _stable(p, rate, d, d):
+        if unstable_count_winding(p, rate, d, d) == 0:
             good, d = d, d + step
             continue
         if _layout(p, rate, d, d, None).size > _DENSE_LIMIT:  # no growth rate: bisect
+            if _stable(p, rate, d, d):
+                good, d = d, d + step
+                continue
             while d - good > _DELAY_RESOLUTION:
                 mid = 0.5 * (good + d)
                 good, d = (mid, d) if _stable(p, rate, mid, mid) else (good, mid)
             return float(d)
-        return _sign_change(lambda x: growth_rate(p, rate, x, x), good, d)
+        if growth(d) < 0.0:  # the winding count's false alarm
+            good, d = d, d + step
+            continue
+        while good > 0.0 and growth(good) >= 0.0:  # it missed a root just outside before
+            good, d = max(0.0, good - step), good
+        return _sign_change(growth, good, d)
     return None
