@@ -151,7 +151,7 @@ def main(argv=None) -> int:
     if args.bag and (code == 0 or lockstep or from_bag or recorder_failed):
         from fad_analysis.bag.report import BagError, read_bag
         try:
-            bag = read_bag(args.bag, human_values=True)  # the summary's series has them
+            bag = read_bag(args.bag, every_value=True)  # the summary's series has them
         except BagError as exc:
             unreadable = f"the bag cannot be read: {exc}"
         if from_bag and bag is not None:

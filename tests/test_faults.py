@@ -41,7 +41,7 @@ def test_a_growing_run_trips_the_safe_state_at_the_device_limits_and_never_publi
     for key in z.files:
         assert np.all(np.isfinite(z[key])), key
     from fad_analysis.bag.report import read_bag
-    data = read_bag(bag)
+    data = read_bag(bag, every_value=True)
     assert data.health["fad_plant"]["values"]["safe_state"] == "true"
     carriage = np.array(data.values["/fad/plant/joint_states"])
     assert np.all(np.isfinite(carriage)) and np.abs(carriage[:, 0]).max() < 1.0
@@ -338,7 +338,7 @@ def test_a_stalled_controller_in_realtime_puts_the_plant_in_its_safe_state(tmp_p
     assert "fad_plant reported a fault: safe state: " in err, err
     assert "nothing on /fad/controller/motor_force" in err and "fad_controller" in err, err
     from fad_analysis.bag.report import read_bag
-    data = read_bag(bag)
+    data = read_bag(bag, every_value=True)
     plant_health = data.health["fad_plant"]["values"]
     assert plant_health["safe_state"] == "true"
     carriage = np.array(data.values["/fad/plant/joint_states"])

@@ -52,7 +52,7 @@ def test_human_on_another_host_gives_the_single_host_bag(tmp_path):
     assert human.returncode == 0, human_log
     assert "waiting for fad_human, to be started elsewhere" in out
 
-    bag = read_bag(split, human_values=True)
+    bag = read_bag(split, every_value=True)
     ticks = int(float(DURATION) * 1000)
     scheme = run_scheme({**defaults(), **load_scenario("paper"), "duration": float(DURATION)})
     expected = {"/fad/plant/joint_states": np.c_[scheme.y_e, scheme.v_e],

@@ -36,8 +36,9 @@ __all__ = ["BagError", "BagData", "bag_messages", "read_bag", "analyse",
 class BagData:
     counts: dict[str, int] = field(default_factory=dict)
     # per tick topic, in file order: header stamps (ns, int64), and the force (N) or the
-    # joint state's positions then velocities (one row a message); numpy arrays once read,
-    # 8 bytes a number, so that an hour of 1 kHz record fits in memory
+    # joint state's positions (then velocities, with `every_value`; one row a message);
+    # numpy arrays once read, 8 bytes a number, so that an hour of 1 kHz record fits in
+    # memory
     stamps: dict[str, Any] = field(default_factory=dict)
     values: dict[str, Any] = field(default_factory=dict)
     parameter_changes: list[tuple[str, str, Any]] = field(default_factory=list)
@@ -55,6 +56,9 @@ class BagData:
     widths: dict[str, int] = field(default_factory=dict)  # numbers a joint state row holds
     # (0: the topic's values are not kept)
     metadata: dict[str, Any] | None = None  # metadata.yaml's, when it could be read
+    # joint states' velocities and the human's values kept too (`read_bag`); else a plant
+    # row is its positions alone
+    every_value: bool = False
 
     def in_time_order(self, topic: str, column: int | None = None
                       ) -> tuple[np.ndarray, np.ndarray]:
@@ -153,14 +157,15 @@ def _file_messages(mcap_path: Path, types: dict[str, str], problems: list[str],
             yield channels[record.channel_id], record.log_time, record.data
 
 
-def read_bag(path: str | Path, human_values: bool = False) -> BagData:
+def read_bag(path: str | Path, every_value: bool = False) -> BagData:
     """Every decodable message of the bag; problems are listed, not raised, where possible.
-    The human's joint states are counted and stamped; their values, which no report reads
-    (a third of an hour's record), are kept only if asked (`human_values`)."""
+    The human's joint states are counted and stamped, and of the plant's the position is
+    kept: the values no report reads (the human's, the carriage's velocity: 29 MB each an
+    hour of record) are kept only if asked (`every_value`)."""
     from rosbags.typesys import Stores, get_typestore
 
-    data = BagData()
-    if not human_values:
+    data = BagData(every_value=every_value)
+    if not every_value:
         data.widths[HUMAN] = 0
     store = get_typestore(Stores.ROS2_JAZZY)
     undecodable: dict[str, int] = {}
@@ -228,7 +233,7 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> b
     if header is None:
         return True
     if topic in (PLANT, HUMAN) and data.widths.get(topic) != 0:  # 0: values not kept
-        row = [*msg.position, *msg.velocity]
+        row = [*msg.position, *msg.velocity] if data.every_value else list(msg.position)
         width = data.widths.setdefault(topic, len(row))
         if len(row) != width:  # every state of a topic has the same joints
             data.counts[topic] -= 1
