@@ -66,10 +66,11 @@ def make_bags(folder: Path, env: dict) -> dict[str, Path]:
         (target / mcap).write_bytes(bytes(blob))
 
     def flip_identify(target: Path) -> None:
-        blob = bytearray((target / next(target.glob("*.mcap")).name).read_bytes())
+        file = next(target.glob("*.mcap"))
+        blob = bytearray(file.read_bytes())
         for i in range(len(blob) // 3, len(blob) // 3 + 200):
             blob[i] ^= 0xFF
-        (target / next(target.glob("*.mcap")).name).write_bytes(bytes(blob))
+        file.write_bytes(bytes(blob))
     bags["footer cut"] = damaged("footer_cut", lambda t: (t / mcap).write_bytes(
         (t / mcap).read_bytes()[:-100]))
     bags["garbage metadata"] = damaged("garbage_metadata", lambda t: (

@@ -31,9 +31,10 @@ def _after_each_change(params: dict) -> list[dict]:
     out = []
     for change in changes:
         end = change.at + change.ramp
-        q = {**params, **operator_at(params, changes, end)}
+        operator = operator_at(params, changes, end)
+        q = {**params, **operator}
         loop = sampled_stability(q, q["rate"], q["d1"], q["d2"])
-        out.append({"from_s": end, "operator": operator_at(params, changes, end),
+        out.append({"from_s": end, "operator": operator,
                     "sampled_stable": loop.stable, "sampled_growth_rate": loop.growth_rate,
                     "stable_KA_bands": [list(b) for b in gain_bands(q, q["rate"], q["d1"],
                                                                     q["d2"])]})

@@ -34,7 +34,6 @@ def test_the_characteristic_function_is_affine_in_the_gain():
         at, layout = _characteristic(p, 1000.0, d1, d2, radius)
         a, b = at(w)
         for gain in (7.0, 3000.0):
-            direct, _ = _characteristic({**p, "KA": 0.0}, 1000.0, d1, d2, radius)
             core, _ = sampled._core_rows({**p, "KA": gain}, 1000.0, d1, d2)
             taps = sampled._history_taps(core, layout)
             f = sampled.folded_characteristic(

@@ -47,8 +47,8 @@ def _characteristic(p: Mapping[str, float], rate: float, d1: float, d2: float,
 
 
 def gain_crossings(p: Mapping[str, float], rate: float, d1: float, d2: float,
-                   radius: float = 1.0, lowest: float = LOWEST_GAIN, highest: float = HIGHEST_GAIN
-                   ) -> list[float]:
+                   radius: float = 1.0, lowest: float = LOWEST_GAIN,
+                   highest: float = HIGHEST_GAIN) -> list[float]:
     """The gains in (lowest, highest) at which a root of the sampled loop lies on the
     circle |lambda| = radius, ascending: where Im(-A/B) changes sign on a grid of
     frequencies as fine as the winding count's (16 per history sample, at least 4096
@@ -78,8 +78,8 @@ def gain_crossings(p: Mapping[str, float], rate: float, d1: float, d2: float,
 
 
 def gain_bands(p: Mapping[str, float], rate: float, d1: float, d2: float,
-               lowest: float = LOWEST_GAIN, highest: float = HIGHEST_GAIN, growth_at_most: float = 0.0
-               ) -> list[tuple[float, float]]:
+               lowest: float = LOWEST_GAIN, highest: float = HIGHEST_GAIN,
+               growth_at_most: float = 0.0) -> list[tuple[float, float]]:
     """Every band [a, b] of K_A in [lowest, highest] where the sampled loop's growth rate
     is below `growth_at_most` (1/s; 0: stable). The edges are crossing gains (a root on
     the circle), or `lowest` / `highest`; each interval between crossings is judged at
@@ -95,7 +95,6 @@ def gain_bands(p: Mapping[str, float], rate: float, d1: float, d2: float,
         else:
             bands.append((a, b))
     return bands
-
 
 
 def describe_bands(bands: list[tuple[float, float]], lowest: float = LOWEST_GAIN,
