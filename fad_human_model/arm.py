@@ -112,12 +112,21 @@ class ArmModel:
         return ArmState(self.k, float(theta), float(omega), float(la * theta),
                         -la * self.force, self.desired(self.k)[0])
 
+    def _follow_schedule(self, now: float) -> None:
+        """The operator in force at run time `now`. A change that has ended becomes the
+        base, so that ticks before the next change cost a comparison, not `operator_at`."""
+        if not self.schedule or now < self.schedule[0].at:
+            return
+        operator = operator_at(self.base, self.schedule, now)
+        if operator != self.operator:
+            self._apply(operator)
+        while self.schedule and now >= self.schedule[0].at + self.schedule[0].ramp:
+            self.base = operator_at(self.base, self.schedule[:1], now)
+            self.schedule = self.schedule[1:]
+
     def step(self, force: float) -> ArmState:
         """Advance one tick with the interaction force F_e (N) held; return the new state."""
-        if self.schedule:
-            operator = operator_at(self.base, self.schedule, self.k * self.h)
-            if operator != self.operator:
-                self._apply(operator)
+        self._follow_schedule(self.k * self.h)
         self.force = force
         u0 = (self.theta_queue.read(self.lag1), self.omega_queue.read(self.lag2),
               self.reference(self.k), force)

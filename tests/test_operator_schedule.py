@@ -44,18 +44,22 @@ def test_a_bad_schedule_is_refused_in_one_line_naming_the_change(text, words):
     assert "\n" not in message
 
 
-def test_the_arm_holds_each_ticks_values_as_an_arm_retuned_by_hand():
-    """The arm with a schedule against an arm without one whose parameters are set before
-    each tick to the schedule's values at that tick (through `retune`, the runtime path):
-    the same states, bit for bit."""
-    p = {**defaults(), "operator_schedule": "0.3 0.2 Gp=3 K=5 d1=0.05; 0.6 0 Gv=0.5"}
+@pytest.mark.parametrize("schedule", ["0.3 0.2 Gp=3 K=5 d1=0.05; 0.6 0 Gv=0.5",
+                                      "0.2 0 Gp=3; 0.2 0 K=5; 0.2 0.1 Gv=0.4; 0.5 0 d2=0.03"])
+def test_the_arm_holds_each_ticks_values_as_an_arm_retuned_by_hand(schedule):
+    """The arm with a schedule (a ramp and a step; three steps at one time, then a ramp)
+    against an arm without one whose parameters are set before each tick to the
+    schedule's values at that tick (through `retune`, the runtime path): the same states,
+    bit for bit. (No delay grows past its start: a queue grown at runtime has no older
+    history to give, where the scheduled arm's was sized for the schedule.)"""
+    p = {**defaults(), "operator_schedule": schedule}
     scheduled = ArmModel(p)
     changes = parse_schedule(p["operator_schedule"])
     by_hand = ArmModel({**p, "operator_schedule": ""})
     for k in range(1000):
         force = 1.9 + 0.5 * math.sin(0.01 * k)
         wanted = {**p, "operator_schedule": "", **operator_at(p, changes, k * 1e-3)}
-        if any(wanted[n] != by_hand.params[n] for n in changes[0].values | changes[1].values):
+        if any(wanted[n] != by_hand.params[n] for change in changes for n in change.values):
             by_hand.retune(wanted, by_hand.trajectory)
         assert scheduled.step(force) == by_hand.step(force), k
 
