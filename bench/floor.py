@@ -11,8 +11,9 @@ stamped a tick later, the controller answers each (state, force) pair with a Wre
 In lockstep the plant publishes state k + 1 once the answers to state k - 1 are in (two
 ticks in flight, as `pipeline: 1`); in realtime a thread publishes on absolute 1 ms
 deadlines and the answers are only counted. `--readers N` (0-2): N more processes each take
-every sample of the four topics, as the runner's observer and the recorder do. No physics,
-no checks, no health.
+every sample of the four topics, as the runner's observer and the recorder do. Every role
+gets the Fast DDS profile the runner gives the graph's processes in the mode (realtime: UDP
+only, fad_runner/processes.py). No physics, no checks, no health.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -213,6 +215,10 @@ def run(mode: str, ticks: int, readers: int) -> dict:
         env.setdefault(variable, "1")
     roles = LOOP_ROLES + READERS[:readers]
     from fad_ros.node_main import die_with_parent
+    from fad_runner.processes import fast_dds_env
+    folder = tempfile.TemporaryDirectory(prefix="fad_floor_")
+    # the transports and profile the runner gives the graph's processes in this mode
+    env = fast_dds_env(env, "plant", mode == "lockstep", Path(folder.name))
     children = {role: subprocess.Popen(  # killed with this driver, whatever ends it
         [sys.executable, __file__, role, mode, str(ticks), str(readers)], env=env,
         stdout=subprocess.PIPE, text=True, preexec_fn=lambda: die_with_parent(signal.SIGKILL))
@@ -231,6 +237,7 @@ def run(mode: str, ticks: int, readers: int) -> dict:
             if process.returncode is None:
                 process.send_signal(signal.SIGKILL)
                 process.wait()
+        folder.cleanup()
     return {"ticks_per_s": json.loads(out["plant"].strip().splitlines()[-1])["ticks_per_s"],
             "cpu_s": cpu}
 

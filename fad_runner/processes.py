@@ -28,6 +28,15 @@ RECORDER_ANNOUNCEMENT = 0.5  # seconds between the recorder participant's announ
 # (BENCHMARKS.md, "Writer heartbeat").
 WRITER_HEARTBEAT = 0.05
 PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x reads its XML profiles here
+RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+# Realtime: the runner's processes talk UDP only, never shared memory, in these discovery
+# ranges. Fast DDS opens a newcomer's shared-memory port (`ros2 param set`, `ros2 topic
+# echo`) under its participant's one send lock, and when the newcomer's listener is not
+# yet seen waiting it sleeps a third of the port's health check, 333 ms, lock held: every
+# publish of the node waits, rclpy holds the GIL through publish, and the node froze for
+# 334 ms and tripped the loop (docs/faults.md, "A newcomer froze the loop").
+UDP_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT")
+MAX_LOCAL_PARTICIPANTS = 32  # rmw_fastrtps's LOCALHOST maxInitialPeersRange
 
 
 @contextlib.contextmanager
@@ -62,25 +71,52 @@ def loop_node_command(role: str, params: dict, params_file: Path, args) -> list[
     return node_command(NODE_MODULES[role], params_file, args, False)
 
 
-def write_realtime_profile(folder: Path, recorder: bool) -> Path:
-    """The Fast DDS profile of a realtime run's processes: every writer's heartbeat every
-    WRITER_HEARTBEAT; for the recorder's process also its participant's short lease."""
-    def duration(seconds: float) -> str:
-        return f"<sec>{int(seconds)}</sec><nanosec>{round(seconds % 1 * 1e9)}</nanosec>"
-    lease = (
-        '  <participant profile_name="fad_recorder" is_default_profile="true">\n'
-        '    <rtps><builtin><discovery_config>\n'
-        f'      <leaseDuration>{duration(RECORDER_LEASE)}</leaseDuration>\n'
-        f'      <leaseAnnouncement>{duration(RECORDER_ANNOUNCEMENT)}</leaseAnnouncement>\n'
-        '    </discovery_config></builtin></rtps>\n'
-        '  </participant>\n') if recorder else ""
+def _duration(seconds: float) -> str:
+    return f"<sec>{int(seconds)}</sec><nanosec>{round(seconds % 1 * 1e9)}</nanosec>"
+
+
+def _udp_only(localhost: bool) -> tuple[str, str, str]:
+    """A UDP-only participant's transport descriptor, builtin and rtps settings; on
+    this host only (`localhost`, as rmw_fastrtps's LOCALHOST range does it: unicast
+    discovery of the ports of MAX_LOCAL_PARTICIPANTS participants on 127.0.0.1)."""
+    loopback = "<locator><udpv4><address>127.0.0.1</address></udpv4></locator>"
+    descriptor = (
+        '  <transport_descriptors><transport_descriptor>\n'
+        '    <transport_id>fad_udp</transport_id><type>UDPv4</type>\n'
+        + (f'    <maxInitialPeersRange>{MAX_LOCAL_PARTICIPANTS}</maxInitialPeersRange>\n'
+           '    <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>\n'
+           if localhost else "") +
+        '  </transport_descriptor></transport_descriptors>\n')
+    builtin = (f'<initialPeersList>{loopback}</initialPeersList>'
+               f'<metatrafficUnicastLocatorList>{loopback}</metatrafficUnicastLocatorList>'
+               if localhost else "")
+    return descriptor, builtin, ('<userTransports><transport_id>fad_udp</transport_id>'
+                                 '</userTransports><useBuiltinTransports>false</useBuiltinTransports>')
+
+
+def write_realtime_profile(folder: Path, recorder: bool, discovery: str) -> Path:
+    """The Fast DDS profile of a realtime run's processes: UDP only (see UDP_RANGES) for a
+    `discovery` range in UDP_RANGES, every writer's heartbeat every WRITER_HEARTBEAT, and
+    for the recorder's process its participant's short lease."""
+    descriptor, builtin, transports = (
+        _udp_only(discovery == "LOCALHOST") if discovery in UDP_RANGES else ("", "", ""))
+    if recorder:
+        builtin += ('<discovery_config>'
+                    f'<leaseDuration>{_duration(RECORDER_LEASE)}</leaseDuration>'
+                    f'<leaseAnnouncement>{_duration(RECORDER_ANNOUNCEMENT)}</leaseAnnouncement>'
+                    '</discovery_config>')
+    participant = (
+        f'  <participant profile_name="fad_{"recorder" if recorder else "loop"}" '
+        'is_default_profile="true">\n'
+        f'    <rtps>{f"<builtin>{builtin}</builtin>" if builtin else ""}{transports}</rtps>\n'
+        '  </participant>\n') if builtin or transports else ""
     path = folder / ("fad_recorder_profile.xml" if recorder else "fad_loop_profile.xml")
     path.write_text(
         '<?xml version="1.0" encoding="UTF-8" ?>\n'
         '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
-        + lease +
+        + descriptor + participant +
         '  <publisher profile_name="fad_writer" is_default_profile="true">\n'
-        f'    <times><heartbeatPeriod>{duration(WRITER_HEARTBEAT)}</heartbeatPeriod></times>\n'
+        f'    <times><heartbeatPeriod>{_duration(WRITER_HEARTBEAT)}</heartbeatPeriod></times>\n'
         '  </publisher>\n'
         '</profiles>\n')
     return path
@@ -91,26 +127,35 @@ def fast_dds_env(env: dict[str, str], role: str, lockstep: bool,
     """A node's environment: in realtime, the run's Fast DDS profile (the recorder's with
     its short lease), unless profiles of the user's own are given. Not in lockstep, where
     nothing times out on a link's repair and the run holds for a stopped recorder
-    (RECORDER_SLACK), whose writers must keep it to repair what it missed."""
+    (RECORDER_SLACK), whose writers must keep it to repair what it missed. rmw_fastrtps
+    adds shared memory to a LOCALHOST participant whatever its profile says, so that
+    range becomes the profile's own (and the range SYSTEM_DEFAULT, which leaves the
+    transports to the profile)."""
     if lockstep or PROFILES_VARIABLE in env:
         return env
-    profile = write_realtime_profile(folder, recorder=role == "analysis")
-    return {**env, PROFILES_VARIABLE: str(profile)}
+    discovery = env.get(RANGE_VARIABLE, "LOCALHOST")
+    if env.get("ROS_STATIC_PEERS"):  # rmw_fastrtps's to apply, with its own transports
+        discovery = "static peers"
+    profile = write_realtime_profile(folder, role == "analysis", discovery)
+    moved = {RANGE_VARIABLE: "SYSTEM_DEFAULT"} if discovery == "LOCALHOST" else {}
+    return {**env, PROFILES_VARIABLE: str(profile), **moved}
 
 
 def external_profile(role: str, params: dict, folder: Path) -> str:
-    """'FASTRTPS_DEFAULT_PROFILES_FILE=... ' for a node started elsewhere (`--external`)
-    when the runner's own nodes get the run's profile; else ''."""
-    given = os.environ.get(PROFILES_VARIABLE)
-    profile = fast_dds_env(dict(os.environ), role, params["mode"] == "lockstep",
-                           folder).get(PROFILES_VARIABLE)
-    return "" if profile == given else f"{PROFILES_VARIABLE}={profile} "
+    """The environment a node started elsewhere (`--external`) needs to join the run as
+    the runner's own nodes do ('NAME=VALUE ... ', or ''): the run's profile, unless the
+    user has one of their own."""
+    given = dict(os.environ)
+    given.setdefault(RANGE_VARIABLE, "LOCALHOST")
+    needed = fast_dds_env(given, role, params["mode"] == "lockstep", folder)
+    return "".join(f"{name}={value} " for name, value in needed.items()
+                   if given.get(name) != value)
 
 
 def start_nodes(params: dict, params_file: Path, args, logs: Path) -> dict[str, subprocess.Popen]:
     lockstep = params["mode"] == "lockstep"
     env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault(RANGE_VARIABLE, "LOCALHOST")
     # The nodes' matrices are 4 x 4: a BLAS thread pool only competes with the tick thread
     # (and the recorder's margins worker) for the two cores.
     for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):

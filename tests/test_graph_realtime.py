@@ -26,12 +26,18 @@ RELAXED = ("--set", "stale_timeout=0.5")
 WIDE_MARGIN = ("--set", "KA=20")
 
 
+def shared_memory_segments(pid: int) -> set[str]:
+    """The Fast DDS shared-memory files the process `pid` has mapped."""
+    with open(f"/proc/{pid}/maps") as maps:
+        return {line.split()[-1] for line in maps if "/dev/shm/fastrtps_" in line}
+
+
 @pytest.mark.wall
 def test_realtime_stamps_are_contiguous_ticks_in_another_process_and_ctrl_c_stops_all():
     """Rates are bench's business (a loaded machine slows them); what holds under any
     load: every sample a subscriber gets is stamped on the tick grid, in order, and none
     is missing, except where the plant's loop skipped ticks to catch up (more than
-    MAX_BEHIND at once, and it counts them)."""
+    MAX_BEHIND at once, and it counts them). The loop's nodes talk UDP only."""
     env = isolated_env()
     runner = start("--mode", "realtime", "--duration", "600", "--no-analysis", *RELAXED,
                    env=env)
@@ -39,8 +45,12 @@ def test_realtime_stamps_are_contiguous_ticks_in_another_process_and_ctrl_c_stop
         nodes = [child_pid(runner, module) for module in
                  ("fad_plant_sim.node", "fad_human_model.node", "fad_control.node")]
         seen = probe("topic_rate.py", "/fad/plant/force_sensor", "1.0", "2.0", env=env)
+        # UDP only: no port of a newcomer's (here the probe's) opened in shared memory,
+        # where Fast DDS's health check froze a node for 334 ms (docs/faults.md)
+        shared = {pid: shared_memory_segments(pid) for pid in nodes}
     finally:
         err = stop(runner)  # Ctrl-C: every node stopped, exit 130
+    assert not any(shared.values()), shared
     assert runner.returncode == 130 and "interrupted" in err, err
     assert not [pid for pid in nodes if os.path.exists(f"/proc/{pid}")], err
     assert seen["count"] > 0, (seen, err)

@@ -20,8 +20,8 @@ from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
 from fad_msgs_py.topics import (NODE_NAMES, PLANT_STATE, RECORDER_LEASE, RECORDER_SLACK,
                                 TICK_TOPICS)
-from fad_runner.processes import (PROFILES_VARIABLE, WRITER_HEARTBEAT, external_profile,
-                                  fast_dds_env)
+from fad_runner.processes import (PROFILES_VARIABLE, RANGE_VARIABLE, WRITER_HEARTBEAT,
+                                  external_profile, fast_dds_env)
 from graph_support import (ROOT, child_pid, ended, isolated_env, json_lines, next_where, probe,
                            probe_result, start, start_probe, stop)
 
@@ -140,11 +140,37 @@ def test_realtime_nodes_get_fast_heartbeats_the_recorder_its_lease_never_over_th
         assert fast_dds_env(own, role, lockstep=False, folder=tmp_path) == own
 
 
+def test_realtime_processes_talk_udp_only_in_the_users_discovery_range(tmp_path):
+    """No shared memory (a newcomer's port froze a node for 334 ms, docs/faults.md): the
+    only transport is UDP, on 127.0.0.1 alone for LOCALHOST, which the profile does itself
+    (rmw_fastrtps adds shared memory to a LOCALHOST participant's transports)."""
+    def transports(env):
+        profile = ElementTree.parse(env[PROFILES_VARIABLE]).getroot()
+        kinds = [kind.text for kind in profile.iterfind(".//{*}transport_descriptor/{*}type")]
+        builtin = profile.find(".//{*}useBuiltinTransports")
+        allowed = [a.text for a in profile.iterfind(".//{*}interfaceWhiteList/{*}address")]
+        peers = [a.text for a in profile.iterfind(".//{*}initialPeersList//{*}address")]
+        return kinds, builtin is not None and builtin.text, allowed, peers
+    local = fast_dds_env({RANGE_VARIABLE: "LOCALHOST"}, "plant", False, tmp_path)
+    assert local[RANGE_VARIABLE] == "SYSTEM_DEFAULT"
+    assert transports(local) == (["UDPv4"], "false", ["127.0.0.1"], ["127.0.0.1"])
+    for given in ("SUBNET", "SYSTEM_DEFAULT"):  # discovery as the user has it, over UDP
+        other = fast_dds_env({RANGE_VARIABLE: given}, "analysis", False, tmp_path)
+        assert other[RANGE_VARIABLE] == given
+        assert transports(other) == (["UDPv4"], "false", [], [])
+    # static peers are rmw_fastrtps's to add: its transports then, shared memory included
+    peers = {RANGE_VARIABLE: "LOCALHOST", "ROS_STATIC_PEERS": "192.168.1.2"}
+    static = fast_dds_env(peers, "plant", False, tmp_path)
+    assert static[RANGE_VARIABLE] == "LOCALHOST" and transports(static)[:2] == ([], False)
+
+
 def test_a_node_started_elsewhere_is_told_the_runs_profile_unless_the_user_has_one(
         tmp_path, monkeypatch):
     monkeypatch.delenv(PROFILES_VARIABLE, raising=False)
+    monkeypatch.setenv(RANGE_VARIABLE, "LOCALHOST")
     told = external_profile("human", {"mode": "realtime"}, tmp_path)
-    assert told == f"{PROFILES_VARIABLE}={tmp_path / 'fad_loop_profile.xml'} "
+    assert told == (f"{RANGE_VARIABLE}=SYSTEM_DEFAULT "
+                    f"{PROFILES_VARIABLE}={tmp_path / 'fad_loop_profile.xml'} ")
     assert external_profile("human", {"mode": "lockstep"}, tmp_path) == ""
     monkeypatch.setenv(PROFILES_VARIABLE, "/theirs.xml")  # theirs is in the environment
     assert external_profile("human", {"mode": "realtime"}, tmp_path) == ""
