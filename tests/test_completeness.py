@@ -151,6 +151,33 @@ def test_a_change_the_recorder_never_heard_of_is_taken_from_the_nodes_health(tmp
     assert report["parameter_changes"] == [["/fad_plant", "KA", 150.0]]
 
 
+def test_an_intruder_the_graph_named_late_is_named_in_the_report(tmp_path):
+    """The plant trips on a second motor writer before the graph has its node's name (by
+    GID then); a later health report of the plant names it. The report gives the name (the
+    bag report had said _NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_ of a writer the same
+    bag named /_ros2cli_20829)."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    from fad_msgs_py.names import COMMAND_INTRUDER, HEALTH_SUFFIX, NODE_NAMES
+    unnamed = "node _NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_ (gid 01.0f.aa.3c)"
+    named, ours = "node /_ros2cli_20829 (gid 01.0f.aa.3c)", "node /other (gid 01.0f.bb.01)"
+
+    def plant_error(message, intruders):
+        return DiagnosticStatus(level=DiagnosticStatus.ERROR, message=message,
+                                name=NODE_NAMES["plant"] + HEALTH_SUFFIX,
+                                values=[KeyValue(key="tripped_at", value="0.5"),
+                                        KeyValue(key=COMMAND_INTRUDER, value=intruders)])
+    refused = ("safe state: motor commands refused: /fad/controller/motor_force is also "
+               f"published by {unnamed}, {ours}")
+    params = {**defaults(), "mode": "lockstep", "duration": 1.0}
+    write_bag(tmp_path / "bag", lockstep_run(1000), params, statuses=[
+        (500_000_000, plant_error(refused, f"{unnamed}, {ours}")),
+        (700_000_000, plant_error(f"intruder: {named}", f"{named}, {ours}"))])
+    report = analyse(tmp_path / "bag")
+    reason = report["safe_state"]["reason"]
+    assert reason == refused.replace(unnamed, named), reason
+    assert report["health"]["fad_plant"]["first_error"] == reason
+
+
 def test_stamps_out_of_order_or_repeated_give_what_sorted_ones_give():
     """The reads that skip a sort for stamps in file order (an hour of record is 29 MB a
     copy) against the same stamps shuffled and with repeats: the same missing stamps,

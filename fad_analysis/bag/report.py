@@ -8,6 +8,7 @@ CDR payloads are decoded with rosbags' Jazzy type store. No rclpy.
 from __future__ import annotations
 
 import json
+import re
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,10 +24,11 @@ from fad_analysis.bag.recorder import PARAMS_FILE
 from fad_msgs_py.safe_yaml import MAX_FILE_BYTES
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import tick_count
-from fad_msgs_py.names import (DIAGNOSTICS, FORCE_SENSOR as FORCE, HEALTH_SUFFIX,
-                               HUMAN_STATE as HUMAN, MARGINS_STATUS, MOTOR_FORCE as MOTOR,
-                               NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE as PLANT,
-                               TYPE_NAMES, changed_params_in)
+from fad_msgs_py.names import (COMMAND_INTRUDER, DIAGNOSTICS, FORCE_SENSOR as FORCE,
+                               HEALTH_SUFFIX, HUMAN_STATE as HUMAN, MARGINS_STATUS,
+                               MOTOR_FORCE as MOTOR, NODE_NAMES, PARAMETER_EVENTS,
+                               PLANT_STATE as PLANT, TYPE_NAMES, UNKNOWN_NAME,
+                               changed_params_in)
 
 __all__ = ["BagError", "BagData", "bag_messages", "read_bag", "analyse",
            "recording_problems", "markdown_report"]
@@ -254,8 +256,9 @@ def _ns(stamp) -> int:
 
 
 def _health(data: BagData, msg) -> None:
-    """Keep each node's worst health, its first ERROR and its last report; the live
-    margins; and each change of a node's level, as an event."""
+    """Keep each node's worst health, its first ERROR (a writer the graph could not name
+    yet then named as a later report of the node names its GID) and its last report; the
+    live margins; and each change of a node's level, as an event."""
     for status in msg.status:
         level = int(status.level[0] if isinstance(status.level, bytes) else status.level)
         if status.name == MARGINS_STATUS:
@@ -275,6 +278,18 @@ def _health(data: BagData, msg) -> None:
             node["first_error"] = status.message
         node["last"] = status.message
         node["values"] = {kv.key: kv.value for kv in status.values}
+        if node["first_error"] and COMMAND_INTRUDER in node["values"]:
+            node["first_error"] = _named(node["first_error"], node["values"][COMMAND_INTRUDER])
+
+
+_ENDPOINT = re.compile(r"node (\S+) \(gid ([0-9a-f.]+)\)")  # as CommandSource names a writer
+
+
+def _named(message: str, later: str) -> str:
+    """`message` with each writer it could not name given the name `later` gives its GID."""
+    names = {gid: name for name, gid in _ENDPOINT.findall(later) if UNKNOWN_NAME not in name}
+    return _ENDPOINT.sub(lambda m: f"node {names.get(m[2], m[1])} (gid {m[2]})"
+                         if UNKNOWN_NAME in m[1] else m[0], message)
 
 
 def _parameter_value(value) -> Any:
