@@ -18,7 +18,7 @@ from fad_runner.command_line import (check_outputs, make_folder, parse_args, res
                                      summary_from_bag)
 from fad_runner.prediction import describe_prediction, prediction
 from fad_runner.processes import (NodeUsage, external_profile, log_folder, loop_node_command,
-                                  start_nodes, stop, write_ros_params)
+                                  own_participant, start_nodes, stop, write_ros_params)
 from fad_runner.summary import print_summary, save_series, series_of_bag, summarise
 from fad_runner.supervisor import drain, intruder_named_since, supervise
 
@@ -103,13 +103,14 @@ def main(argv=None) -> int:
         params_file = write_ros_params(params, folder)
         # Not rclpy's handlers, which shut the context down at once: interrupted, the
         # observer still drains what it holds. SIGTERM stops the run as Ctrl-C does.
-        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-        executor = make_executor("single" if args.single_threaded_executor else "events")
-        supervised = InterruptsBetweenSpins(executor)
-        # not /clock, which the summary does not need: every reader costs its writer
-        from_bag = summary_from_bag(args, params)
-        observer = Observer(topics=(PLANT_STATE,) if from_bag else RECORDED)
-        executor.add_node(observer)
+        with own_participant(params, folder):
+            rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+            executor = make_executor("single" if args.single_threaded_executor else "events")
+            supervised = InterruptsBetweenSpins(executor)
+            # not /clock, which the summary does not need: every reader costs its writer
+            from_bag = summary_from_bag(args, params)
+            observer = Observer(topics=(PLANT_STATE,) if from_bag else RECORDED)
+            executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)
         for role in args.external:
             command = loop_node_command(role, params, params_file, args)

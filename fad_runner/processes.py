@@ -29,12 +29,12 @@ RECORDER_ANNOUNCEMENT = 0.5  # seconds between the recorder participant's announ
 WRITER_HEARTBEAT = 0.05
 PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x reads its XML profiles here
 RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
-# Realtime: the runner's processes talk UDP only, never shared memory, in these discovery
-# ranges. Fast DDS opens a newcomer's shared-memory port (`ros2 param set`, `ros2 topic
-# echo`) under its participant's one send lock, and when the newcomer's listener is not
-# yet seen waiting it sleeps a third of the port's health check, 333 ms, lock held: every
-# publish of the node waits, rclpy holds the GIL through publish, and the node froze for
-# 334 ms and tripped the loop (docs/faults.md, "A newcomer froze the loop").
+# The runner's processes talk UDP only, never shared memory, in these discovery ranges.
+# Fast DDS opens a newcomer's shared-memory port (`ros2 param set`, `ros2 topic echo`)
+# under its participant's one send lock, and when the newcomer's listener is not yet seen
+# waiting it sleeps a third of the port's health check, 333 ms, lock held: every publish
+# of the node waits, rclpy holds the GIL through publish, and the node froze for 334 ms
+# and tripped the loop (docs/faults.md, "A newcomer froze the loop").
 UDP_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT")
 MAX_LOCAL_PARTICIPANTS = 32  # rmw_fastrtps's LOCALHOST maxInitialPeersRange
 
@@ -94,12 +94,16 @@ def _udp_only(localhost: bool) -> tuple[str, str, str]:
                                  '</userTransports><useBuiltinTransports>false</useBuiltinTransports>')
 
 
-def write_realtime_profile(folder: Path, recorder: bool, discovery: str) -> Path:
-    """The Fast DDS profile of a realtime run's processes: UDP only (see UDP_RANGES) for a
-    `discovery` range in UDP_RANGES, every writer's heartbeat every WRITER_HEARTBEAT, and
-    for the recorder's process its participant's short lease."""
+def write_profile(folder: Path, recorder: bool, lockstep: bool, discovery: str) -> Path:
+    """The Fast DDS profile of a run's processes: UDP only (see UDP_RANGES) for a
+    `discovery` range in UDP_RANGES; in realtime also every writer's heartbeat every
+    WRITER_HEARTBEAT, and for the recorder's process its participant's short lease. Not
+    those in lockstep, where nothing times out on a link's repair and the run holds for a
+    stopped recorder (RECORDER_SLACK), whose writers must keep it to repair what it
+    missed."""
     descriptor, builtin, transports = (
         _udp_only(discovery == "LOCALHOST") if discovery in UDP_RANGES else ("", "", ""))
+    recorder = recorder and not lockstep
     if recorder:
         builtin += ('<discovery_config>'
                     f'<leaseDuration>{_duration(RECORDER_LEASE)}</leaseDuration>'
@@ -110,35 +114,49 @@ def write_realtime_profile(folder: Path, recorder: bool, discovery: str) -> Path
         'is_default_profile="true">\n'
         f'    <rtps>{f"<builtin>{builtin}</builtin>" if builtin else ""}{transports}</rtps>\n'
         '  </participant>\n') if builtin or transports else ""
-    path = folder / ("fad_recorder_profile.xml" if recorder else "fad_loop_profile.xml")
+    writer = "" if lockstep else (
+        '  <publisher profile_name="fad_writer" is_default_profile="true">\n'
+        f'    <times><heartbeatPeriod>{_duration(WRITER_HEARTBEAT)}</heartbeatPeriod></times>\n'
+        '  </publisher>\n')
+    name = "lockstep" if lockstep else "recorder" if recorder else "loop"
+    path = folder / f"fad_{name}_profile.xml"
     path.write_text(
         '<?xml version="1.0" encoding="UTF-8" ?>\n'
         '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
-        + descriptor + participant +
-        '  <publisher profile_name="fad_writer" is_default_profile="true">\n'
-        f'    <times><heartbeatPeriod>{_duration(WRITER_HEARTBEAT)}</heartbeatPeriod></times>\n'
-        '  </publisher>\n'
-        '</profiles>\n')
+        + descriptor + participant + writer + '</profiles>\n')
     return path
 
 
 def fast_dds_env(env: dict[str, str], role: str, lockstep: bool,
                  folder: Path) -> dict[str, str]:
-    """A node's environment: in realtime, the run's Fast DDS profile (the recorder's with
-    its short lease), unless profiles of the user's own are given. Not in lockstep, where
-    nothing times out on a link's repair and the run holds for a stopped recorder
-    (RECORDER_SLACK), whose writers must keep it to repair what it missed. rmw_fastrtps
-    adds shared memory to a LOCALHOST participant whatever its profile says, so that
-    range becomes the profile's own (and the range SYSTEM_DEFAULT, which leaves the
-    transports to the profile)."""
-    if lockstep or PROFILES_VARIABLE in env:
+    """A process's environment: the run's Fast DDS profile (`write_profile`; the
+    recorder's own), unless profiles of the user's own are given. rmw_fastrtps adds
+    shared memory to a LOCALHOST participant whatever its profile says, so that range
+    becomes the profile's own (and the range SYSTEM_DEFAULT, which leaves the transports
+    to the profile). Under rmw_fastrtps's LOCALHOST set-up a newcomer also took 2.3-2.6 s
+    to match a writer present before it, under this profile 0.01 s (docs/faults.md)."""
+    if PROFILES_VARIABLE in env:
         return env
     discovery = env.get(RANGE_VARIABLE, "LOCALHOST")
     if env.get("ROS_STATIC_PEERS"):  # rmw_fastrtps's to apply, with its own transports
         discovery = "static peers"
-    profile = write_realtime_profile(folder, role == "analysis", discovery)
+    profile = write_profile(folder, role == "analysis", lockstep, discovery)
     moved = {RANGE_VARIABLE: "SYSTEM_DEFAULT"} if discovery == "LOCALHOST" else {}
     return {**env, PROFILES_VARIABLE: str(profile), **moved}
+
+
+@contextlib.contextmanager
+def own_participant(params: dict, folder: Path):
+    """The runner's own participant (its observer) under the run's profile, as its nodes:
+    the environment changed while rclpy starts in the block, then restored, so that
+    the nodes started after it get their own."""
+    saved = dict(os.environ)
+    os.environ.update(fast_dds_env(saved, "observer", params["mode"] == "lockstep", folder))
+    try:
+        yield
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
 
 
 def external_profile(role: str, params: dict, folder: Path) -> str:

@@ -135,12 +135,17 @@ def test_realtime_nodes_get_fast_heartbeats_the_recorder_its_lease_never_over_th
         assert seconds(profile, "heartbeatPeriod") == WRITER_HEARTBEAT, role
         assert seconds(profile, "leaseDuration") == (
             RECORDER_LEASE if role == "analysis" else None), role
-        assert fast_dds_env({"A": "1"}, role, lockstep=True, folder=tmp_path) == {"A": "1"}
+        # lockstep: the transports alone (below), no heartbeat, no lease
+        lockstep = fast_dds_env({"A": "1"}, role, lockstep=True, folder=tmp_path)
+        profile = ElementTree.parse(lockstep[PROFILES_VARIABLE]).getroot()
+        assert seconds(profile, "heartbeatPeriod") is seconds(profile, "leaseDuration") is None
         own = {PROFILES_VARIABLE: "/theirs.xml"}
         assert fast_dds_env(own, role, lockstep=False, folder=tmp_path) == own
+        assert fast_dds_env(own, role, lockstep=True, folder=tmp_path) == own
 
 
-def test_realtime_processes_talk_udp_only_in_the_users_discovery_range(tmp_path):
+@pytest.mark.parametrize("lockstep", [False, True], ids=["realtime", "lockstep"])
+def test_the_runs_processes_talk_udp_only_in_the_users_discovery_range(tmp_path, lockstep):
     """No shared memory (a newcomer's port froze a node for 334 ms, docs/faults.md): the
     only transport is UDP, on 127.0.0.1 alone for LOCALHOST, which the profile does itself
     (rmw_fastrtps adds shared memory to a LOCALHOST participant's transports)."""
@@ -151,16 +156,16 @@ def test_realtime_processes_talk_udp_only_in_the_users_discovery_range(tmp_path)
         allowed = [a.text for a in profile.iterfind(".//{*}interfaceWhiteList/{*}address")]
         peers = [a.text for a in profile.iterfind(".//{*}initialPeersList//{*}address")]
         return kinds, builtin is not None and builtin.text, allowed, peers
-    local = fast_dds_env({RANGE_VARIABLE: "LOCALHOST"}, "plant", False, tmp_path)
+    local = fast_dds_env({RANGE_VARIABLE: "LOCALHOST"}, "plant", lockstep, tmp_path)
     assert local[RANGE_VARIABLE] == "SYSTEM_DEFAULT"
     assert transports(local) == (["UDPv4"], "false", ["127.0.0.1"], ["127.0.0.1"])
     for given in ("SUBNET", "SYSTEM_DEFAULT"):  # discovery as the user has it, over UDP
-        other = fast_dds_env({RANGE_VARIABLE: given}, "analysis", False, tmp_path)
+        other = fast_dds_env({RANGE_VARIABLE: given}, "analysis", lockstep, tmp_path)
         assert other[RANGE_VARIABLE] == given
         assert transports(other) == (["UDPv4"], "false", [], [])
     # static peers are rmw_fastrtps's to add: its transports then, shared memory included
     peers = {RANGE_VARIABLE: "LOCALHOST", "ROS_STATIC_PEERS": "192.168.1.2"}
-    static = fast_dds_env(peers, "plant", False, tmp_path)
+    static = fast_dds_env(peers, "plant", lockstep, tmp_path)
     assert static[RANGE_VARIABLE] == "LOCALHOST" and transports(static)[:2] == ([], False)
 
 
@@ -171,9 +176,12 @@ def test_a_node_started_elsewhere_is_told_the_runs_profile_unless_the_user_has_o
     told = external_profile("human", {"mode": "realtime"}, tmp_path)
     assert told == (f"{RANGE_VARIABLE}=SYSTEM_DEFAULT "
                     f"{PROFILES_VARIABLE}={tmp_path / 'fad_loop_profile.xml'} ")
-    assert external_profile("human", {"mode": "lockstep"}, tmp_path) == ""
+    assert external_profile("human", {"mode": "lockstep"}, tmp_path) == (
+        f"{RANGE_VARIABLE}=SYSTEM_DEFAULT "
+        f"{PROFILES_VARIABLE}={tmp_path / 'fad_lockstep_profile.xml'} ")
     monkeypatch.setenv(PROFILES_VARIABLE, "/theirs.xml")  # theirs is in the environment
     assert external_profile("human", {"mode": "realtime"}, tmp_path) == ""
+    assert external_profile("human", {"mode": "lockstep"}, tmp_path) == ""
 
 
 @pytest.mark.slow  # 17-19 s; CI reached 399 s of its 6 minutes (2026-12-23)
