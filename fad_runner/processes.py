@@ -22,6 +22,13 @@ NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
 STOP_GRACE = 3.0  # seconds between SIGINT, SIGTERM and SIGKILL when stopping a node
 KILL_WAIT = 30.0  # seconds a SIGKILLed node may take to be gone
 RECORDER_ANNOUNCEMENT = 0.5  # seconds between the recorder participant's announcements
+# A participant learns of one made after it at once (the newcomer announces itself), but
+# the newcomer learns of it, and matches its endpoints, only at its next announcement:
+# every 3 s by Fast DDS's default, after 5 at 0.1 s. So the loop's nodes waited about 3 s
+# for the runner's observer, whose participant is made first, and a `ros2` tool joining
+# a running graph up to 3 s. The run's participants announce every 0.2 s for their first
+# 10 s, then every second (docs/faults.md, "A newcomer froze the loop").
+INITIAL_ANNOUNCEMENTS, INITIAL_ANNOUNCEMENT_PERIOD, ANNOUNCEMENT = 50, 0.2, 1.0
 # Seconds between a reliable writer's heartbeats in realtime (Fast DDS's default: 3 s). A
 # reader that missed a sample delivers nothing after it until the writer's heartbeat has it
 # sent again: after the whole graph stalled, a link stayed silent past the stale_timeout
@@ -95,8 +102,9 @@ def _udp_only(localhost: bool) -> tuple[str, str, str]:
 
 
 def write_profile(folder: Path, recorder: bool, lockstep: bool, discovery: str) -> Path:
-    """The Fast DDS profile of a run's processes: UDP only (see UDP_RANGES) for a
-    `discovery` range in UDP_RANGES; in realtime also every writer's heartbeat every
+    """The Fast DDS profile of a run's processes: their announcements (INITIAL_ANNOUNCEMENTS),
+    UDP only (see UDP_RANGES) for a `discovery` range in UDP_RANGES; in realtime also every
+    writer's heartbeat every
     WRITER_HEARTBEAT, and for the recorder's process its participant's short lease. Not
     those in lockstep, where nothing times out on a link's repair and the run holds for a
     stopped recorder (RECORDER_SLACK), whose writers must keep it to repair what it
@@ -104,16 +112,17 @@ def write_profile(folder: Path, recorder: bool, lockstep: bool, discovery: str) 
     descriptor, builtin, transports = (
         _udp_only(discovery == "LOCALHOST") if discovery in UDP_RANGES else ("", "", ""))
     recorder = recorder and not lockstep
-    if recorder:
-        builtin += ('<discovery_config>'
-                    f'<leaseDuration>{_duration(RECORDER_LEASE)}</leaseDuration>'
-                    f'<leaseAnnouncement>{_duration(RECORDER_ANNOUNCEMENT)}</leaseAnnouncement>'
-                    '</discovery_config>')
+    announcements = (f'<initialAnnouncements><count>{INITIAL_ANNOUNCEMENTS}</count><period>'
+                     f'{_duration(INITIAL_ANNOUNCEMENT_PERIOD)}</period></initialAnnouncements>')
+    lease = (f'<leaseDuration>{_duration(RECORDER_LEASE)}</leaseDuration>'
+             f'<leaseAnnouncement>{_duration(RECORDER_ANNOUNCEMENT)}</leaseAnnouncement>'
+             if recorder else f'<leaseAnnouncement>{_duration(ANNOUNCEMENT)}</leaseAnnouncement>')
+    builtin = f'<discovery_config>{announcements}{lease}</discovery_config>' + builtin
     participant = (
         f'  <participant profile_name="fad_{"recorder" if recorder else "loop"}" '
         'is_default_profile="true">\n'
-        f'    <rtps>{f"<builtin>{builtin}</builtin>" if builtin else ""}{transports}</rtps>\n'
-        '  </participant>\n') if builtin or transports else ""
+        f'    <rtps><builtin>{builtin}</builtin>{transports}</rtps>\n'
+        '  </participant>\n')
     writer = "" if lockstep else (
         '  <publisher profile_name="fad_writer" is_default_profile="true">\n'
         f'    <times><heartbeatPeriod>{_duration(WRITER_HEARTBEAT)}</heartbeatPeriod></times>\n'

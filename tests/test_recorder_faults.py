@@ -135,6 +135,9 @@ def test_realtime_nodes_get_fast_heartbeats_the_recorder_its_lease_never_over_th
         assert seconds(profile, "heartbeatPeriod") == WRITER_HEARTBEAT, role
         assert seconds(profile, "leaseDuration") == (
             RECORDER_LEASE if role == "analysis" else None), role
+        # frequent announcements, so that a participant made after it matches it at once
+        assert seconds(profile, "initialAnnouncements/{*}period") == 0.2
+        assert int(profile.find(".//{*}initialAnnouncements/{*}count").text) == 50
         # lockstep: the transports alone (below), no heartbeat, no lease
         lockstep = fast_dds_env({"A": "1"}, role, lockstep=True, folder=tmp_path)
         profile = ElementTree.parse(lockstep[PROFILES_VARIABLE]).getroot()
