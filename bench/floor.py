@@ -12,8 +12,8 @@ In lockstep the plant publishes state k + 1 once the answers to state k - 1 are 
 ticks in flight, as `pipeline: 1`); in realtime a thread publishes on absolute 1 ms
 deadlines and the answers are only counted. `--readers N` (0-2): N more processes each take
 every sample of the four topics, as the runner's observer and the recorder do. Every role
-gets the Fast DDS profile the runner gives the graph's processes in the mode (realtime: UDP
-only, fad_runner/processes.py). No physics, no checks, no health.
+gets the Fast DDS profile the runner gives the graph's processes in the mode (UDP only,
+fad_runner/processes.py). No physics, no checks, no health.
 """
 
 from __future__ import annotations
