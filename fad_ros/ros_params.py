@@ -7,12 +7,15 @@ keeps running on its old values.
 
 from __future__ import annotations
 
+import json
 from typing import Any, Callable
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
+from fad_core.operator_schedule import OPERATOR
+from fad_msgs_py.names import HEALTH_SUFFIX, NODE_NAMES, OPERATOR_IN_FORCE
 from fad_msgs_py.params import SCHEMA, ParamError, validate, validate_one
 
 __all__ = ["READ_ONLY", "declare_all", "watch", "changed_in_force", "as_declared"]
@@ -64,6 +67,23 @@ def changed_in_force(event, in_force: dict[str, Any], nodes) -> dict[str, Any] |
                for p in list(event.new_parameters) + list(event.changed_parameters)
                if p.name in SCHEMA}
     return with_changes(in_force, changes)
+
+
+def operator_in_force(array, in_force: dict[str, Any]) -> dict[str, Any] | None:
+    """The parameters in force once the human's health in a /diagnostics `array` says which
+    operator it has in force (an `operator_schedule` moves it during a run, without a
+    parameter event), when that changes any of them and the set stays valid; else None."""
+    for status in array.status:
+        if status.name != NODE_NAMES["human"] + HEALTH_SUFFIX:
+            continue
+        told = next((kv.value for kv in status.values if kv.key == OPERATOR_IN_FORCE), None)
+        try:
+            operator = json.loads(told) if told is not None else {}
+            changes = {name: float(operator[name]) for name in OPERATOR if name in operator}
+        except (ValueError, TypeError):  # not the human's report as it writes it
+            return None
+        return with_changes(in_force, changes)
+    return None
 
 
 def with_changes(in_force: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any] | None:

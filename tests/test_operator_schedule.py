@@ -118,3 +118,27 @@ def test_the_co_contraction_loses_its_margin_where_its_description_says():
         return sampled.growth_rate(q, 1000.0, q["d1"], q["d2"])
     assert growth(10.45) < 0.0 < growth(10.55) and "crossing 0 at 10.5 s" in describe(
         "cocontraction")
+
+
+def test_the_live_margins_follow_the_operator_the_human_reports():
+    """A schedule moves the operator without a parameter event: the analysis node takes it
+    from the human's health (OPERATOR_IN_FORCE) and recomputes with it; the same operator,
+    another node's report or bytes it cannot read change nothing."""
+    import json
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from fad_core.operator_schedule import OPERATOR
+    from fad_msgs_py.names import HEALTH_SUFFIX, NODE_NAMES, OPERATOR_IN_FORCE
+    from fad_ros.ros_params import operator_in_force
+
+    def health(node, told):
+        return DiagnosticArray(status=[DiagnosticStatus(
+            name=NODE_NAMES[node] + HEALTH_SUFFIX,
+            values=[KeyValue(key=OPERATOR_IN_FORCE, value=told)])])
+    p = defaults()
+    stiff = {**{name: p[name] for name in OPERATOR}, "Gp": 3.2, "Gv": 0.7, "K": 6.5, "B": 1.6}
+    followed = operator_in_force(health("human", json.dumps(stiff)), p)
+    assert followed == {**p, **stiff}
+    assert operator_in_force(health("human", json.dumps(stiff)), followed) is None
+    assert operator_in_force(health("plant", json.dumps(stiff)), p) is None
+    assert operator_in_force(health("human", "{not json"), p) is None
+    assert operator_in_force(health("human", json.dumps({**stiff, "K": -1.0})), p) is None

@@ -52,6 +52,28 @@ def test_the_stable_bands_of_k_a_reach_the_summary_and_the_live_margins(paper_ru
     assert live and all(json.loads(v["stable_KA_bands"]) == truth for v in live), live
 
 
+def test_the_live_margins_follow_a_scheduled_operator(tmp_path):
+    """The operator stiffens 2 s in (a schedule: no parameter event): the live margins
+    end with that operator's, as `sampled` and `gain_bands` give them (before, they kept
+    the starting operator's to the end)."""
+    from fad_analysis.bag.report import read_bag
+    from fad_analysis.theory.gain_bands import gain_bands
+    from fad_analysis.theory.sampled import sampled_stability
+    from fad_msgs_py.params import defaults
+    stiff = {"Gp": 3.2, "Gv": 0.7, "K": 6.5, "B": 1.6}
+    change = "2 0 " + " ".join(f"{name}={value}" for name, value in stiff.items())
+    # unstable from then on (+0.805 1/s): 6 s keeps the motor force within its limit
+    launch_json("--duration", "6", "--no-analysis", "--bag", str(tmp_path / "stiff"),
+                "--set", f"operator_schedule={change}")
+    p = {**defaults(), **stiff}
+    growth = sampled_stability(p, p["rate"], p["d1"], p["d2"]).growth_rate
+    bands = [list(band) for band in gain_bands(p, p["rate"], p["d1"], p["d2"])]
+    live = [values for _, _, values in read_bag(tmp_path / "stiff").margins]
+    assert json.loads(live[-1]["stable_KA_bands"]) == bands, live[-1]
+    assert growth > 0
+    assert float(live[-1]["sampled_growth_rate"]) == pytest.approx(growth, rel=1e-9), live[-1]
+
+
 def test_the_human_reports_the_operator_in_force(paper_bag):
     """The truth a report compares an estimate with (it follows `operator_schedule`)."""
     from rosbags.highlevel import AnyReader

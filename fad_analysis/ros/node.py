@@ -1,8 +1,9 @@
 """`fad-analysis-node`: records every run as an MCAP bag and reports stability margins live.
 
 Recording: raw subscriptions (serialized bytes straight from the wire) on every /fad topic,
-/clock, /diagnostics and /parameter_events, handed to a writer thread. Margins: at start and
-after every parameter event, a worker thread recomputes them with the fad_analysis core for
+/clock, /diagnostics and /parameter_events, handed to a writer thread. Margins: at start,
+after every parameter event and whenever the human reports another operator in force (a
+schedule moves it without a parameter event), a worker thread recomputes them with the fad_analysis core for
 the parameters and delays in force; once a second the node publishes them on /diagnostics
 with the dominant mode identified from the last `identify_window` seconds of force data.
 Both computations run in a worker process: the recording callbacks never wait for them.
@@ -29,7 +30,7 @@ from fad_ros.lockstep import finish as finish_node, steady_clock
 from fad_ros.node_main import STOP_LIMIT, run_nodes
 from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS, RECORDED_TICKS, RECORDING_SUFFIX
 from fad_msgs_py.params import ParamError
-from fad_ros.ros_params import changed_in_force, declare_all
+from fad_ros.ros_params import changed_in_force, declare_all, operator_in_force
 from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
                                 PARAMETER_EVENTS, RECORDER_LEASE, RECORDING_QOS, TICK_TOPICS,
                                 TOPICS, qos_of, ros_type_name)
@@ -142,6 +143,8 @@ class AnalysisNode(Node):
                     self.first_force_ns = stamp_of(blob)
             elif topic == PARAMETER_EVENTS:
                 self.on_parameter_event(deserialize_message(blob, TOPICS[topic]))
+            elif topic == DIAGNOSTICS:
+                self.on_health(blob)
             if self.lockstep and all(self.counts[t] >= self.ticks for t in TICK_TOPICS):
                 self.finish()
         return record
@@ -189,6 +192,18 @@ class AnalysisNode(Node):
     # --- margins -------------------------------------------------------------------------
     def on_parameter_event(self, event) -> None:
         in_force = changed_in_force(event, self.in_force, LOOP_NODES)
+        if in_force is not None:
+            self.in_force = in_force
+            self.recompute()
+
+    def on_health(self, blob: bytes) -> None:
+        """The operator the human has in force, which a schedule moves without a
+        parameter event: the margins follow it as they follow a retune."""
+        try:
+            array = deserialize_message(blob, TOPICS[DIAGNOSTICS])
+        except Exception:  # noqa: BLE001 - a foreign writer's bytes: recorded, not read
+            return
+        in_force = operator_in_force(array, self.in_force)
         if in_force is not None:
             self.in_force = in_force
             self.recompute()
