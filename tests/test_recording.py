@@ -52,10 +52,14 @@ def test_the_stable_bands_of_k_a_reach_the_summary_and_the_live_margins(paper_ru
     assert live and all(json.loads(v["stable_KA_bands"]) == truth for v in live), live
 
 
+@pytest.mark.slow  # load-bound: failed 1 of its first 6 runs, in the parallel tier of CI
 def test_the_live_margins_follow_a_scheduled_operator(tmp_path):
     """The operator stiffens 2 s in (a schedule: no parameter event): the live margins
     end with that operator's, as `sampled` and `gain_bands` give them (before, they kept
-    the starting operator's to the end)."""
+    the starting operator's to the end). The margins worker runs at SCHED_IDLE, which a
+    lockstep graph on a busy machine can starve until the bag is closed: then the bag's
+    last report is still the first operator's (the unit test of `operator_in_force` in
+    test_operator_schedule.py holds under any load)."""
     from fad_analysis.bag.report import read_bag
     from fad_analysis.theory.gain_bands import gain_bands
     from fad_analysis.theory.sampled import sampled_stability
