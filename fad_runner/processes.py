@@ -104,14 +104,14 @@ def _udp_only(localhost: bool) -> tuple[str, str, str]:
 def write_profile(folder: Path, recorder: bool, lockstep: bool, discovery: str) -> Path:
     """The Fast DDS profile of a run's processes: their announcements (INITIAL_ANNOUNCEMENTS),
     UDP only (see UDP_RANGES) for a `discovery` range in UDP_RANGES; in realtime also every
-    writer's heartbeat every
-    WRITER_HEARTBEAT, and for the recorder's process its participant's short lease. Not
-    those in lockstep, where nothing times out on a link's repair and the run holds for a
-    stopped recorder (RECORDER_SLACK), whose writers must keep it to repair what it
-    missed."""
+    writer's heartbeat every WRITER_HEARTBEAT, and for the recorder's process its
+    participant's short lease. Not those in lockstep, where nothing times out on a link's
+    repair and the run holds for a stopped recorder (RECORDER_SLACK), whose writers must
+    keep it to repair what it missed."""
     descriptor, builtin, transports = (
         _udp_only(discovery == "LOCALHOST") if discovery in UDP_RANGES else ("", "", ""))
     recorder = recorder and not lockstep
+    name = "lockstep" if lockstep else "recorder" if recorder else "loop"
     announcements = (f'<initialAnnouncements><count>{INITIAL_ANNOUNCEMENTS}</count><period>'
                      f'{_duration(INITIAL_ANNOUNCEMENT_PERIOD)}</period></initialAnnouncements>')
     lease = (f'<leaseDuration>{_duration(RECORDER_LEASE)}</leaseDuration>'
@@ -119,15 +119,13 @@ def write_profile(folder: Path, recorder: bool, lockstep: bool, discovery: str) 
              if recorder else f'<leaseAnnouncement>{_duration(ANNOUNCEMENT)}</leaseAnnouncement>')
     builtin = f'<discovery_config>{announcements}{lease}</discovery_config>' + builtin
     participant = (
-        f'  <participant profile_name="fad_{"recorder" if recorder else "loop"}" '
-        'is_default_profile="true">\n'
+        f'  <participant profile_name="fad_{name}" is_default_profile="true">\n'
         f'    <rtps><builtin>{builtin}</builtin>{transports}</rtps>\n'
         '  </participant>\n')
     writer = "" if lockstep else (
         '  <publisher profile_name="fad_writer" is_default_profile="true">\n'
         f'    <times><heartbeatPeriod>{_duration(WRITER_HEARTBEAT)}</heartbeatPeriod></times>\n'
         '  </publisher>\n')
-    name = "lockstep" if lockstep else "recorder" if recorder else "loop"
     path = folder / f"fad_{name}_profile.xml"
     path.write_text(
         '<?xml version="1.0" encoding="UTF-8" ?>\n'

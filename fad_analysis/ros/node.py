@@ -3,9 +3,10 @@
 Recording: raw subscriptions (serialized bytes straight from the wire) on every /fad topic,
 /clock, /diagnostics and /parameter_events, handed to a writer thread. Margins: at start,
 after every parameter event and whenever the human reports another operator in force (a
-schedule moves it without a parameter event), a worker thread recomputes them with the fad_analysis core for
-the parameters and delays in force; once a second the node publishes them on /diagnostics
-with the dominant mode identified from the last `identify_window` seconds of force data.
+schedule moves it without a parameter event), a worker thread recomputes them with the
+fad_analysis core for the parameters and delays in force; once a second the node publishes
+them on /diagnostics with the dominant mode identified from the last `identify_window`
+seconds of force data.
 Both computations run in a worker process: the recording callbacks never wait for them.
 """
 
@@ -191,10 +192,7 @@ class AnalysisNode(Node):
 
     # --- margins -------------------------------------------------------------------------
     def on_parameter_event(self, event) -> None:
-        in_force = changed_in_force(event, self.in_force, LOOP_NODES)
-        if in_force is not None:
-            self.in_force = in_force
-            self.recompute()
+        self.follow(changed_in_force(event, self.in_force, LOOP_NODES))
 
     def on_health(self, blob: bytes) -> None:
         """The operator the human has in force, which a schedule moves without a
@@ -203,7 +201,10 @@ class AnalysisNode(Node):
             array = deserialize_message(blob, TOPICS[DIAGNOSTICS])
         except Exception:  # noqa: BLE001 - a foreign writer's bytes: recorded, not read
             return
-        in_force = operator_in_force(array, self.in_force)
+        self.follow(operator_in_force(array, self.in_force))
+
+    def follow(self, in_force: dict | None) -> None:
+        """Recompute the margins for the parameters now `in_force` (None: unchanged)."""
         if in_force is not None:
             self.in_force = in_force
             self.recompute()
