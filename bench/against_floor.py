@@ -29,9 +29,10 @@ ROLE_NAMES = {"plant": "fad_plant", "human": "fad_human", "controller": "fad_con
               "reader": "fad_observer", "reader2": "fad_analysis"}
 
 
-def floor_run(mode: str, ticks: int, readers: int, offset: int) -> dict:
+def floor_run(mode: str, ticks: int, readers: int, offset: int, fifo: int = 0) -> dict:
     out = subprocess.run([sys.executable, str(ROOT / "bench" / "floor.py"), "run", mode,
-                          str(ticks), "--readers", str(readers)], capture_output=True,
+                          str(ticks), "--readers", str(readers), "--fifo", str(fifo)],
+                         capture_output=True,
                          text=True, timeout=600, env=bench_env(offset))
     if out.returncode != 0:
         raise RuntimeError(f"floor.py: {out.stderr.strip()}")
