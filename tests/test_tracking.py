@@ -1,0 +1,67 @@
+"""Tracking the operator over a sliding window (fad_analysis.operator.tracking), on the
+per-tick scheme: the lockstep graph's series are bit-identical to it."""
+
+import numpy as np
+import pytest
+
+from fad_analysis.operator.tracking import track, update_due, window_ticks
+from fad_analysis.theory.sampled import sampled_stability
+from fad_analysis.theory.scheme import run_scheme
+from fad_msgs_py.params import defaults
+from fad_msgs_py.scenarios import load_scenario
+
+# The `identify` scenario's operator (10 s multisine from 5 s), replaced at 35 s.
+NEWCOMER = {"Gp": 3.2, "Gv": 0.5, "K": 5.0, "B": 1.2}
+P = {**defaults(), **load_scenario("identify"), "track_window": 20.0, "track_every": 5.0,
+     "operator_schedule": "35 0 " + " ".join(f"{k}={v}" for k, v in NEWCOMER.items()),
+     "duration": 60.0}
+
+
+@pytest.fixture(scope="module")
+def run():
+    return run_scheme(P)
+
+
+def until(run, seconds: float):
+    n = int(round(seconds * P["rate"]))
+    return run.t[:n], run.force_sensor[:n], run.y_e[:n]
+
+
+def test_the_window_is_the_newest_whole_periods_past_the_transient():
+    assert window_ticks(P, 29_999) is None  # 15 to 30 s: one period only
+    assert window_ticks(P, 34_999) == (15_000, 35_000)  # two periods from the transient's end
+    assert window_ticks(P, 59_999) == (40_000, 60_000)  # at most track_window: two periods
+    assert window_ticks({**P, "track_window": 25.0}, 59_999) == (40_000, 60_000)
+    assert window_ticks({**P, "perturb_rms": 0.0}, 59_999) is None
+    assert [k for k in range(0, 12_001, 500) if update_due(P, k)] == [5000, 10000]
+    assert not any(update_due({**P, "track_every": 0.0}, k) for k in range(0, 20_000, 1000))
+
+
+def test_a_window_after_the_swap_holds_the_newcomer(run):
+    doc = track(P, *until(run, 60.0))
+    assert doc["identifiable"], doc["reason"]
+    assert doc["window_s"] == [40.0, pytest.approx(59.999)]
+    truth = {**P, **NEWCOMER}
+    for name, value in doc["estimate"].items():
+        if value is not None:  # each determined parameter's interval holds the truth
+            low, high = doc["ci95"][name]
+            assert low <= truth[name] <= high, (name, low, truth[name], high)
+    # the margins' growth interval holds the newcomer's true growth, by the transition
+    # matrix's eigenvalues at the true parameters
+    true_growth = sampled_stability(truth, P["rate"], P["d1"], P["d2"]).growth_rate
+    low, high = doc["margins"]["ci95"]["sampled_growth_rate"]
+    assert low <= true_growth <= high
+
+
+def test_a_window_across_the_swap_cannot_tell(run):
+    doc = track(P, *until(run, 40.0))  # 20 to 40 s, the swap at 35 s
+    assert doc["window_s"] == [20.0, pytest.approx(39.999)]
+    assert not doc["identifiable"] and not any(doc["estimate"].values())  # no number
+    assert doc["reason"].startswith("not identifiable")
+
+
+def test_before_two_periods_it_says_why():
+    t = np.arange(30_000) * 1e-3
+    doc = track(P, t, np.zeros_like(t), np.zeros_like(t))
+    assert doc == {"identifiable": False, "window_s": None, "reason": "cannot tell: not yet "
+                   "two whole periods of the perturbation past its first"}
