@@ -87,10 +87,11 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str | None]]:
     ]
 
 
-def run(argv, env, limit: float = LIMIT_S, cwd: Path = ROOT
+def run(argv, env, limit: float = LIMIT_S, cwd: Path = ROOT, keys: tuple[str, ...] = KEYS
         ) -> tuple[int | str, str, float, float]:
     """(exit code, the last line, wall s, peak MiB) of `argv` run in `cwd`, killed after
-    `limit` s."""
+    `limit` s. Without stderr the line is the first that holds one of `keys` (the answer),
+    else the last."""
     def cap():
         resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
     start = time.monotonic()
@@ -111,7 +112,7 @@ def run(argv, env, limit: float = LIMIT_S, cwd: Path = ROOT
     lines = [x for x in stderr.splitlines() if x.strip()]
     if not lines:  # a result: the line that carries the answer
         lines = [x for x in stdout.splitlines() if x.strip()] or [""]
-        lines = [next((x for k in KEYS for x in lines if k in x), lines[-1])]
+        lines = [next((x for k in keys for x in lines if k in x), lines[-1])]
     return code, (lines[-1] if lines else "")[:110], wall, peak
 
 

@@ -5,6 +5,10 @@ at --limit seconds; the bags it needs are made once in --folder by this checkout
 scheme and fad's bag writer, tests/bag_support.py, and the runner for the graph's runs).
 
     python bench/edge_cases_30.py [--root DIR] [--folder DIR] [--limit S] [--only TEXT]
+
+Two cases need a signal while the command runs; this file runs them itself:
+    python bench/edge_cases_30.py --interrupt SECONDS -- COMMAND...   # SIGINT after SECONDS
+    python bench/edge_cases_30.py --kill-child MODULE SECONDS -- RUNNER...  # SIGKILL a node
 """
 
 from __future__ import annotations
@@ -12,16 +16,23 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import struct
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(HERE / "tests"), str(HERE / "bench")]
 
-from edge_cases import run  # noqa: E402
+from edge_cases import KEYS, run  # noqa: E402
 
+# The line that carries a case's answer, by the start of its label (default: KEYS)
+ANSWER_LINES = {"1 sampled": ("stable K_A:", "largest stable K_A"),
+                "2 sampled --critical-delay": ("critical equal delay", "d_c"),
+                "2 sampled": ("spectral radius",),
+                "7 critical-delay": ("Critical equal delay", "d_c does not exist")}
 TWO_BANDS = ["--rate", "1000", "--d1", "0.11", "--d2", "0.06", "--set", "Gp=1.0", "--set",
              "Gv=0.3", "--set", "K=6.0", "--set", "B=1.5"]
 
@@ -35,11 +46,13 @@ def make_bags(folder: Path, env: dict) -> dict[str, Path]:
     from fad_msgs_py.params import defaults
     from fad_msgs_py.scenarios import load_scenario
     from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE
-    bags = {name: folder / name for name in ("identify", "paper", "tripped")}
-    for name in ("identify", "paper"):
+    bags = {name: folder / name for name in ("identify", "paper", "tripped", "paper150")}
+    scenario = {"identify": "identify", "paper": "paper", "paper150": "paper"}
+    durations = {"paper": 10.0, "paper150": 150.0}
+    for name in scenario:
         if not (bags[name] / "metadata.yaml").is_file():
-            p = {**defaults(), **load_scenario(name), **({"duration": 10.0} if name == "paper"
-                                                        else {})}
+            p = {**defaults(), **load_scenario(scenario[name]),
+                 **({"duration": durations[name]} if name in durations else {})}
             scheme = run_scheme(p)
             stamps = np.arange(scheme.t.size, dtype=np.int64) * 1_000_000
             write_bag(bags[name], {topic: stamps for topic in TICK_TOPICS}, p,
@@ -89,6 +102,7 @@ def make_bags(folder: Path, env: dict) -> dict[str, Path]:
 def cases(root: Path, bags: dict[str, Path], folder: Path) -> list[tuple[str, list[str]]]:
     cli = [sys.executable, "-m", "fad_analysis.cli"]
     runner = [sys.executable, str(root / "launch_fad.py")]
+    shutil.rmtree(folder / "killed_recorder", ignore_errors=True)  # the runner's own bag
     return [
         ("1 sampled --max-gain, two bands", cli + ["sampled", *TWO_BANDS, "--max-gain"]),
         ("1 sampled --d1 0.09 --d2 0.07 --max-gain",
@@ -115,17 +129,66 @@ def cases(root: Path, bags: dict[str, Path], folder: Path) -> list[tuple[str, li
          ["bash", "-c", " ".join(cli) + " sweep --num 200 --to 100 | wc -l"]),
         ("8 simulate --method rk4-1ms --step 0.0001",
          cli + ["simulate", "--method", "rk4-1ms", "--step", "0.0001"]),
+        ("4 bag of a 150 s scheme record", cli + ["bag", str(bags["paper150"])]),
+        ("4 Ctrl-C 2 s into the 65 s identify record's report",
+         [sys.executable, __file__, "--interrupt", "2", "--", *cli, "bag",
+          str(bags["identify"])]),
+        ("8 launch_fad.py --scenario fig5_gv111", runner + ["--scenario", "fig5_gv111"]),
+        ("8 launch_fad.py --series /proc/x.npz",
+         runner + ["--duration", "1", "--series", "/proc/x.npz"]),
+        ("8 realtime recorder SIGKILLed 6 s into 12 s",
+         [sys.executable, __file__, "--kill-child", "fad_analysis.ros.node", "6", "--",
+          *runner, "--mode", "realtime", "--duration", "12", "--bag",
+          str(folder / "killed_recorder")]),
+        ("8 KA=100000, the runner's last-second force, then the bag's",
+         ["bash", "-c", f"rm -rf {folder}/ka1e5; A=$({' '.join(runner)} --set KA=100000 "
+          f"--duration 3 --bag {folder}/ka1e5 2>&1 | grep -o 'human force: [-0-9.]* N over [^(]*'); "
+          f"B=$({' '.join(cli)} bag {folder}/ka1e5 | grep -o 'human force [-0-9.]* N'); "
+          'echo "runner: $A / bag: $B"']),
+        ("8 sweep --param mode", cli + ["sweep", "--param", "mode"]),
+        ("8 chart --n1 1", cli + ["chart", "--n1", "1"]),
+        ("8 sampled --max-rate 5", cli + ["sampled", "--max-rate", "5"]),
+        ("8 sampled --max-rate 3e6", cli + ["sampled", "--max-rate", "3e6"]),
+        ("8 simulate --duration 60 (600 000 RK4 steps, the most)",
+         cli + ["simulate", "--duration", "60"]),
+        ("8 simulate --duration 200", cli + ["simulate", "--duration", "200"]),
         ("8 --set KA=0x10", cli + ["routh", "--set", "KA=0x10"]),
         ("8 --params with a duplicate key", cli + ["routh", "--params", str(folder / "dup.yaml")]),
     ]
 
 
+def with_signal(argv: list[str]) -> int:
+    """`--interrupt S -- CMD`: SIGINT to CMD after S s. `--kill-child MODULE S -- RUNNER`:
+    SIGKILL to the runner's child running MODULE after S s. Prints how the command ended
+    and its last line of stderr; exits with its code."""
+    split = argv.index("--")
+    options, command = argv[:split], argv[split + 1:]
+    # SIGINT as a terminal gives it: a shell's background job inherits it ignored
+    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(float(options[-1]))
+    if options[0] == "--interrupt":
+        child.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+    else:
+        sys.path.insert(0, str(HERE / "tests"))
+        from graph_support import child_pid
+        os.kill(child_pid(child, options[1]), signal.SIGKILL)
+        sent = time.monotonic()
+    out, err = child.communicate()
+    lines = [line for line in (err or out).splitlines() if line.strip()] or [""]
+    print(f"ended {time.monotonic() - sent:.1f} s after the signal: {lines[-1]}", file=sys.stderr)
+    return child.returncode
+
+
 def main() -> int:
+    if sys.argv[1:2] in (["--interrupt"], ["--kill-child"]):
+        return with_signal(sys.argv[1:])
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--root", default=str(HERE), help="the checkout whose code runs")
     parser.add_argument("--folder", default=str(HERE / "bench" / "edge_bags"))
     parser.add_argument("--limit", type=float, default=60.0)
-    parser.add_argument("--only")
+    parser.add_argument("--only", help="the cases whose label holds TEXT (A|B: either)")
     args = parser.parse_args()
     root, folder = Path(args.root).resolve(), Path(args.folder)
     folder.mkdir(exist_ok=True)
@@ -134,9 +197,11 @@ def main() -> int:
     bags = make_bags(folder, env)
     print(f"| case ({root.name}) | exit | last line | wall s | peak MiB |\n|---|---|---|---|---|")
     for label, argv in cases(root, bags, folder):
-        if args.only and args.only not in label:
+        if args.only and not any(part in label for part in args.only.split("|")):
             continue
-        code, line, wall, peak = run(argv, env, limit=args.limit, cwd=root)
+        keys = next((keys for start, keys in ANSWER_LINES.items() if label.startswith(start)),
+                    KEYS)
+        code, line, wall, peak = run(argv, env, limit=args.limit, cwd=root, keys=keys)
         print(f"| {label} | {code} | {line.replace('|', '/')} | {wall:.1f} | {peak:.0f} |",
               flush=True)
     return 0

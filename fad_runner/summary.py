@@ -77,6 +77,8 @@ def print_summary(doc: dict) -> None:
     if "steady_force" in doc:
         window = doc.get("steady_force_window_s", 1.0)
         over = "the last second" if window >= 1.0 else f"the whole run ({window:g} s)"
+        if "safe state" in str(doc.get("error", "")):  # `fad-analysis bag` stops at the trip
+            over += ", the safe state's hold included"
         print(f"human force: {doc['steady_force']:.4f} N over {over} (expected "
               f"(W + Kp y_e)/KA = {doc['expected_steady_force']:.4f} N), peak-to-peak "
               f"{doc['force_peak_to_peak_last_second']:.4f} N")
