@@ -13,13 +13,16 @@ MOTOR_FORCE = "/fad/controller/motor_force"  # WrenchStamped: F_A in force.z
 CLOCK = "/clock"  # rosgraph_msgs/Clock, lockstep mode only
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: margins and node health
 PARAMETER_EVENTS = "/parameter_events"  # rcl_interfaces/ParameterEvent, every node's changes
+# diagnostic_msgs/DiagnosticArray: the live operator estimate (track_every), also on /diagnostics
+OPERATOR_ESTIMATE = "/fad/analysis/operator_estimate"
 
 #: Each topic's ROS type, by name (fad_msgs_py.topics has the classes; a test ties the two).
 TYPE_NAMES = {HUMAN_STATE: "sensor_msgs/msg/JointState", PLANT_STATE: "sensor_msgs/msg/JointState",
               FORCE_SENSOR: "geometry_msgs/msg/WrenchStamped",
               MOTOR_FORCE: "geometry_msgs/msg/WrenchStamped", CLOCK: "rosgraph_msgs/msg/Clock",
               DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
-              PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent"}
+              PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
+              OPERATOR_ESTIMATE: "diagnostic_msgs/msg/DiagnosticArray"}
 
 NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller",
               "analysis": "fad_analysis", "player": "fad_player"}
@@ -48,6 +51,10 @@ def changed_params_in(values: dict[str, str]) -> dict[str, object]:
 
 #: The analysis node's live stability margins on /diagnostics.
 MARGINS_STATUS = "fad: stability margins"
+#: The analysis node's live operator estimate, on /diagnostics and OPERATOR_ESTIMATE; its
+#: value OPERATOR_JSON holds the update whole (`fad_analysis.operator.tracking`).
+OPERATOR_STATUS = "fad: operator estimate"
+OPERATOR_JSON = "json"
 #: A recorder's progress on /diagnostics in lockstep ("<node>: recording", the value
 #: RECORDED_TICKS): the plant runs at most `topics.RECORDER_SLACK` ticks ahead of it.
 RECORDING_SUFFIX = ": recording"

@@ -57,6 +57,8 @@ def layer(module: str) -> str:
         return "theory"
     if module.startswith("fad_analysis.bag"):
         return "bag"
+    if module.startswith("fad_analysis.operator"):
+        return "operator"  # identification: offline, and live in the analysis node
     if module.startswith(("fad_ros", "fad_analysis.ros")):
         return "node"
     return "tool"  # the runner, the CLI, the figures, the package fronts
@@ -70,7 +72,10 @@ ALLOWED = {
     "model": ({"core", "pure interface", "model"}, True),
     "theory": ({"core", "pure interface", "model", "theory"}, True),
     "bag": ({"core", "pure interface", "interface", "theory", "bag"}, False),
-    "node": ({"core", "pure interface", "interface", "model", "theory", "bag", "node"}, False),
+    "operator": ({"core", "pure interface", "interface", "model", "theory", "bag",
+                  "operator"}, False),  # reads bags (report.bag_series)
+    "node": ({"core", "pure interface", "interface", "model", "theory", "bag", "operator",
+              "node"}, False),
 }
 
 

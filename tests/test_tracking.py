@@ -4,7 +4,7 @@ per-tick scheme: the lockstep graph's series are bit-identical to it."""
 import numpy as np
 import pytest
 
-from fad_analysis.operator.tracking import track, update_due, window_ticks
+from fad_analysis.operator.tracking import status_of, track, update_due, window_ticks
 from fad_analysis.theory.sampled import sampled_stability
 from fad_analysis.theory.scheme import run_scheme
 from fad_msgs_py.params import defaults
@@ -40,6 +40,10 @@ def test_the_window_is_the_newest_whole_periods_past_the_transient():
 def test_a_window_after_the_swap_holds_the_newcomer(run):
     doc = track(P, *until(run, 60.0))
     assert doc["identifiable"], doc["reason"]
+    level, line, values = status_of(doc)  # the /diagnostics status: stable, and sure of it
+    assert doc["margins"]["ci95"]["sampled_growth_rate"][1] < 0 and level == "OK"
+    assert line.startswith("operator over 40.0-60.0 s: sampled growth ")
+    assert values["J"] == f"{doc['estimate']['J']:.6g}" and "K_ci95" in values
     assert doc["window_s"] == [40.0, pytest.approx(59.999)]
     truth = {**P, **NEWCOMER}
     for name, value in doc["estimate"].items():
@@ -58,6 +62,8 @@ def test_a_window_across_the_swap_cannot_tell(run):
     assert doc["window_s"] == [20.0, pytest.approx(39.999)]
     assert not doc["identifiable"] and not any(doc["estimate"].values())  # no number
     assert doc["reason"].startswith("not identifiable")
+    assert status_of(doc) == ("WARN", doc["reason"], {"identifiable": "false",
+                                                      "window_s": "[20.0, 39.999]"})
 
 
 def test_before_two_periods_it_says_why():

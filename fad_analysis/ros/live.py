@@ -12,7 +12,7 @@ import numpy as np
 from fad_analysis.theory.identify import Mode, dominant_mode
 from fad_analysis.theory.margins import margins
 
-__all__ = ["background_pool", "live_margins", "live_mode"]
+__all__ = ["background_pool", "live_margins", "live_mode", "live_track"]
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -49,3 +49,36 @@ def live_mode(force_cdr: list[bytes], h: float) -> Mode | None:
     force = np.array([store.deserialize_cdr(b, "geometry_msgs/msg/WrenchStamped").wrench.force.z
                       for b in force_cdr])
     return dominant_mode(force, h)
+
+
+def live_track(params: Mapping[str, Any], force_cdr: list[bytes], state_cdr: list[bytes],
+               tick: int, origin: int) -> dict[str, Any]:
+    """The operator update for the window that ends with `tick` (ticks counted from the
+    stamp `origin`), from serialized force-sensor and carriage-state messages: on the
+    ticks both hold (a tick missing from either is a gap, which the update names)."""
+    from fad_analysis.operator.tracking import track
+    from fad_core.tick import period_ns
+    from fad_msgs_py.codec import Malformed, decode_force, decode_plant_state
+    h_ns = period_ns(params["rate"])
+    last = origin + tick * h_ns
+
+    def decoded(blobs, decode):
+        values = {}
+        for blob in blobs:
+            try:
+                stamp, value = decode(blob)[:2]
+            except Malformed:
+                continue  # a damaged sample: a gap in the window
+            if stamp <= last:
+                values[stamp] = value
+        return values
+    force = decoded(force_cdr, decode_force)
+    carriage = decoded(state_cdr, decode_plant_state)
+    stamps = np.array(sorted(set(force) & set(carriage)), dtype=np.int64)
+    if stamps.size == 0 or stamps[-1] != last:
+        return {"identifiable": False, "window_s": None, "tick": tick,
+                "reason": "cannot tell: the window's newest tick was not recorded"}
+    t = (stamps - origin) * 1e-9
+    doc = track(params, t, np.array([force[s] for s in stamps]),
+                np.array([carriage[s] for s in stamps]), params["KA"])
+    return {**doc, "tick": tick}

@@ -6,8 +6,11 @@ after every parameter event and whenever the human reports another operator in f
 schedule moves it without a parameter event), a worker thread recomputes them with the
 fad_analysis core for the parameters and delays in force; once a second the node publishes
 them on /diagnostics with the dominant mode identified from the last `identify_window`
-seconds of force data.
-Both computations run in a worker process: the recording callbacks never wait for them.
+seconds of force data. Tracking (track_every > 0, a perturbed run): every track_every
+seconds of run time the operator is identified over the newest window of the record
+(fad_analysis.operator.tracking) and published on /fad/analysis/operator_estimate and
+/diagnostics, stamped with the window's end.
+All these computations run in a worker process: the recording callbacks never wait for them.
 """
 
 from __future__ import annotations
@@ -20,27 +23,29 @@ from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
-from fad_analysis.ros.live import background_pool, live_margins, live_mode
+from fad_analysis.operator.tracking import TrackingFeed, status_of
+from fad_analysis.ros.live import background_pool, live_margins, live_mode, live_track
 from fad_analysis.theory.gain_bands import describe_bands
 from fad_core.trajectory import input_quiet_over
 from fad_msgs_py.codec import Malformed, decode_clock, decode_force, leading_time
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_ros.lockstep import finish as finish_node, steady_clock
 from fad_ros.node_main import STOP_LIMIT, run_nodes
-from fad_msgs_py.names import LOOP_NODES, MARGINS_STATUS, RECORDED_TICKS, RECORDING_SUFFIX
+from fad_msgs_py.names import (LOOP_NODES, MARGINS_STATUS, OPERATOR_JSON, OPERATOR_STATUS,
+                               RECORDED_TICKS, RECORDING_SUFFIX)
 from fad_msgs_py.params import ParamError
 from fad_ros.ros_params import changed_in_force, declare_all, operator_in_force
 from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
-                                PARAMETER_EVENTS, RECORDER_LEASE, RECORDING_QOS, TICK_TOPICS,
-                                TOPICS, qos_of, ros_type_name)
+                                OPERATOR_ESTIMATE, PARAMETER_EVENTS, PLANT_STATE, RECORDER_LEASE,
+                                RECORDING_QOS, TICK_TOPICS, TOPICS, qos_of, ros_type_name)
 from fad_core.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
           "ERROR": DiagnosticStatus.ERROR}
 # Lockstep topics whose messages begin with a sim-time stamp (the tick's, or /clock's own).
-STAMPED_IN_SIM_TIME = frozenset(TICK_TOPICS) | {DIAGNOSTICS}
+STAMPED_IN_SIM_TIME = frozenset(TICK_TOPICS) | {DIAGNOSTICS, OPERATOR_ESTIMATE}
 # Agreement between the identified and the predicted growth rate (1/s): 10 % or 0.05.
 AGREEMENT = (0.10, 0.05)
 # Asked to stop, the recorder first takes what its readers still hold: until nothing came
@@ -55,6 +60,9 @@ PROGRESS_PERIOD = 0.1
 SILENCE_MARGIN = 10.0
 # After a stop the recorder says its name on this many of its next seconds (announce_again).
 ANNOUNCEMENTS = 3
+# At the end of a lockstep run the operator updates still being computed are waited for at
+# most this long (s): the bag then holds every update its record gives.
+TRACK_DRAIN = 120.0
 
 
 def stamp_of(blob: bytes) -> int | None:
@@ -88,6 +96,12 @@ class AnalysisNode(Node):
         self.first_force_ns: int | None = None  # the run's first force sample's stamp
         self.counts = {t: 0 for t in TOPICS}
         self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.tracking = self.operator_publisher = None
+        self.pending_updates: list = []
+        if self.params["track_every"] > 0:
+            self.tracking = TrackingFeed(self.params, FORCE_SENSOR, PLANT_STATE)
+            self.operator_publisher = self.create_publisher(
+                DiagnosticArray, OPERATOR_ESTIMATE, qos_of(OPERATOR_ESTIMATE))
         self.margins: dict | None = None
         self.mode = None
         self._pending_mode = None
@@ -96,6 +110,8 @@ class AnalysisNode(Node):
         # it is over before we subscribe, so it never falls on the first ticks of the run.
         self.margins = self.pool.submit(live_margins, dict(self.in_force)).result()
         for topic, msg_type in TOPICS.items():
+            if topic == OPERATOR_ESTIMATE:
+                continue  # our own: recorded as we publish it (_on_update)
             reading = RECORDING_QOS if topic in TICK_TOPICS else qos_of(topic)
             self.create_subscription(msg_type, topic, self._on_message(topic), reading,
                                      raw=True)
@@ -142,6 +158,8 @@ class AnalysisNode(Node):
                 self.recent_force.append(blob)
                 if self.first_force_ns is None:
                     self.first_force_ns = stamp_of(blob)
+            if self.tracking is not None and topic in (FORCE_SENSOR, PLANT_STATE):
+                self.feed_tracking(topic, blob)
             elif topic == PARAMETER_EVENTS:
                 self.on_parameter_event(deserialize_message(blob, TOPICS[topic]))
             elif topic == DIAGNOSTICS:
@@ -175,6 +193,8 @@ class AnalysisNode(Node):
         timer = self.create_timer(0.1, check, clock=steady_clock())
 
     def finish(self) -> None:
+        if self.lockstep:
+            self.wait_for_updates()
         self.close_outputs()
         finish_node(self)
 
@@ -189,6 +209,51 @@ class AnalysisNode(Node):
         # running fails in its atexit hook on the pipe it has closed ("Exception ignored")
         self.pool.shutdown(wait=True, cancel_futures=True)
         super().destroy_node()
+
+    # --- tracking the operator (track_every) -----------------------------------------------
+    def feed_tracking(self, topic: str, blob: bytes) -> None:
+        stamp = leading_time(blob)
+        if stamp is None:
+            return  # a foreign writer's bytes: recorded, and a gap in the window
+        tick = self.tracking.add(topic, stamp, blob)
+        if tick is not None:
+            window = self.tracking.window()
+            future = self.pool.submit(live_track, dict(self.in_force), window[FORCE_SENSOR],
+                                      window[PLANT_STATE], tick, self.tracking.origin)
+            self.pending_updates.append(future)
+            future.add_done_callback(self._on_update)
+
+    def _on_update(self, future) -> None:
+        if future.cancelled():
+            return
+        if future.exception() is not None:
+            self.get_logger().error(f"operator update failed: {future.exception()}")
+            return
+        doc = future.result()
+        level, message, values = status_of(doc)
+        values[OPERATOR_JSON] = json.dumps(doc)
+        status = DiagnosticStatus(level=LEVELS[level], name=OPERATOR_STATUS, message=message,
+                                  hardware_id="fad",
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        # stamped with the window's end: in lockstep the same in every run (sim time)
+        array = self.stamped(status, self.tracking.origin + doc["tick"] * period_ns(
+            self.params["rate"]))
+        self.publisher.publish(array)
+        self.operator_publisher.publish(array)
+        if self.recorder is not None:  # ours, written directly: the bag may close before
+            blob = serialize_message(array)  # our own reader would have it (end of a run)
+            self.recorder.put(OPERATOR_ESTIMATE, self.log_time(OPERATOR_ESTIMATE, blob), blob)
+
+    def wait_for_updates(self) -> None:
+        """Lockstep: the updates the record gives are all in the bag (TRACK_DRAIN at most)."""
+        from concurrent.futures import wait
+        pending = [f for f in self.pending_updates if not f.done()]
+        if pending:
+            _, late = wait(pending, timeout=TRACK_DRAIN)
+            if late:
+                self.get_logger().error(f"{len(late)} operator updates not computed within "
+                                        f"{TRACK_DRAIN:g} s of the run's end: not recorded")
+        self.pending_updates.clear()
 
     # --- margins -------------------------------------------------------------------------
     def on_parameter_event(self, event) -> None:
@@ -316,9 +381,16 @@ class AnalysisNode(Node):
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
 
     def publish_status(self, status: DiagnosticStatus) -> None:
+        self.publisher.publish(self.stamped(status))
+
+    def stamped(self, status: DiagnosticStatus, stamp_ns: int | None = None) -> DiagnosticArray:
+        """In an array stamped `stamp_ns` (default: now, by the node's clock)."""
         array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.publisher.publish(array)
+        if stamp_ns is None:
+            array.header.stamp = self.get_clock().now().to_msg()
+        else:
+            array.header.stamp.sec, array.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+        return array
 
 
 def main(args=None) -> None:
