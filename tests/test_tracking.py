@@ -37,6 +37,7 @@ def test_the_window_is_the_newest_whole_periods_past_the_transient():
     assert not any(update_due({**P, "track_every": 0.0}, k) for k in range(0, 20_000, 1000))
 
 
+@pytest.mark.slow  # 20 s of CPU: an identification's margins (CI's graph twin stays)
 def test_a_window_after_the_swap_holds_the_newcomer(run):
     doc = track(P, *until(run, 60.0))
     assert doc["identifiable"], doc["reason"]
@@ -57,6 +58,7 @@ def test_a_window_after_the_swap_holds_the_newcomer(run):
     assert low <= true_growth <= high
 
 
+@pytest.mark.slow  # the swap's record: 4 s to make
 def test_a_window_across_the_swap_cannot_tell(run):
     doc = track(P, *until(run, 40.0))  # 20 to 40 s, the swap at 35 s
     assert doc["window_s"] == [20.0, pytest.approx(39.999)]
