@@ -154,12 +154,12 @@ class AnalysisNode(Node):
             if self.recorder is not None:
                 self.recorder.put(topic, self.log_time(topic, blob), blob)
             self.counts[topic] += 1
+            if self.tracking is not None and topic in (FORCE_SENSOR, PLANT_STATE):
+                self.feed_tracking(topic, blob)
             if topic == FORCE_SENSOR:
                 self.recent_force.append(blob)
                 if self.first_force_ns is None:
                     self.first_force_ns = stamp_of(blob)
-            if self.tracking is not None and topic in (FORCE_SENSOR, PLANT_STATE):
-                self.feed_tracking(topic, blob)
             elif topic == PARAMETER_EVENTS:
                 self.on_parameter_event(deserialize_message(blob, TOPICS[topic]))
             elif topic == DIAGNOSTICS:
