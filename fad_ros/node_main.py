@@ -21,7 +21,7 @@ from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.params import ParamError
 
 __all__ = ["NodeFailure", "NODE_FAILURES", "make_executor", "spin_for", "run_nodes", "die_with_parent",
-           "STOP_LIMIT"]
+           "STOP_LIMIT", "TRACK_DRAIN"]
 
 # Seconds the DDS teardown may take before the process ends itself (exit 1, every thread's
 # stack on stderr). Fast DDS 2.14.5 can livelock destroying a participant while others
@@ -38,6 +38,10 @@ STOP_LIMIT = 10.0
 # A reader starved by a busy machine (a second graph beside it) took more than 2 s; one
 # continued after a stall catches up by the writers' heartbeats (Fast DDS: every 3 s).
 DELIVERY_WAIT = 10.0
+# At the end of a lockstep run the recorder waits this long (s) at most for the operator
+# updates still being computed (track_every), so that the bag holds every update its
+# record gives; the runner gives it that much more before it stops a node that lingers.
+TRACK_DRAIN = 60.0
 
 
 def die_with_parent(sig: int = signal.SIGTERM) -> None:

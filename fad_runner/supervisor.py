@@ -18,7 +18,7 @@ from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_
 from fad_ros.graph_node import safe_state_logged
 from fad_ros.health import faults_in, health_values_in, recorded_ticks_in
 from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
-from fad_ros.node_main import spin_for
+from fad_ros.node_main import TRACK_DRAIN, spin_for
 from fad_ros.ros_params import changed_in_force, with_changes
 from fad_runner.processes import NodeUsage, how_it_ended, last_error_line, stop
 
@@ -124,6 +124,8 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     faults: list[tuple[str, str]] = []
     recorded: dict[str, int] = {}  # lockstep: each recorder's progress
     verdict_from = None  # lockstep: when the linger ended and the stall's cause was sought
+    # a tracking recorder finishes its operator updates before it exits
+    exit_grace = EXIT_GRACE + (TRACK_DRAIN if params["track_every"] > 0 else 0.0)
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
@@ -208,10 +210,10 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
         if lockstep and completed_at is None and all(
                 observer.count(t) >= ticks for t in observer.raw):
             completed_at = now
-        if completed_at is not None and now - completed_at > EXIT_GRACE:
+        if completed_at is not None and now - completed_at > exit_grace:
             stuck = [NODE_NAMES.get(r, r) for r, c in children.items() if c.poll() is None]
             stop(children)
-            print(f"warning: {', '.join(stuck)} did not exit within {EXIT_GRACE:g} s of the "
+            print(f"warning: {', '.join(stuck)} did not exit within {exit_grace:g} s of the "
                   "last tick and was stopped (a Fast DDS teardown livelock; the run's data "
                   "are complete)", file=sys.stderr)
             return ended(0, "")

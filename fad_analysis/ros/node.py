@@ -32,7 +32,7 @@ from fad_core.trajectory import input_quiet_over
 from fad_msgs_py.codec import Malformed, decode_clock, decode_force, leading_time
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_ros.lockstep import finish as finish_node, steady_clock
-from fad_ros.node_main import STOP_LIMIT, run_nodes
+from fad_ros.node_main import STOP_LIMIT, TRACK_DRAIN, run_nodes
 from fad_msgs_py.names import (LOOP_NODES, MARGINS_STATUS, OPERATOR_JSON, OPERATOR_STATUS,
                                RECORDED_TICKS, RECORDING_SUFFIX)
 from fad_msgs_py.params import ParamError
@@ -60,9 +60,6 @@ PROGRESS_PERIOD = 0.1
 SILENCE_MARGIN = 10.0
 # After a stop the recorder says its name on this many of its next seconds (announce_again).
 ANNOUNCEMENTS = 3
-# At the end of a lockstep run the operator updates still being computed are waited for at
-# most this long (s): the bag then holds every update its record gives.
-TRACK_DRAIN = 120.0
 
 
 def stamp_of(blob: bytes) -> int | None:
@@ -193,8 +190,7 @@ class AnalysisNode(Node):
         timer = self.create_timer(0.1, check, clock=steady_clock())
 
     def finish(self) -> None:
-        if self.lockstep:
-            self.wait_for_updates()
+        self.wait_for_updates(TRACK_DRAIN if self.lockstep else 0.0)
         self.close_outputs()
         finish_node(self)
 
@@ -224,12 +220,9 @@ class AnalysisNode(Node):
             future.add_done_callback(self._on_update)
 
     def _on_update(self, future) -> None:
-        if future.cancelled():
+        doc = self.worker_result(future, "operator update")
+        if doc is None:
             return
-        if future.exception() is not None:
-            self.get_logger().error(f"operator update failed: {future.exception()}")
-            return
-        doc = future.result()
         level, message, values = status_of(doc)
         values[OPERATOR_JSON] = json.dumps(doc)
         status = DiagnosticStatus(level=LEVELS[level], name=OPERATOR_STATUS, message=message,
@@ -244,15 +237,16 @@ class AnalysisNode(Node):
             blob = serialize_message(array)  # our own reader would have it (end of a run)
             self.recorder.put(OPERATOR_ESTIMATE, self.log_time(OPERATOR_ESTIMATE, blob), blob)
 
-    def wait_for_updates(self) -> None:
-        """Lockstep: the updates the record gives are all in the bag (TRACK_DRAIN at most)."""
+    def wait_for_updates(self, limit: float) -> None:
+        """The updates still being computed, for `limit` s at most; the log says how many
+        of them the bag will lack."""
         from concurrent.futures import wait
         pending = [f for f in self.pending_updates if not f.done()]
         if pending:
-            _, late = wait(pending, timeout=TRACK_DRAIN)
+            _, late = wait(pending, timeout=limit)
             if late:
                 self.get_logger().error(f"{len(late)} operator updates not computed within "
-                                        f"{TRACK_DRAIN:g} s of the run's end: not recorded")
+                                        f"{limit:g} s of the run's end: not recorded")
         self.pending_updates.clear()
 
     # --- margins -------------------------------------------------------------------------
@@ -279,13 +273,19 @@ class AnalysisNode(Node):
         future.add_done_callback(self._on_margins)
 
     def _on_margins(self, future) -> None:
+        margins = self.worker_result(future, "margin computation")
+        if margins is not None:
+            self.margins = margins
+            self.publish_diagnostics()
+
+    def worker_result(self, future, what: str):
+        """What the worker computed; None if cancelled or failed (said in the log)."""
         if future.cancelled():
-            return
+            return None
         if future.exception() is not None:
-            self.get_logger().error(f"margin computation failed: {future.exception()}")
-            return
-        self.margins = future.result()
-        self.publish_diagnostics()
+            self.get_logger().error(f"{what} failed: {future.exception()}")
+            return None
+        return future.result()
 
     def on_second(self) -> None:
         """Identify the dominant mode of the recent force data, then report.
