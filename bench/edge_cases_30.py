@@ -142,7 +142,8 @@ def cases(root: Path, bags: dict[str, Path], folder: Path) -> list[tuple[str, li
           str(folder / "killed_recorder")]),
         ("8 KA=100000, the runner's last-second force, then the bag's",
          ["bash", "-c", f"rm -rf {folder}/ka1e5; A=$({' '.join(runner)} --set KA=100000 "
-          f"--duration 3 --bag {folder}/ka1e5 2>&1 | grep -o 'human force: [-0-9.]* N over [^(]*'); "
+          f"--duration 3 --bag {folder}/ka1e5 2>&1 "
+          "| grep -o 'human force: [-0-9.]* N over [^(]*'); "
           f"B=$({' '.join(cli)} bag {folder}/ka1e5 | grep -o 'human force [-0-9.]* N'); "
           'echo "runner: $A / bag: $B"']),
         ("8 sweep --param mode", cli + ["sweep", "--param", "mode"]),

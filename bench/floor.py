@@ -13,8 +13,9 @@ In lockstep the plant publishes state k + 1 once the answers to state k - 1 are 
 ticks in flight, as `pipeline: 1`); in realtime a thread publishes on absolute 1 ms
 deadlines, and the plant measures what the graph's plant watches (tick lateness, late
 answers, the longest silence of an answer topic: RealtimeTiming); `--fifo P` puts the loop
-roles in SCHED_FIFO P once samples flow, as the graph's `realtime_priority`. `--readers N` (0-2): N more processes each take
-every sample of the four topics, as the runner's observer and the recorder do. Every role
+roles in SCHED_FIFO P once samples flow, as the graph's `realtime_priority`. `--readers N`
+(0-2): N more processes each take every sample of the four topics, as the runner's
+observer and the recorder do. Every role
 gets the Fast DDS profile the runner gives the graph's processes in the mode (UDP only,
 fad_runner/processes.py). No physics, no checks, no health.
 """

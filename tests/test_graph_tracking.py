@@ -44,6 +44,7 @@ def recorded(tmp_path_factory):
     return bag
 
 
+@pytest.mark.slow  # 53-57 s of a worker: CI reached 356 s of its 6 minutes (2026-12-24)
 def test_each_update_is_the_trackers_answer_for_its_window(recorded):
     updates = statuses(recorded, OPERATOR_ESTIMATE)
     assert [stamp for stamp, _ in updates] == [4 * 10**9, 8 * 10**9]  # the windows' ends
