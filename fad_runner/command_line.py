@@ -72,6 +72,9 @@ def resolve_params(args) -> dict:
                 f"launch_fad.py: '{name}' is the runner's to set ({RUNNERS_OWN[name]}: "
                 f"{params[name]!r} for this run), and a --set or --params value says "
                 f"{value!r}; drop it, or run as the run it came from did")
+    if params["track_every"] > 0 and not args.bag:
+        raise ParamError("launch_fad.py: 'track_every' needs --bag BAG: the operator is "
+                         "tracked by the analysis node, which runs with the recorder")
     return {**params, **validate(params)}
 
 

@@ -294,6 +294,7 @@ def test_ctrl_c_again_while_the_nodes_stop_is_still_one_line():
     (["--bag", ""], ["--bag needs a folder name"]),
     (["--set", "observers=3"], ["'observers' is the runner's to set"]),
     (["--set", "recorders=1"], ["'recorders' is the runner's to set"]),
+    (["--set", "track_every=5"], ["'track_every' needs --bag"]),
     (["--series", "/nonexistent/x.npz"], ["--series", "does not exist"]),
     (["--logs", "/nonexistent/a/b"], ["--logs", "does not exist"]),
 ])
