@@ -223,8 +223,8 @@ _TABLE = (
     Param("identify_window", 4.0, "s", "seconds of force-sensor data the live mode estimate "
           "uses", gt=0.5, le=60),
     Param("track_every", 0.0, "s", "run time between two updates of the live operator "
-          "estimate (fad_analysis.operator.tracking; needs the perturbation); 0 = no "
-          "tracking", ge=0, le=3600),
+          "estimate (fad_analysis.operator.tracking; needs the perturbation and --bag); 0 = "
+          "no tracking", ge=0, le=3600),
     Param("track_window", 30.0, "s", "longest window of the live operator estimate: its "
           "newest whole periods of the perturbation (at least two)", gt=0, le=3600),
     # The brain's virtual desired trajectory: a minimum-jerk lift, then hold.
