@@ -73,3 +73,20 @@ def test_before_two_periods_it_says_why():
     doc = track(P, t, np.zeros_like(t), np.zeros_like(t))
     assert doc == {"identifiable": False, "window_s": None, "reason": "cannot tell: not yet "
                    "two whole periods of the perturbation past its first"}
+
+
+def test_the_status_level_follows_the_growth_interval():
+    def doc(growth, interval):
+        return {"identifiable": True, "window_s": [10.0, 30.0], "reason": "",
+                "estimate": {"J": 0.1}, "ci95": {"J": [0.09, 0.11]}, "fit": {"p_value": 0.5},
+                "margins": {"sampled_growth_rate": growth, "KA": 125.0,
+                            "stable_probability": 0.5, "max_stable_KA": {"sampled": 140.0},
+                            "stable_KA_bands": [[1.0, 140.0]], "ray_margin": 1.1,
+                            "d_c": 0.05, "ci95": {"sampled_growth_rate": interval,
+                                                  "ray_margin": [1.0, 1.2],
+                                                  "d_c": [0.04, 0.06]}}}
+    assert status_of(doc(-1.0, [-1.5, -0.5]))[0] == "OK"  # stable across the interval
+    assert status_of(doc(-0.2, [-0.6, 0.3]))[0] == "WARN"  # stable at the centre only
+    level, line, values = status_of(doc(0.4, [-0.1, 0.9]))  # grows as identified
+    assert level == "ERROR" and "sampled growth +0.400 1/s" in line
+    assert values["largest_stable_KA"] == "140.0" and values["confounded"] == "[]"
