@@ -4,7 +4,8 @@ per-tick scheme: the lockstep graph's series are bit-identical to it."""
 import numpy as np
 import pytest
 
-from fad_analysis.operator.tracking import status_of, track, update_due, window_ticks
+from fad_analysis.operator.tracking import (TrackingFeed, status_of, track, update_due,
+                                            window_ticks)
 from fad_analysis.theory.sampled import sampled_stability
 from fad_analysis.theory.scheme import run_scheme
 from fad_msgs_py.params import defaults
@@ -35,6 +36,21 @@ def test_the_window_is_the_newest_whole_periods_past_the_transient():
     assert window_ticks({**P, "perturb_rms": 0.0}, 59_999) is None
     assert [k for k in range(0, 12_001, 500) if update_due(P, k)] == [5000, 10000]
     assert not any(update_due({**P, "track_every": 0.0}, k) for k in range(0, 20_000, 1000))
+
+
+def test_the_feed_asks_for_each_update_once_both_topics_have_passed_it():
+    feed = TrackingFeed({**P, "track_every": 2.0}, "force", "state")
+    asked, start = [], 7_000_000  # realtime: ticks counted from the first stamp seen
+    for k in range(9001):
+        for topic, tick in (("force", k), ("state", k - 3)):  # the carriage 3 ticks behind
+            if tick >= 0:
+                due = feed.add(topic, start + tick * 1_000_000, b"%d" % tick)
+                if due is not None:
+                    asked.append((due, k))
+    # each tick update_due names, once, at the sample that brought the slower topic there
+    assert asked == [(t, t + 3) for t in range(1, 9001) if update_due(
+        {**P, "track_every": 2.0}, t) and t + 3 <= 9000]
+    assert feed.window()["state"][-1] == b"8997" and len(feed.window()["force"]) == 9001
 
 
 @pytest.mark.slow  # 20 s of CPU: an identification's margins (CI's graph twin stays)

@@ -22,7 +22,8 @@ from fad_analysis.operator.report import identification
 from fad_core.perturbation import multisine_for
 from fad_core.tick import period_ns
 
-__all__ = ["window_ticks", "track", "update_due", "status_of", "TrackingFeed"]
+__all__ = ["window_ticks", "track", "update_every", "update_due", "status_of",
+           "TrackingFeed"]
 
 
 def window_ticks(p: Mapping[str, Any], newest: int) -> tuple[int, int] | None:
@@ -41,10 +42,15 @@ def window_ticks(p: Mapping[str, Any], newest: int) -> tuple[int, int] | None:
     return end - periods * per_period, end
 
 
+def update_every(p: Mapping[str, Any]) -> int:
+    """Ticks between two updates: `track_every` seconds of run time (0: no updates)."""
+    return int(round(p["track_every"] / (period_ns(p["rate"]) * 1e-9)))
+
+
 def update_due(p: Mapping[str, Any], tick: int) -> bool:
     """Whether an update is made with the window that ends at `tick`: every
     `track_every` seconds of run time, counted from tick 0 (0: never)."""
-    every = int(round(p["track_every"] / (period_ns(p["rate"]) * 1e-9)))
+    every = update_every(p)
     return every > 0 and tick > 0 and tick % every == 0
 
 
@@ -110,7 +116,8 @@ class TrackingFeed:
         self.blobs = {force_topic: deque(maxlen=keep), state_topic: deque(maxlen=keep)}
         self.newest = {force_topic: -1, state_topic: -1}
         self.origin: int | None = None  # the first stamp: tick 0 (realtime: wall clock)
-        self.due = 1  # the next tick to consider
+        self.every = update_every(p)
+        self.next_update = self.every  # the tick of the next update (`update_due`'s)
 
     def add(self, topic: str, stamp: int, blob: bytes) -> int | None:
         """Keep one sample; the tick of an update now due (None: none)."""
@@ -118,12 +125,10 @@ class TrackingFeed:
             self.origin = stamp
         self.blobs[topic].append(blob)
         self.newest[topic] = max(self.newest[topic], (stamp - self.origin) // self.h_ns)
-        passed = min(self.newest.values())
-        while self.due <= passed:
-            tick, self.due = self.due, self.due + 1
-            if update_due(self.p, tick):
-                return tick
-        return None
+        if self.every <= 0 or min(self.newest.values()) < self.next_update:
+            return None
+        tick, self.next_update = self.next_update, self.next_update + self.every
+        return tick
 
     def window(self) -> dict[str, list[bytes]]:
         return {topic: list(blobs) for topic, blobs in self.blobs.items()}
