@@ -13,6 +13,7 @@ says "not identifiable", and the update says the window cannot tell.
 
 from __future__ import annotations
 
+import json
 from collections import deque
 from typing import Any, Mapping
 
@@ -75,7 +76,6 @@ def status_of(doc: Mapping[str, Any]) -> tuple[str, str, dict[str, str]]:
     """(level OK/WARN/ERROR, one line, key values) of an update for /diagnostics: WARN
     where the window cannot tell, ERROR where the operator as identified makes the loop
     grow at the gain in force."""
-    import json
     values = {"identifiable": str(doc["identifiable"]).lower(),
               "window_s": json.dumps(doc.get("window_s"))}
     if not doc["identifiable"]:
@@ -129,6 +129,10 @@ class TrackingFeed:
             return None
         tick, self.next_update = self.next_update, self.next_update + self.every
         return tick
+
+    def stamp_of(self, tick: int) -> int:
+        """The stamp (ns) of tick `tick` of this feed."""
+        return self.origin + tick * self.h_ns
 
     def window(self) -> dict[str, list[bytes]]:
         return {topic: list(blobs) for topic, blobs in self.blobs.items()}

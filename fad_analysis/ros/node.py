@@ -229,8 +229,7 @@ class AnalysisNode(Node):
                                   hardware_id="fad",
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
         # stamped with the window's end: in lockstep the same in every run (sim time)
-        array = self.stamped(status, self.tracking.origin + doc["tick"] * period_ns(
-            self.params["rate"]))
+        array = self.stamped(status, self.tracking.stamp_of(doc["tick"]))
         self.publisher.publish(array)
         self.operator_publisher.publish(array)
         if self.recorder is not None:  # ours, written directly: the bag may close before
