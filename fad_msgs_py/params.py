@@ -227,6 +227,22 @@ _TABLE = (
           "no tracking", ge=0, le=3600),
     Param("track_window", 30.0, "s", "longest window of the live operator estimate: its "
           "newest whole periods of the perturbation (at least two)", gt=0, le=3600),
+    # The K_A governor (fad_analysis.operator.governor): off, K_A is the user's alone.
+    Param("governor", False, "", "govern K_A from the live operator estimate: the gain in "
+          "[KA_min, KA_max] nearest the request KA whose sampled growth is <= -sigma_min "
+          "across the estimate's 95 % region (needs track_every)"),
+    Param("KA_min", 1.0, "1", "governor: the least K_A the device may use", gt=0, le=1e6),
+    Param("KA_max", 1e4, "1", "governor: the largest K_A the device may use", gt=0, le=1e6),
+    Param("sigma_min", 0.5, "1/s", "governor: the decay rate every gain it uses must keep "
+          "(sampled growth <= -sigma_min)", ge=0, le=100),
+    Param("KA_slew", 100.0, "1/s", "governor: the most the effective K_A moves per second, "
+          "so that F_A has no step", gt=0, le=1e6),
+    Param("governor_hold", 3.0, "s", "governor: run time an estimate must keep allowing a "
+          "gain nearer the request before the governor moves there (moves away at once)",
+          ge=0, le=3600),
+    Param("governor_delay", 0.5, "s", "governor: run time from an update's window end to "
+          "its gain taking effect (lockstep: fixed, so that two runs are bit-identical)",
+          ge=0, le=60),
     # The brain's virtual desired trajectory: a minimum-jerk lift, then hold.
     Param("lift_height", 0.2, "m", "carriage height the brain aims for", ge=-1, le=1),
     Param("lift_start", 0.5, "s", "time the lift begins", ge=0, le=86400),
@@ -292,6 +308,9 @@ def validate(values: Mapping[str, Any]) -> dict[str, Any]:
         raise ParamError(
             f"parameter 'perturb_low_hz' must be <= perturb_high_hz "
             f"(got {merged['perturb_low_hz']} > {merged['perturb_high_hz']})")
+    if merged["KA_min"] > merged["KA_max"]:
+        raise ParamError(f"parameter 'KA_min' must be <= KA_max "
+                         f"(got {merged['KA_min']} > {merged['KA_max']})")
     if checked.get("operator_schedule"):
         _check_schedule(checked["operator_schedule"])
     return checked

@@ -1,9 +1,16 @@
-"""The K_A governor's choice, against the eigenvalues of the loop at the gain it picks."""
+"""The K_A governor: its choice against the eigenvalues of the loop at the gain it picks, its
+decisions across updates, the bounded slew of the gain, and the scheme's per-tick hook."""
 
+import numpy as np
 import pytest
 
+from fad_analysis.operator.arm_impedance import NAMES
+from fad_analysis.operator.fit import ArmFit
+from fad_analysis.operator.governor import Governor
 from fad_analysis.theory import sampled
 from fad_analysis.theory.governor import choose_gain, intersect, nearest
+from fad_analysis.theory.scheme import run_scheme
+from fad_control.gain_slew import GainSlew
 from fad_core.operator_schedule import OPERATOR, operator_at, parse_schedule
 from fad_msgs_py.params import defaults
 from fad_msgs_py.scenarios import load_scenario
@@ -60,3 +67,55 @@ def test_no_gain_for_both_a_stiff_and_a_slow_operator_says_which():
     choice = choose_gain(defaults(), [CO_CONTRACTED, NEWCOMER], 125.0, (5.0, 400.0), SIGMA)
     assert choice.gain is None and choice.allowed == []
     assert "for operator 1 of 2" in choice.reason, choice.reason
+
+
+def known(operator) -> ArmFit:
+    """A fit that knows the operator exactly: its region is the operator alone."""
+    zero = np.zeros((7, 7))
+    return ArmFit(np.array([operator[n] for n in NAMES]), zero, zero, cost=1.0, dof=10,
+                  p_value=0.5)
+
+
+def test_the_governor_moves_away_at_once_and_back_only_after_the_hold():
+    p = {**defaults(), "KA_min": 1.0, "KA_max": 1e4, "sigma_min": 0.5, "governor_hold": 2.0}
+    governor = Governor(p)
+    assert governor.first().KA == 125.0 and not governor.first().verified
+    stiff = governor.decide(known(CO_CONTRACTED), 10.0)
+    assert stiff.KA > 125.0 and stiff.verified
+    assert growth(CO_CONTRACTED, stiff.KA) <= -0.5 + 1e-6 < growth(CO_CONTRACTED, stiff.KA / 1.001)
+    # the window cannot tell: the gain in force stays
+    assert governor.decide(None, 10.5, "not identifiable: ...").KA == stiff.KA
+    # the paper's operator again allows the request: only after governor_hold
+    assert governor.decide(known(PAPER), 11.0).KA == stiff.KA
+    assert governor.decide(known(PAPER), 12.5).KA == stiff.KA
+    assert governor.decide(known(PAPER), 13.0).KA == 125.0
+
+
+def test_no_gain_in_the_band_is_the_safe_state_with_the_reason():
+    governor = Governor({**defaults(), "KA_min": 1.0, "KA_max": 100.0, "sigma_min": 0.5})
+    decision = governor.decide(known(CO_CONTRACTED), 10.0)
+    assert decision.KA is None
+    assert decision.reason == ("no K_A from 1 to 100 keeps a growth of -0.5 1/s for "
+                               "operator 0 of 1 the estimate allows")
+
+
+def test_the_slew_bounds_each_step_of_the_gain():
+    slew = GainSlew({"KA_slew": 100.0, "rate": 1000.0}, 125.0)
+    slew.target = 160.0
+    gains = [slew.step() for _ in range(400)]
+    assert np.max(np.diff([125.0, *gains])) <= 0.1 + 1e-12
+    assert gains[348] == pytest.approx(159.9, abs=1e-9)  # 0.1 a tick: 35 in 0.35 s
+    assert gains[351:] == [160.0] * 49  # there, exactly, once within a step
+
+
+def test_the_scheme_hook_changes_nothing_unless_it_acts_and_can_end_the_run():
+    p = {**defaults(), "duration": 0.5}
+    plain = run_scheme(p)
+    seen = []
+    hooked = run_scheme(p, each_tick=lambda k, loop, series: seen.append(k) or True)
+    assert seen == list(range(501))
+    for name in ("y_e", "force_sensor", "motor_force", "y_h"):
+        assert np.array_equal(getattr(plain, name), getattr(hooked, name))
+    ended = run_scheme(p, each_tick=lambda k, loop, series: k < 200)
+    assert ended.t.size == 201 and np.array_equal(ended.y_e, plain.y_e[:201])
+

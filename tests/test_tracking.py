@@ -6,6 +6,7 @@ import pytest
 
 from fad_analysis.operator.tracking import (TrackingFeed, status_of, track, update_due,
                                             window_ticks)
+from fad_analysis.operator.spectra import line_spectra
 from fad_analysis.theory.sampled import sampled_stability
 from fad_analysis.theory.scheme import run_scheme
 from fad_msgs_py.params import defaults
@@ -51,6 +52,28 @@ def test_the_feed_asks_for_each_update_once_both_topics_have_passed_it():
     assert asked == [(t, t + 3) for t in range(1, 9001) if update_due(
         {**P, "track_every": 2.0}, t) and t + 3 <= 9000]
     assert feed.window()["state"][-1] == b"8997" and len(feed.window()["force"]) == 9001
+
+
+def test_a_polynomial_drift_is_taken_away_exactly_and_the_lines_stay():
+    p = {**defaults(), **load_scenario("identify"), "perturb_period": 1.0,
+         "perturb_low_hz": 1.0, "perturb_start": 3.0, "duration": 7.0}
+    run = run_scheme(p)
+    window = slice(4000, 7000)
+    t, force, y_e = run.t[window], run.force_sensor[window], run.y_e[window]
+    tau = t - t[0]
+    drifting = (force + 3.0 - 2.0 * tau + 0.7 * tau**2, y_e + 1e-3 * tau - 2e-4 * tau**2)
+    clean, moved = (line_spectra(p, t, f, y, drift=2) for f, y in ((force, y_e), drifting))
+    # least squares is linear and the drift lies in its span: removed to rounding
+    np.testing.assert_allclose(moved.force, clean.force, rtol=0, atol=1e-9 * np.abs(
+        clean.force).max())
+    np.testing.assert_allclose(moved.theta, clean.theta, rtol=0, atol=1e-9 * np.abs(
+        clean.theta).max())
+    # on a record without drift the lines are those of the plain DFT, within their noise
+    plain = line_spectra(p, t, force, y_e)
+    assert np.all(np.abs(clean.force - plain.force)**2 < 9 * plain.noise[:, 0, 0].real)
+    # and a drift the plain DFT leaks into every bin buries the lines there
+    leaky = line_spectra(p, t, *drifting)
+    assert np.median(leaky.snr()) < 0.1 * np.median(clean.snr())
 
 
 @pytest.mark.slow  # 20 s of CPU: an identification's margins (CI's graph twin stays)

@@ -20,21 +20,22 @@ from typing import Any, Mapping
 import numpy as np
 
 from fad_analysis.operator.arm_impedance import from_linear, params_with, to_linear
-from fad_analysis.operator.fit import FisherEstimate
+from fad_analysis.operator.fit import ArmFit, FisherEstimate
 from fad_analysis.theory.equal_delay import equal_delay
 from fad_analysis.theory.margins import ray_margin
 from fad_analysis.theory.gain_bands import HIGHEST_GAIN, gain_bands
 from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
 
-__all__ = ["operator_margins", "point_margins", "stable_probability"]
+__all__ = ["operator_margins", "point_margins", "stable_probability",
+           "growth_interval", "linear_gradient"]
 
 GAIN_TOLERANCE = 1e-4  # relative, of the largest stable K_A (0.002 was wider than its interval)
 RAY_LIMIT = 10.0  # the ray margin is searched up to this factor; beyond, None
 D_C_LIMIT = 2.0  # s, equal_delay's search for d_c
 
 
-def _gradient(value, phi: np.ndarray, base: float) -> np.ndarray:
+def linear_gradient(value, phi: np.ndarray, base: float) -> np.ndarray:
     """d value / d phi by forward differences (1e-4 s for a delay, 1e-3 relative else)."""
     gradient = np.zeros(7)
     for i in range(7):
@@ -52,7 +53,7 @@ def _spread(value, fit: FisherEstimate, base: float | None) -> float | None:
     for a margin that depends on the arm's impedance near the crossing, a small gradient."""
     if base is None:
         return None
-    gradient = _gradient(value, to_linear(fit.theta), base)
+    gradient = linear_gradient(value, to_linear(fit.theta), base)
     if not np.all(np.isfinite(gradient)):
         return None
     return float(np.sqrt(max(gradient @ fit.phi_covariance @ gradient, 0.0)))
@@ -184,3 +185,24 @@ def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | No
                  "max_stable_KA": {k: _gain_interval(q, fit, g, growth_at[k])
                                    for k, g in gains.items()}},
     }
+
+
+def growth_interval(p: Mapping[str, float], fit: ArmFit, KA: float) -> list[float] | None:
+    """The 95 % interval of the sampled loop's growth rate (1/s) at `KA` for the fitted
+    arm, as `identify` reports it: first order, widened to hold every plausible parameter
+    set's growth. None when the first-order spread cannot be had (no gradient)."""
+    q = {**p, "KA": float(KA)}
+
+    def growth_of(theta):
+        r = params_with(q, theta)
+        return sampled_stability(r, r["rate"], r["d1"], r["d2"]).growth_rate
+
+    growth = growth_of(fit.theta)
+    sigma = _spread(growth_of, fit, growth)
+    if sigma is None:
+        return None
+    low, high = growth - 1.96 * sigma, growth + 1.96 * sigma
+    for other in fit.plausible:
+        value = growth_of(other)
+        low, high = min(low, value), max(high, value)
+    return [float(low), float(high)]

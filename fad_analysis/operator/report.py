@@ -23,8 +23,9 @@ from fad_analysis.operator.margins import operator_margins, point_margins, stabl
 from fad_analysis.operator.spectra import LineSpectra, NotIdentifiable, line_spectra
 from fad_msgs_py.names import FORCE_SENSOR, PLANT_STATE
 
-__all__ = ["identify", "identify_bag", "Identification", "identification",
-           "identification_of_bag", "bag_series", "finite", "MIN_SNR", "P_VALUE_FLOOR"]
+__all__ = ["identify", "identify_bag", "Identification", "identification", "RecordFit",
+           "fit_record", "identification_of_bag", "bag_series", "finite", "MIN_SNR",
+           "P_VALUE_FLOOR"]
 
 MIN_SNR = 10.0  # median power signal-to-noise ratio over the lines, below: no excitation
 P_VALUE_FLOOR = 1e-3  # of the residual test: below, the arm model does not explain the data
@@ -89,27 +90,49 @@ def identify(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.nda
     return identification(p, t, force, y_e, fixed, KA).doc
 
 
-def identification(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
-                   fixed: Mapping[str, float] | None = None, KA: float | None = None
-                   ) -> Identification:
-    """`identify`, with the line spectra it fitted."""
+@dataclass(frozen=True)
+class RecordFit:
+    """A record's line spectra and the arm fitted to them, before any margin; or, where the
+    record cannot tell, `refusal`: the JSON contract's answer saying why."""
+
+    spectra: LineSpectra | None
+    fit: ArmFit | None
+    summary: dict[str, Any]
+    refusal: dict[str, Any] | None = None
+
+
+def fit_record(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
+               fixed: Mapping[str, float] | None = None, drift: int | None = None
+               ) -> RecordFit:
+    """The arm fitted to a record (`drift`: see `line_spectra`), or why it cannot be."""
     try:
-        spectra = line_spectra(p, t, force, y_e)
+        spectra = line_spectra(p, t, force, y_e, drift)
     except NotIdentifiable as exc:
-        return Identification(_not_identifiable(f"not identifiable: {exc}"), p)
+        return RecordFit(None, None, {}, _not_identifiable(f"not identifiable: {exc}"))
     snr = float(np.median(spectra.snr()))
     if not snr >= MIN_SNR:
-        return Identification(_not_identifiable(
+        summary = _fit_summary(spectra, None)
+        return RecordFit(spectra, None, summary, _not_identifiable(
             f"not identifiable: no excitation above the noise (median SNR {snr:.2g} over "
-            f"{spectra.frequencies.size} lines; at least {MIN_SNR:g} needed)",
-            _fit_summary(spectra, None)), p, spectra)
+            f"{spectra.frequencies.size} lines; at least {MIN_SNR:g} needed)", summary))
     fit = fit_arm(spectra, p["la"], fixed)
     summary = _fit_summary(spectra, fit)
     if fit.p_value < P_VALUE_FLOOR:
-        return Identification(_not_identifiable(
+        return RecordFit(spectra, fit, summary, _not_identifiable(
             f"not identifiable: the arm model leaves structured residuals (cost "
             f"{fit.cost:.1f} for {fit.dof} degrees of freedom, p = {fit.p_value:.1e})",
-            summary), p, spectra)
+            summary))
+    return RecordFit(spectra, fit, summary)
+
+
+def identification(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
+                   fixed: Mapping[str, float] | None = None, KA: float | None = None,
+                   drift: int | None = None) -> Identification:
+    """`identify`, with the line spectra it fitted."""
+    record = fit_record(p, t, force, y_e, fixed, drift)
+    if record.refusal is not None:
+        return Identification(record.refusal, p, record.spectra)
+    fit, summary = record.fit, record.summary
     low, high, determined, notes = _intervals(fit, dict(fixed or {}))
     summary["confounded"] = [list(c) for c in fit.confounded(determined)]  # as `reason` says
     summary["determined"] = {n: bool(v) for n, v in determined.items()}  # as the estimates
@@ -127,7 +150,7 @@ def identification(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: 
             "best_fit": dict(zip(NAMES, map(float, fit.theta))),
             "ci95": {n: [float(a), float(b)] for n, a, b in zip(NAMES, low, high)},
             "fixed": dict(fixed or {}), "fit": summary, "margins": finite(margins),
-            "units": UNITS}, p, spectra)
+            "units": UNITS}, p, record.spectra)
 
 
 def _intervals(fit: ArmFit, fixed: dict) -> tuple[np.ndarray, np.ndarray, dict, list]:

@@ -5,6 +5,13 @@ periods, so that each line falls in one DFT bin with no leakage. The noise at a 
 2 x 2 covariance of F_e and theta_h there, closed-loop noise included) is estimated from
 the nearest bins the multisine leaves empty, `NEIGHBOURS` of them: the record's own noise,
 with no model of it. That needs at least two periods in the window.
+
+A short window of a changing operator also holds the drift of the force and position the
+arm holds at (a stiffening arm pushes harder): its leakage into every bin buried the lines
+(median SNR 1 within 0.5 s of a co-contraction's start, 2 s windows). With `drift` D a
+polynomial of degree D in time is fitted jointly with the lines, by least squares, and
+taken away: the lines' own content is left as it was, a drift of that degree is removed
+exactly.
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ import numpy as np
 from fad_core.perturbation import multisine_for
 from fad_core.tick import period_ns
 
-__all__ = ["LineSpectra", "NotIdentifiable", "line_spectra", "NEIGHBOURS"]
+__all__ = ["LineSpectra", "NotIdentifiable", "line_spectra", "without_drift", "NEIGHBOURS"]
 
 NEIGHBOURS = 8  # empty bins per line for its noise estimate
 
@@ -53,11 +60,24 @@ class LineSpectra:
         return snr / (1.0 + snr)
 
 
-def line_spectra(p: Mapping[str, float], t: np.ndarray, force: np.ndarray, y_e: np.ndarray
-                 ) -> LineSpectra:
+def without_drift(t: np.ndarray, x: np.ndarray, frequencies: np.ndarray, degree: int
+                  ) -> np.ndarray:
+    """`x` less the polynomial of `degree` in `t` fitted jointly with sines and cosines at
+    `frequencies` (Hz): the drift alone is taken away."""
+    tau = (t - t[0]) / max(float(t[-1] - t[0]), 1e-12) * 2.0 - 1.0  # [-1, 1]: conditioned
+    drift = np.polynomial.legendre.legvander(tau, degree)
+    phase = 2.0 * np.pi * np.outer(t - t[0], frequencies)
+    design = np.hstack([drift, np.cos(phase), np.sin(phase)])
+    coefficients, *_ = np.linalg.lstsq(design, x, rcond=None)
+    return x - drift @ coefficients[:degree + 1]
+
+
+def line_spectra(p: Mapping[str, float], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
+                 drift: int | None = None) -> LineSpectra:
     """The spectra of a run with parameters `p`: samples at times `t` (s, one per tick) of
-    the force sensor (N) and the carriage position (m). NotIdentifiable when there is
-    no perturbation or too little of it."""
+    the force sensor (N) and the carriage position (m); `drift`: the degree of the
+    polynomial drift taken away first (None: none). NotIdentifiable when there is no
+    perturbation or too little of it."""
     excitation = multisine_for(p)
     if excitation is None:
         raise NotIdentifiable("the run has no perturbation (perturb_rms = 0): a plain run "
@@ -86,7 +106,11 @@ def line_spectra(p: Mapping[str, float], t: np.ndarray, force: np.ndarray, y_e: 
             f"{t[span][-1]:.3f} s, the first after {t[span][gap]:.3f} s; the fit needs every "
             "tick (a lockstep run, or a realtime one that kept its rate)")
     theta = (y_e[span] + force[span] / p["E"]) / p["la"]
-    spectra = [np.fft.rfft(x - np.mean(x)) for x in (force[span], theta,
+    force = force[span]
+    if drift is not None:
+        force, theta = (without_drift(t[span], x, excitation.frequencies, drift)
+                        for x in (force, theta))
+    spectra = [np.fft.rfft(x - np.mean(x)) for x in (force, theta,
                                                       excitation.at(t[span]))]
     lines = excitation.harmonics * periods
     if lines[-1] >= spectra[0].size - 1:

@@ -24,7 +24,12 @@ from fad_core.perturbation import multisine_for
 from fad_core.tick import period_ns
 
 __all__ = ["window_ticks", "track", "update_every", "update_due", "status_of",
-           "TrackingFeed"]
+           "TrackingFeed", "DRIFT_DEGREE"]
+
+# A changing operator drifts the force and position the arm holds at; a quadratic drift is
+# taken away before the lines are read (`line_spectra`): with it, 2 s windows of a
+# co-contraction kept a median SNR of 6-35 where they had 1.
+DRIFT_DEGREE = 2
 
 
 def window_ticks(p: Mapping[str, Any], newest: int) -> tuple[int, int] | None:
@@ -68,7 +73,8 @@ def track(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarra
                   "perturbation past its first")
         return {"identifiable": False, "reason": f"cannot tell: {reason}", "window_s": None}
     take = slice(t.size - (ticks[1] - ticks[0]), t.size)
-    doc = identification(p, t[take], force[take], y_e[take], KA=KA).doc
+    doc = identification(p, t[take], force[take], y_e[take], KA=KA,
+                         drift=DRIFT_DEGREE).doc
     return {**doc, "window_s": [float(t[take][0]), float(t[-1])]}
 
 

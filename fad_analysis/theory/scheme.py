@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -57,8 +57,11 @@ class Loop:
         return sample.force_sensor, motor
 
 
-def run_scheme(params: Mapping[str, float], duration: float | None = None) -> SchemeRun:
-    """Run the per-tick scheme for `duration` seconds (default: the `duration` parameter)."""
+def run_scheme(params: Mapping[str, float], duration: float | None = None,
+               each_tick: Callable[[int, Loop, np.ndarray], bool] | None = None) -> SchemeRun:
+    """Run the per-tick scheme for `duration` seconds (default: the `duration` parameter).
+    `each_tick(k, loop, series)` is called once tick k's samples are in `series` (rows as
+    SchemeRun's, columns by tick), before the loop steps; False ends the run there."""
     duration = params["duration"] if duration is None else duration
     h = period_ns(params["rate"]) * 1e-9
     n = int(round(duration / h))
@@ -67,6 +70,10 @@ def run_scheme(params: Mapping[str, float], duration: float | None = None) -> Sc
     for k in range(n + 1):
         plant, arm = loop.plant.reading(), loop.arm.state()
         out[:, k] = (k * h, plant.y_e, plant.v_e, plant.force_sensor, 0.0, arm.theta, arm.y_h)
+        if each_tick is not None and not each_tick(k, loop, out):
+            n = k
+            out = out[:, :k + 1]
+            break
         if k < n:
             out[4, k] = loop.tick()[1]
     out[4, n] = out[4, n - 1] if n else 0.0

@@ -1,0 +1,165 @@
+"""Governing K_A for the operator at the handles, as the live tracker identifies them.
+
+The governor keeps the gain nearest the user's request KA, within the device's band
+[KA_min, KA_max], whose sampled growth rate is <= -sigma_min for every operator the
+estimate's 95 % region holds: the fitted arm, every parameter set the record cannot reject
+(`ArmFit.plausible`), and the two first-order extremes of the growth at the gain in
+question (the fitted arm moved by 1.96 sigma of the growth along its gradient, in the fit's
+covariance). `fad_analysis.theory.governor.choose_gain` intersects those operators' exact
+bands and takes the gain nearest the request. The gain it picks is then checked against the growth's whole 95 % interval there
+(`growth_interval`); where the check fails, that gain's own extremes join the region and
+the bands are intersected again.
+
+Moving away from the request is done at once; moving back toward it only after the
+estimates have allowed it for `governor_hold` s. A window that cannot tell keeps the gain
+in force (the operator is not known to have changed beyond what the last estimate held);
+before the first estimate the request stands, unverified, and the decision says so. When
+no gain of the band keeps the margin, the decision has no gain: the device goes to its
+safe state, with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from fad_analysis.operator.arm_impedance import NAMES, from_linear, params_with, to_linear
+from fad_analysis.operator.fit import PHI_LOWER, PHI_UPPER, ArmFit
+from fad_analysis.operator.margins import growth_interval, linear_gradient
+from fad_analysis.theory.governor import Bands, GainChoice, choose_gain
+from fad_analysis.theory.sampled import sampled_stability
+
+__all__ = ["Decision", "Governor", "region_of"]
+
+CHECKS = 3  # rounds of adding the picked gain's own extremes before giving up on it
+GROWTH_TOLERANCE = 1e-6  # 1/s: at a band's edge an operator's growth is -sigma_min itself
+
+
+def _growth(q: Mapping[str, float]) -> float:
+    return sampled_stability(q, q["rate"], q["d1"], q["d2"]).growth_rate
+
+
+def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float) -> list[np.ndarray]:
+    """The first-order extremes of the sampled growth at `KA` over the fit's 95 % region:
+    theta moved by -+1.96 sigma of the growth along its gradient (the covariance's
+    metric), in the fit's linear coordinates, within its bounds. Empty where the gradient
+    cannot be had."""
+    q = {**p, "KA": float(KA)}
+    base = _growth(params_with(q, fit.theta))
+    gradient = linear_gradient(lambda theta: _growth(params_with(q, theta)),
+                               to_linear(fit.theta), base)
+    if not np.all(np.isfinite(gradient)):
+        return []
+    step = fit.phi_covariance @ gradient
+    sigma = math.sqrt(max(float(gradient @ step), 0.0))
+    if sigma == 0.0:
+        return []
+    # kept within the fit's bounds: along a confounded direction the first-order step
+    # reached B = -18 N m s/rad and d2 = -21 ms
+    phi = to_linear(fit.theta)
+    return [from_linear(np.clip(phi + sign * 1.96 * step / sigma, PHI_LOWER, PHI_UPPER))
+            for sign in (1.0, -1.0)]
+
+
+def _choice(p: Mapping[str, Any], operators: list[np.ndarray], request: float) -> GainChoice:
+    return choose_gain(p, [dict(zip(NAMES, map(float, theta))) for theta in operators],
+                       request, (float(p["KA_min"]), float(p["KA_max"])), p["sigma_min"])
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What one update decided: the gain to go to (None: no gain keeps the margin, the
+    safe state), why, and what it rests on."""
+
+    KA: float | None
+    reason: str
+    bands: Bands | None = None  # the admissible bands, where an estimate gave them
+    growth_ci95: list[float] | None = None  # at KA, for the operator as identified
+    verified: bool = False  # KA was checked against the estimate
+    held: bool = False  # the gain in force was kept (no estimate, or waiting to relax)
+
+    def as_values(self) -> dict[str, str]:
+        """Key values for /diagnostics (`json`-able strings)."""
+        import json
+        return {"KA_target": "none" if self.KA is None else f"{self.KA:.6g}",
+                "governor_reason": self.reason, "verified": str(self.verified).lower(),
+                "admissible_KA": json.dumps(self.bands), "growth_ci95_at_target":
+                json.dumps(self.growth_ci95)}
+
+
+def _robust_choice(p: Mapping[str, Any], fit: ArmFit, request: float
+                   ) -> tuple[float | None, Bands, list[float] | None, str]:
+    """(gain, admissible bands, its growth interval, why none) for the fitted operator;
+    gain None when no gain of the band keeps the margin across the region."""
+    operators = [fit.theta, *fit.plausible, *region_of(p, fit, request)]
+    interval = None
+    for _ in range(CHECKS):
+        choice = _choice(p, operators, request)
+        if choice.gain is None:
+            return None, choice.allowed, None, choice.reason
+        interval = growth_interval(p, fit, choice.gain)
+        if interval is not None and interval[1] <= -p["sigma_min"] + GROWTH_TOLERANCE:
+            return choice.gain, choice.allowed, interval, ""
+        operators += region_of(p, fit, choice.gain)
+    return None, choice.allowed, interval, (
+        f"no K_A keeps a growth of -{p['sigma_min']:g} 1/s across the estimate's 95 % "
+        f"interval (at K_A {choice.gain:.4g}: {interval})")
+
+
+class Governor:
+    """The governor's state across updates: the gain it last chose and how long a gain
+    nearer the request has been allowed. Pure and deterministic: the same updates give
+    the same decisions."""
+
+    def __init__(self, p: Mapping[str, Any]):
+        self.p = dict(p)
+        self.KA: float | None = float(p["KA"])
+        self.verified = False
+        self._relax_since: float | None = None  # run time a nearer gain was first allowed
+
+    @property
+    def request(self) -> float:
+        return float(self.p["KA"])
+
+    def retune(self, p: Mapping[str, Any]) -> None:
+        """New parameters (a new request or band): judged at the next update."""
+        self.p = dict(p)
+
+    def first(self) -> Decision:
+        """Before any estimate: the request, clipped to the band, stands unverified."""
+        gain = min(max(self.request, self.p["KA_min"]), self.p["KA_max"])
+        self.KA = gain
+        return Decision(gain, f"no estimate yet: K_A {gain:g} (the request) unverified",
+                        held=True)
+
+    def decide(self, fit: ArmFit | None, now: float, cannot_tell: str = "") -> Decision:
+        """The decision of the update at run time `now` (s) from the window's fit (None:
+        the window cannot tell, `cannot_tell` says why)."""
+        if fit is None:
+            self._relax_since = None
+            state = "verified" if self.verified else "unverified"
+            return Decision(self.KA, f"holding K_A {self.KA:g} ({state}): {cannot_tell}",
+                            verified=self.verified, held=True)
+        gain, bands, interval, why = _robust_choice(self.p, fit, self.request)
+        if gain is None:
+            self.KA, self.verified, self._relax_since = None, False, None
+            return Decision(None, why, bands)
+        nearer = self.KA is not None and abs(gain - self.request) < abs(self.KA - self.request)
+        current_ok = self.KA is not None and any(a <= self.KA <= b for a, b in bands)
+        if nearer and current_ok and self.verified:
+            if self._relax_since is None:
+                self._relax_since = now
+            if now - self._relax_since < self.p["governor_hold"]:
+                return Decision(self.KA, f"holding K_A {self.KA:g}: K_A {gain:.4g} nearer "
+                                f"the request allowed for {now - self._relax_since:.1f} of "
+                                f"{self.p['governor_hold']:g} s", bands,
+                                growth_interval(self.p, fit, self.KA), True, True)
+        self._relax_since = None
+        self.KA, self.verified = gain, True
+        limited = "" if gain == self.request else f" (request {self.request:g})"
+        return Decision(gain, f"K_A {gain:.4g}{limited}: sampled growth "
+                        f"{interval[0]:+.3f} to {interval[1]:+.3f} 1/s for the operator as "
+                        f"identified", bands, interval, True)
