@@ -3,6 +3,9 @@
 It does not know whether the plant is simulated: point it at a real device's topics.
 Realtime mode: when the force sensor or the carriage state goes stale (`stale_timeout`), the
 controller stops augmenting and commands the safe state of `fad_core.fail_safe`.
+With `governor` on, K_A is the governor's (`fad_ros.governor_feed`): each decision from its
+stamp on (lockstep: the tick waits for it), slewed at `KA_slew`; the parameter KA is the
+user's request. A decision with no gain is the safe state, with its reason.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import time
 
 
 from fad_control.controller import AugmentingController
+from fad_control.gain_slew import GainSlew
 from fad_core.fail_safe import FailSafe
 from fad_msgs_py.codec import encode_force
 from fad_msgs_py.conversions import MOTOR_FRAME, tick_of_ns
@@ -38,12 +42,41 @@ class ControllerNode(GraphNode):
         self.latest_state = None  # the newest good (y_e, y_e')
         self.last_command = 0.0
         self.last_publish = 0.0
+        self.slew = None  # the governed K_A, where the governor is on
+        if self.governor_feed is not None:
+            p = self.params
+            self.slew = GainSlew(p, min(max(p["KA"], p["KA_min"]), p["KA_max"]))
+            self.controller.KA = self.slew.KA
+            self.governor_reason = "no estimate yet: the request, unverified"
+            self.governor_feed.on_new = lambda: self.listening and self.advance()
 
     def current_tick(self) -> int:
         return self.next_tick
 
     def retune(self, params) -> None:
         self.controller.retune(params)
+        if self.slew is not None:  # KA is the request: the gain in force stays the governor's
+            self.slew.retune(params)
+            self.controller.KA = self.slew.KA
+
+    def governed_gain(self, stamp: int, now: float, y_e: float) -> None:
+        """The governor's decisions in effect by `stamp` taken, the gain one slew step on;
+        a decision with no gain trips the safe state."""
+        for decision in self.governor_feed.taken_by(stamp):
+            self.governor_reason = decision.reason
+            if decision.KA is None:
+                self.enter_safe_state(f"K_A governor: {decision.reason}", self.last_command,
+                                      now, y_e)
+            else:
+                self.slew.target = decision.KA
+        self.controller.KA = self.slew.step()
+
+    def health_report(self):
+        level, message, values = super().health_report()
+        if self.slew is not None:
+            values.update(KA_effective=f"{self.slew.KA:.6g}", KA_target=f"{self.slew.target:.6g}",
+                          governor_reason=self.governor_reason)
+        return level, message, values
 
     def on_watch(self) -> None:
         if not self.listening:
@@ -91,15 +124,26 @@ class ControllerNode(GraphNode):
             self.answer_newest()
             return
         while not self.finished and self.next_tick in self.forces and \
-                self.next_tick in self.states:
+                self.next_tick in self.states and not self.awaits_decision(self.next_tick):
             k = self.next_tick
             y_e, v_e = self.states.pop(k)
-            motor = self.controller.motor_force(self.forces.pop(k), y_e, v_e)
+            force = self.forces.pop(k)
+            if self.slew is not None:
+                self.governed_gain(k * self.period, k * self.period * 1e-9, y_e)
+            if self.fail_safe.tripped:  # the governor's: held on the run's clock
+                self.controller.motor_force(force, y_e, v_e)  # its previous force moves on
+                motor = self.fail_safe.command(k * self.period * 1e-9, y_e, v_e)
+            else:
+                motor = self.controller.motor_force(force, y_e, v_e)
             self.publisher.publish(encode_force(k * self.period, motor, MOTOR_FRAME))
             self.watchdog.progress()
             self.next_tick += 1
             if self.next_tick == self.ticks:
                 finish(self)
+
+    def awaits_decision(self, tick: int) -> bool:
+        """Lockstep: a governor decision in effect by `tick` has not come yet."""
+        return self.governor_feed is not None and self.governor_feed.missing(tick) is not None
 
     def answer_newest(self) -> None:
         """Realtime: once the force sample and the carriage state of a tick are both in, one
@@ -116,6 +160,8 @@ class ControllerNode(GraphNode):
             return
         for key in paired:
             force, (y_e, v_e) = self.forces[key], self.states[key]
+            if self.slew is not None:
+                self.governed_gain(key, time.monotonic(), y_e)
             if self.fail_safe.tripped:
                 self.publish_safe(key)
             else:

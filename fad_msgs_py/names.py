@@ -15,6 +15,8 @@ DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: margins and nod
 PARAMETER_EVENTS = "/parameter_events"  # rcl_interfaces/ParameterEvent, every node's changes
 # diagnostic_msgs/DiagnosticArray: the live operator estimate (track_every), also on /diagnostics
 OPERATOR_ESTIMATE = "/fad/analysis/operator_estimate"
+# diagnostic_msgs/DiagnosticArray: each K_A governor decision (governor), also on /diagnostics
+GOVERNOR = "/fad/analysis/governor"
 
 #: Each topic's ROS type, by name (fad_msgs_py.topics has the classes; a test ties the two).
 TYPE_NAMES = {HUMAN_STATE: "sensor_msgs/msg/JointState", PLANT_STATE: "sensor_msgs/msg/JointState",
@@ -22,7 +24,8 @@ TYPE_NAMES = {HUMAN_STATE: "sensor_msgs/msg/JointState", PLANT_STATE: "sensor_ms
               MOTOR_FORCE: "geometry_msgs/msg/WrenchStamped", CLOCK: "rosgraph_msgs/msg/Clock",
               DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
               PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
-              OPERATOR_ESTIMATE: "diagnostic_msgs/msg/DiagnosticArray"}
+              OPERATOR_ESTIMATE: "diagnostic_msgs/msg/DiagnosticArray",
+              GOVERNOR: "diagnostic_msgs/msg/DiagnosticArray"}
 
 NODE_NAMES = {"human": "fad_human", "plant": "fad_plant", "controller": "fad_controller",
               "analysis": "fad_analysis", "player": "fad_player"}
@@ -55,6 +58,13 @@ MARGINS_STATUS = "fad: stability margins"
 #: value OPERATOR_JSON holds the update whole (`fad_analysis.operator.tracking`).
 OPERATOR_STATUS = "fad: operator estimate"
 OPERATOR_JSON = "json"
+#: The analysis node's K_A governor decisions, on /diagnostics and GOVERNOR, stamped with the
+#: time they take effect; GOVERNOR_TICK names the tick of the window they rest on, KA_TARGET
+#: the gain ("none": the safe state), GOVERNOR_REASON why (`fad_analysis.operator.governor`).
+GOVERNOR_STATUS = "fad: K_A governor"
+GOVERNOR_TICK = "window_tick"
+KA_TARGET = "KA_target"
+GOVERNOR_REASON = "governor_reason"
 #: A recorder's progress on /diagnostics in lockstep ("<node>: recording", the value
 #: RECORDED_TICKS): the plant runs at most `topics.RECORDER_SLACK` ticks ahead of it.
 RECORDING_SUFFIX = ": recording"

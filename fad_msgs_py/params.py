@@ -240,6 +240,9 @@ _TABLE = (
     Param("governor_hold", 3.0, "s", "governor: run time an estimate must keep allowing a "
           "gain nearer the request before the governor moves there (moves away at once)",
           ge=0, le=3600),
+    Param("governor_patience", 2.0, "s", "governor: run time the gain in force may stand "
+          "while the windows cannot tell the operator, after an estimate; then the safe "
+          "state (the operator is no longer known)", ge=0, le=3600),
     Param("governor_delay", 0.5, "s", "governor: run time from an update's window end to "
           "its gain taking effect (lockstep: fixed, so that two runs are bit-identical)",
           ge=0, le=60),

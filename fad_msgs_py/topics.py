@@ -15,18 +15,19 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
-           "PARAMETER_EVENTS", "OPERATOR_ESTIMATE", "TOPICS", "TICK_TOPICS", "DATA_QOS",
+           "PARAMETER_EVENTS", "OPERATOR_ESTIMATE", "GOVERNOR", "TOPICS", "TICK_TOPICS", "DATA_QOS",
            "RECORDING_QOS", "EVENTS_QOS",
            "DIAGNOSTICS_QOS", "RECORDER_SLACK", "RECORDER_LEASE", "NODE_NAMES", "qos_of",
            "loop_publisher", "loop_subscription", "ros_type_name"]
 
-from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, HUMAN_STATE,  # noqa: F401
-                               MOTOR_FORCE, NODE_NAMES, OPERATOR_ESTIMATE, PARAMETER_EVENTS,
-                               PLANT_STATE)
+from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, GOVERNOR,  # noqa: F401
+                               HUMAN_STATE, MOTOR_FORCE, NODE_NAMES, OPERATOR_ESTIMATE,
+                               PARAMETER_EVENTS, PLANT_STATE)
 
 TOPICS = {HUMAN_STATE: JointState, PLANT_STATE: JointState, FORCE_SENSOR: WrenchStamped,
           MOTOR_FORCE: WrenchStamped, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
-          PARAMETER_EVENTS: ParameterEvent, OPERATOR_ESTIMATE: DiagnosticArray}
+          PARAMETER_EVENTS: ParameterEvent, OPERATOR_ESTIMATE: DiagnosticArray,
+          GOVERNOR: DiagnosticArray}
 #: The 1 kHz topics of a run: in lockstep each holds exactly one message per tick.
 TICK_TOPICS = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE, CLOCK)
 
@@ -71,7 +72,7 @@ def qos_of(topic: str) -> QoSProfile:
     must keep up with them (the recorder, the player)."""
     if topic == PARAMETER_EVENTS:
         return EVENTS_QOS
-    return DIAGNOSTICS_QOS if topic in (DIAGNOSTICS, OPERATOR_ESTIMATE) else DATA_QOS
+    return DIAGNOSTICS_QOS if topic in (DIAGNOSTICS, OPERATOR_ESTIMATE, GOVERNOR) else DATA_QOS
 
 
 def loop_publisher(node, topic: str):

@@ -45,6 +45,8 @@ class LockstepStepping:
         if node.params["recorders"]:
             node.create_subscription(DiagnosticArray, DIAGNOSTICS, self.on_diagnostics,
                                      DIAGNOSTICS_QOS)
+        if node.governor_feed is not None:
+            node.governor_feed.on_new = lambda: node.running and self.advance()
 
     def on_diagnostics(self, array: DiagnosticArray) -> None:
         self.recorded.update(recorded_ticks_in(array))
@@ -111,6 +113,8 @@ class LockstepStepping:
                 return
             if node.answers.missing(k):
                 return
+            if node.governor_feed is not None and node.governor_feed.missing(k + 1) is not None:
+                return  # its decision takes effect at state k + 1: on_new steps on
             if self.behind_recorder():
                 if self.held_since is None:
                     self.held_since = time.monotonic()

@@ -18,6 +18,7 @@ from fad_ros.inputs import InputCheck, StaleInputs
 from fad_ros.node_main import NODE_FAILURES, NodeFailure
 from fad_ros.lockstep import Watchdog, finish, publisher_names, steady_clock
 from fad_core.tick import period_ns, tick_count
+from fad_ros.governor_feed import HOLD_LIMIT, GovernorFeed
 from fad_ros.realtime import raise_priority
 from fad_ros.ros_params import declare_all, watch
 from fad_msgs_py.topics import NODE_NAMES
@@ -66,6 +67,12 @@ class GraphNode(Node):
         self.lockstep = self.params["mode"] == "lockstep"
         self.ticks = tick_count(self.params)
         self.watchdog = Watchdog(self, self.params["lockstep_timeout"])
+        self.governor_feed = None  # the K_A governor's decisions, where it is on
+        if self.params["governor"] and self.params["track_every"] > 0:
+            self.governor_feed = GovernorFeed(self, self.params)
+            if self.lockstep:  # a decision awaited is not a stalled peer
+                self.watchdog.hold = lambda: self.governor_feed.hold(self.current_tick() + 1)
+                self.watchdog.hold_limit = HOLD_LIMIT
         self.stepping = threading.Lock()
         self.loop = None  # realtime mode's FixedRateLoop, where the node has one
         self.inputs = InputCheck(self.params)

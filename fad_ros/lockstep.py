@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -34,6 +35,10 @@ class Watchdog:
         self.steps = 0
         self.last = time.monotonic()
         self.created = self.last
+        # a wait that is not a peer's fault, (what, since when) or None: the timeout
+        # pauses while it lasts, up to its own limit (`fad_ros.governor_feed`)
+        self.hold: Callable[[], tuple[str, float] | None] | None = None
+        self.hold_limit = 0.0
 
     @property
     def started(self) -> bool:
@@ -47,6 +52,15 @@ class Watchdog:
     def check(self, waiting_for: str, topics: tuple[str, ...] = ()) -> None:
         """`topics`: where the awaited inputs come from, to name their publishers."""
         now = time.monotonic()
+        held = self.hold() if self.hold is not None and self.started else None
+        if held is not None:
+            what, since = held
+            if now - since > self.hold_limit:
+                raise NodeFailure(f"{self.node.get_name()}: no {what} within "
+                                  f"{self.hold_limit:g} s (the analysis node stopped or "
+                                  "stalled)")
+            self.last = now
+            return
         if self.started and now - self.last > self.timeout:
             raise NodeFailure(f"{self.node.get_name()}: no {waiting_for} within "
                               f"{self.timeout:g} s ({publisher_names(self.node, topics)} "

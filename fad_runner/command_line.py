@@ -75,6 +75,10 @@ def resolve_params(args) -> dict:
     if params["track_every"] > 0 and not args.bag:
         raise ParamError("launch_fad.py: 'track_every' needs --bag BAG: the operator is "
                          "tracked by the analysis node, which runs with the recorder")
+    if params["governor"] and not (params["track_every"] > 0 and params["perturb_rms"] > 0):
+        raise ParamError("launch_fad.py: 'governor' needs track_every > 0 and perturb_rms > 0 "
+                         "(and --bag): it decides from the live operator estimate, which "
+                         "the perturbation makes")
     return {**params, **validate(params)}
 
 

@@ -1,7 +1,7 @@
 """The per-tick scheme with the tracker and the K_A governor in the loop.
 
 Every `track_every` s of run time the window that ends at that tick is fitted
-(`tracking.window_ticks`, the drift taken away: `tracking.DRIFT_DEGREE`), the governor
+(`tracking.window_ticks`, its drift taken away: DRIFT_DEGREE), the governor
 decides, and the decision takes effect `governor_delay` s later: the effective K_A then
 moves toward it at `KA_slew` (`fad_control.gain_slew`); a decision with no gain ends the
 run in the safe state there. Everything depends on the record alone, so this is what a
@@ -15,14 +15,21 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from fad_analysis.operator.arm_impedance import NAMES
 from fad_analysis.operator.governor import Decision, Governor
 from fad_analysis.operator.report import fit_record
-from fad_analysis.operator.tracking import DRIFT_DEGREE, update_due, window_ticks
+from fad_analysis.operator.tracking import update_due, window_ticks
 from fad_analysis.theory.scheme import SchemeRun, run_scheme
 from fad_control.gain_slew import GainSlew
 from fad_core.tick import period_ns
 
-__all__ = ["GovernedRun", "Update", "run_governed", "decide_at"]
+__all__ = ["GovernedRun", "Update", "run_governed", "decide_at", "DRIFT_DEGREE"]
+
+# A changing operator drifts the force and position the arm holds at; in the governor's
+# short windows a quadratic drift is taken away before the lines are read (`line_spectra`):
+# 2 s windows of a co-contraction then kept a median SNR of 6-35 where they had 1. Not in
+# the tracker's long windows, where it let a window across an operator swap pass as one arm.
+DRIFT_DEGREE = 2
 
 
 @dataclass(frozen=True)
@@ -40,20 +47,28 @@ class GovernedRun:
     safe_state: dict[str, Any] | None = None  # {"t": s, "reason": ...}
 
 
-def decide_at(p: Mapping[str, Any], governor: Governor, series: np.ndarray, tick: int
-              ) -> Decision:
-    """The governor's decision from the window of `series` (SchemeRun's rows) ending at
-    `tick`."""
-    now = tick * period_ns(p["rate"]) * 1e-9
+def decide_at(p: Mapping[str, Any], governor: Governor, t: np.ndarray, force: np.ndarray,
+              y_e: np.ndarray, tick: int) -> tuple[Decision, dict[str, Any]]:
+    """The governor's decision from the window ending at `tick` of samples at times `t`
+    (s of run time, ascending), and what the window gave: {"window_s", "estimate",
+    "p_value"} (None where it could not tell)."""
+    h = period_ns(p["rate"]) * 1e-9
+    now = tick * h
     ticks = window_ticks(p, tick)
     if ticks is None:
-        return governor.decide(None, now, "not yet two whole periods of the perturbation")
-    window = slice(*ticks)
-    record = fit_record(p, series[0, window], series[3, window], series[1, window],
-                        drift=DRIFT_DEGREE)
+        return governor.decide(None, now, "not yet two whole periods of the perturbation "
+                               "past its first"), {}
+    k = np.rint(np.asarray(t) / h).astype(np.int64)
+    window = (k >= ticks[0]) & (k < ticks[1])
+    # times from the ticks, as the scheme makes them: a recorder's (stamp - origin) 1e-9
+    # differs in the last bit, and the decisions then did in the 14th digit
+    record = fit_record(p, k[window] * h, force[window], y_e[window], drift=DRIFT_DEGREE)
+    seen = {"window_s": [ticks[0] * h, ticks[1] * h]}
     if record.refusal is not None:
-        return governor.decide(None, now, record.refusal["reason"])
-    return governor.decide(record.fit, now)
+        return governor.decide(None, now, record.refusal["reason"], ticks[0] * h), seen
+    seen.update(estimate=dict(zip(NAMES, map(float, record.fit.theta))),
+                p_value=float(record.fit.p_value))
+    return governor.decide(record.fit, now), seen
 
 
 def run_governed(p: Mapping[str, Any], duration: float | None = None) -> GovernedRun:
@@ -78,7 +93,9 @@ def run_governed(p: Mapping[str, Any], duration: float | None = None) -> Governe
         loop.controller.KA = slew.step()
         gains.append(loop.controller.KA)
         if update_due(p, k):
-            update = Update(k, k + delay, decide_at(p, governor, series, k))
+            decision, _ = decide_at(p, governor, series[0, :k + 1], series[3, :k + 1],
+                                    series[1, :k + 1], k)
+            update = Update(k, k + delay, decision)
             result.updates.append(update)
             pending.append(update)
         return True

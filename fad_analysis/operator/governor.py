@@ -12,8 +12,10 @@ the bands are intersected again.
 
 Moving away from the request is done at once; moving back toward it only after the
 estimates have allowed it for `governor_hold` s. A window that cannot tell keeps the gain
-in force (the operator is not known to have changed beyond what the last estimate held);
-before the first estimate the request stands, unverified, and the decision says so. When
+in force for `governor_patience` s after the last estimate, then the device goes to its
+safe state: an operator who changed, or a loop that has begun to grow, leaves windows that
+cannot tell (after an operator swap that made the loop grow, every later window did).
+Before the first estimate the request stands, unverified, and the decision says so. When
 no gain of the band keeps the margin, the decision has no gain: the device goes to its
 safe state, with the reason.
 """
@@ -84,7 +86,7 @@ class Decision:
     def as_values(self) -> dict[str, str]:
         """Key values for /diagnostics (`json`-able strings)."""
         import json
-        return {"KA_target": "none" if self.KA is None else f"{self.KA:.6g}",
+        return {"KA_target": "none" if self.KA is None else repr(float(self.KA)),  # exact
                 "governor_reason": self.reason, "verified": str(self.verified).lower(),
                 "admissible_KA": json.dumps(self.bands), "growth_ci95_at_target":
                 json.dumps(self.growth_ci95)}
@@ -119,6 +121,8 @@ class Governor:
         self.KA: float | None = float(p["KA"])
         self.verified = False
         self._relax_since: float | None = None  # run time a nearer gain was first allowed
+        self._estimated_at: float | None = None  # run time of the last window that told
+        self._settled_at = -math.inf  # run time our last move of the gain is complete
 
     @property
     def request(self) -> float:
@@ -135,14 +139,33 @@ class Governor:
         return Decision(gain, f"no estimate yet: K_A {gain:g} (the request) unverified",
                         held=True)
 
-    def decide(self, fit: ArmFit | None, now: float, cannot_tell: str = "") -> Decision:
+    def decide(self, fit: ArmFit | None, now: float, cannot_tell: str = "",
+               window_start: float | None = None) -> Decision:
         """The decision of the update at run time `now` (s) from the window's fit (None:
-        the window cannot tell, `cannot_tell` says why)."""
+        the window cannot tell, `cannot_tell` says why) over the window from
+        `window_start` (s)."""
+        if fit is None and window_start is not None and window_start < self._settled_at \
+                and self.KA is not None:
+            # our own move of the gain changed the loop inside the window: no news of the
+            # operator, whose last estimate stands
+            self._estimated_at = now
+            return Decision(self.KA, f"holding K_A {self.KA:g}: the window holds the gain's "
+                            f"own change (settled at {self._settled_at:.3f} s); "
+                            f"{cannot_tell}", verified=self.verified, held=True)
         if fit is None:
             self._relax_since = None
+            since = None if self._estimated_at is None else now - self._estimated_at
+            if since is not None and since > self.p["governor_patience"] + 1e-9:
+                self.KA, self.verified = None, False
+                return Decision(None, f"the operator is not known: no window has told for "
+                                f"{since:.1f} s (governor_patience "
+                                f"{self.p['governor_patience']:g} s): {cannot_tell}")
+            if self.KA is None:
+                return Decision(None, f"still no gain: {cannot_tell}")
             state = "verified" if self.verified else "unverified"
             return Decision(self.KA, f"holding K_A {self.KA:g} ({state}): {cannot_tell}",
                             verified=self.verified, held=True)
+        self._estimated_at = now
         gain, bands, interval, why = _robust_choice(self.p, fit, self.request)
         if gain is None:
             self.KA, self.verified, self._relax_since = None, False, None
@@ -158,6 +181,9 @@ class Governor:
                                 f"{self.p['governor_hold']:g} s", bands,
                                 growth_interval(self.p, fit, self.KA), True, True)
         self._relax_since = None
+        if self.KA is not None and gain != self.KA:
+            self._settled_at = (now + self.p["governor_delay"]
+                                + abs(gain - self.KA) / self.p["KA_slew"])
         self.KA, self.verified = gain, True
         limited = "" if gain == self.request else f" (request {self.request:g})"
         return Decision(gain, f"K_A {gain:.4g}{limited}: sampled growth "

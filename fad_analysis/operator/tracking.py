@@ -22,14 +22,10 @@ import numpy as np
 from fad_analysis.operator.report import identification
 from fad_core.perturbation import multisine_for
 from fad_core.tick import period_ns
+from fad_core.update_ticks import update_due, update_every
 
 __all__ = ["window_ticks", "track", "update_every", "update_due", "status_of",
-           "TrackingFeed", "DRIFT_DEGREE"]
-
-# A changing operator drifts the force and position the arm holds at; a quadratic drift is
-# taken away before the lines are read (`line_spectra`): with it, 2 s windows of a
-# co-contraction kept a median SNR of 6-35 where they had 1.
-DRIFT_DEGREE = 2
+           "TrackingFeed"]
 
 
 def window_ticks(p: Mapping[str, Any], newest: int) -> tuple[int, int] | None:
@@ -48,18 +44,6 @@ def window_ticks(p: Mapping[str, Any], newest: int) -> tuple[int, int] | None:
     return end - periods * per_period, end
 
 
-def update_every(p: Mapping[str, Any]) -> int:
-    """Ticks between two updates: `track_every` seconds of run time (0: no updates)."""
-    return int(round(p["track_every"] / (period_ns(p["rate"]) * 1e-9)))
-
-
-def update_due(p: Mapping[str, Any], tick: int) -> bool:
-    """Whether an update is made with the window that ends at `tick`: every
-    `track_every` seconds of run time, counted from tick 0 (0: never)."""
-    every = update_every(p)
-    return every > 0 and tick > 0 and tick % every == 0
-
-
 def track(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
           KA: float | None = None) -> dict[str, Any]:
     """The update for samples `t` (s), `force` (N), `y_e` (m) whose last is the newest
@@ -73,8 +57,7 @@ def track(p: Mapping[str, Any], t: np.ndarray, force: np.ndarray, y_e: np.ndarra
                   "perturbation past its first")
         return {"identifiable": False, "reason": f"cannot tell: {reason}", "window_s": None}
     take = slice(t.size - (ticks[1] - ticks[0]), t.size)
-    doc = identification(p, t[take], force[take], y_e[take], KA=KA,
-                         drift=DRIFT_DEGREE).doc
+    doc = identification(p, t[take], force[take], y_e[take], KA=KA).doc
     return {**doc, "window_s": [float(t[take][0]), float(t[-1])]}
 
 

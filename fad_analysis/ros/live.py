@@ -12,7 +12,7 @@ import numpy as np
 from fad_analysis.theory.identify import Mode, dominant_mode
 from fad_analysis.theory.margins import margins
 
-__all__ = ["background_pool", "live_margins", "live_mode", "live_track"]
+__all__ = ["background_pool", "live_margins", "live_mode", "live_track", "live_govern"]
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -51,16 +51,14 @@ def live_mode(force_cdr: list[bytes], h: float) -> Mode | None:
     return dominant_mode(force, h)
 
 
-def live_track(params: Mapping[str, Any], force_cdr: list[bytes], state_cdr: list[bytes],
-               tick: int, origin: int) -> dict[str, Any]:
-    """The operator update for the window that ends with `tick` (ticks counted from the
-    stamp `origin`), from serialized force-sensor and carriage-state messages: on the
-    ticks both hold (a tick missing from either is a gap, which the update names)."""
-    from fad_analysis.operator.tracking import track
+def _window_series(params: Mapping[str, Any], force_cdr: list[bytes],
+                   state_cdr: list[bytes], tick: int, origin: int):
+    """(t s from `origin`, F_e, y_e) on the ticks both serialized topics hold up to `tick`
+    (a tick missing from either is a gap, which the fit names); None when `tick` itself
+    was not recorded."""
     from fad_core.tick import period_ns
     from fad_msgs_py.codec import Malformed, decode_force, decode_plant_state
-    h_ns = period_ns(params["rate"])
-    last = origin + tick * h_ns
+    last = origin + tick * period_ns(params["rate"])
 
     def decoded(blobs, decode):
         values = {}
@@ -76,9 +74,36 @@ def live_track(params: Mapping[str, Any], force_cdr: list[bytes], state_cdr: lis
     carriage = decoded(state_cdr, decode_plant_state)
     stamps = np.array(sorted(set(force) & set(carriage)), dtype=np.int64)
     if stamps.size == 0 or stamps[-1] != last:
-        return {"identifiable": False, "window_s": None, "tick": tick,
-                "reason": "cannot tell: the window's newest tick was not recorded"}
-    t = (stamps - origin) * 1e-9
-    doc = track(params, t, np.array([force[s] for s in stamps]),
-                np.array([carriage[s] for s in stamps]), params["KA"])
-    return {**doc, "tick": tick}
+        return None
+    return ((stamps - origin) * 1e-9, np.array([force[s] for s in stamps]),
+            np.array([carriage[s] for s in stamps]))
+
+
+NOT_RECORDED = "cannot tell: the window's newest tick was not recorded"
+
+
+def live_track(params: Mapping[str, Any], force_cdr: list[bytes], state_cdr: list[bytes],
+               tick: int, origin: int) -> dict[str, Any]:
+    """The operator update for the window that ends with `tick` (ticks counted from the
+    stamp `origin`), from serialized force-sensor and carriage-state messages."""
+    from fad_analysis.operator.tracking import track
+    series = _window_series(params, force_cdr, state_cdr, tick, origin)
+    if series is None:
+        return {"identifiable": False, "window_s": None, "tick": tick, "reason": NOT_RECORDED}
+    return {**track(params, *series, params["KA"]), "tick": tick}
+
+
+def live_govern(params: Mapping[str, Any], governor, force_cdr: list[bytes],
+                state_cdr: list[bytes], tick: int, origin: int):
+    """The governor's decision for the window that ends with `tick`, from the state
+    `governor` (fad_analysis.operator.governor.Governor) the last decision left: (decision,
+    what the window gave, the governor's new state)."""
+    from fad_analysis.operator.governed import decide_at
+    governor.retune(params)  # the request and band in force (a retune of the controller)
+    series = _window_series(params, force_cdr, state_cdr, tick, origin)
+    if series is None:
+        from fad_core.tick import period_ns
+        now = tick * period_ns(params["rate"]) * 1e-9
+        return governor.decide(None, now, NOT_RECORDED), {}, governor
+    decision, seen = decide_at(params, governor, *series, tick)
+    return decision, seen, governor

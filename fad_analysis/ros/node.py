@@ -9,7 +9,8 @@ them on /diagnostics with the dominant mode identified from the last `identify_w
 seconds of force data. Tracking (track_every > 0, a perturbed run): every track_every
 seconds of run time the operator is identified over the newest window of the record
 (fad_analysis.operator.tracking) and published on /fad/analysis/operator_estimate and
-/diagnostics, stamped with the window's end.
+/diagnostics, stamped with the window's end; with `governor` on, each window gives instead
+a K_A governor decision (fad_analysis.ros.governing), which the controller follows.
 All these computations run in a worker process: the recording callbacks never wait for them.
 """
 
@@ -26,6 +27,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
 from fad_analysis.operator.tracking import TrackingFeed, status_of
+from fad_analysis.ros.governing import GovernorLink
 from fad_analysis.ros.live import background_pool, live_margins, live_mode, live_track
 from fad_analysis.theory.gain_bands import describe_bands
 from fad_core.trajectory import input_quiet_over
@@ -38,14 +40,16 @@ from fad_msgs_py.names import (LOOP_NODES, MARGINS_STATUS, OPERATOR_JSON, OPERAT
 from fad_msgs_py.params import ParamError
 from fad_ros.ros_params import changed_in_force, declare_all, operator_in_force
 from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
-                                OPERATOR_ESTIMATE, PARAMETER_EVENTS, PLANT_STATE, RECORDER_LEASE,
+                                GOVERNOR, OPERATOR_ESTIMATE, PARAMETER_EVENTS, PLANT_STATE,
+                                RECORDER_LEASE,
                                 RECORDING_QOS, TICK_TOPICS, TOPICS, qos_of, ros_type_name)
 from fad_core.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
           "ERROR": DiagnosticStatus.ERROR}
 # Lockstep topics whose messages begin with a sim-time stamp (the tick's, or /clock's own).
-STAMPED_IN_SIM_TIME = frozenset(TICK_TOPICS) | {DIAGNOSTICS, OPERATOR_ESTIMATE}
+STAMPED_IN_SIM_TIME = frozenset(TICK_TOPICS) | {DIAGNOSTICS, OPERATOR_ESTIMATE, GOVERNOR}
+OWN_TOPICS = (OPERATOR_ESTIMATE, GOVERNOR)  # recorded as we publish them, not read back
 # Agreement between the identified and the predicted growth rate (1/s): 10 % or 0.05.
 AGREEMENT = (0.10, 0.05)
 # Asked to stop, the recorder first takes what its readers still hold: until nothing came
@@ -93,12 +97,14 @@ class AnalysisNode(Node):
         self.first_force_ns: int | None = None  # the run's first force sample's stamp
         self.counts = {t: 0 for t in TOPICS}
         self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        self.tracking = self.operator_publisher = None
+        self.tracking = self.operator_publisher = self.governing = None
         self.pending_updates: list = []
         if self.params["track_every"] > 0:
             self.tracking = TrackingFeed(self.params, FORCE_SENSOR, PLANT_STATE)
             self.operator_publisher = self.create_publisher(
                 DiagnosticArray, OPERATOR_ESTIMATE, qos_of(OPERATOR_ESTIMATE))
+            if self.params["governor"]:
+                self.governing = GovernorLink(self, self.params)
         self.margins: dict | None = None
         self.mode = None
         self._pending_mode = None
@@ -107,8 +113,8 @@ class AnalysisNode(Node):
         # it is over before we subscribe, so it never falls on the first ticks of the run.
         self.margins = self.pool.submit(live_margins, dict(self.in_force)).result()
         for topic, msg_type in TOPICS.items():
-            if topic == OPERATOR_ESTIMATE:
-                continue  # our own: recorded as we publish it (_on_update)
+            if topic in OWN_TOPICS:
+                continue  # our own: recorded as we publish them (_on_update, governing)
             reading = RECORDING_QOS if topic in TICK_TOPICS else qos_of(topic)
             self.create_subscription(msg_type, topic, self._on_message(topic), reading,
                                      raw=True)
@@ -212,7 +218,9 @@ class AnalysisNode(Node):
         if stamp is None:
             return  # a foreign writer's bytes: recorded, and a gap in the window
         tick = self.tracking.add(topic, stamp, blob)
-        if tick is not None:
+        if tick is not None and self.governing is not None:
+            self.governing.due(tick, self.tracking.window(), self.tracking.origin)
+        elif tick is not None:
             window = self.tracking.window()
             future = self.pool.submit(live_track, dict(self.in_force), window[FORCE_SENSOR],
                                       window[PLANT_STATE], tick, self.tracking.origin)
@@ -240,12 +248,18 @@ class AnalysisNode(Node):
         """The updates still being computed, for `limit` s at most; the log says how many
         of them the bag will lack."""
         from concurrent.futures import wait
-        pending = [f for f in self.pending_updates if not f.done()]
-        if pending:
-            _, late = wait(pending, timeout=limit)
-            if late:
-                self.get_logger().error(f"{len(late)} operator updates not computed within "
-                                        f"{limit:g} s of the run's end: not recorded")
+        end = time.monotonic() + limit
+        while True:  # a governor decision done submits the next one queued
+            pending = [f for f in self.pending_updates if not f.done()]
+            if not pending:
+                break
+            _, late = wait(pending, timeout=max(0.0, end - time.monotonic()))
+            if late and time.monotonic() >= end:
+                queued = len(self.governing.queue) if self.governing else 0
+                self.get_logger().error(f"{len(late) + queued} operator updates not "
+                                        f"computed within {limit:g} s of the run's end: "
+                                        "not recorded")
+                break
         self.pending_updates.clear()
 
     # --- margins -------------------------------------------------------------------------
@@ -302,6 +316,8 @@ class AnalysisNode(Node):
             self.announcements_due -= 1
             self.announce_again()
         self.last_second = now
+        if self.governing is not None and self.governing.working():
+            self.last_data = now  # the lockstep graph waits for our decision, not silent
         silent = now - self.last_data
         if self.lockstep and self.counts[TICK_TOPICS[0]] and silent > self.params[
                 "lockstep_timeout"] + SILENCE_MARGIN:

@@ -1,0 +1,81 @@
+"""The analysis node's side of the K_A governor (parameter `governor`).
+
+Every tracking update's window (`TrackingFeed`) goes to the worker with the governor's
+state as the last decision left it, one at a time and in order, so that the decisions are
+those of `fad_analysis.operator.governed.run_governed` for the same record. Each decision
+is published on GOVERNOR (which the controller follows) and /diagnostics, stamped with the
+time it takes effect (the window's end plus `governor_delay`), and written to the bag.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.serialization import serialize_message
+
+from fad_analysis.operator.governor import Decision, Governor
+from fad_analysis.ros.live import live_govern
+from fad_core.tick import period_ns
+from fad_msgs_py.names import FORCE_SENSOR, GOVERNOR, GOVERNOR_STATUS, GOVERNOR_TICK, PLANT_STATE
+from fad_msgs_py.topics import qos_of
+
+__all__ = ["GovernorLink"]
+
+
+class GovernorLink:
+    def __init__(self, node, params):
+        self.node = node
+        self.governor = Governor(params)
+        self.delay = int(round(params["governor_delay"] * 1e9 / period_ns(params["rate"])))
+        self.queue: deque = deque()
+        self.busy = False
+        self.publisher = node.create_publisher(DiagnosticArray, GOVERNOR, qos_of(GOVERNOR))
+
+    def due(self, tick: int, window: dict[str, list[bytes]], origin: int) -> None:
+        """An update is due with the window that ends at `tick`."""
+        self.queue.append((tick, window, origin))
+        self._next()
+
+    def working(self) -> bool:
+        """A decision is being made or waits to be."""
+        return self.busy or bool(self.queue)
+
+    def _next(self) -> None:
+        if self.busy or not self.queue:
+            return
+        tick, window, origin = self.queue.popleft()
+        self.busy = True
+        future = self.node.pool.submit(live_govern, dict(self.node.in_force), self.governor,
+                                       window[FORCE_SENSOR], window[PLANT_STATE], tick, origin)
+        self.node.pending_updates.append(future)
+        future.add_done_callback(lambda done: self._done(done, tick))
+
+    def _done(self, future, tick: int) -> None:
+        result = self.node.worker_result(future, "governor update")
+        if result is None:  # the worker failed: the operator is not known
+            decision, seen = Decision(None, "the governor's update failed (see the log)"), {}
+        else:
+            decision, seen, self.governor = result
+        self.publish(decision, seen, tick)
+        self.busy = False
+        self._next()
+
+    def publish(self, decision: Decision, seen: dict, tick: int) -> None:
+        level = (DiagnosticStatus.ERROR if decision.KA is None else DiagnosticStatus.OK
+                 if decision.verified and decision.KA == self.governor.request
+                 else DiagnosticStatus.WARN)
+        values = {**decision.as_values(), GOVERNOR_TICK: str(tick),
+                  "effective_tick": str(tick + self.delay),
+                  "window": json.dumps(seen)}
+        status = DiagnosticStatus(level=level, name=GOVERNOR_STATUS, message=decision.reason,
+                                  hardware_id="fad",
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        node = self.node
+        array = node.stamped(status, node.tracking.stamp_of(tick + self.delay))
+        node.publisher.publish(array)
+        self.publisher.publish(array)
+        if node.recorder is not None:  # ours, written directly, as the operator estimate
+            blob = serialize_message(array)
+            node.recorder.put(GOVERNOR, node.log_time(GOVERNOR, blob), blob)
