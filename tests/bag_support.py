@@ -73,3 +73,18 @@ def assert_clean_logs(folder, nodes: int = 4) -> None:
         text = log.read_text(errors="replace")
         for word in ("Exception", "FATAL", "Traceback", "XMLPARSER"):
             assert word not in text, f"{log.name}: {text}"
+
+
+def statuses(bag, topic: str, name: str) -> list[tuple[int, dict]]:
+    """(header stamp ns, {key: value}) of every status named `name` on `topic`."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    found = []
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for connection, _, raw in reader.messages(
+                connections=[c for c in reader.connections if c.topic == topic]):
+            message = reader.deserialize(raw, connection.msgtype)
+            stamp = message.header.stamp.sec * 10**9 + message.header.stamp.nanosec
+            found += [(stamp, {kv.key: kv.value for kv in status.values})
+                      for status in message.status if status.name == name]
+    return found

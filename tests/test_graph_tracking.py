@@ -12,27 +12,13 @@ from fad_analysis.theory.scheme import run_scheme
 from fad_msgs_py.names import DIAGNOSTICS, OPERATOR_ESTIMATE, OPERATOR_JSON, OPERATOR_STATUS
 from fad_msgs_py.params import defaults
 from fad_msgs_py.scenarios import load_scenario
+from bag_support import statuses
 from graph_support import launch_json
 
 # a multisine of 2 s periods from 1 s, sensor noise; an update every 4 s over 4 s
 EXPERIMENT = {"perturb_rms": 20.0, "perturb_start": 1.0, "perturb_period": 2.0,
               "noise_force": 0.05, "noise_position": 1e-5, "track_every": 4.0,
               "track_window": 4.0, "duration": 10.0}
-
-
-def statuses(bag, topic: str) -> list[tuple[int, dict]]:
-    """(header stamp ns, {key: value}) of every status named OPERATOR_STATUS on `topic`."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-    found = []
-    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        for connection, _, raw in reader.messages(
-                connections=[c for c in reader.connections if c.topic == topic]):
-            message = reader.deserialize(raw, connection.msgtype)
-            stamp = message.header.stamp.sec * 10**9 + message.header.stamp.nanosec
-            found += [(stamp, {kv.key: kv.value for kv in status.values})
-                      for status in message.status if status.name == OPERATOR_STATUS]
-    return found
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +32,7 @@ def recorded(tmp_path_factory):
 
 @pytest.mark.slow  # 53-57 s of a worker: CI reached 356 s of its 6 minutes (2026-12-24)
 def test_each_update_is_the_trackers_answer_for_its_window(recorded):
-    updates = statuses(recorded, OPERATOR_ESTIMATE)
+    updates = statuses(recorded, OPERATOR_ESTIMATE, OPERATOR_STATUS)
     assert [stamp for stamp, _ in updates] == [4 * 10**9, 8 * 10**9]  # the windows' ends
     p = {**defaults(), **load_scenario("paper"), **EXPERIMENT}
     scheme = run_scheme(p)  # the lockstep graph publishes exactly the scheme's samples
@@ -66,6 +52,6 @@ def test_each_update_is_the_trackers_answer_for_its_window(recorded):
     assert low <= truth <= high
     # the same updates on /diagnostics, for rqt and `ros2 topic echo /diagnostics`; the
     # bag has them as its own reader got them: not the last, published as the bag closes
-    on_diagnostics = [v[OPERATOR_JSON] for _, v in statuses(recorded, DIAGNOSTICS)]
+    on_diagnostics = [v[OPERATOR_JSON] for _, v in statuses(recorded, DIAGNOSTICS, OPERATOR_STATUS)]
     assert on_diagnostics and on_diagnostics == [v[OPERATOR_JSON] for _, v in
                                                  updates][:len(on_diagnostics)]

@@ -66,9 +66,11 @@ def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float) -> list[np.ndarray]:
             for sign in (1.0, -1.0)]
 
 
-def _choice(p: Mapping[str, Any], operators: list[np.ndarray], request: float) -> GainChoice:
+def _choice(p: Mapping[str, Any], operators: list[np.ndarray], request: float,
+            known: dict) -> GainChoice:
     return choose_gain(p, [dict(zip(NAMES, map(float, theta))) for theta in operators],
-                       request, (float(p["KA_min"]), float(p["KA_max"])), p["sigma_min"])
+                       request, (float(p["KA_min"]), float(p["KA_max"])), p["sigma_min"],
+                       known)
 
 
 @dataclass(frozen=True)
@@ -97,9 +99,9 @@ def _robust_choice(p: Mapping[str, Any], fit: ArmFit, request: float
     """(gain, admissible bands, its growth interval, why none) for the fitted operator;
     gain None when no gain of the band keeps the margin across the region."""
     operators = [fit.theta, *fit.plausible, *region_of(p, fit, request)]
-    interval = None
+    interval, known = None, {}
     for _ in range(CHECKS):
-        choice = _choice(p, operators, request)
+        choice = _choice(p, operators, request, known)
         if choice.gain is None:
             return None, choice.allowed, None, choice.reason
         interval = growth_interval(p, fit, choice.gain)

@@ -55,15 +55,20 @@ class GainChoice:
 
 
 def choose_gain(device: Mapping[str, float], operators: Sequence[Mapping[str, float]],
-                request: float, band: tuple[float, float], sigma_min: float) -> GainChoice:
+                request: float, band: tuple[float, float], sigma_min: float,
+                known: dict | None = None) -> GainChoice:
     """The governed K_A for the device `device` (rate, controller) with each of
-    `operators` (mappings of J, B, K, Gp, Gv, d1, d2) at the handles."""
+    `operators` (mappings of J, B, K, Gp, Gv, d1, d2) at the handles. `known`: the bands
+    of operators already judged (for this device, band and sigma_min), added to."""
     allowed: Bands = [band]
+    known = {} if known is None else known
     for number, operator in enumerate(operators):
-        q = {**device, **operator}
-        keeps = gain_bands(q, q["rate"], q["d1"], q["d2"], lowest=band[0], highest=band[1],
-                           growth_at_most=-sigma_min)
-        allowed = intersect(allowed, keeps)
+        key = tuple(sorted(operator.items()))
+        if key not in known:
+            q = {**device, **operator}
+            known[key] = gain_bands(q, q["rate"], q["d1"], q["d2"], lowest=band[0],
+                                    highest=band[1], growth_at_most=-sigma_min)
+        allowed = intersect(allowed, known[key])
         if not allowed:
             return GainChoice(None, [], f"no K_A from {band[0]:g} to {band[1]:g} keeps a "
                               f"growth of -{sigma_min:g} 1/s for operator {number} of "
