@@ -29,6 +29,10 @@ def cmd_bag(p, args):
                      f"{report['effort']['expected_N']:.4f} N), final y_e "
                      f"{report['lift']['final_y_e']:.4f} m")
     lines.append("  " + report["verdict"]["summary"])
+    for change in report.get("governor", []):
+        to = "the safe state" if change["KA"] is None else f"K_A {change['KA']:.4g}"
+        lines.append(f"  governor at {change['t_s']:.3f} s: K_A {change['KA_from']:.4g} -> "
+                     f"{to}: {change['reason']}")
     lines += [f"  problem: {x}" for x in report["problems"]]
     return report, "\n".join(lines)
 

@@ -69,6 +69,7 @@ class ControllerNode(GraphNode):
                                       now, y_e)
             else:
                 self.slew.target = decision.KA
+                self.health.publish()  # the new target and its reason, at once
         self.controller.KA = self.slew.step()
 
     def health_report(self):

@@ -18,7 +18,8 @@ def summarise(params, series, wall: float, active: float, in_force: dict | None 
     start, params = params, params if in_force is None else in_force
     counts = series.counts()
     doc = {"scenario_params": {k: start[k] for k in ("KA", "d1", "d2", "rate", "mode")},
-           "messages": counts, "wall_seconds": round(wall, 3)}
+           "messages": counts, "wall_seconds": round(wall, 3),
+           "governor": "on" if start["governor"] else "off"}
     changed = {k: v for k, v in params.items() if start.get(k) != v}
     if changed:
         doc["parameter_changes"] = changed  # accepted by the nodes while the run went on
@@ -68,6 +69,13 @@ def print_summary(doc: dict) -> None:
         missed = ", ".join(f"{t}: {n}" for t, n in doc["observer_missed"].items())
         print(f"warning: the runner's observer missed samples of a complete run ({missed})",
               file=sys.stderr)
+    controller = doc.get("health", {}).get(NODE_NAMES["controller"], {})
+    if doc.get("governor") == "on":
+        print(f"K_A governor on: effective K_A {controller.get('KA_effective', '?')} at the "
+              f"controller's last report ({controller.get('governor_reason', 'no decision')}"
+              "); every change: fad-analysis bag BAG")
+    else:
+        print("K_A governor off: K_A is the request alone")
     if doc.get("parameter_changes"):
         print("in force at the end (accepted while running): " + ", ".join(
             f"{k} = {v}" for k, v in doc["parameter_changes"].items()))

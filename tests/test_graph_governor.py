@@ -4,7 +4,7 @@ and governor_delay fix, so the run is the governed scheme's (run_governed) bit f
 import numpy as np
 import pytest
 
-from fad_analysis.bag.report import read_bag
+from fad_analysis.bag.report import analyse, read_bag
 from fad_analysis.operator.governed import run_governed
 from bag_support import statuses
 from fad_msgs_py.names import (FORCE_SENSOR, GOVERNOR, GOVERNOR_STATUS, KA_TARGET,
@@ -47,3 +47,8 @@ def test_the_lockstep_run_is_the_governed_scheme_tick_for_tick(governed):
     expected = [repr(u.decision.KA) for u in reference.updates[:5]]
     assert [target for _, target in decisions] == expected
     assert float(expected[-1]) == reference.KA[-1] != 125.0
+    # the bag's report lists the one change, and the true operator's growth at the new gain
+    # (the bag's parameters are its truth) keeps the margin
+    change, = analyse(bag, data)["governor"]
+    assert (change["t_s"], change["KA_from"], change["KA"]) == (5.5, 125.0, reference.KA[-1])
+    assert change["true_growth_after"] <= -1.5 + 1e-6 < change["true_growth_before"]

@@ -17,6 +17,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from fad_analysis.bag.bag_files import BagError, BagFiles, bag_files
+from fad_analysis.bag.governor_log import decisions_in, governor_changes, governor_lines
 from fad_analysis.bag.completeness import (describe_missing, expected_stamps, is_sorted,
                                            missing_stamps, unrecorded_ticks)
 from fad_analysis.bag.mcap_reading import mcap_records
@@ -24,7 +25,7 @@ from fad_analysis.bag.recorder import PARAMS_FILE
 from fad_msgs_py.safe_yaml import MAX_FILE_BYTES
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import tick_count
-from fad_msgs_py.names import (COMMAND_INTRUDER, DIAGNOSTICS, FORCE_SENSOR as FORCE,
+from fad_msgs_py.names import (COMMAND_INTRUDER, DIAGNOSTICS, FORCE_SENSOR as FORCE, GOVERNOR,
                                HEALTH_SUFFIX, HUMAN_STATE as HUMAN, MARGINS_STATUS,
                                MOTOR_FORCE as MOTOR, NODE_NAMES, PARAMETER_EVENTS,
                                PLANT_STATE as PLANT, TYPE_NAMES, UNKNOWN_NAME,
@@ -51,6 +52,8 @@ class BagData:
     foreign: dict[str, str] = field(default_factory=dict)  # not fad's topics: topic -> type
     # the live margins as the analysis node published them: (stamp ns, level, values)
     margins: list[tuple[int, str, dict[str, str]]] = field(default_factory=list)
+    # the K_A governor's decisions (`governor_log.decisions_in`), as recorded
+    governor: list[dict[str, Any]] = field(default_factory=list)
     # what happened when, for a time axis: (stamp ns, what): parameter changes and each
     # node's health changing level
     events: list[tuple[int, str]] = field(default_factory=list)
@@ -224,6 +227,9 @@ def _decode(store, data: BagData, topic: str, msgtype: str, payload: bytes) -> b
     data.counts[topic] = data.counts.get(topic, 0) + 1
     if topic == DIAGNOSTICS:
         _health(data, msg)
+    if topic == GOVERNOR:
+        data.governor.extend(decisions_in(msg, _ns))
+        return True
     if topic == PARAMETER_EVENTS:
         for p in list(msg.new_parameters) + list(msg.changed_parameters):
             value = _parameter_value(p.value)
@@ -493,6 +499,8 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
         report["identified"] = _identify(force_t, force, p, sampled.dominant_frequency_hz,
                                          period * 1e-9)
         report["diverged"] = _diverged(t, y_e, p)
+    if data.governor or p["governor"]:
+        report["governor"] = governor_changes(data.governor, p, data.counts.get(HUMAN, 0) > 0)
     report["verdict"] = _verdict(report)
     faults = _fault_notes(report)
     if faults:
@@ -592,6 +600,8 @@ def markdown_report(report: dict[str, Any]) -> str:
               f"{pred['sampled']['growth_rate']} | {pred['sampled']['frequency_hz']} |",
               f"| predicted, continuous | {pred['continuous']['growth_rate']} | "
               f"{pred['continuous']['frequency_hz']} |"]
+    if "governor" in report:
+        lines += governor_lines(report["governor"])
     if report["health"]:
         lines += ["", "## Node health", "", "| node | worst | first error | last report |",
                   "|---|---|---|---|"]
