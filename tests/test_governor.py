@@ -119,3 +119,11 @@ def test_the_scheme_hook_changes_nothing_unless_it_acts_and_can_end_the_run():
     ended = run_scheme(p, each_tick=lambda k, loop, series: k < 200)
     assert ended.t.size == 201 and np.array_equal(ended.y_e, plain.y_e[:201])
 
+
+
+def test_before_any_estimate_the_request_stands_clipped_to_the_band():
+    governor = Governor({**defaults(), "KA_min": 150.0})
+    assert governor.first().KA == 150.0 and not governor.first().verified
+    held = governor.decide(None, 1.0, "not yet two whole periods")
+    assert (held.KA, held.verified, held.held) == (150.0, False, True)
+    assert held.reason == "holding K_A 150 (unverified): not yet two whole periods"

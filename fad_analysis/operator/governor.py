@@ -113,6 +113,11 @@ def _robust_choice(p: Mapping[str, Any], fit: ArmFit, request: float
         f"interval (at K_A {choice.gain:.4g}: {interval})")
 
 
+def _off(gain: float, request: float) -> float:
+    """How far a gain is from the request: by ratio, as `nearest` picks (K_A multiplies)."""
+    return abs(math.log(gain / request))
+
+
 class Governor:
     """The governor's state across updates: the gain it last chose and how long a gain
     nearer the request has been allowed. Pure and deterministic: the same updates give
@@ -120,7 +125,8 @@ class Governor:
 
     def __init__(self, p: Mapping[str, Any]):
         self.p = dict(p)
-        self.KA: float | None = float(p["KA"])
+        # before any estimate: the request, clipped to the band, unverified (`first`)
+        self.KA: float | None = float(min(max(p["KA"], p["KA_min"]), p["KA_max"]))
         self.verified = False
         self._relax_since: float | None = None  # run time a nearer gain was first allowed
         self._estimated_at: float | None = None  # run time of the last window that told
@@ -136,10 +142,8 @@ class Governor:
 
     def first(self) -> Decision:
         """Before any estimate: the request, clipped to the band, stands unverified."""
-        gain = min(max(self.request, self.p["KA_min"]), self.p["KA_max"])
-        self.KA = gain
-        return Decision(gain, f"no estimate yet: K_A {gain:g} (the request) unverified",
-                        held=True)
+        return Decision(self.KA, f"no estimate yet: K_A {self.KA:g} (the request) "
+                        "unverified", held=True)
 
     def decide(self, fit: ArmFit | None, now: float, cannot_tell: str = "",
                window_start: float | None = None) -> Decision:
@@ -172,7 +176,7 @@ class Governor:
         if gain is None:
             self.KA, self.verified, self._relax_since = None, False, None
             return Decision(None, why, bands)
-        nearer = self.KA is not None and abs(gain - self.request) < abs(self.KA - self.request)
+        nearer = self.KA is not None and _off(gain, self.request) < _off(self.KA, self.request)
         current_ok = self.KA is not None and any(a <= self.KA <= b for a, b in bands)
         if nearer and current_ok and self.verified:
             if self._relax_since is None:
