@@ -263,7 +263,8 @@ def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = No
                    if c <= unrejected and np.all((t >= LOWER) & (t <= UPPER)))
     return ArmFit(theta, covariance, phi_covariance, cost=best, dof=dof, p_value=p_value,
                   alternatives=distinct, la=la, inflation=inflation,
-                  plausible=_plausible(costs, beta, [t for t, _ in solutions],
+                  plausible=_plausible(costs, beta, [t for t, c in solutions
+                                                     if c <= unrejected],
                                        scale * inflation, bool(fixed)), rivals=rivals)
 
 
@@ -271,7 +272,9 @@ def _plausible(costs: np.ndarray, beta: np.ndarray, refined: list, scale: float,
                held: bool = False, count: int = PLAUSIBLE) -> np.ndarray:
     """Parameter sets the record cannot reject: the grid's closed-form fits whose cost is
     within the chi-square 95 % quantile of 7 dof of the grid's best (physical ones only),
-    and the refined minima; at most `count`, the extremes of each delay first. Where the
+    and the refined minima within it of the best (`refined`, chosen so by `fit_arm`: every
+    refined minimum, whatever its cost, had let a 2 s window "allow" K = 2431 N m/rad and
+    J = 0.39 kg m^2, and a governor find no gain); at most `count`, the extremes of each delay first. Where the
     best fit sits on a bound (Gp = 0) or in a curved valley, its Fisher matrix knows
     nothing of the far side; these sets do, and the intervals are widened to hold them.
     `held`: some parameters are fixed; the grid's fits, free in all seven, are not among

@@ -68,7 +68,7 @@ def decide_at(p: Mapping[str, Any], governor: Governor, t: np.ndarray, force: np
         return governor.decide(None, now, record.refusal["reason"], ticks[0] * h), seen
     seen.update(estimate=dict(zip(NAMES, map(float, record.fit.theta))),
                 p_value=float(record.fit.p_value))
-    return governor.decide(record.fit, now), seen
+    return governor.decide(record.fit, now, window_start=ticks[0] * h), seen
 
 
 def run_governed(p: Mapping[str, Any], duration: float | None = None) -> GovernedRun:

@@ -6,15 +6,18 @@ estimate's 95 % region holds: the fitted arm, every parameter set the record can
 (`ArmFit.plausible`), and the two first-order extremes of the growth at the gain in
 question (the fitted arm moved by 1.96 sigma of the growth along its gradient, in the fit's
 covariance). `fad_analysis.theory.governor.choose_gain` intersects those operators' exact
-bands and takes the gain nearest the request. The gain it picks is then checked against the growth's whole 95 % interval there
-(`growth_interval`); where the check fails, that gain's own extremes join the region and
-the bands are intersected again.
+bands and takes the gain nearest the request. That gain is then checked against the
+growth's whole 95 % interval there (`growth_interval`); where the check fails, the gain's
+own extremes join the region and the bands are intersected again, and after CHECKS rounds
+gains 5 % apart are tried away from the request through the admissible bands.
 
 Moving away from the request is done at once; moving back toward it only after the
-estimates have allowed it for `governor_hold` s. A window that cannot tell keeps the gain
-in force for `governor_patience` s after the last estimate, then the device goes to its
-safe state: an operator who changed, or a loop that has begun to grow, leaves windows that
-cannot tell (after an operator swap that made the loop grow, every later window did).
+estimates have allowed it for `governor_hold` s. A window that holds the governor's own
+move of the gain is not used (the loop changed inside it). A window that cannot tell
+keeps the gain in force for `governor_patience` s after the last estimate, then the
+device goes to its safe state: an operator who changed, or a loop that has begun to grow,
+leaves windows that cannot tell (after an operator swap that made the loop grow, every
+later window did).
 Before the first estimate the request stands, unverified, and the decision says so. When
 no gain of the band keeps the margin, the decision has no gain: the device goes to its
 safe state, with the reason.
@@ -38,6 +41,7 @@ __all__ = ["Decision", "Governor", "region_of"]
 
 CHECKS = 3  # rounds of adding the picked gain's own extremes before giving up on it
 GROWTH_TOLERANCE = 1e-6  # 1/s: at a band's edge an operator's growth is -sigma_min itself
+SCAN_RATIO, SCAN_STEPS = 1.05, 24  # then gains 5 % apart, away from the request
 
 
 def _growth(q: Mapping[str, float]) -> float:
@@ -108,9 +112,30 @@ def _robust_choice(p: Mapping[str, Any], fit: ArmFit, request: float
         if interval is not None and interval[1] <= -p["sigma_min"] + GROWTH_TOLERANCE:
             return choice.gain, choice.allowed, interval, ""
         operators += region_of(p, fit, choice.gain)
+    # the first-order spread still reaches past -sigma_min at the nearest admissible gain:
+    # step away from the request through the admissible bands until it does not
+    for gain in _candidates(choice.allowed, request):
+        candidate = growth_interval(p, fit, gain)
+        if candidate is not None and candidate[1] <= -p["sigma_min"] + GROWTH_TOLERANCE:
+            return gain, choice.allowed, candidate, ""
     return None, choice.allowed, interval, (
         f"no K_A keeps a growth of -{p['sigma_min']:g} 1/s across the estimate's 95 % "
-        f"interval (at K_A {choice.gain:.4g}: {interval})")
+        f"interval (at K_A {choice.gain:.4g}: {interval}; {SCAN_STEPS} gains beyond it "
+        "tried)")
+
+
+def _candidates(bands: Bands, request: float) -> list[float]:
+    """Gains of `bands` in steps of SCAN_RATIO, nearest the request first, SCAN_STEPS at
+    most."""
+    gains = []
+    for low, high in bands:
+        start = min(max(request, low), high)
+        for direction in (SCAN_RATIO, 1.0 / SCAN_RATIO):
+            gain = start * direction
+            while low <= gain <= high:
+                gains.append(gain)
+                gain *= direction
+    return sorted(gains, key=lambda g: _off(g, request))[:SCAN_STEPS]
 
 
 def _off(gain: float, request: float) -> float:
@@ -150,14 +175,16 @@ class Governor:
         """The decision of the update at run time `now` (s) from the window's fit (None:
         the window cannot tell, `cannot_tell` says why) over the window from
         `window_start` (s)."""
-        if fit is None and window_start is not None and window_start < self._settled_at \
+        if window_start is not None and window_start < self._settled_at \
                 and self.KA is not None:
-            # our own move of the gain changed the loop inside the window: no news of the
-            # operator, whose last estimate stands
+            # our own move of the gain changed the loop inside the window: not one loop,
+            # whether or not it fits (one such fit left no gain for one of its operators);
+            # no news of the operator, whose last estimate stands
             self._estimated_at = now
             return Decision(self.KA, f"holding K_A {self.KA:g}: the window holds the gain's "
-                            f"own change (settled at {self._settled_at:.3f} s); "
-                            f"{cannot_tell}", verified=self.verified, held=True)
+                            f"own change (settled at {self._settled_at:.3f} s)"
+                            + (f"; {cannot_tell}" if cannot_tell else ""),
+                            verified=self.verified, held=True)
         if fit is None:
             self._relax_since = None
             since = None if self._estimated_at is None else now - self._estimated_at
