@@ -127,3 +127,18 @@ def test_before_any_estimate_the_request_stands_clipped_to_the_band():
     held = governor.decide(None, 1.0, "not yet two whole periods")
     assert (held.KA, held.verified, held.held) == (150.0, False, True)
     assert held.reason == "holding K_A 150 (unverified): not yet two whole periods"
+
+
+def test_a_window_that_holds_the_governors_own_move_is_not_used():
+    p = {**defaults(), "sigma_min": 0.5, "governor_delay": 0.5, "KA_slew": 100.0}
+    governor = Governor(p)
+    moved = governor.decide(known(CO_CONTRACTED), 10.0, window_start=8.0)
+    settled = 10.0 + 0.5 + (moved.KA - 125.0) / 100.0  # delay, then the slew
+    inside = governor.decide(known(PAPER), 10.5, window_start=settled - 0.01)
+    assert inside.KA == moved.KA and inside.held
+    assert inside.reason == (f"holding K_A {moved.KA:g}: the window holds the gain's own "
+                             f"change (settled at {settled:.3f} s)")
+    # the first window wholly after it is an estimate again (here: back toward the request
+    # only after governor_hold)
+    after = governor.decide(known(PAPER), 13.0, window_start=settled + 0.01)
+    assert after.KA == moved.KA and "nearer the request allowed for 0.0" in after.reason
