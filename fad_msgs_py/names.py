@@ -65,6 +65,14 @@ GOVERNOR_STATUS = "fad: K_A governor"
 GOVERNOR_TICK = "window_tick"
 KA_TARGET = "KA_target"
 GOVERNOR_REASON = "governor_reason"
+
+
+def governor_decision_in(values: dict[str, str]) -> tuple[int, float | None, str]:
+    """(window tick, K_A or None for the safe state, why) of a GOVERNOR_STATUS's values;
+    KeyError or ValueError where they are not a decision's."""
+    target = values[KA_TARGET]
+    return (int(values[GOVERNOR_TICK]), None if target == "none" else float(target),
+            values.get(GOVERNOR_REASON, ""))
 #: A recorder's progress on /diagnostics in lockstep ("<node>: recording", the value
 #: RECORDED_TICKS): the plant runs at most `topics.RECORDER_SLACK` ticks ahead of it.
 RECORDING_SUFFIX = ": recording"

@@ -15,7 +15,7 @@ from typing import NamedTuple
 from diagnostic_msgs.msg import DiagnosticArray
 
 from fad_core.update_ticks import last_decision_due
-from fad_msgs_py.names import GOVERNOR, GOVERNOR_REASON, GOVERNOR_STATUS, GOVERNOR_TICK, KA_TARGET
+from fad_msgs_py.names import GOVERNOR, GOVERNOR_STATUS, governor_decision_in
 from fad_msgs_py.topics import qos_of
 
 __all__ = ["GovernorFeed", "GainDecision", "HOLD_LIMIT"]
@@ -35,16 +35,12 @@ def decision_in(array: DiagnosticArray) -> GainDecision | None:
     for status in array.status:
         if status.name != GOVERNOR_STATUS:
             continue
-        values = {kv.key: kv.value for kv in status.values}
         try:
-            target = values[KA_TARGET]
-            return GainDecision(int(values[GOVERNOR_TICK]),
-                                array.header.stamp.sec * 1_000_000_000
-                                + array.header.stamp.nanosec,
-                                None if target == "none" else float(target),
-                                values.get(GOVERNOR_REASON, ""))
+            tick, gain, reason = governor_decision_in({kv.key: kv.value for kv in status.values})
         except (KeyError, ValueError):
             return None
+        stamp = array.header.stamp.sec * 1_000_000_000 + array.header.stamp.nanosec
+        return GainDecision(tick, stamp, gain, reason)
     return None
 
 

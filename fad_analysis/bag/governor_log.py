@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from typing import Any, Mapping
 
-from fad_msgs_py.names import GOVERNOR_REASON, GOVERNOR_STATUS, GOVERNOR_TICK, KA_TARGET
+from fad_msgs_py.names import GOVERNOR_STATUS, governor_decision_in
 
 __all__ = ["decisions_in", "governor_changes", "governor_lines"]
 
@@ -23,11 +23,12 @@ def decisions_in(msg, stamp_ns) -> list[dict[str, Any]]:
         if status.name != GOVERNOR_STATUS:
             continue
         values = {kv.key: kv.value for kv in status.values}
-        target = values.get(KA_TARGET, "none")
-        out.append({"t_s": stamp_ns(msg.header.stamp) * 1e-9,
-                    "window_tick": int(values.get(GOVERNOR_TICK, -1)),
-                    "KA": None if target == "none" else float(target),
-                    "reason": values.get(GOVERNOR_REASON, status.message),
+        try:
+            tick, gain, reason = governor_decision_in(values)
+        except (KeyError, ValueError):
+            continue  # not a decision fad wrote: left out
+        out.append({"t_s": stamp_ns(msg.header.stamp) * 1e-9, "window_tick": tick,
+                    "KA": gain, "reason": reason or status.message,
                     "window": json.loads(values.get("window", "{}") or "{}"),
                     "growth_ci95": json.loads(values.get("growth_ci95_at_target", "null"))})
     return out

@@ -22,6 +22,7 @@ from fad_analysis.operator.tracking import update_due, window_ticks
 from fad_analysis.theory.scheme import SchemeRun, run_scheme
 from fad_control.gain_slew import GainSlew
 from fad_core.tick import period_ns
+from fad_core.update_ticks import decision_delay
 
 __all__ = ["GovernedRun", "Update", "run_governed", "decide_at", "DRIFT_DEGREE"]
 
@@ -74,7 +75,7 @@ def decide_at(p: Mapping[str, Any], governor: Governor, t: np.ndarray, force: np
 def run_governed(p: Mapping[str, Any], duration: float | None = None) -> GovernedRun:
     """The scheme of `p` with the governor on from tick 0 (`governor` need not be set)."""
     h = period_ns(p["rate"]) * 1e-9
-    delay = int(round(p["governor_delay"] / h))
+    delay = decision_delay(p)
     governor = Governor(p)
     first = governor.first()
     slew = GainSlew(p, first.KA)

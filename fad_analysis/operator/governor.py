@@ -35,6 +35,7 @@ from fad_analysis.operator.arm_impedance import NAMES, from_linear, params_with,
 from fad_analysis.operator.fit import PHI_LOWER, PHI_UPPER, ArmFit
 from fad_analysis.operator.margins import growth_interval, linear_gradient
 from fad_analysis.theory.governor import Bands, GainChoice, choose_gain
+from fad_msgs_py.names import GOVERNOR_REASON, KA_TARGET
 from fad_analysis.theory.sampled import sampled_stability
 
 __all__ = ["Decision", "Governor", "region_of"]
@@ -92,8 +93,8 @@ class Decision:
     def as_values(self) -> dict[str, str]:
         """Key values for /diagnostics (`json`-able strings)."""
         import json
-        return {"KA_target": "none" if self.KA is None else repr(float(self.KA)),  # exact
-                "governor_reason": self.reason, "verified": str(self.verified).lower(),
+        return {KA_TARGET: "none" if self.KA is None else repr(float(self.KA)),  # exact
+                GOVERNOR_REASON: self.reason, "verified": str(self.verified).lower(),
                 "admissible_KA": json.dumps(self.bands), "growth_ci95_at_target":
                 json.dumps(self.growth_ci95)}
 

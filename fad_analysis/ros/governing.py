@@ -17,7 +17,7 @@ from rclpy.serialization import serialize_message
 
 from fad_analysis.operator.governor import Decision, Governor
 from fad_analysis.ros.live import live_govern
-from fad_core.tick import period_ns
+from fad_core.update_ticks import decision_delay
 from fad_msgs_py.names import FORCE_SENSOR, GOVERNOR, GOVERNOR_STATUS, GOVERNOR_TICK, PLANT_STATE
 from fad_msgs_py.topics import qos_of
 
@@ -28,7 +28,7 @@ class GovernorLink:
     def __init__(self, node, params):
         self.node = node
         self.governor = Governor(params)
-        self.delay = int(round(params["governor_delay"] * 1e9 / period_ns(params["rate"])))
+        self.delay = decision_delay(params)
         self.queue: deque = deque()
         self.busy = False
         self.publisher = node.create_publisher(DiagnosticArray, GOVERNOR, qos_of(GOVERNOR))
