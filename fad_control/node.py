@@ -23,6 +23,7 @@ from fad_ros.graph_node import GraphNode
 from fad_ros.lockstep import finish
 from fad_ros.node_main import run_nodes
 from fad_core.tick import period_ns
+from fad_core.update_ticks import starting_gain
 from fad_msgs_py.topics import (FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE, loop_publisher,
                                 loop_subscription)
 
@@ -44,8 +45,7 @@ class ControllerNode(GraphNode):
         self.last_publish = 0.0
         self.slew = None  # the governed K_A, where the governor is on
         if self.governor_feed is not None:
-            p = self.params
-            self.slew = GainSlew(p, min(max(p["KA"], p["KA_min"]), p["KA_max"]))
+            self.slew = GainSlew(self.params, starting_gain(self.params))
             self.controller.KA = self.slew.KA
             self.governor_reason = "no estimate yet: the request, unverified"
             self.governor_feed.on_new = lambda: self.listening and self.advance()

@@ -1,4 +1,5 @@
-"""When the live tracker's updates and the K_A governor's decisions fall, in ticks.
+"""When the live tracker's updates and the K_A governor's decisions fall, in ticks, and
+the gain in force before the first decision.
 
 Pure functions of the parameters, shared by the analysis node (which makes the updates)
 and the loop's nodes (which, in lockstep, wait for each decision due by the tick they are
@@ -11,7 +12,8 @@ from typing import Any, Mapping
 
 from fad_core.tick import period_ns
 
-__all__ = ["update_every", "update_due", "decision_delay", "last_decision_due"]
+__all__ = ["update_every", "update_due", "decision_delay", "last_decision_due",
+           "starting_gain"]
 
 
 def _ticks(p: Mapping[str, Any], seconds: float) -> int:
@@ -42,3 +44,9 @@ def last_decision_due(p: Mapping[str, Any], tick: int) -> int | None:
         return None
     last = (tick - decision_delay(p)) // every * every
     return last if last > 0 else None
+
+
+def starting_gain(p: Mapping[str, Any]) -> float:
+    """The gain in force before the governor's first decision: the request KA, within
+    [KA_min, KA_max]."""
+    return float(min(max(p["KA"], p["KA_min"]), p["KA_max"]))

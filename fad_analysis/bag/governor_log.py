@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from typing import Any, Mapping
 
+from fad_core.update_ticks import starting_gain
 from fad_msgs_py.names import GOVERNOR_STATUS, governor_decision_in
 
 __all__ = ["decisions_in", "governor_changes", "governor_lines"]
@@ -46,7 +47,7 @@ def governor_changes(decisions: list[dict[str, Any]], p: Mapping[str, Any],
     """Every decision that changed the gain in force (or ended it: the safe state), with
     the true sampled growth at the gain before and after where the operator is
     `simulated` (the bag's parameters are then its truth)."""
-    changes, current = [], float(min(max(p["KA"], p["KA_min"]), p["KA_max"]))
+    changes, current = [], starting_gain(p)
     for decision in sorted(decisions, key=lambda d: d["t_s"]):
         if decision["KA"] == current:
             continue

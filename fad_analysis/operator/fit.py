@@ -274,9 +274,10 @@ def _plausible(costs: np.ndarray, beta: np.ndarray, refined: list, scale: float,
     within the chi-square 95 % quantile of 7 dof of the grid's best (physical ones only),
     and the refined minima within it of the best (`refined`, chosen so by `fit_arm`: every
     refined minimum, whatever its cost, had let a 2 s window "allow" K = 2431 N m/rad and
-    J = 0.39 kg m^2, and a governor find no gain); at most `count`, the extremes of each delay first. Where the
-    best fit sits on a bound (Gp = 0) or in a curved valley, its Fisher matrix knows
-    nothing of the far side; these sets do, and the intervals are widened to hold them.
+    J = 0.39 kg m^2, and a governor find no gain); at most `count`, the extremes of each
+    delay first. Where the best fit sits on a bound (Gp = 0) or in a curved valley, its
+    Fisher matrix knows nothing of the far side; these sets do, and the intervals are
+    widened to hold them.
     `held`: some parameters are fixed; the grid's fits, free in all seven, are not among
     the sets that hold them, and only the refined minima (which do) are."""
     refined = [t for t in refined if np.all((t >= LOWER) & (t <= UPPER))]

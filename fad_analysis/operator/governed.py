@@ -40,7 +40,7 @@ class Update:
     decision: Decision
 
 
-@dataclass
+@dataclass(frozen=True)
 class GovernedRun:
     run: SchemeRun
     KA: np.ndarray  # the effective K_A of each tick
@@ -80,14 +80,15 @@ def run_governed(p: Mapping[str, Any], duration: float | None = None) -> Governe
     first = governor.first()
     slew = GainSlew(p, first.KA)
     gains: list[float] = []
+    updates: list[Update] = []
     pending: list[Update] = []
-    result = GovernedRun(None, None)  # type: ignore[arg-type]
+    safe_state: dict[str, Any] = {}
 
     def each_tick(k: int, loop, series: np.ndarray) -> bool:
         while pending and pending[0].effective_tick <= k:
             update = pending.pop(0)
             if update.decision.KA is None:
-                result.safe_state = {"t": k * h, "reason": update.decision.reason}
+                safe_state.update(t=k * h, reason=update.decision.reason)
                 gains.append(slew.KA)
                 return False
             slew.target = update.decision.KA
@@ -97,10 +98,9 @@ def run_governed(p: Mapping[str, Any], duration: float | None = None) -> Governe
             decision, _ = decide_at(p, governor, series[0, :k + 1], series[3, :k + 1],
                                     series[1, :k + 1], k)
             update = Update(k, k + delay, decision)
-            result.updates.append(update)
+            updates.append(update)
             pending.append(update)
         return True
 
-    result.run = run_scheme(p, duration, each_tick)
-    result.KA = np.array(gains)
-    return result
+    run = run_scheme(p, duration, each_tick)
+    return GovernedRun(run, np.array(gains), updates, safe_state or None)

@@ -25,18 +25,19 @@ safe state, with the reason.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
-from fad_analysis.operator.arm_impedance import NAMES, from_linear, params_with, to_linear
+from fad_analysis.operator.arm_impedance import NAMES, from_linear, to_linear
 from fad_analysis.operator.fit import PHI_LOWER, PHI_UPPER, ArmFit
-from fad_analysis.operator.margins import growth_interval, linear_gradient
-from fad_analysis.theory.governor import Bands, GainChoice, choose_gain
+from fad_analysis.operator.margins import growth_interval, linear_gradient, sampled_growth
+from fad_analysis.theory.governor import Bands, GainChoice, choose_gain, off_request
+from fad_core.update_ticks import starting_gain
 from fad_msgs_py.names import GOVERNOR_REASON, KA_TARGET
-from fad_analysis.theory.sampled import sampled_stability
 
 __all__ = ["Decision", "Governor", "region_of"]
 
@@ -45,19 +46,15 @@ GROWTH_TOLERANCE = 1e-6  # 1/s: at a band's edge an operator's growth is -sigma_
 SCAN_RATIO, SCAN_STEPS = 1.05, 24  # then gains 5 % apart, away from the request
 
 
-def _growth(q: Mapping[str, float]) -> float:
-    return sampled_stability(q, q["rate"], q["d1"], q["d2"]).growth_rate
-
-
 def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float) -> list[np.ndarray]:
     """The first-order extremes of the sampled growth at `KA` over the fit's 95 % region:
     theta moved by -+1.96 sigma of the growth along its gradient (the covariance's
     metric), in the fit's linear coordinates, within its bounds. Empty where the gradient
     cannot be had."""
     q = {**p, "KA": float(KA)}
-    base = _growth(params_with(q, fit.theta))
-    gradient = linear_gradient(lambda theta: _growth(params_with(q, theta)),
-                               to_linear(fit.theta), base)
+    base = sampled_growth(q, fit.theta)
+    gradient = linear_gradient(lambda theta: sampled_growth(q, theta), to_linear(fit.theta),
+                               base)
     if not np.all(np.isfinite(gradient)):
         return []
     step = fit.phi_covariance @ gradient
@@ -92,7 +89,6 @@ class Decision:
 
     def as_values(self) -> dict[str, str]:
         """Key values for /diagnostics (`json`-able strings)."""
-        import json
         return {KA_TARGET: "none" if self.KA is None else repr(float(self.KA)),  # exact
                 GOVERNOR_REASON: self.reason, "verified": str(self.verified).lower(),
                 "admissible_KA": json.dumps(self.bands), "growth_ci95_at_target":
@@ -136,12 +132,7 @@ def _candidates(bands: Bands, request: float) -> list[float]:
             while low <= gain <= high:
                 gains.append(gain)
                 gain *= direction
-    return sorted(gains, key=lambda g: _off(g, request))[:SCAN_STEPS]
-
-
-def _off(gain: float, request: float) -> float:
-    """How far a gain is from the request: by ratio, as `nearest` picks (K_A multiplies)."""
-    return abs(math.log(gain / request))
+    return sorted(gains, key=lambda g: off_request(g, request))[:SCAN_STEPS]
 
 
 class Governor:
@@ -152,7 +143,7 @@ class Governor:
     def __init__(self, p: Mapping[str, Any]):
         self.p = dict(p)
         # before any estimate: the request, clipped to the band, unverified (`first`)
-        self.KA: float | None = float(min(max(p["KA"], p["KA_min"]), p["KA_max"]))
+        self.KA: float | None = starting_gain(p)
         self.verified = False
         self._relax_since: float | None = None  # run time a nearer gain was first allowed
         self._estimated_at: float | None = None  # run time of the last window that told
@@ -204,7 +195,8 @@ class Governor:
         if gain is None:
             self.KA, self.verified, self._relax_since = None, False, None
             return Decision(None, why, bands)
-        nearer = self.KA is not None and _off(gain, self.request) < _off(self.KA, self.request)
+        nearer = self.KA is not None and \
+            off_request(gain, self.request) < off_request(self.KA, self.request)
         current_ok = self.KA is not None and any(a <= self.KA <= b for a, b in bands)
         if nearer and current_ok and self.verified:
             if self._relax_since is None:

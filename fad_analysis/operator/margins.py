@@ -28,11 +28,17 @@ from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
 
 __all__ = ["operator_margins", "point_margins", "stable_probability",
-           "growth_interval", "linear_gradient"]
+           "growth_interval", "linear_gradient", "sampled_growth"]
 
 GAIN_TOLERANCE = 1e-4  # relative, of the largest stable K_A (0.002 was wider than its interval)
 RAY_LIMIT = 10.0  # the ray margin is searched up to this factor; beyond, None
 D_C_LIMIT = 2.0  # s, equal_delay's search for d_c
+
+
+def sampled_growth(q: Mapping[str, float], theta) -> float:
+    """The sampled loop's growth rate (1/s) of the device `q` with the arm `theta`."""
+    r = params_with(q, theta)
+    return sampled_stability(r, r["rate"], r["d1"], r["d2"]).growth_rate
 
 
 def linear_gradient(value, phi: np.ndarray, base: float) -> np.ndarray:
@@ -155,8 +161,7 @@ def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | No
         return equal_delay(params_with(q, theta), D_C_LIMIT).sweep.critical_delay
 
     def growth_of(theta):
-        r = params_with(q, theta)
-        return sampled_stability(r, rate, r["d1"], r["d2"]).growth_rate
+        return sampled_growth(q, theta)
 
     margin, d_c, growth = margin_of(fit.theta), critical_of(fit.theta), growth_of(fit.theta)
     sampled_ok = bool(sampled_stability(q, rate, q["d1"], q["d2"]).stable)
@@ -194,8 +199,7 @@ def growth_interval(p: Mapping[str, float], fit: ArmFit, KA: float) -> list[floa
     q = {**p, "KA": float(KA)}
 
     def growth_of(theta):
-        r = params_with(q, theta)
-        return sampled_stability(r, r["rate"], r["d1"], r["d2"]).growth_rate
+        return sampled_growth(q, theta)
 
     growth = growth_of(fit.theta)
     sigma = _spread(growth_of, fit, growth)

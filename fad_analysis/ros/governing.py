@@ -13,7 +13,6 @@ import json
 from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.serialization import serialize_message
 
 from fad_analysis.operator.governor import Decision, Governor
 from fad_analysis.ros.live import live_govern
@@ -72,10 +71,5 @@ class GovernorLink:
         status = DiagnosticStatus(level=level, name=GOVERNOR_STATUS, message=decision.reason,
                                   hardware_id="fad",
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        node = self.node
-        array = node.stamped(status, node.tracking.stamp_of(tick + self.delay))
-        node.publisher.publish(array)
-        self.publisher.publish(array)
-        if node.recorder is not None:  # ours, written directly, as the operator estimate
-            blob = serialize_message(array)
-            node.recorder.put(GOVERNOR, node.log_time(GOVERNOR, blob), blob)
+        array = self.node.stamped(status, self.node.tracking.stamp_of(tick + self.delay))
+        self.node.publish_own(GOVERNOR, self.publisher, array)

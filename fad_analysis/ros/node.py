@@ -41,8 +41,8 @@ from fad_msgs_py.params import ParamError
 from fad_ros.ros_params import changed_in_force, declare_all, operator_in_force
 from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
                                 GOVERNOR, OPERATOR_ESTIMATE, PARAMETER_EVENTS, PLANT_STATE,
-                                RECORDER_LEASE,
-                                RECORDING_QOS, TICK_TOPICS, TOPICS, qos_of, ros_type_name)
+                                RECORDER_LEASE, RECORDING_QOS, TICK_TOPICS, TOPICS, qos_of,
+                                ros_type_name)
 from fad_core.tick import period_ns, tick_count
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
@@ -238,11 +238,15 @@ class AnalysisNode(Node):
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
         # stamped with the window's end: in lockstep the same in every run (sim time)
         array = self.stamped(status, self.tracking.stamp_of(doc["tick"]))
+        self.publish_own(OPERATOR_ESTIMATE, self.operator_publisher, array)
+
+    def publish_own(self, topic: str, publisher, array: DiagnosticArray) -> None:
+        """One of OWN_TOPICS' arrays, on it and on /diagnostics, and into the bag."""
         self.publisher.publish(array)
-        self.operator_publisher.publish(array)
+        publisher.publish(array)
         if self.recorder is not None:  # ours, written directly: the bag may close before
             blob = serialize_message(array)  # our own reader would have it (end of a run)
-            self.recorder.put(OPERATOR_ESTIMATE, self.log_time(OPERATOR_ESTIMATE, blob), blob)
+            self.recorder.put(topic, self.log_time(topic, blob), blob)
 
     def wait_for_updates(self, limit: float) -> None:
         """The updates still being computed, for `limit` s at most; the log says how many

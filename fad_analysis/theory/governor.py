@@ -18,7 +18,7 @@ from typing import Mapping, Sequence
 
 from fad_analysis.theory.gain_bands import gain_bands
 
-__all__ = ["Bands", "intersect", "nearest", "GainChoice", "choose_gain"]
+__all__ = ["Bands", "intersect", "nearest", "off_request", "GainChoice", "choose_gain"]
 
 Bands = list[tuple[float, float]]
 
@@ -37,12 +37,17 @@ def intersect(a: Bands, b: Bands) -> Bands:
     return out
 
 
+def off_request(gain: float, request: float) -> float:
+    """How far a gain is from the request: by ratio (K_A multiplies the force)."""
+    return abs(math.log(gain / request))
+
+
 def nearest(bands: Bands, request: float) -> float | None:
     """The gain of `bands` nearest `request` by ratio (the request itself if allowed)."""
     best = None
     for low, high in bands:
         gain = min(max(request, low), high)
-        if best is None or abs(math.log(gain / request)) < abs(math.log(best / request)):
+        if best is None or off_request(gain, request) < off_request(best, request):
             best = gain
     return best
 
