@@ -142,3 +142,38 @@ def test_a_window_that_holds_the_governors_own_move_is_not_used():
     # only after governor_hold)
     after = governor.decide(known(PAPER), 13.0, window_start=settled + 0.01)
     assert after.KA == moved.KA and "nearer the request allowed for 0.0" in after.reason
+
+
+def test_the_region_holds_only_operators_the_record_cannot_reject():
+    """The first-order extremes are kept only where the window's cost allows them."""
+    import dataclasses
+
+    from scipy import stats
+
+    from fad_analysis.operator.fit import cost
+    from fad_analysis.operator.governor import region_of
+    from fad_analysis.operator.report import fit_record
+    p = {**defaults(), **load_scenario("stationary"), "perturb_rms": 20.0, "perturb_start": 3.0,
+         "perturb_period": 1.0, "perturb_low_hz": 1.0, "perturb_high_hz": 20.0,
+         "perturb_lines": 20, "noise_force": 0.05, "noise_position": 1e-5, "duration": 8.0,
+         "KA_min": 1.0, "KA_max": 1e4, "sigma_min": SIGMA}
+    run = run_scheme(p)
+    record = fit_record(p, run.t[6000:8000], run.force_sensor[6000:8000], run.y_e[6000:8000],
+                        drift=2)
+    fit = record.fit
+    # the threshold again, from the chi-square quantile: best cost + 95 % of chi2(7), in
+    # the fit's scale
+    scale = max(1.0, fit.cost / (fit.inflation * fit.dof))
+    limit = fit.cost + scale * fit.inflation * stats.chi2.ppf(0.95, 7)
+    assert fit.unrejected == pytest.approx(limit, rel=1e-12) and fit.allows(fit.theta)
+    heavy = fit.theta * np.array([3.0, 1, 1, 1, 1, 1, 1])  # three times the inertia
+    assert cost(heavy, record.spectra, fit.la) > limit and not fit.allows(heavy)
+    # a region 100 times as wide (sigma) reaches operators the record rejects: left out
+    wide = dataclasses.replace(fit, phi_covariance=fit.phi_covariance * 1e4)
+    unfiltered = region_of(p, dataclasses.replace(wide, spectra=None), 125.0)
+    assert len(unfiltered) == 2 and any(cost(theta, record.spectra, fit.la) > limit
+                                        for theta in unfiltered)
+    kept = region_of(p, wide, 125.0)
+    assert len(kept) < 2 and all(cost(theta, record.spectra, fit.la) <= limit
+                                 for theta in kept)
+    assert len(region_of(p, fit, 125.0)) == 2  # the fit's own: near enough to be linear

@@ -14,6 +14,8 @@ wrap of a delay is never returned silently.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -103,9 +105,17 @@ class ArmFit(FisherEstimate):
     inflation: float = 1.0  # the cost's mean over its dof at the truth
     plausible: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # `_plausible`
     rivals: tuple = ()  # FisherEstimate of each other refined minimum the record cannot reject
+    unrejected: float = math.inf  # the largest cost the record cannot reject (95 %)
+    spectra: LineSpectra | None = None  # what was fitted
 
     def fits(self) -> tuple[FisherEstimate, ...]:
         return (self, *self.rivals)
+
+    def allows(self, theta: np.ndarray) -> bool:
+        """Whether the record cannot reject the parameter set `theta`: its cost within the
+        chi-square 95 % quantile of 7 dof of the best, as for `plausible`. True where the
+        fit has no record."""
+        return self.spectra is None or cost(theta, self.spectra, self.la) <= self.unrejected
 
 
 def error_variance(spectra: LineSpectra, z: np.ndarray, la: float) -> np.ndarray:
@@ -265,7 +275,8 @@ def fit_arm(spectra: LineSpectra, la: float, fixed: dict[str, float] | None = No
                   alternatives=distinct, la=la, inflation=inflation,
                   plausible=_plausible(costs, beta, [t for t, c in solutions
                                                      if c <= unrejected],
-                                       scale * inflation, bool(fixed)), rivals=rivals)
+                                       scale * inflation, bool(fixed)), rivals=rivals,
+                  unrejected=unrejected, spectra=spectra)
 
 
 def _plausible(costs: np.ndarray, beta: np.ndarray, refined: list, scale: float,

@@ -27,9 +27,10 @@ from fad_core.update_ticks import decision_delay
 __all__ = ["GovernedRun", "Update", "run_governed", "decide_at", "DRIFT_DEGREE"]
 
 # A changing operator drifts the force and position the arm holds at; in the governor's
-# short windows a quadratic drift is taken away before the lines are read (`line_spectra`):
-# 2 s windows of a co-contraction then kept a median SNR of 6-35 where they had 1. Not in
-# the tracker's long windows, where it let a window across an operator swap pass as one arm.
+# short windows a quadratic drift (and the loop's own free mode, `window_trend`) is taken
+# away before the lines are read: 2 s windows of a co-contraction then kept a median SNR
+# of 6-35 where they had 1. Not in the tracker's long windows, where the drift let a
+# window across an operator swap pass as one arm.
 DRIFT_DEGREE = 2
 
 
@@ -52,7 +53,8 @@ def decide_at(p: Mapping[str, Any], governor: Governor, t: np.ndarray, force: np
               y_e: np.ndarray, tick: int) -> tuple[Decision, dict[str, Any]]:
     """The governor's decision from the window ending at `tick` of samples at times `t`
     (s of run time, ascending), and what the window gave: {"window_s", "estimate",
-    "p_value"} (None where it could not tell)."""
+    "p_value"} (none where it could not tell), and "free_mode" where the loop's own free
+    ringing stood out of it and was taken away."""
     h = period_ns(p["rate"]) * 1e-9
     now = tick * h
     ticks = window_ticks(p, tick)
@@ -65,6 +67,9 @@ def decide_at(p: Mapping[str, Any], governor: Governor, t: np.ndarray, force: np
     # differs in the last bit, and the decisions then did in the 14th digit
     record = fit_record(p, k[window] * h, force[window], y_e[window], drift=DRIFT_DEGREE)
     seen = {"window_s": [ticks[0] * h, ticks[1] * h]}
+    mode = None if record.spectra is None else record.spectra.mode
+    if mode is not None:  # the ringing taken away (`window_trend`)
+        seen["free_mode"] = {"growth_per_s": mode.real, "frequency_hz": mode.imag / (2 * np.pi)}
     if record.refusal is not None:
         return governor.decide(None, now, record.refusal["reason"], ticks[0] * h), seen
     seen.update(estimate=dict(zip(NAMES, map(float, record.fit.theta))),

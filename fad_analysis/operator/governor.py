@@ -5,8 +5,9 @@ The governor keeps the gain nearest the user's request KA, within the device's b
 estimate's 95 % region holds: the fitted arm, every parameter set the record cannot reject
 (`ArmFit.plausible`), and the two first-order extremes of the growth at the gain in
 question (the fitted arm moved by 1.96 sigma of the growth along its gradient, in the fit's
-covariance). `fad_analysis.theory.governor.choose_gain` intersects those operators' exact
-bands and takes the gain nearest the request. That gain is then checked against the
+covariance) where the record cannot reject them.
+`fad_analysis.theory.governor.choose_gain` intersects those operators' exact bands and
+takes the gain nearest the request. That gain is then checked against the
 growth's whole 95 % interval there (`growth_interval`); where the check fails, the gain's
 own extremes join the region and the bands are intersected again, and after CHECKS rounds
 gains 5 % apart are tried away from the request through the admissible bands.
@@ -49,8 +50,8 @@ SCAN_RATIO, SCAN_STEPS = 1.05, 24  # then gains 5 % apart, away from the request
 def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float) -> list[np.ndarray]:
     """The first-order extremes of the sampled growth at `KA` over the fit's 95 % region:
     theta moved by -+1.96 sigma of the growth along its gradient (the covariance's
-    metric), in the fit's linear coordinates, within its bounds. Empty where the gradient
-    cannot be had."""
+    metric), in the fit's linear coordinates, within its bounds, each kept only where the
+    record cannot reject it (`ArmFit.allows`). Empty where the gradient cannot be had."""
     q = {**p, "KA": float(KA)}
     base = sampled_growth(q, fit.theta)
     gradient = linear_gradient(lambda theta: sampled_growth(q, theta), to_linear(fit.theta),
@@ -64,8 +65,12 @@ def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float) -> list[np.ndarray]:
     # kept within the fit's bounds: along a confounded direction the first-order step
     # reached B = -18 N m s/rad and d2 = -21 ms
     phi = to_linear(fit.theta)
-    return [from_linear(np.clip(phi + sign * 1.96 * step / sigma, PHI_LOWER, PHI_UPPER))
-            for sign in (1.0, -1.0)]
+    extremes = [from_linear(np.clip(phi + sign * 1.96 * step / sigma, PHI_LOWER, PHI_UPPER))
+                for sign in (1.0, -1.0)]
+    # where the growth is far from linear in theta the step lands where the record rejects
+    # the operator outright (cost 2318 and 3810 against 44.6 allowed, for a co-contracted
+    # arm at K_A 162: one of them left no gain, and a needless safe state): not in the region
+    return [theta for theta in extremes if fit.allows(theta)]
 
 
 def _choice(p: Mapping[str, Any], operators: list[np.ndarray], request: float,

@@ -6,12 +6,9 @@ periods, so that each line falls in one DFT bin with no leakage. The noise at a 
 the nearest bins the multisine leaves empty, `NEIGHBOURS` of them: the record's own noise,
 with no model of it. That needs at least two periods in the window.
 
-A short window of a changing operator also holds the drift of the force and position the
-arm holds at (a stiffening arm pushes harder): its leakage into every bin buried the lines
-(median SNR 1 within 0.5 s of a co-contraction's start, 2 s windows). With `drift` D a
-polynomial of degree D in time is fitted jointly with the lines, by least squares, and
-taken away: the lines' own content is left as it was, a drift of that degree is removed
-exactly.
+With `drift` D (the governor's short windows) a polynomial drift of degree D and, where one
+stands out of the noise, the loop's own free mode are fitted jointly with the lines and
+taken away first (`window_trend`): the lines' own content is left as it was.
 """
 
 from __future__ import annotations
@@ -21,10 +18,11 @@ from typing import Mapping
 
 import numpy as np
 
+from fad_analysis.operator.window_trend import dominant_mode, without_trend
 from fad_core.perturbation import multisine_for
 from fad_core.tick import period_ns
 
-__all__ = ["LineSpectra", "NotIdentifiable", "line_spectra", "without_drift", "NEIGHBOURS"]
+__all__ = ["LineSpectra", "NotIdentifiable", "line_spectra", "NEIGHBOURS"]
 
 NEIGHBOURS = 8  # empty bins per line for its noise estimate
 
@@ -44,6 +42,7 @@ class LineSpectra:
     window: tuple[float, float]  # s
     h: float  # tick (s)
     lag_ticks: int  # the plant hears the hand this many ticks late (pipeline)
+    mode: complex | None = None  # 1/s: the loop's free mode taken away (`window_trend`)
 
     @property
     def s(self) -> np.ndarray:
@@ -60,24 +59,12 @@ class LineSpectra:
         return snr / (1.0 + snr)
 
 
-def without_drift(t: np.ndarray, x: np.ndarray, frequencies: np.ndarray, degree: int
-                  ) -> np.ndarray:
-    """`x` less the polynomial of `degree` in `t` fitted jointly with sines and cosines at
-    `frequencies` (Hz): the drift alone is taken away."""
-    tau = (t - t[0]) / max(float(t[-1] - t[0]), 1e-12) * 2.0 - 1.0  # [-1, 1]: conditioned
-    drift = np.polynomial.legendre.legvander(tau, degree)
-    phase = 2.0 * np.pi * np.outer(t - t[0], frequencies)
-    design = np.hstack([drift, np.cos(phase), np.sin(phase)])
-    coefficients, *_ = np.linalg.lstsq(design, x, rcond=None)
-    return x - drift @ coefficients[:degree + 1]
-
-
 def line_spectra(p: Mapping[str, float], t: np.ndarray, force: np.ndarray, y_e: np.ndarray,
                  drift: int | None = None) -> LineSpectra:
     """The spectra of a run with parameters `p`: samples at times `t` (s, one per tick) of
     the force sensor (N) and the carriage position (m); `drift`: the degree of the
-    polynomial drift taken away first (None: none). NotIdentifiable when there is no
-    perturbation or too little of it."""
+    polynomial drift taken away first, with the loop's free mode (None: neither).
+    NotIdentifiable when there is no perturbation or too little of it."""
     excitation = multisine_for(p)
     if excitation is None:
         raise NotIdentifiable("the run has no perturbation (perturb_rms = 0): a plain run "
@@ -107,8 +94,11 @@ def line_spectra(p: Mapping[str, float], t: np.ndarray, force: np.ndarray, y_e: 
             "tick (a lockstep run, or a realtime one that kept its rate)")
     theta = (y_e[span] + force[span] / p["E"]) / p["la"]
     force = force[span]
+    mode = None
     if drift is not None:
-        force, theta = (without_drift(t[span], x, excitation.frequencies, drift)
+        mode = dominant_mode(t[span], np.column_stack([force, theta]),
+                             excitation.frequencies, drift)
+        force, theta = (without_trend(t[span], x, excitation.frequencies, drift, mode)
                         for x in (force, theta))
     spectra = [np.fft.rfft(x - np.mean(x)) for x in (force, theta,
                                                       excitation.at(t[span]))]
@@ -126,4 +116,5 @@ def line_spectra(p: Mapping[str, float], t: np.ndarray, force: np.ndarray, y_e: 
         noise[i] = u @ u.conj().T / nearest.size
     return LineSpectra(excitation.frequencies, spectra[0][lines], spectra[1][lines],
                        spectra[2][lines], noise, int(periods),
-                       (float(t[span][0]), float(t[span][-1] + h)), h, int(p["pipeline"]))
+                       (float(t[span][0]), float(t[span][-1] + h)), h, int(p["pipeline"]),
+                       mode)
