@@ -16,9 +16,9 @@ Moving away from the request is done at once; moving back toward it only after t
 estimates have allowed it for `governor_hold` s. A window that holds the governor's own
 move of the gain is not used (the loop changed inside it). A window that cannot tell
 keeps the gain in force for `governor_patience` s after the last estimate, then the
-device goes to its safe state: an operator who changed, or a loop that has begun to grow,
-leaves windows that cannot tell (after an operator swap that made the loop grow, every
-later window did).
+device goes to its safe state: an operator who changed leaves windows that cannot tell
+(the three across an operator swap could not; those after it can, the loop's growing free
+mode taken away: `window_trend`).
 Before the first estimate the request stands, unverified, and the decision says so. When
 no gain of the band keeps the margin, the decision has no gain: the device goes to its
 safe state, with the reason.
