@@ -47,11 +47,11 @@ def cmd_identify(p, args):
 
 def _identify_design(args):
     from fad_analysis.operator.design import design
-    from fad_msgs_py.scenarios import scenario_path
+    from fad_msgs_py.scenarios import load_scenario
     if args.path is not None or args.fix or args.plot:
         raise UsageError("fad-analysis identify --design: takes no BAG, --fix or --plot; "
                           "the experiment and the prior operator come from --set/--params")
-    params = resolve([scenario_path("identify"), *args.params], args.set)
+    params = resolve(args.params, args.set, load_scenario("identify"))
     try:
         doc = design(params, args.KA)
     except ValueError as exc:

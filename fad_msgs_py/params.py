@@ -422,9 +422,11 @@ def _without_ros_owned(data: dict, path: Path) -> dict:
     return data
 
 
-def resolve(files: Iterable[str | Path] = (), assignments: Iterable[str] = ()) -> dict[str, Any]:
-    """Defaults, overridden by each file in turn, then by ``--set`` assignments."""
-    values = defaults()
+def resolve(files: Iterable[str | Path] = (), assignments: Iterable[str] = (),
+            scenario: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Defaults, overridden by the `scenario`'s values, by each file in turn, then by
+    ``--set`` assignments."""
+    values = {**defaults(), **(scenario or {})}
     for path in files:
         values.update(load_file(path))
     values.update(parse_assignments(assignments))

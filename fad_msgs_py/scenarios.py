@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from fad_msgs_py.safe_yaml import load_path
-from fad_msgs_py.params import ParamError, load_file
+from fad_msgs_py.params import ParamError, load_file, validate
 
 __all__ = ["SCENARIO_DIR", "scenario_names", "scenario_path", "describe", "load_scenario"]
 
@@ -28,5 +28,17 @@ def describe(name: str) -> str:
     return str(load_path(scenario_path(name)).get("description", ""))
 
 
-def load_scenario(name: str) -> dict[str, Any]:
-    return load_file(scenario_path(name))
+def load_scenario(name: str, _within: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The scenario's parameters; one with `base: OTHER` is OTHER's with its own on top (the
+    governed variants: the scenario they govern, plus the tracking and the governor)."""
+    if name in _within:
+        raise ParamError(f"scenario '{name}' is its own base (via {' -> '.join(_within)})")
+    raw = dict(load_path(scenario_path(name)) or {})
+    base = raw.pop("base", None)
+    if base is None:
+        return load_file(scenario_path(name))
+    raw.pop("description", None)
+    own = validate(raw)
+    if not isinstance(base, str):
+        raise ParamError(f"scenario '{name}': base must be a scenario name, not {base!r}")
+    return {**load_scenario(base, (*_within, name)), **own}

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from fad_analysis.outputs import OutputError, check_file, check_folder
 from fad_msgs_py.params import ParamError, defaults, resolve, validate
-from fad_msgs_py.scenarios import scenario_names, scenario_path
+from fad_msgs_py.scenarios import load_scenario, scenario_names
 from fad_runner.processes import NODE_MODULES
 
 DESCRIPTION = ("Run the FAD node graph: human, plant and controller nodes, then print a short "
@@ -55,8 +55,7 @@ RUNNERS_OWN = {"observers": "its observer, unless the bag makes the summary, and
 
 
 def resolve_params(args) -> dict:
-    files = [scenario_path(args.scenario), *args.params]
-    params = resolve(files, args.set)
+    params = resolve(args.params, args.set, load_scenario(args.scenario))
     given = {name: params[name] for name in RUNNERS_OWN}
     if args.duration is not None:
         params["duration"] = args.duration
