@@ -15,9 +15,9 @@ import io
 from pathlib import Path
 from typing import Any
 
-from fad_analysis.run_page_plots import margins_figure, run_figure
+from fad_analysis.run_page_plots import governor_figure, margins_figure, run_figure
 from fad_analysis.bag.report import BagData, analyse, read_bag
-from fad_msgs_py.names import PLANT_STATE
+from fad_msgs_py.names import HUMAN_STATE, PLANT_STATE
 from fad_msgs_py.params import SCHEMA, ParamError, defaults
 
 __all__ = ["run_page", "scenario_of"]
@@ -66,7 +66,10 @@ def run_page(path: str | Path) -> tuple[str, dict[str, Any]]:
     origin = int(min(plant)) if len(plant) else 0
     events = [((stamp - origin) * 1e-9, what) for stamp, what in sorted(data.events)]
     figures = {"run": run_figure(data, report, origin, events),
-               "margins": margins_figure(data, report, origin, events)}
+               "margins": margins_figure(data, report, origin, events),
+               # the truth only for a simulated operator: the bag holds the human's states
+               "governor": governor_figure(data, report, origin,
+                                           data.counts.get(HUMAN_STATE, 0) > 0)}
     identification = _identification(path, data)
     if identification:
         figures["operator"] = identification["figure"]
@@ -186,6 +189,11 @@ def _over_time(figures: dict[str, bytes | None], events: list) -> str:
                 "identified from the data.</p>" + _img(figures["margins"], "live margins"))
     else:
         out += "<p>None in the bag (recorded without the analysis node's margins).</p>"
+    if figures.get("governor"):
+        out += ("<h2>K_A governor</h2><p>Each decision from the moment it takes effect: the "
+                "gain it set (the controller slews to it), the estimate's 95 % interval of "
+                "the growth there and, for a simulated operator, the true growth at the "
+                "gain then in force.</p>" + _img(figures["governor"], "the K_A governor"))
     return out
 
 

@@ -1,4 +1,5 @@
-"""The run page's figures as PNG bytes: the run over time, and its live margins over time.
+"""The run page's figures as PNG bytes: the run over time, its live margins over time, and
+the K_A governor's decisions where it ran.
 
 Times are seconds from the carriage's first state, the run's own clock (sim time in
 lockstep, the wall clock in realtime), as the report's `safe_state.at_s`.
@@ -13,7 +14,7 @@ import numpy as np
 
 from fad_msgs_py.names import FORCE_SENSOR, MOTOR_FORCE, PLANT_STATE
 
-__all__ = ["run_figure", "margins_figure", "EVENTS_DRAWN"]
+__all__ = ["run_figure", "margins_figure", "governor_figure", "EVENTS_DRAWN"]
 
 EVENTS_DRAWN = 12  # events marked on the time axis (all of them are in the page's table)
 POINTS_DRAWN = 20_000  # per signal; a longer one is drawn as its min-max envelope
@@ -124,4 +125,54 @@ def margins_figure(data, report: dict[str, Any], origin: int,
     ax.grid(True, alpha=0.3)
     _mark([ax], report, events)
     ax.legend(loc="best", fontsize=8)
+    return _png(fig)
+
+
+def governor_figure(data, report: dict[str, Any], origin: int, simulated: bool
+                    ) -> bytes | None:
+    """The K_A governor over the run: K_A requested and the governor's target (each
+    decision from the moment it takes effect; the controller slews to it at KA_slew), the
+    estimate's 95 % interval of the growth at that target and, for a simulated operator
+    (`simulated`), the true growth at the gain in force; and the human force. None without
+    governor decisions in the bag."""
+    from fad_analysis.bag.governor_log import true_growth
+    from fad_core.update_ticks import starting_gain
+    decisions = sorted(data.governor, key=lambda d: d["t_s"])
+    if not decisions:
+        return None
+    p = data.params
+    t = np.array([d["t_s"] - origin * 1e-9 for d in decisions])
+    target = np.array([np.nan if d["KA"] is None else d["KA"] for d in decisions])
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    gain, growth, force = axes
+    gain.step(np.r_[0.0, t], np.r_[starting_gain(p), target], where="post", color="tab:blue",
+              label="governor's target")
+    gain.axhline(p["KA"], color="0.4", ls="--", lw=0.9, label="requested")
+    gain.set_ylabel("$K_A$", fontsize=9)
+    ci = [(x, d["growth_ci95"]) for x, d in zip(t, decisions) if d.get("growth_ci95")]
+    if ci:
+        x = np.array([c[0] for c in ci])
+        low, high = (np.array([c[1][i] for c in ci]) for i in (0, 1))
+        growth.vlines(x, low, high, color="tab:orange", lw=2,
+                      label="estimate's 95 % interval at the target")
+    if simulated:  # the gain in force just before each decision, and at the run's end
+        in_force = np.r_[starting_gain(p), target[:-1]]
+        truth = [np.nan if np.isnan(k) else true_growth(p, x, float(k))
+                 for x, k in zip(t, in_force)]
+        growth.plot(t, truth, "k.-", lw=0.8, ms=4, label="true growth at the gain in force")
+    growth.axhline(-p["sigma_min"], color="tab:red", ls=":", lw=1,
+                   label=f"-sigma_min ({p['sigma_min']:g} 1/s)")
+    growth.axhline(0.0, color="k", lw=0.6)
+    growth.set_ylabel("growth rate (1/s)", fontsize=9)
+    (tf, f) = _series(data, FORCE_SENSOR, None, origin)
+    if tf.size:
+        _draw(force, tf, f, "tab:red")
+    force.set_ylabel("$F_e$, human force (N)", fontsize=9)
+    force.set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    _mark(axes, report, [])
+    gain.legend(loc="best", fontsize=8)
+    growth.legend(loc="best", fontsize=7)
     return _png(fig)

@@ -52,3 +52,11 @@ def test_the_lockstep_run_is_the_governed_scheme_tick_for_tick(governed):
     change, = analyse(bag, data)["governor"]
     assert (change["t_s"], change["KA_from"], change["KA"]) == (5.5, 125.0, reference.KA[-1])
     assert change["true_growth_after"] <= -1.5 + 1e-6 < change["true_growth_before"]
+
+
+def test_the_run_page_draws_the_governor(governed):
+    from fad_analysis.run_page import run_page
+    bag, _ = governed
+    page, doc = run_page(bag)
+    assert doc["figures"] == ["governor", "margins", "run"]
+    assert "<h2>K_A governor</h2>" in page and 'alt="the K_A governor"' in page

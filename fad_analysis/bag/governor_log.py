@@ -14,7 +14,7 @@ from typing import Any, Mapping
 from fad_core.update_ticks import starting_gain
 from fad_msgs_py.names import GOVERNOR_STATUS, governor_decision_in
 
-__all__ = ["decisions_in", "governor_changes", "governor_lines"]
+__all__ = ["decisions_in", "governor_changes", "governor_lines", "true_growth"]
 
 
 def decisions_in(msg, stamp_ns) -> list[dict[str, Any]]:
@@ -35,7 +35,8 @@ def decisions_in(msg, stamp_ns) -> list[dict[str, Any]]:
     return out
 
 
-def _true_growth(p: Mapping[str, Any], t: float, KA: float) -> float:
+def true_growth(p: Mapping[str, Any], t: float, KA: float) -> float:
+    """The sampled growth rate (1/s) of the simulated operator at run time `t` (s) at `KA`."""
     from fad_analysis.theory.sampled import sampled_stability
     from fad_core.operator_schedule import operator_at, parse_schedule
     q = {**p, **operator_at(p, parse_schedule(p.get("operator_schedule", "")), t), "KA": KA}
@@ -53,9 +54,9 @@ def governor_changes(decisions: list[dict[str, Any]], p: Mapping[str, Any],
             continue
         change = {**decision, "KA_from": current}
         if simulated:
-            change["true_growth_before"] = _true_growth(p, decision["t_s"], current)
+            change["true_growth_before"] = true_growth(p, decision["t_s"], current)
             if decision["KA"] is not None:
-                change["true_growth_after"] = _true_growth(p, decision["t_s"], decision["KA"])
+                change["true_growth_after"] = true_growth(p, decision["t_s"], decision["KA"])
         changes.append(change)
         if decision["KA"] is None:
             break
