@@ -8,7 +8,8 @@ the request K_A 125: at each decision with an estimate, whether its 95 % interva
 sampled growth at the gain it chose holds the true operator's growth there (the transition
 matrix's eigenvalues at the true parameters, a second route to the same number); and, over
 the run, the true growth at the effective gain of every tick once the first verified
-decision is in force (the governor's promise: <= -sigma_min). Prints a markdown table.
+decision's gain is in force, its slew done (the governor's promise: <= -sigma_min). Prints
+a markdown table.
 """
 
 from __future__ import annotations
@@ -61,9 +62,16 @@ def one_run(name: str, seed: int, seconds: float, every: float) -> dict:
         checked += 1
         held += low <= true_growth(decision.KA) <= high
         if decision.verified and first_verified is None:
-            first_verified = update.effective_tick
+            first_verified = update
     gains = governed.KA
-    governed_from = gains.size if first_verified is None else first_verified
+    # governed from when the first verified gain is in force: its slew's end (on the way
+    # from an unstable request the gain passes through the gains between)
+    governed_from = gains.size
+    if first_verified is not None:
+        reached = np.nonzero(gains[first_verified.effective_tick:]
+                             == first_verified.decision.KA)[0]
+        if reached.size:
+            governed_from = first_verified.effective_tick + int(reached[0])
     worst = max((true_growth(float(KA)) for KA in np.unique(gains[governed_from:])),
                 default=None)
     return {"operator": name, "seed": seed, "held": held, "checked": checked,
@@ -78,8 +86,10 @@ def main() -> None:
     parser.add_argument("--every", type=float, default=1.0)
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--only", default="", help="operators, comma-separated (default all)")
     args = parser.parse_args()
-    cases = [(name, seed) for name in OPERATORS for seed in range(1, args.seeds + 1)]
+    names = [n for n in OPERATORS if not args.only or n in args.only.split(",")]
+    cases = [(name, seed) for name in names for seed in range(1, args.seeds + 1)]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(one_run, *zip(*cases), [args.seconds] * len(cases),
                              [args.every] * len(cases)))

@@ -26,11 +26,12 @@ sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 from isolation import bench_env, spread  # noqa: E402
 
 
-def one_run(seconds: float, tracking: dict, folder: Path, offset: int) -> dict:
+def one_run(seconds: float, tracking: dict, folder: Path, offset: int,
+            scenario: str = "identify") -> dict:
     bag = folder / f"run{offset}"  # offsets differ: one per run
     sets = {"duration": seconds, **tracking}
     out = subprocess.run(
-        [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", "identify", "--mode",
+        [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", scenario, "--mode",
          "realtime", "--json", "--no-analysis", "--bag", str(bag),
          *[arg for k, v in sets.items() for arg in ("--set", f"{k}={v}")]],
         capture_output=True, text=True, cwd=ROOT, env=bench_env(offset), timeout=seconds + 300)
@@ -43,7 +44,9 @@ def one_run(seconds: float, tracking: dict, folder: Path, offset: int) -> dict:
     result = {"late_answers_percent": round(100.0 * late / ticks, 3),
               "skipped_ticks": int(plant.get("skipped_ticks", 0)),
               "safe_state": "error" in summary, "bag": bag}
-    if tracking:
+    if summary.get("error"):
+        result["error"] = summary["error"]
+    if tracking and scenario == "identify":
         result.update(updates(bag))
     return result
 

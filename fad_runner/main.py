@@ -109,7 +109,8 @@ def main(argv=None) -> int:
             supervised = InterruptsBetweenSpins(executor)
             # not /clock, which the summary does not need: every reader costs its writer
             from_bag = summary_from_bag(args, params)
-            observer = Observer(topics=(PLANT_STATE,) if from_bag else RECORDED)
+            observer = Observer(topics=() if from_bag else RECORDED,
+                                counted=(PLANT_STATE,) if from_bag else ())
             executor.add_node(observer)
         children = start_nodes(params, params_file, args, folder)
         for role in args.external:

@@ -208,7 +208,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             drain(observer, executor, ticks)
             return ended(0, "")
         if lockstep and completed_at is None and all(
-                observer.count(t) >= ticks for t in observer.raw):
+                observer.count(t) >= ticks for t in observer.topics):
             completed_at = now
         if completed_at is not None and now - completed_at > exit_grace:
             stuck = [NODE_NAMES.get(r, r) for r, c in children.items() if c.poll() is None]
@@ -217,10 +217,11 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
                   "last tick and was stopped (a Fast DDS teardown livelock; the run's data "
                   "are complete)", file=sys.stderr)
             return ended(0, "")
-        first = observer.arrivals[PLANT_STATE][:1]
-        if not lockstep and first and time.time_ns() - first[0] >= params["duration"] * 1e9:
+        first = observer.first_arrival(PLANT_STATE)
+        if not lockstep and first is not None \
+                and time.time_ns() - first >= params["duration"] * 1e9:
             return ended(0, "")
-        if not lockstep and not first and now - start > STARTUP_LIMIT:
+        if not lockstep and first is None and now - start > STARTUP_LIMIT:
             return ended(1, "no plant sample arrived: the graph did not start")
 
 
@@ -229,9 +230,9 @@ def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> N
     samples (None: no limit), or nothing came for `quiet` seconds. The nodes have gone once
     every reader acknowledged their samples, but the observer may lag thousands behind."""
     last, seen = time.monotonic(), -1
-    while ticks is None or any(observer.count(t) < ticks for t in observer.raw):
+    while ticks is None or any(observer.count(t) < ticks for t in observer.topics):
         spin_for(executor, 0.05)
-        total = sum(observer.count(t) for t in observer.raw)
+        total = sum(observer.count(t) for t in observer.topics)
         if total != seen:
             last, seen = time.monotonic(), total
         elif time.monotonic() - last > quiet:

@@ -20,10 +20,13 @@ class CompleteObserver:
 
     def __init__(self, ticks: int):
         self.raw = {t: [b""] * ticks for t in ("/a", "/b")}
-        self.arrivals = {"/fad/plant/joint_states": [0]}
+        self.topics = list(self.raw)
 
     def count(self, topic):
         return len(self.raw[topic])
+
+    def first_arrival(self, topic):
+        return 0
 
     def create_subscription(self, *args, **kwargs):
         pass
@@ -299,3 +302,15 @@ def test_a_summary_of_the_carriage_state_alone_says_what_it_can(capsys):
     assert "steady_force" not in doc
     print_summary(doc)
     assert "carriage: final y_e = 0.2000 m" in capsys.readouterr().out
+
+
+def test_a_counted_topic_keeps_its_count_and_ends_not_its_samples():
+    """A realtime --bag run's observer counts the plant's states (when the run started and
+    ended, the last stamp) and keeps none of them: it had grown 200 KiB a second."""
+    from fad_analysis.ros.observer import Tally
+    tally = Tally()
+    assert (tally.count, tally.first, tally.blob) == (0, None, None)
+    for i in range(1000):
+        tally.add(b"%d" % i)
+    assert tally.count == 1000 and tally.blob == b"999" and tally.first <= tally.last
+    assert not hasattr(tally, "__dict__")  # its four slots: nothing else can grow

@@ -19,7 +19,7 @@ from fad_msgs_py.codec import decode_clock, decode_force, decode_joint_values
 from fad_msgs_py.topics import (CLOCK, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
                                 RECORDING_QOS, TOPICS)
 
-__all__ = ["Observer", "Series", "RECORDED", "record_for"]
+__all__ = ["Observer", "Series", "Tally", "RECORDED", "record_for"]
 
 RECORDED = (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE)
 
@@ -36,15 +36,39 @@ class Series:
         return {topic: int(s.size) for topic, s in self.stamps.items()}
 
 
+class Tally:
+    """What a counted topic keeps: how many samples, the first and the last arrival (ns),
+    and the last sample; a reader that keeps every sample grew the runner of a realtime
+    `--bag` run by 200 KiB a second (bench/soak.py)."""
+
+    __slots__ = ("count", "first", "last", "blob")
+
+    def __init__(self):
+        self.count, self.first, self.last, self.blob = 0, None, None, None
+
+    def add(self, blob: bytes) -> None:  # one argument: safe on the EventsExecutor
+        self.last = time.time_ns()
+        if self.first is None:
+            self.first = self.last
+        self.count += 1
+        self.blob = blob
+
+
 class Observer(Node):
-    def __init__(self, name: str = "fad_observer", topics: Iterable[str] = RECORDED):
+    """Keeps every sample of `topics`, and of `counted` ones only a `Tally`."""
+
+    def __init__(self, name: str = "fad_observer", topics: Iterable[str] = RECORDED,
+                 counted: Iterable[str] = ()):
         super().__init__(name)
         self.raw: dict[str, list[bytes]] = {}
         self.arrivals: dict[str, list[int]] = {}
+        self.tallies: dict[str, Tally] = {topic: Tally() for topic in counted}
         for topic in topics:
             self.raw[topic], self.arrivals[topic] = [], []
             self.create_subscription(TOPICS[topic], topic, self._recorder(topic), RECORDING_QOS,
                                      raw=True)
+        for topic, tally in self.tallies.items():
+            self.create_subscription(TOPICS[topic], topic, tally.add, RECORDING_QOS, raw=True)
 
     def _recorder(self, topic: str):
         blobs, arrivals = self.raw[topic], self.arrivals[topic]
@@ -54,16 +78,30 @@ class Observer(Node):
             blobs.append(blob)
         return record
 
+    @property
+    def topics(self) -> list[str]:
+        return [*self.raw, *self.tallies]
+
     def count(self, topic: str) -> int:
-        return len(self.raw[topic])
+        return self.tallies[topic].count if topic in self.tallies else len(self.raw[topic])
 
     def last_stamp(self, topic: str):
         """The header stamp of the newest sample of `topic`, or None."""
-        blobs = self.raw[topic]
-        return deserialize_message(blobs[-1], TOPICS[topic]).header.stamp if blobs else None
+        blob = self.tallies[topic].blob if topic in self.tallies else \
+            (self.raw[topic][-1] if self.raw[topic] else None)
+        return None if blob is None else deserialize_message(blob, TOPICS[topic]).header.stamp
+
+    def first_arrival(self, topic: str = PLANT_STATE) -> int | None:
+        """Wall clock (ns) of the first sample of `topic`, or None."""
+        if topic in self.tallies:
+            return self.tallies[topic].first
+        return self.arrivals[topic][0] if self.arrivals[topic] else None
 
     def active_seconds(self, topic: str = PLANT_STATE) -> float:
         """Wall time from the first to the last sample of `topic` (the run proper)."""
+        if topic in self.tallies:
+            tally = self.tallies[topic]
+            return 0.0 if tally.first is None else (tally.last - tally.first) * 1e-9
         arrivals = self.arrivals[topic]
         return (arrivals[-1] - arrivals[0]) * 1e-9 if arrivals else 0.0
 

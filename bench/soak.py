@@ -1,0 +1,172 @@
+"""A realtime graph left running: nothing injected, everything counted (issue 31, part 2).
+
+    python bench/soak.py [--minutes M] [--sample S] [--scenario NAME] [--json]
+
+Runs realtime NAME (`paper`) with `--bag` for M minutes and, every S seconds, reads each
+of the runner's processes from /proc: resident set, file descriptors, threads and CPU
+time; and the /dev/shm files (Fast DDS's shared-memory ports and their locks). At the end:
+the runner's summary (skipped ticks, late answers, safe state), the bag by the report's
+own checks (every message there, or what it lacks), and for each process the growth of its
+resident set, its descriptors and threads from the first minute (SETTLE) to the last sample
+before the end, and its CPU per second over the first and the last fifth of the run (12
+minutes each of an hour). Prints a markdown table, or JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
+
+from isolation import bench_env  # noqa: E402
+
+from fad_runner.capacity import process_cpu_seconds  # noqa: E402
+
+SETTLE = 60.0  # s: the resident set's growth is counted from here (imports, first bags)
+
+
+def children(pid: int) -> dict[str, int]:
+    """{role: pid} of the runner `pid` and its node processes (by their module)."""
+    found = {"runner": pid}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            if int(fields[1]) != pid:
+                continue
+            words = Path(f"/proc/{entry}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        module = next((w.decode() for w in words if w.startswith(b"fad_")), f"pid {entry}")
+        found[module.removesuffix(".node").split(".")[0]] = int(entry)
+    return found
+
+
+def reading(pid: int) -> dict | None:
+    """Resident set (KiB), its peak, descriptors, threads and CPU (s) of `pid`."""
+    try:
+        status = dict(line.split(":", 1) for line in
+                      Path(f"/proc/{pid}/status").read_text().splitlines() if ":" in line)
+        return {"rss_kib": int(status["VmRSS"].split()[0]),
+                "hwm_kib": int(status["VmHWM"].split()[0]),
+                "threads": int(status["Threads"]), "fds": len(os.listdir(f"/proc/{pid}/fd")),
+                "cpu_s": process_cpu_seconds(pid)}
+    except (OSError, KeyError, ValueError, IndexError):
+        return None
+
+
+def shm_files() -> int:
+    return sum(1 for name in os.listdir("/dev/shm") if "fastrtps" in name or "fastdds" in name)
+
+
+def soak(minutes: float, sample: float, scenario: str, folder: Path) -> dict:
+    seconds = minutes * 60.0
+    bag = folder / "soak"
+    runner = subprocess.Popen(
+        [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", scenario, "--mode",
+         "realtime", "--duration", str(seconds), "--bag", str(bag), "--json",
+         "--no-analysis"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=ROOT, env=bench_env(77))
+    shm_before = shm_files()
+    start = time.monotonic()
+    samples: list[tuple[float, dict[str, dict]]] = []
+    roles: dict[str, int] = {}
+    shm_peak = shm_before
+    while runner.poll() is None and time.monotonic() - start < seconds + 120.0:
+        time.sleep(sample)
+        roles.update(children(runner.pid))
+        now = {role: reading(pid) for role, pid in roles.items()}
+        samples.append((time.monotonic() - start, {r: v for r, v in now.items() if v}))
+        shm_peak = max(shm_peak, shm_files())
+    try:
+        out, err = runner.communicate(timeout=180)
+    except subprocess.TimeoutExpired:
+        runner.kill()
+        out, err = runner.communicate()
+    summary = json.loads(out.strip().splitlines()[-1]) if out.strip() else {"error": err[-300:]}
+    return {"summary": summary, "samples": samples, "bag": bag, "seconds": seconds,
+            "shm": {"before": shm_before, "during": shm_peak, "after": shm_files()}}
+
+
+def per_process(samples: list[tuple[float, dict[str, dict]]], seconds: float,
+                sample: float) -> dict:
+    """Each process's figures over the run: from the first sample after SETTLE (or a fifth
+    of the run, if shorter) to the last one before the run's end (not its shutdown)."""
+    out = {}
+    fifth = seconds / 5.0
+    for role in {r for _, row in samples for r in row}:
+        rows = [(t, row[role]) for t, row in samples if role in row and t <= seconds - sample]
+        if not rows:
+            continue
+        first = next(((t, r) for t, r in rows if t >= min(SETTLE, fifth)), rows[0])[1]
+        last = rows[-1][1]
+        early = [(t, r) for t, r in rows if t <= fifth]
+        late = [(t, r) for t, r in rows if t >= seconds - fifth]
+
+        def rate(part):
+            return None if len(part) < 2 else round(
+                (part[-1][1]["cpu_s"] - part[0][1]["cpu_s"]) / (part[-1][0] - part[0][0]), 4)
+        out[role] = {"rss_growth_mib": round((last["rss_kib"] - first["rss_kib"]) / 1024.0, 2),
+                     "peak_rss_mib": round(max(r["hwm_kib"] for _, r in rows) / 1024.0, 1),
+                     "fds": [first["fds"], last["fds"]],
+                     "threads": [first["threads"], last["threads"]],
+                     "cpu_per_s_first_fifth": rate(early), "cpu_per_s_last_fifth": rate(late)}
+    return out
+
+
+def bag_check(bag: Path) -> dict:
+    from fad_analysis.bag.report import analyse, read_bag
+    data = read_bag(bag)
+    report = analyse(bag, data)
+    return {"problems": report["problems"], "messages": dict(data.counts)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=60.0)
+    parser.add_argument("--sample", type=float, default=10.0)
+    parser.add_argument("--scenario", default="paper")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        run = soak(args.minutes, args.sample, args.scenario, Path(folder))
+        checked = bag_check(run["bag"]) if run["bag"].exists() else {"problems": ["no bag"]}
+    summary = run["summary"]
+    plant = summary.get("health", {}).get("fad_plant", {})
+    ticks = int(plant.get("ticks", 0)) or 1
+    late = int(plant.get("late_commands", 0)) + int(plant.get("late_hand_positions", 0))
+    result = {"minutes": args.minutes, "scenario": args.scenario,
+              "safe_state": summary.get("error"), "ticks": ticks,
+              "skipped_ticks": int(plant.get("skipped_ticks", 0)),
+              "late_answers_percent": round(100.0 * late / ticks, 4),
+              "bag_problems": checked["problems"], "bag_messages": checked.get("messages"),
+              "shm_files": run["shm"], "processes": per_process(run["samples"], run["seconds"],
+                                            args.sample)}
+    if args.json:
+        print(json.dumps(result))
+        return
+    print(f"realtime `{args.scenario}` with --bag, {args.minutes:g} min: {ticks} ticks, "
+          f"{result['skipped_ticks']} skipped, late answers {result['late_answers_percent']} "
+          f"%, safe state: {result['safe_state'] or 'none'}; bag: "
+          f"{'; '.join(result['bag_problems']) or 'complete'}; /dev/shm files "
+          f"{run['shm']['before']} before, {run['shm']['after']} after\n")
+    print("| process | RSS growth after 1 min (MiB) | peak RSS (MiB) | fds after 1 min -> end "
+          "| threads after 1 min -> end | CPU s/s first fifth | CPU s/s last fifth |")
+    print("|---|---|---|---|---|---|---|")
+    for role, p in sorted(result["processes"].items()):
+        print(f"| {role} | {p['rss_growth_mib']} | {p['peak_rss_mib']} "
+              f"| {p['fds'][0]} -> {p['fds'][1]} | {p['threads'][0]} -> {p['threads'][1]} "
+              f"| {p['cpu_per_s_first_fifth']} | {p['cpu_per_s_last_fifth']} |")
+
+
+if __name__ == "__main__":
+    main()
