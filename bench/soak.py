@@ -68,14 +68,16 @@ def shm_files() -> int:
     return sum(1 for name in os.listdir("/dev/shm") if "fastrtps" in name or "fastdds" in name)
 
 
-def soak(minutes: float, sample: float, scenario: str, folder: Path) -> dict:
+def soak(minutes: float, sample: float, scenario: str, folder: Path,
+         domain: int | None = None) -> dict:
     seconds = minutes * 60.0
     bag = folder / "soak"
     runner = subprocess.Popen(
         [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", scenario, "--mode",
          "realtime", "--duration", str(seconds), "--bag", str(bag), "--json",
          "--no-analysis"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        cwd=ROOT, env=bench_env(77))
+        cwd=ROOT, env={**bench_env(77), **({} if domain is None else
+                                           {"ROS_DOMAIN_ID": str(domain)})})
     shm_before = shm_files()
     start = time.monotonic()
     samples: list[tuple[float, dict[str, dict]]] = []
@@ -136,9 +138,10 @@ def main() -> None:
     parser.add_argument("--sample", type=float, default=10.0)
     parser.add_argument("--scenario", default="paper")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: from the pid)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        run = soak(args.minutes, args.sample, args.scenario, Path(folder))
+        run = soak(args.minutes, args.sample, args.scenario, Path(folder), args.domain)
         checked = bag_check(run["bag"]) if run["bag"].exists() else {"problems": ["no bag"]}
     summary = run["summary"]
     plant = summary.get("health", {}).get("fad_plant", {})

@@ -2,7 +2,9 @@
 
 Every tracking update's window (`TrackingFeed`) goes to the worker with the governor's
 state as the last decision left it, one at a time and in order, so that the decisions are
-those of `fad_analysis.operator.governed.run_governed` for the same record. Each decision
+those of `fad_analysis.operator.governed.run_governed` for the same record (lockstep); in
+realtime a window that has not started when a newer one is due is left for it, and the
+next decision counts it (`windows_skipped`). Each decision
 is published on GOVERNOR (which the controller follows) and /diagnostics, stamped with the
 time it takes effect (the window's end plus `governor_delay`), and written to the bag.
 """
@@ -30,10 +32,18 @@ class GovernorLink:
         self.delay = decision_delay(params)
         self.queue: deque = deque()
         self.busy = False
+        self.realtime = params["mode"] == "realtime"
+        self.skipped = 0  # realtime: windows left undecided for a newer one, since the last
         self.publisher = node.create_publisher(DiagnosticArray, GOVERNOR, qos_of(GOVERNOR))
 
     def due(self, tick: int, window: dict[str, list[bytes]], origin: int) -> None:
-        """An update is due with the window that ends at `tick`."""
+        """An update is due with the window that ends at `tick`. In realtime a window still
+        waiting gives way to it: a decision costs 1-10 s of CPU, and one queued behind each
+        other came 18 s after its window in a 20 s run that went unstable meanwhile; the
+        newest window is the operator as they are. Lockstep decides every one, in order."""
+        if self.realtime and self.queue:
+            self.skipped += len(self.queue)
+            self.queue.clear()
         self.queue.append((tick, window, origin))
         self._next()
 
@@ -67,7 +77,8 @@ class GovernorLink:
                  else DiagnosticStatus.WARN)
         values = {**decision.as_values(), GOVERNOR_TICK: str(tick),
                   "effective_tick": str(tick + self.delay),
-                  "window": json.dumps(seen)}
+                  "window": json.dumps(seen), "windows_skipped": str(self.skipped)}
+        self.skipped = 0
         status = DiagnosticStatus(level=level, name=GOVERNOR_STATUS, message=decision.reason,
                                   hardware_id="fad",
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
