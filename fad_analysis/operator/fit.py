@@ -15,7 +15,6 @@ wrap of a delay is never returned silently.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 
 import numpy as np

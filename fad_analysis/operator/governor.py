@@ -7,10 +7,10 @@ estimate's 95 % region holds: the fitted arm, every parameter set the record can
 question (the fitted arm moved by 1.96 sigma of the growth along its gradient, in the fit's
 covariance) where the record cannot reject them.
 `fad_analysis.theory.governor.choose_gain` intersects those operators' exact bands and
-takes the gain nearest the request. That gain is then checked against the
-growth's whole 95 % interval there (`growth_interval`); where the check fails, the gain's
-own extremes join the region and the bands are intersected again, and after CHECKS rounds
-gains 5 % apart are tried away from the request through the admissible bands.
+takes the gain nearest the request. That gain is then checked against the growth's whole
+95 % interval there (`growth_interval`); where the check fails, the gain's own extremes
+join the region and the bands are intersected again, and after CHECKS rounds gains 5 %
+apart are tried away from the request through the admissible bands.
 
 Moving away from the request is done at once; moving back toward it only after the
 estimates have allowed it for `governor_hold` s. A window that holds the governor's own

@@ -4,9 +4,9 @@ Every tracking update's window (`TrackingFeed`) goes to the worker with the gove
 state as the last decision left it, one at a time and in order, so that the decisions are
 those of `fad_analysis.operator.governed.run_governed` for the same record (lockstep); in
 realtime a window that has not started when a newer one is due is left for it, and the
-next decision counts it (`windows_skipped`). Each decision
-is published on GOVERNOR (which the controller follows) and /diagnostics, stamped with the
-time it takes effect (the window's end plus `governor_delay`), and written to the bag.
+next decision counts it (`windows_skipped`). Each decision is published on GOVERNOR
+(which the controller follows) and /diagnostics, stamped with the time it takes effect
+(the window's end plus `governor_delay`), and written to the bag.
 """
 
 from __future__ import annotations
