@@ -7,9 +7,10 @@ of the runner's processes from /proc: resident set, file descriptors, threads an
 time; and the /dev/shm files (Fast DDS's shared-memory ports and their locks). At the end:
 the runner's summary (skipped ticks, late answers, safe state), the bag by the report's
 own checks (every message there, or what it lacks), and for each process the growth of its
-resident set, its descriptors and threads from the first minute (SETTLE) to the last sample
-before the end, and its CPU per second over the first and the last fifth of the run (12
-minutes each of an hour). Prints a markdown table, or JSON.
+resident set (and its trend, a line fitted), its descriptors and threads from the first
+minute (SETTLE) to the last sample with the whole graph running, and its CPU per second
+over the first and the last fifth of the run (12 minutes each of an hour). Prints a
+markdown table, or JSON.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
@@ -105,8 +108,11 @@ def per_process(samples: list[tuple[float, dict[str, dict]]], seconds: float,
     of the run, if shorter) to the last one before the run's end (not its shutdown)."""
     out = {}
     fifth = seconds / 5.0
-    for role in {r for _, row in samples for r in row}:
-        rows = [(t, row[role]) for t, row in samples if role in row and t <= seconds - sample]
+    everyone = {r for _, row in samples for r in row}
+    # while the whole graph ran: not its shutdown, nor the runner's reading of the bag then
+    running = [(t, row) for t, row in samples if set(row) == everyone and t <= seconds - sample]
+    for role in everyone:
+        rows = [(t, row[role]) for t, row in running]
         if not rows:
             continue
         first = next(((t, r) for t, r in rows if t >= min(SETTLE, fifth)), rows[0])[1]
@@ -117,7 +123,11 @@ def per_process(samples: list[tuple[float, dict[str, dict]]], seconds: float,
         def rate(part):
             return None if len(part) < 2 else round(
                 (part[-1][1]["cpu_s"] - part[0][1]["cpu_s"]) / (part[-1][0] - part[0][0]), 4)
+        settled = [(t, r["rss_kib"] / 1024.0) for t, r in rows if t >= min(SETTLE, fifth)]
+        slope = float(np.polyfit(*zip(*settled), 1)[0]) * 3600.0 if len(settled) > 2 else None
         out[role] = {"rss_growth_mib": round((last["rss_kib"] - first["rss_kib"]) / 1024.0, 2),
+                     "rss_slope_mib_per_hour": None if slope is None else round(slope, 2),
+                     "seconds_running": round(rows[-1][0], 1),
                      "peak_rss_mib": round(max(r["hwm_kib"] for _, r in rows) / 1024.0, 1),
                      "fds": [first["fds"], last["fds"]],
                      "threads": [first["threads"], last["threads"]],
@@ -162,11 +172,13 @@ def main() -> None:
           f"%, safe state: {result['safe_state'] or 'none'}; bag: "
           f"{'; '.join(result['bag_problems']) or 'complete'}; /dev/shm files "
           f"{run['shm']['before']} before, {run['shm']['after']} after\n")
-    print("| process | RSS growth after 1 min (MiB) | peak RSS (MiB) | fds after 1 min -> end "
-          "| threads after 1 min -> end | CPU s/s first fifth | CPU s/s last fifth |")
-    print("|---|---|---|---|---|---|---|")
+    print("| process | RSS growth after 1 min (MiB) | RSS trend (MiB/h) | peak RSS (MiB) "
+          "| fds after 1 min -> end | threads after 1 min -> end | CPU s/s first fifth "
+          "| CPU s/s last fifth |")
+    print("|---|---|---|---|---|---|---|---|")
     for role, p in sorted(result["processes"].items()):
-        print(f"| {role} | {p['rss_growth_mib']} | {p['peak_rss_mib']} "
+        print(f"| {role} | {p['rss_growth_mib']} | {p['rss_slope_mib_per_hour']} "
+              f"| {p['peak_rss_mib']} "
               f"| {p['fds'][0]} -> {p['fds'][1]} | {p['threads'][0]} -> {p['threads'][1]} "
               f"| {p['cpu_per_s_first_fifth']} | {p['cpu_per_s_last_fifth']} |")
 
