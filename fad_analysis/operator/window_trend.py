@@ -77,7 +77,8 @@ def dominant_mode(t: np.ndarray, signals: np.ndarray, frequencies: np.ndarray, d
     channels, at times `t`) share beyond their lines at `frequencies` (Hz) and their drift
     of `degree`; None where no mode stands MODE_SIGNIFICANCE noise variances out and holds
     `share` of the lines' energy in some channel."""
-    basis, _ = np.linalg.qr(_lines_and_drift(t, frequencies, degree))
+    lines_and_drift = _lines_and_drift(t, frequencies, degree)
+    basis, _ = np.linalg.qr(lines_and_drift)
     residual = signals - basis @ (basis.T @ signals)
     scale = np.sqrt(np.mean(residual**2, axis=0))
     if not np.all(scale > 0.0):
@@ -103,7 +104,7 @@ def dominant_mode(t: np.ndarray, signals: np.ndarray, frequencies: np.ndarray, d
     if not explained(best.x) >= MODE_SIGNIFICANCE * leftover:
         return None
     mode = complex(best.x[0], 2.0 * np.pi * best.x[1])
-    design = np.hstack([_lines_and_drift(t, frequencies, degree), _mode_columns(t, mode)])
+    design = np.hstack([lines_and_drift, _mode_columns(t, mode)])
     coefficients, *_ = np.linalg.lstsq(design, signals, rcond=None)
     held = (np.sum((design[:, -2:] @ coefficients[-2:])**2, axis=0)
             / np.sum((design[:, degree + 1:-2] @ coefficients[degree + 1:-2])**2, axis=0))
