@@ -31,7 +31,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
 from isolation import bench_env  # noqa: E402
 
-from fad_runner.capacity import process_cpu_seconds  # noqa: E402
+from fad_runner.capacity import process_cpu_seconds, process_status  # noqa: E402
 
 SETTLE = 60.0  # s: the resident set's growth is counted from here (imports, first bags)
 
@@ -57,11 +57,9 @@ def children(pid: int) -> dict[str, int]:
 def reading(pid: int) -> dict | None:
     """Resident set (KiB), its peak, descriptors, threads and CPU (s) of `pid`."""
     try:
-        status = dict(line.split(":", 1) for line in
-                      Path(f"/proc/{pid}/status").read_text().splitlines() if ":" in line)
-        return {"rss_kib": int(status["VmRSS"].split()[0]),
-                "hwm_kib": int(status["VmHWM"].split()[0]),
-                "threads": int(status["Threads"]), "fds": len(os.listdir(f"/proc/{pid}/fd")),
+        status = process_status(pid)
+        return {"rss_kib": status["VmRSS"], "hwm_kib": status["VmHWM"],
+                "threads": status["Threads"], "fds": len(os.listdir(f"/proc/{pid}/fd")),
                 "cpu_s": process_cpu_seconds(pid)}
     except (OSError, KeyError, ValueError, IndexError):
         return None

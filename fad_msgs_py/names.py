@@ -73,6 +73,8 @@ def governor_decision_in(values: dict[str, str]) -> tuple[int, float | None, str
     target = values[KA_TARGET]
     return (int(values[GOVERNOR_TICK]), None if target == "none" else float(target),
             values.get(GOVERNOR_REASON, ""))
+
+
 #: A recorder's progress on /diagnostics in lockstep ("<node>: recording", the value
 #: RECORDED_TICKS): the plant runs at most `topics.RECORDER_SLACK` ticks ahead of it.
 RECORDING_SUFFIX = ": recording"

@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["process_cpu_seconds", "cpu_seconds", "capacity", "describe_capacity",
+__all__ = ["process_cpu_seconds", "process_status", "cpu_seconds", "capacity", "describe_capacity",
            "FirstSecond", "WINDOW", "HEADROOM"]
 
 WINDOW = 1.0  # s of ticks the check reads, from the first tick the observer sees
@@ -29,6 +29,18 @@ def process_cpu_seconds(pid: int | str) -> float:
     """User + system CPU time (s) of process `pid` so far (OSError once it is gone)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
+
+
+def process_status(pid: int | str) -> dict[str, int]:
+    """The numeric fields of /proc/PID/status, their first word (VmHWM, VmRSS: KiB;
+    Threads; ...); OSError once it is gone."""
+    fields = {}
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        name, _, value = line.partition(":")
+        words = value.split()
+        if words and words[0].isdigit():
+            fields[name] = int(words[0])
+    return fields
 
 
 def cpu_seconds(pids: dict[str, int]) -> tuple[dict[str, float], float]:

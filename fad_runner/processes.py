@@ -14,7 +14,7 @@ from pathlib import Path
 import yaml
 
 from fad_msgs_py.topics import NODE_NAMES, RECORDER_LEASE
-from fad_runner.capacity import process_cpu_seconds
+from fad_runner.capacity import process_cpu_seconds, process_status
 from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
@@ -297,11 +297,10 @@ class NodeUsage:
         self.next_at = now + 0.5
         for name, pid in self.pids().items():
             try:
-                status = Path(f"/proc/{pid}/status").read_text()
+                status = process_status(pid)
                 cpu = process_cpu_seconds(pid)
             except OSError:
                 continue  # gone: its last reading stands
-            for line in status.splitlines():
-                if line.startswith("VmHWM:"):
-                    self.mib[name] = round(int(line.split()[1]) / 1024, 1)
+            if "VmHWM" in status:
+                self.mib[name] = round(status["VmHWM"] / 1024, 1)
             self.cpu[name] = round(cpu, 2)
