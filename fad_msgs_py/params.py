@@ -27,6 +27,7 @@ __all__ = [
     "validate_one",
     "parse_assignments",
     "load_file",
+    "read_file",
     "shown",
     "resolve",
     "markdown_table",
@@ -363,6 +364,14 @@ def _scalar(name: str, text: str) -> Any:
 
 def load_file(path: str | Path) -> dict[str, Any]:
     """Load parameters from a flat YAML mapping or a ROS params file (``node: ros__parameters``)."""
+    data = read_file(path)
+    data.pop("description", None)
+    return validate(data)
+
+
+def read_file(path: str | Path) -> dict[str, Any]:
+    """The mapping of names to values a parameter file holds, not yet validated (a
+    scenario's also has `base`: fad_msgs_py.scenarios)."""
     path = Path(path)
     try:
         data = load_path(path)
@@ -380,9 +389,7 @@ def load_file(path: str | Path) -> dict[str, Any]:
         return {}
     if not isinstance(data, dict):
         raise ParamError(f"parameter file {path} must hold a mapping of names to values")
-    data = _without_ros_owned(_unwrap_ros_params(data, path), path)
-    data.pop("description", None)
-    return validate(data)
+    return _without_ros_owned(_unwrap_ros_params(data, path), path)
 
 
 #: Parameters every ROS 2 node has, which `ros2 param dump` writes beside fad's: the runner

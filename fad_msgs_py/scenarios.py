@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from fad_msgs_py.safe_yaml import load_path
-from fad_msgs_py.params import ParamError, load_file, validate
+from fad_msgs_py.params import ParamError, read_file, validate
 
 __all__ = ["SCENARIO_DIR", "scenario_names", "scenario_path", "describe", "load_scenario"]
 
@@ -33,12 +33,12 @@ def load_scenario(name: str, _within: tuple[str, ...] = ()) -> dict[str, Any]:
     governed variants: the scenario they govern, plus the tracking and the governor)."""
     if name in _within:
         raise ParamError(f"scenario '{name}' is its own base (via {' -> '.join(_within)})")
-    raw = dict(load_path(scenario_path(name)) or {})
-    base = raw.pop("base", None)
+    data = read_file(scenario_path(name))
+    base = data.pop("base", None)
+    data.pop("description", None)
+    own = validate(data)
     if base is None:
-        return load_file(scenario_path(name))
-    raw.pop("description", None)
-    own = validate(raw)
+        return own
     if not isinstance(base, str):
         raise ParamError(f"scenario '{name}': base must be a scenario name, not {base!r}")
     return {**load_scenario(base, (*_within, name)), **own}
