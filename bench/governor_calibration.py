@@ -41,15 +41,15 @@ SETUP = {"pulse_force": 0.0, "perturb_rms": 20.0, "perturb_start": 3.0, "perturb
 def one_run(name: str, seed: int, seconds: float, every: float) -> dict:
     import numpy as np
 
+    from fad_analysis.bag.governor_log import true_growth as growth_at
     from fad_analysis.operator.governed import run_governed
-    from fad_analysis.theory.sampled import sampled_stability
     from fad_msgs_py.params import defaults
     from fad_msgs_py.scenarios import load_scenario
     p = {**defaults(), **load_scenario("stationary"), **SETUP, **OPERATORS[name],
          "perturb_seed": seed, "noise_seed": seed, "duration": seconds, "track_every": every}
 
-    def true_growth(KA: float) -> float:
-        return sampled_stability({**p, "KA": KA}, p["rate"], p["d1"], p["d2"]).growth_rate
+    def true_growth(KA: float) -> float:  # a stationary operator: the same at every time
+        return growth_at(p, 0.0, KA)
 
     governed = run_governed(p)
     held = checked = 0
