@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fad_analysis.theory import sampled
-from fad_analysis.theory.gain_bands import _characteristic, gain_bands
+from fad_analysis.theory.gain_bands import _characteristic, _Decomposition, gain_bands
 from fad_msgs_py.params import defaults
 
 # Issue 30's operator (stable, unstable from about 7 to 50, stable again to about 2819)
@@ -64,6 +64,24 @@ def test_bands_equal_the_grid_search_and_their_edges_hold_a_root_on_the_circle(o
         return sampled.unstable_count_winding({**p, "KA": gain}, 1000.0, d1, d2) == 0
     for gain in np.exp(np.random.default_rng(30).uniform(0.0, np.log(1e4), 30)):
         assert winding_stable(gain) == any(a <= gain <= b for a, b in bands), gain
+
+
+@pytest.mark.parametrize("change, d1, d2, radius", [
+    ({}, 0.04, 0.04, 1.0), ({}, 0.04, 0.04, float(np.exp(-0.5e-3))),
+    ({"K": 5.63, "Gp": 1.19, "Gv": 0.217, "B": 0.977}, 0.067, 0.0446, 1.0),
+    ({}, 0.27, 0.045, float(np.exp(-2e-3)))])
+def test_the_count_outside_the_circle_equals_the_eigenvalues(change, d1, d2, radius):
+    """How gain_bands judges each interval (the winding of A + K_A B on the crossings'
+    grid, its steps cut where they pass a root near the circle) against the eigenvalues of
+    Phi: the same count of roots outside the circle at gains drawn across 1 to 1e5 and at
+    the paper's operator's K_A 53, whose slowest root lies 2.5e-4 inside the circle, closer
+    than one step of the grid (the last operator holds 317 past samples)."""
+    p = {**defaults(), **change}
+    decomposition = _Decomposition(p, 1000.0, d1, d2, radius)
+    gains = [53.0, *np.exp(np.random.default_rng(28).uniform(0.0, np.log(1e5), 5))]
+    for gain in gains:
+        eig = np.linalg.eigvals(sampled.transition_matrix({**p, "KA": gain}, 1000.0, d1, d2))
+        assert decomposition.outside(gain) == int(np.sum(np.abs(eig) > radius)), gain
 
 
 def test_issue_30s_operator_has_two_bands():

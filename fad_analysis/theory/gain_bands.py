@@ -26,6 +26,7 @@ __all__ = ["LOWEST_GAIN", "HIGHEST_GAIN", "gain_crossings", "gain_bands", "descr
 LOWEST_GAIN, HIGHEST_GAIN = 1.0, 1e6
 
 _REFINEMENTS = 60  # bisections of each crossing's frequency: far below rounding in K_A
+_SUBSTEPS, _DEPTH = 64, 3  # how a grid step that passes a root near the circle is cut
 
 
 def _characteristic(p: Mapping[str, float], rate: float, d1: float, d2: float,
@@ -53,28 +54,61 @@ def gain_crossings(p: Mapping[str, float], rate: float, d1: float, d2: float,
     circle |lambda| = radius, ascending: where Im(-A/B) changes sign on a grid of
     frequencies as fine as the winding count's (16 per history sample, at least 4096
     round the circle), refined by bisection; and lambda = +-radius, where -A/B is real."""
-    at, layout = _characteristic(p, rate, d1, d2, radius)
-    samples = max(4096, 16 * (layout.size - layout.core)) // 2 + 1
-    w = np.linspace(0.0, np.pi, samples)
-    a, b = at(w)
-    imag = (a * np.conj(b)).imag
-    imag[[0, -1]] = 0.0  # real at lambda = +-radius; rounding left a residue
-    found = [0.0, np.pi]
-    for i in np.flatnonzero(np.sign(imag[1:-2]) * np.sign(imag[2:-1]) < 0) + 1:
-        lo, hi, sign_lo = w[i], w[i + 1], np.sign(imag[i])
-        for _ in range(_REFINEMENTS):
+    return _Decomposition(p, rate, d1, d2, radius).crossings(lowest, highest)
+
+
+class _Decomposition:
+    """A and B on the upper half of the circle |lambda| = radius, on the winding count's
+    grid: the crossing gains, and the count of roots outside the circle at any gain."""
+
+    def __init__(self, p: Mapping[str, float], rate: float, d1: float, d2: float,
+                 radius: float):
+        self.at, layout = _characteristic(p, rate, d1, d2, radius)
+        self.core = layout.core
+        self.w = np.linspace(0.0, np.pi, max(4096, 16 * (layout.size - layout.core)) // 2 + 1)
+        self.a, self.b = self.at(self.w)
+
+    def crossings(self, lowest: float, highest: float) -> list[float]:
+        w, a, b = self.w, self.a, self.b
+        imag = (a * np.conj(b)).imag
+        imag[[0, -1]] = 0.0  # real at lambda = +-radius; rounding left a residue
+        changes = np.flatnonzero(np.sign(imag[1:-2]) * np.sign(imag[2:-1]) < 0) + 1
+        lo, hi, sign_lo = w[changes], w[changes + 1], np.sign(imag[changes])
+        for _ in range(_REFINEMENTS):  # every crossing's bisection at once
             mid = 0.5 * (lo + hi)
-            a_mid, b_mid = at(np.array([mid]))
-            if np.sign((a_mid * np.conj(b_mid)).imag[0]) == sign_lo:
-                lo = mid
-            else:
-                hi = mid
-        found.append(0.5 * (lo + hi))
-    found += [w[i] for i in np.flatnonzero(imag[1:-1] == 0.0) + 1]
-    a, b = at(np.array(found))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        gains = (-a / b).real
-    return sorted(float(g) for g in gains[np.isfinite(gains)] if lowest < g < highest)
+            a_mid, b_mid = self.at(mid)
+            below = np.sign((a_mid * np.conj(b_mid)).imag) == sign_lo
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        found = np.concatenate([[0.0, np.pi], 0.5 * (lo + hi),
+                                w[np.flatnonzero(imag[1:-1] == 0.0) + 1]])
+        a, b = self.at(found)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gains = (-a / b).real
+        return sorted(float(g) for g in gains[np.isfinite(gains)] if lowest < g < highest)
+
+    def outside(self, gain: float) -> int | None:
+        """Roots outside the circle at `gain`, by the argument principle: f = A + gain B
+        has real coefficients, so the whole circle turns f twice as far as the upper half.
+        A step of the grid that turns f by more than a quarter turn passes a root near the
+        circle and is cut into _SUBSTEPS (up to _DEPTH times); None where that does not
+        suffice."""
+        w = self.w[None, :]  # each row a stretch of the circle, its steps summed apart
+        f = (self.a + gain * self.b)[None, :]
+        turned = 0.0
+        for _ in range(_DEPTH):
+            steps = np.angle(f[:, 1:] / f[:, :-1])
+            if not np.all(np.isfinite(steps)):
+                return None
+            coarse = np.abs(steps) > np.pi / 2
+            turned += float(np.sum(steps[~coarse]))
+            if not np.any(coarse):
+                return self.core - int(round(turned / np.pi))
+            row, column = np.nonzero(coarse)
+            start, end = w[row, column], w[row, column + 1]
+            w = start[:, None] + (end - start)[:, None] * np.linspace(0.0, 1.0, _SUBSTEPS + 1)
+            a, b = self.at(w.ravel())
+            f = (a + gain * b).reshape(w.shape)
+        return None
 
 
 def gain_bands(p: Mapping[str, float], rate: float, d1: float, d2: float,
@@ -83,18 +117,30 @@ def gain_bands(p: Mapping[str, float], rate: float, d1: float, d2: float,
     """Every band [a, b] of K_A in [lowest, highest] where the sampled loop's growth rate
     is below `growth_at_most` (1/s; 0: stable). The edges are crossing gains (a root on
     the circle), or `lowest` / `highest`; each interval between crossings is judged at
-    its geometric middle by the eigenvalues (or the winding count for long queues)."""
+    its geometric middle by the winding count on the crossings' own grid (eigenvalues
+    where a root sits too near the circle for that grid)."""
     radius = math.exp(growth_at_most * period_ns(rate) * 1e-9)
-    edges = [lowest, *gain_crossings(p, rate, d1, d2, radius, lowest, highest), highest]
+    decomposition = _Decomposition(p, rate, d1, d2, radius)
+    edges = [lowest, *decomposition.crossings(lowest, highest), highest]
     bands: list[tuple[float, float]] = []
     for a, b in zip(edges, edges[1:]):
-        if b <= a or not sampled._stable({**p, "KA": math.sqrt(a * b)}, rate, d1, d2, radius):
+        if b <= a or not _inside(decomposition, {**p, "KA": math.sqrt(a * b)}, rate, d1, d2,
+                                 radius):
             continue
         if bands and bands[-1][1] == a:  # a tangent crossing: the same band goes on
             bands[-1] = (bands[-1][0], b)
         else:
             bands.append((a, b))
     return bands
+
+
+def _inside(decomposition: _Decomposition, q: Mapping[str, float], rate: float, d1: float,
+            d2: float, radius: float) -> bool:
+    """Every root inside the circle at q's K_A."""
+    outside = decomposition.outside(q["KA"])
+    if outside is None:
+        return sampled._stable(q, rate, d1, d2, radius)
+    return outside == 0
 
 
 def describe_bands(bands: list[tuple[float, float]], lowest: float = LOWEST_GAIN,
