@@ -95,7 +95,7 @@ class _Decomposition:
         w = self.w[None, :]  # each row a stretch of the circle, its steps summed apart
         f = (self.a + gain * self.b)[None, :]
         turned = 0.0
-        for _ in range(_DEPTH):
+        for cuts in range(_DEPTH + 1):
             steps = np.angle(f[:, 1:] / f[:, :-1])
             if not np.all(np.isfinite(steps)):
                 return None
@@ -103,11 +103,12 @@ class _Decomposition:
             turned += float(np.sum(steps[~coarse]))
             if not np.any(coarse):
                 return self.core - int(round(turned / np.pi))
-            row, column = np.nonzero(coarse)
-            start, end = w[row, column], w[row, column + 1]
-            w = start[:, None] + (end - start)[:, None] * np.linspace(0.0, 1.0, _SUBSTEPS + 1)
-            a, b = self.at(w.ravel())
-            f = (a + gain * b).reshape(w.shape)
+            if cuts < _DEPTH:
+                row, column = np.nonzero(coarse)
+                start, end = w[row, column], w[row, column + 1]
+                w = start[:, None] + (end - start)[:, None] * np.linspace(0, 1, _SUBSTEPS + 1)
+                a, b = self.at(w.ravel())
+                f = (a + gain * b).reshape(w.shape)
         return None
 
 
