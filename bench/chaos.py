@@ -76,21 +76,26 @@ def loop_pids(runner: subprocess.Popen, limit: float = 60.0) -> dict[str, int]:
     raise RuntimeError("the graph's loop nodes never all started")
 
 
+def signal_all(pids, sig: signal.Signals) -> None:
+    """`sig` to each pid still there: the runner, ending a run that tripped, continues and
+    stops a node we stopped before we continue it."""
+    for pid in pids:
+        try:
+            os.kill(pid, sig)
+        except ProcessLookupError:
+            pass
+
+
 def inject(fault: dict, pids: dict[str, int], env: dict) -> dict:
     """Do it; what the injection itself saw (a parameter's answer)."""
     kind = fault["kind"]
-    if kind == "stop_node":
-        os.kill(pids[fault["node"]], signal.SIGSTOP)
+    if kind in ("stop_node", "stall_graph"):
+        stopped = [pids[fault["node"]]] if kind == "stop_node" else list(pids.values())
+        signal_all(stopped, signal.SIGSTOP)
         time.sleep(fault["seconds"])
-        os.kill(pids[fault["node"]], signal.SIGCONT)
+        signal_all(stopped, signal.SIGCONT)
     elif kind == "kill_node":
-        os.kill(pids[fault["node"]], signal.SIGKILL)
-    elif kind == "stall_graph":
-        for pid in pids.values():
-            os.kill(pid, signal.SIGSTOP)
-        time.sleep(fault["seconds"])
-        for pid in pids.values():
-            os.kill(pid, signal.SIGCONT)
+        signal_all([pids[fault["node"]]], signal.SIGKILL)
     else:
         value = fault.get("KA", -5.0)
         answer = subprocess.run([sys.executable, str(SET_PARAM), "fad_controller",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import os
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -12,12 +13,22 @@ import numpy as np
 from fad_analysis.theory.identify import Mode, dominant_mode
 from fad_analysis.theory.margins import margins
 
-__all__ = ["background_pool", "live_margins", "live_mode", "live_track", "live_govern"]
+__all__ = ["background_pool", "warm_modules", "live_margins", "live_mode", "live_track", "live_govern"]
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def background_pool() -> ProcessPoolExecutor:
+def warm_modules(params: Mapping[str, Any]) -> tuple[str, ...]:
+    """What the worker imports before the run when it will track (and govern): 0.7-1.4 s
+    of CPU for scipy's optimisation and statistics, which at SCHED_IDLE had taken seconds
+    of the first update's wall time."""
+    if params["track_every"] <= 0:
+        return ()
+    return ("fad_analysis.operator.tracking",) + (
+        ("fad_analysis.operator.governed",) if params["governor"] else ())
+
+
+def background_pool(warm: tuple[str, ...] = ()) -> ProcessPoolExecutor:
     """One worker process that runs only on CPU time the graph leaves idle.
 
     Its bursts (a live mode fit: 38 ms wall, 74 ms CPU on two BLAS threads) take both
@@ -29,13 +40,15 @@ def background_pool() -> ProcessPoolExecutor:
     """
     os.environ.update({name: "1" for name in BLAS_THREADS})
     return ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"),
-                               initializer=_in_background)
+                               initializer=_in_background, initargs=(warm,))
 
 
-def _in_background() -> None:
+def _in_background(warm: tuple[str, ...]) -> None:
     from fad_ros.node_main import die_with_parent
     die_with_parent()
     os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    for module in warm:  # `warm_modules`: now, before the node subscribes
+        importlib.import_module(module)
 
 
 def live_margins(params: Mapping[str, Any]) -> dict[str, Any]:

@@ -28,7 +28,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from fad_analysis.operator.tracking import TrackingFeed, status_of
 from fad_analysis.ros.governing import GovernorLink
-from fad_analysis.ros.live import background_pool, live_margins, live_mode, live_track
+from fad_analysis.ros.live import (background_pool, live_margins, live_mode, live_track,
+                                   warm_modules)
 from fad_analysis.theory.gain_bands import describe_bands
 from fad_core.trajectory import input_quiet_over
 from fad_msgs_py.codec import Malformed, decode_clock, decode_force, leading_time
@@ -108,7 +109,7 @@ class AnalysisNode(Node):
         self.margins: dict | None = None
         self.mode = None
         self._pending_mode = None
-        self.pool = background_pool()
+        self.pool = background_pool(warm_modules(self.params))
         # The worker's start-up (imports, first margins) is a CPU burst of about a second:
         # it is over before we subscribe, so it never falls on the first ticks of the run.
         self.margins = self.pool.submit(live_margins, dict(self.in_force)).result()

@@ -4,8 +4,8 @@ The eigenvalues of Phi are the roots of lambda^L f(lambda), f the folded charact
 function of the loop's core (`sampled.folded_characteristic`), a c x c determinant (c = 5
 or 6) whatever the delays. Given a root of a nearby loop (an operator the same record
 allows, the same operator at a nearby gain), Newton's method on f finds this loop's root
-on that branch; the winding count on a circle just outside it (`gain_bands`' count, its
-steps cut where they pass a root) then proves that no root lies farther out. Each check
+on that branch; the winding count on a circle just outside it (`gain_bands.roots_outside`,
+its steps cut where they pass a root) then proves that no root lies farther out. Each check
 is a few hundred 6 x 6 determinants, against the O(n^3) eigenvalues of the n-state Phi
 (0.35 s at 551 states). Where Newton does not converge, or a root lies farther out (the
 branch was not the dominant one), the answer is None and the caller takes the eigenvalues.
@@ -19,7 +19,7 @@ from typing import Mapping
 import numpy as np
 
 from fad_analysis.theory import sampled
-from fad_analysis.theory.gain_bands import _Decomposition
+from fad_analysis.theory.gain_bands import roots_outside
 from fad_core.tick import period_ns
 
 __all__ = ["root_of", "growth_from"]
@@ -67,7 +67,7 @@ def growth_from(p: Mapping[str, float], rate: float, d1: float, d2: float,
     else:
         return None
     radius = abs(lam) * (1.0 + VERIFY_MARGIN)
-    if _Decomposition(p, rate, d1, d2, radius).outside(p["KA"]) != 0:
+    if roots_outside(p, rate, d1, d2, radius) != 0:
         return None
     h = period_ns(rate) * 1e-9
     return math.log(abs(lam)) / h, complex(lam.real, abs(lam.imag))

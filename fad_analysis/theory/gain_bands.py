@@ -13,19 +13,20 @@ rho = exp(-sigma h) asks for growth <= -sigma instead of stability.
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
 from fad_analysis.theory import sampled
 from fad_core.tick import period_ns
 
-__all__ = ["LOWEST_GAIN", "HIGHEST_GAIN", "gain_crossings", "gain_bands", "describe_bands"]
+__all__ = ["LOWEST_GAIN", "HIGHEST_GAIN", "gain_crossings", "gain_bands", "describe_bands",
+           "roots_outside"]
 
 #: the gains every report searches for bands: K_A below 1 attenuates the operator's force
 LOWEST_GAIN, HIGHEST_GAIN = 1.0, 1e6
 
-_REFINEMENTS = 60  # bisections of each crossing's frequency: far below rounding in K_A
+_REFINEMENTS = 60  # steps refining each crossing's frequency, at most (to rounding)
 _SUBSTEPS, _DEPTH = 64, 3  # how a grid step that passes a root near the circle is cut
 
 
@@ -73,43 +74,88 @@ class _Decomposition:
         imag = (a * np.conj(b)).imag
         imag[[0, -1]] = 0.0  # real at lambda = +-radius; rounding left a residue
         changes = np.flatnonzero(np.sign(imag[1:-2]) * np.sign(imag[2:-1]) < 0) + 1
-        lo, hi, sign_lo = w[changes], w[changes + 1], np.sign(imag[changes])
-        for _ in range(_REFINEMENTS):  # every crossing's bisection at once
-            mid = 0.5 * (lo + hi)
-            a_mid, b_mid = self.at(mid)
-            below = np.sign((a_mid * np.conj(b_mid)).imag) == sign_lo
-            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-        found = np.concatenate([[0.0, np.pi], 0.5 * (lo + hi),
+        found = np.concatenate([[0.0, np.pi], self._refined(w[changes], w[changes + 1],
+                                                            imag[changes], imag[changes + 1]),
                                 w[np.flatnonzero(imag[1:-1] == 0.0) + 1]])
         a, b = self.at(found)
         with np.errstate(divide="ignore", invalid="ignore"):
             gains = (-a / b).real
         return sorted(float(g) for g in gains[np.isfinite(gains)] if lowest < g < highest)
 
+    def _refined(self, lo: np.ndarray, hi: np.ndarray, g_lo: np.ndarray, g_hi: np.ndarray
+                 ) -> np.ndarray:
+        """Where g = Im(A conj B) = 0 in each bracket [lo, hi] (g of opposite signs at its
+        ends), all brackets at once: the Illinois method (false position, the value at an
+        end that stayed twice running halved), bisection where its point falls outside."""
+        moved = np.zeros(lo.size)  # the end that moved last: -1 lo, +1 hi
+        for _ in range(_REFINEMENTS):
+            open_ = hi - lo > 4.0 * np.spacing(np.abs(hi))
+            if not np.any(open_):
+                break
+            with np.errstate(divide="ignore", invalid="ignore"):
+                mid = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+            mid = np.where((mid > lo) & (mid < hi), mid, 0.5 * (lo + hi))
+            a_mid, b_mid = self.at(mid)
+            g_mid = (a_mid * np.conj(b_mid)).imag
+            low_side = np.sign(g_mid) == np.sign(g_lo)
+            exact = g_mid == 0.0
+            g_hi = np.where(low_side & (moved == -1), 0.5 * g_hi, g_hi)
+            g_lo = np.where(~low_side & (moved == 1), 0.5 * g_lo, g_lo)
+            lo_new = np.where(low_side | exact, mid, lo)
+            hi_new = np.where(low_side & ~exact, hi, mid)
+            g_lo = np.where(low_side, g_mid, g_lo)
+            g_hi = np.where(low_side, g_hi, g_mid)
+            lo, hi = np.where(open_, lo_new, lo), np.where(open_, hi_new, hi)
+            moved = np.where(low_side, -1.0, 1.0)
+        return 0.5 * (lo + hi)
+
     def outside(self, gain: float) -> int | None:
-        """Roots outside the circle at `gain`, by the argument principle: f = A + gain B
-        has real coefficients, so the whole circle turns f twice as far as the upper half.
-        A step of the grid that turns f by more than a quarter turn passes a root near the
-        circle and is cut into _SUBSTEPS (up to _DEPTH times); None where that does not
-        suffice."""
-        w = self.w[None, :]  # each row a stretch of the circle, its steps summed apart
-        f = (self.a + gain * self.b)[None, :]
-        turned = 0.0
-        for cuts in range(_DEPTH + 1):
-            steps = np.angle(f[:, 1:] / f[:, :-1])
-            if not np.all(np.isfinite(steps)):
-                return None
-            coarse = np.abs(steps) > np.pi / 2
-            turned += float(np.sum(steps[~coarse]))
-            if not np.any(coarse):
-                return self.core - int(round(turned / np.pi))
-            if cuts < _DEPTH:
-                row, column = np.nonzero(coarse)
-                start, end = w[row, column], w[row, column + 1]
-                w = start[:, None] + (end - start)[:, None] * np.linspace(0, 1, _SUBSTEPS + 1)
-                a, b = self.at(w.ravel())
-                f = (a + gain * b).reshape(w.shape)
-        return None
+        """Roots outside the circle at `gain` (`_winding_outside` of A + gain B)."""
+        def f(w: np.ndarray) -> np.ndarray:
+            a, b = self.at(w)
+            return a + gain * b
+        return _winding_outside(f, self.w, self.a + gain * self.b, self.core)
+
+
+def _winding_outside(f: Callable[[np.ndarray], np.ndarray], w: np.ndarray,
+                     values: np.ndarray, core: int) -> int | None:
+    """Roots of the loop outside the circle, by the argument principle from `values` of its
+    folded characteristic f (real coefficients: the whole circle turns f twice as far as
+    the upper half) at the frequencies `w` from 0 to pi. A step that turns f by more than
+    a quarter turn passes a root near the circle and is cut into _SUBSTEPS (f evaluated
+    there), up to _DEPTH times; None where that does not suffice."""
+    w, values = w[None, :], values[None, :]  # each row a stretch of the circle
+    turned = 0.0
+    for cuts in range(_DEPTH + 1):
+        steps = np.angle(values[:, 1:] / values[:, :-1])
+        if not np.all(np.isfinite(steps)):
+            return None
+        coarse = np.abs(steps) > np.pi / 2
+        turned += float(np.sum(steps[~coarse]))
+        if not np.any(coarse):
+            return core - int(round(turned / np.pi))
+        if cuts < _DEPTH:
+            row, column = np.nonzero(coarse)
+            start, end = w[row, column], w[row, column + 1]
+            w = start[:, None] + (end - start)[:, None] * np.linspace(0, 1, _SUBSTEPS + 1)
+            values = f(w.ravel()).reshape(w.shape)
+    return None
+
+
+def roots_outside(p: Mapping[str, float], rate: float, d1: float, d2: float,
+                  radius: float) -> int | None:
+    """The sampled loop's roots outside the circle |lambda| = radius (`_winding_outside`
+    on the winding count's grid); None where a root is too near the circle to tell."""
+    core, layout = sampled._core_rows(p, rate, d1, d2)
+    taps = sampled._history_taps(core, layout)
+    log_radius = math.log(radius)
+
+    def f(w: np.ndarray) -> np.ndarray:
+        return sampled.folded_characteristic(
+            core, layout, taps, radius * np.exp(1j * w),
+            lambda back: np.exp(-back * (log_radius + 1j * w)))
+    w = np.linspace(0.0, np.pi, max(4096, 16 * (layout.size - layout.core)) // 2 + 1)
+    return _winding_outside(f, w, f(w), layout.core)
 
 
 def gain_bands(p: Mapping[str, float], rate: float, d1: float, d2: float,
