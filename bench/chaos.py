@@ -18,9 +18,25 @@ what the graph should say:
   param_valid  `set_parameters` of K_A to a stable 100-150 on fad_controller: accepted,
                no fault.
   param_bad    K_A = -5 (outside its rule): refused with a reason, no fault.
-Verdicts: "true" (what should be said was, naming the right node), "wrong culprit" (a
-fault reported, naming another node), "not reported", "false alarm" (a fault where there
-should be none), "refusal missing" (a bad parameter accepted). Prints a markdown table of
+  param_storm  100 valid sets of K_A one after the other (about 100/s): every one
+               accepted, no fault.
+  intruder     a second writer on the motor command: one plausible sample, or a stream
+               for 2 s (tests/probes/inject.py): the plant's safe state, naming the writers.
+  bad_inputs   a second writer of NaN, absurd and malformed samples on the hand and
+               force-sensor topics: refused and counted on the readers' health, no fault.
+  stop_recorder  SIGSTOP of the recorder for 0.5-10 s: no loop fault and no skipped tick,
+               the bag says what it lacks.
+  kill_recorder  SIGKILL of the recorder: the runner warns that recording failed, no loop
+               fault and no skipped tick, the bag holds what was written.
+  thief        bench/cpu_thief.py taking 40 % of each core for 3 s: no fault blamed on a
+               peer (a safe state only if it says the node was itself starved).
+Every run records (`--bag`): after it, the bag by the report's own checks: "complete"
+(every loop message the runner's observer counted, no problem), "loss said" (the report
+names a problem), "loss unsaid" (fewer messages than the observer's and no problem), or
+"unreadable". Verdicts: "true" (what should be said was, naming the right node), "wrong
+culprit" (a fault reported, naming another node), "not reported", "false alarm" (a fault
+where there should be none), "refusal missing" (a bad parameter accepted), "loop hurt" (a
+recorder's fault cost the loop a safe state or skipped ticks). Prints a markdown table of
 counts per kind and verdict, and each fault's line.
 """
 
@@ -29,9 +45,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -45,9 +63,15 @@ from soak import children  # noqa: E402
 
 LOOP = {"fad_plant_sim": "fad_plant", "fad_human_model": "fad_human",
         "fad_control": "fad_controller"}  # module: node name
-KINDS = ("stop_node", "kill_node", "stall_graph", "param_valid", "param_bad")
+KINDS = ("stop_node", "kill_node", "stall_graph", "param_valid", "param_bad", "param_storm",
+         "intruder", "bad_inputs", "stop_recorder", "kill_recorder", "thief")
+#: kinds after which the loop must go on (no safe state, unless it names a starvation)
+NO_FAULT = ("stall_graph", "param_valid", "param_bad", "param_storm", "bad_inputs",
+            "stop_recorder", "kill_recorder", "thief")
 AFTER = 6.0  # s of run after the injection: trip, linger, and the runner's end
 SET_PARAM = ROOT / "tests" / "probes" / "set_param.py"
+INJECT = ROOT / "tests" / "probes" / "inject.py"
+THIEF = ROOT / "bench" / "cpu_thief.py"
 TOPIC_RATE = ROOT / "tests" / "probes" / "topic_rate.py"
 
 
@@ -62,18 +86,33 @@ def draw(rng: np.random.Generator, kinds: tuple[str, ...]) -> dict:
         fault["seconds"] = round(float(np.exp(rng.uniform(np.log(0.05), np.log(3.0)))), 3)
     if kind == "param_valid":
         fault["KA"] = round(float(rng.uniform(100.0, 150.0)), 1)
+    if kind == "intruder":
+        fault["samples"] = "one" if rng.uniform() < 0.5 else "stream"
+    if kind == "stop_recorder":
+        fault["seconds"] = round(float(np.exp(rng.uniform(np.log(0.5), np.log(10.0)))), 3)
     return fault
 
 
-def loop_pids(runner: subprocess.Popen, limit: float = 60.0) -> dict[str, int]:
-    """{node name: pid} of the runner's three loop nodes, once all have started."""
+def graph_pids(runner: subprocess.Popen, limit: float = 60.0) -> dict[str, int]:
+    """{node name: pid} of the runner's three loop nodes and its recorder (`fad_analysis`),
+    once all have started."""
+    named = {**LOOP, "fad_analysis": "fad_analysis"}
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline and runner.poll() is None:
-        found = {LOOP[m]: pid for m, pid in children(runner.pid).items() if m in LOOP}
-        if len(found) == 3:
+        found = {named[m]: pid for m, pid in children(runner.pid).items() if m in named}
+        if len(found) == len(named):
             return found
         time.sleep(0.1)
-    raise RuntimeError("the graph's loop nodes never all started")
+    raise RuntimeError("the graph's nodes never all started")
+
+
+def probe(script: Path, *args: str, env: dict, timeout: float = 90.0) -> dict:
+    """Run a probe; the JSON it printed last, or why it printed none."""
+    done = subprocess.run([sys.executable, str(script), *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT, env=env)
+    if done.returncode != 0 or not done.stdout.strip():
+        return {"probe_error": done.stderr.strip()[-300:]}
+    return {"answer": json.loads(done.stdout.strip().splitlines()[-1])}
 
 
 def signal_all(pids, sig: signal.Signals) -> None:
@@ -87,35 +126,49 @@ def signal_all(pids, sig: signal.Signals) -> None:
 
 
 def inject(fault: dict, pids: dict[str, int], env: dict) -> dict:
-    """Do it; what the injection itself saw (a parameter's answer)."""
+    """Do it; what the injection itself saw (a parameter's answer, a probe's report)."""
     kind = fault["kind"]
-    if kind in ("stop_node", "stall_graph"):
-        stopped = [pids[fault["node"]]] if kind == "stop_node" else list(pids.values())
+    loop = [pid for name, pid in pids.items() if name in LOOP.values()]
+    if kind in ("stop_node", "stall_graph", "stop_recorder"):
+        stopped = {"stop_node": [pids.get(fault.get("node"))], "stall_graph": loop,
+                   "stop_recorder": [pids["fad_analysis"]]}[kind]
         signal_all(stopped, signal.SIGSTOP)
         time.sleep(fault["seconds"])
         signal_all(stopped, signal.SIGCONT)
-    elif kind == "kill_node":
-        signal_all([pids[fault["node"]]], signal.SIGKILL)
-    else:
-        value = fault.get("KA", -5.0)
-        answer = subprocess.run([sys.executable, str(SET_PARAM), "fad_controller",
-                                 f"KA={value!r}"], capture_output=True, text=True,
-                                timeout=90, cwd=ROOT, env=env)
-        if answer.returncode != 0:
-            return {"answer": None, "probe_error": answer.stderr.strip()[-200:]}
-        return {"answer": json.loads(answer.stdout.strip().splitlines()[-1])[0]}
+    elif kind in ("kill_node", "kill_recorder"):
+        signal_all([pids[fault.get("node", "fad_analysis")]], signal.SIGKILL)
+    elif kind in ("param_valid", "param_bad"):
+        seen = probe(SET_PARAM, "fad_controller", f"KA={fault.get('KA', -5.0)!r}", env=env)
+        return {"answer": seen["answer"][0]} if "answer" in seen else seen
+    elif kind == "param_storm":
+        values = [f"KA={120.0 + (i % 10):.1f}" for i in range(100)]
+        seen = probe(SET_PARAM, "fad_controller", *values, env=env)
+        if "answer" in seen:
+            refused = [a for a in seen["answer"] if not a["successful"]]
+            return {"answer": {"successful": not refused and len(seen["answer"]) == 100,
+                               "reason": "; ".join(a["reason"] for a in refused[:3])}}
+        return seen
+    elif kind == "intruder":
+        how = ("sneak", "1") if fault["samples"] == "one" else ("rogue", "2")
+        return probe(INJECT, *how, env=env)
+    elif kind == "bad_inputs":
+        return probe(INJECT, "bad-inputs", env=env)
+    elif kind == "thief":
+        return {"thief_code": subprocess.run([sys.executable, str(THIEF), "0.4", "3"],
+                                             capture_output=True, timeout=60).returncode}
     return {}
 
 
-def run_one(fault: dict, mode: str, offset: int) -> dict:
+def run_one(fault: dict, mode: str, offset: int, folder: Path) -> dict:
     env = bench_env(offset)
+    bag = folder / f"fault{offset}"
     runner = subprocess.Popen(
         [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", "paper", "--mode", mode,
-         "--duration", "600", "--no-analysis", "--json"], stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+         "--duration", "600", "--no-analysis", "--json", "--bag", str(bag)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
     seen: dict = {}
     try:
-        pids = loop_pids(runner)
+        pids = graph_pids(runner)
         running = subprocess.run([sys.executable, str(TOPIC_RATE), "/fad/plant/joint_states",
                                   "0.5", "0.5"], capture_output=True, text=True, timeout=90,
                                  cwd=ROOT, env=env)
@@ -139,15 +192,46 @@ def run_one(fault: dict, mode: str, offset: int) -> dict:
         except subprocess.TimeoutExpired:
             runner.kill()
             out, err = runner.communicate()
-    seen.update(code=runner.returncode, said=said(err))
+    health = summary_health(out)
+    plant = health.get("fad_plant", {})
+    seen.update(code=runner.returncode, said=said(err), bag=bag_verdict(bag, out),
+                health=health, skipped_ticks=int(plant.get("skipped_ticks", 0)),
+                late_answers=int(plant.get("late_commands", 0))
+                + int(plant.get("late_hand_positions", 0)))
+    shutil.rmtree(bag, ignore_errors=True)
     return {**fault, **seen, "verdict": verdict(fault, mode, seen)}
+
+
+def summary_health(runner_stdout: str) -> dict:
+    """Each node's last health values, from the runner's JSON summary."""
+    try:
+        return json.loads(runner_stdout.strip().splitlines()[-1]).get("health", {})
+    except (IndexError, ValueError):
+        return {}
+
+
+def bag_verdict(bag: Path, runner_stdout: str) -> str:
+    """The bag by the report's own checks, against the runner's observer's counts."""
+    from soak import bag_check
+    try:
+        checked = bag_check(bag)
+    except Exception as error:  # noqa: BLE001 - what the bench reports, whatever it is
+        return f"unreadable: {str(error)[:120]}"
+    if checked["problems"]:
+        return "loss said"
+    try:
+        observed = json.loads(runner_stdout.strip().splitlines()[-1])["messages"]
+    except (IndexError, KeyError, ValueError):
+        return "complete"  # no summary to compare with (the runner failed before it)
+    short = [t for t, n in observed.items() if checked["messages"].get(t, 0) < n]
+    return "loss unsaid" if short else "complete"
 
 
 def said(stderr: str) -> str:
     """The runner's report of the failure (its lines naming a fault), or ''."""
     lines = [line.strip() for line in stderr.splitlines()
              if ("reported a fault" in line or "was killed" in line or "exited with" in line
-                 or "stalled" in line or "error:" in line)
+                 or "stalled" in line or "error:" in line or "recording failed" in line)
              and "error: interrupted" not in line]  # our own SIGINT, ending the run
     return " | ".join(lines)[:600]
 
@@ -158,18 +242,33 @@ def _names(text: str) -> set[str]:
 
 def verdict(fault: dict, mode: str, seen: dict) -> str:
     kind, text = fault["kind"], seen.get("said", "")
-    faulted = seen.get("code") not in (0, 130) or bool(text)
-    if kind in ("param_valid", "param_bad"):
+    # a recorder's failure is a warning and the run goes on: not a loop fault
+    loop_text = " | ".join(part for part in text.split(" | ")
+                           if "recording failed" not in part)
+    faulted = seen.get("code") not in (0, 130) or bool(loop_text)
+    if kind in ("param_valid", "param_bad", "param_storm"):
         answer = seen.get("answer")
         if answer is None:
             return "not reported"  # the setter got no answer
         if kind == "param_bad" and answer["successful"]:
             return "refusal missing"
-        if kind == "param_valid" and not answer["successful"]:
+        if kind != "param_bad" and not answer["successful"]:
             return "false alarm"
-        return "false alarm" if faulted else "true"
-    if kind == "stall_graph" or (kind == "stop_node" and mode == "lockstep"):
-        if not faulted or "itself starved" in text:
+    if kind == "intruder":
+        if not faulted:
+            return "not reported"
+        return "true" if "motor commands refused" in text else "wrong culprit"
+    if kind in ("stop_recorder", "kill_recorder") and (faulted or seen.get("skipped_ticks")):
+        return "loop hurt"  # the recorder must cost the loop nothing (issue 31, part 3)
+    if kind == "kill_recorder" and "recording failed" not in text:
+        return "not reported"
+    if kind == "bad_inputs":
+        rejected = any(key.startswith("rejected") for values in seen.get("health", {}).values()
+                       for key in values)
+        if not faulted and not rejected:
+            return "not reported"
+    if kind in NO_FAULT or (kind == "stop_node" and mode == "lockstep"):
+        if not faulted or "itself starved" in loop_text:
             return "true"
         return "false alarm"
     if not faulted:
@@ -178,14 +277,18 @@ def verdict(fault: dict, mode: str, seen: dict) -> str:
 
 
 def table(results: list[dict]) -> str:
-    verdicts = ("true", "wrong culprit", "not reported", "false alarm", "refusal missing")
-    rows = ["| kind | faults | " + " | ".join(verdicts) + " |",
-            "|---|---|" + "---|" * len(verdicts)]
+    verdicts = ("true", "wrong culprit", "not reported", "false alarm", "refusal missing",
+                "loop hurt")
+    bags = ("complete", "loss said", "loss unsaid", "unreadable")
+    rows = ["| kind | faults | " + " | ".join(verdicts) + " | bag: " + " | ".join(bags) + " |",
+            "|---|---|" + "---|" * (len(verdicts) + len(bags))]
     for kind in KINDS:
         mine = [r for r in results if r["kind"] == kind]
         if mine:
             rows.append(f"| {kind} | {len(mine)} | " + " | ".join(
-                str(sum(r["verdict"] == v for r in mine)) for v in verdicts) + " |")
+                str(sum(r["verdict"] == v for r in mine)) for v in verdicts) + " | " +
+                " | ".join(str(sum(r.get("bag", "").startswith(b) for r in mine))
+                           for b in bags) + " |")
     return "\n".join(rows)
 
 
@@ -203,11 +306,12 @@ def main() -> None:
         parser.error(f"unknown kind(s) {', '.join(unknown)}: choose from {', '.join(KINDS)}")
     rng = np.random.default_rng(args.seed)
     results = []
-    for number in range(args.faults):
-        fault = draw(rng, kinds)
-        result = run_one(fault, args.mode, 200 + number)
-        results.append(result)
-        print(json.dumps(result), file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory() as folder:
+        for number in range(args.faults):
+            fault = draw(rng, kinds)
+            result = run_one(fault, args.mode, 200 + number, Path(folder))
+            results.append(result)
+            print(json.dumps(result), file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps({"seed": args.seed, "mode": args.mode, "results": results}))
     else:

@@ -26,7 +26,10 @@ def test_the_same_seed_draws_the_same_storm():
     assert storm(31) == storm(31) and storm(31) != storm(32)
     faults = storm(31)
     assert {f["kind"] for f in faults} <= set(chaos.KINDS)
-    assert all(0.05 <= f["seconds"] <= 3.0 for f in faults if "seconds" in f)
+    for fault in faults:
+        if "seconds" in fault:
+            low, high = (0.5, 10.0) if fault["kind"] == "stop_recorder" else (0.05, 3.0)
+            assert low <= fault["seconds"] <= high, fault
 
 
 def test_a_stopped_node_is_judged_by_the_name_the_graph_gave():
@@ -55,6 +58,19 @@ def test_a_stall_may_trip_only_as_a_starvation_and_a_bad_value_must_be_refused()
         "successful": True, "reason": ""}}) == "refusal missing"
     assert chaos.verdict(bad, "realtime", {"code": 1, "said": NAMED, "answer": refused}) \
         == "false alarm"
+
+
+def test_a_recorder_fault_must_cost_the_loop_nothing():
+    stop = {"kind": "stop_recorder", "at": 3.0, "seconds": 1.0}
+    starved = NAMED + "; this node was itself starved for 12 ms"
+    assert chaos.verdict(stop, "realtime", {"code": 1, "said": starved}) == "loop hurt"
+    assert chaos.verdict(stop, "realtime", {"code": 130, "said": "", "skipped_ticks": 117}) \
+        == "loop hurt"
+    assert chaos.verdict(stop, "realtime", {"code": 130, "said": ""}) == "true"
+    kill = {"kind": "kill_recorder", "at": 3.0}
+    warned = "warning: recording failed: fad_analysis was killed by SIGKILL"
+    assert chaos.verdict(kill, "realtime", {"code": 130, "said": warned}) == "true"
+    assert chaos.verdict(kill, "realtime", {"code": 130, "said": ""}) == "not reported"
 
 
 def test_our_own_interruption_is_not_what_the_graph_said():
