@@ -2,7 +2,7 @@
 said (issue 31, part 1; a first set of kinds).
 
     python bench/chaos.py [--seed S] [--faults N] [--mode {lockstep,realtime}] [--json]
-                          [--kinds K1,K2]
+                          [--kinds K1,K2] [--judge FILE]
 
 Each fault gets a fresh `paper` graph (`--no-analysis`, `--json`), injected at a random
 time 2-5 s after a reader saw the loop run, the run lasting AFTER s more. Kinds and
@@ -36,8 +36,9 @@ names a problem), "loss unsaid" (fewer messages than the observer's and no probl
 "unreadable". Verdicts: "true" (what should be said was, naming the right node), "wrong
 culprit" (a fault reported, naming another node), "not reported", "false alarm" (a fault
 where there should be none), "refusal missing" (a bad parameter accepted), "loop hurt" (a
-recorder's fault cost the loop a safe state or skipped ticks). Prints a markdown table of
-counts per kind and verdict, and each fault's line.
+fault that must cost the loop nothing, a retune, a bad sample or the recorder's, put it
+in its safe state, however explained; or the recorder's cost it ticks). Prints a markdown
+table of counts per kind and verdict, and each fault's line.
 """
 
 from __future__ import annotations
@@ -65,9 +66,13 @@ LOOP = {"fad_plant_sim": "fad_plant", "fad_human_model": "fad_human",
         "fad_control": "fad_controller"}  # module: node name
 KINDS = ("stop_node", "kill_node", "stall_graph", "param_valid", "param_bad", "param_storm",
          "intruder", "bad_inputs", "stop_recorder", "kill_recorder", "thief")
-#: kinds after which the loop must go on (no safe state, unless it names a starvation)
-NO_FAULT = ("stall_graph", "param_valid", "param_bad", "param_storm", "bad_inputs",
-            "stop_recorder", "kill_recorder", "thief")
+#: kinds that must cost the loop nothing: a safe state after one is "loop hurt", even one
+#: that names a starvation (a retune or a recorder that trips the device hurts its user)
+HARMLESS = ("param_valid", "param_bad", "param_storm", "bad_inputs", "stop_recorder",
+            "kill_recorder")
+#: kinds after which the loop must go on: no safe state, unless it names a starvation
+#: (the machine did stall: the safe state protects the device, and says why)
+NO_FAULT = HARMLESS + ("stall_graph", "thief")
 AFTER = 6.0  # s of run after the injection: trip, linger, and the runner's end
 SET_PARAM = ROOT / "tests" / "probes" / "set_param.py"
 INJECT = ROOT / "tests" / "probes" / "inject.py"
@@ -218,7 +223,7 @@ def bag_verdict(bag: Path, runner_stdout: str) -> str:
     except Exception as error:  # noqa: BLE001 - what the bench reports, whatever it is
         return f"unreadable: {str(error)[:120]}"
     if checked["problems"]:
-        return "loss said"
+        return "loss said: " + "; ".join(checked["problems"])[:300]
     try:
         observed = json.loads(runner_stdout.strip().splitlines()[-1])["messages"]
     except (IndexError, KeyError, ValueError):
@@ -258,7 +263,9 @@ def verdict(fault: dict, mode: str, seen: dict) -> str:
         if not faulted:
             return "not reported"
         return "true" if "motor commands refused" in text else "wrong culprit"
-    if kind in ("stop_recorder", "kill_recorder") and (faulted or seen.get("skipped_ticks")):
+    if kind in HARMLESS and faulted:
+        return "loop hurt"  # a safe state, however it is explained
+    if kind in ("stop_recorder", "kill_recorder") and seen.get("skipped_ticks"):
         return "loop hurt"  # the recorder must cost the loop nothing (issue 31, part 3)
     if kind == "kill_recorder" and "recording failed" not in text:
         return "not reported"
@@ -299,7 +306,20 @@ def main() -> None:
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="realtime")
     parser.add_argument("--kinds", help=f"comma-separated, of {', '.join(KINDS)}")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--judge", type=Path, metavar="FILE",
+                        help="judge again the faults a run printed on stderr (one JSON line "
+                        "each; --mode as they ran) with these rules, and print the table")
     args = parser.parse_args()
+    if args.judge:
+        try:
+            lines = [json.loads(line) for line in args.judge.read_text().splitlines()
+                     if line.startswith("{")]
+        except (OSError, ValueError) as error:
+            parser.error(f"cannot read the faults of {args.judge}: {error}")
+        results = [{**r, "verdict": verdict(r, args.mode, r)} for r in lines]
+        print(f"{args.mode}, {len(results)} faults judged again from {args.judge}\n\n"
+              f"{table(results)}")
+        return
     kinds = tuple(args.kinds.split(",")) if args.kinds else KINDS
     unknown = sorted(set(kinds) - set(KINDS))
     if unknown:

@@ -56,8 +56,11 @@ def test_a_stall_may_trip_only_as_a_starvation_and_a_bad_value_must_be_refused()
         == "true"
     assert chaos.verdict(bad, "realtime", {"code": 130, "said": "", "answer": {
         "successful": True, "reason": ""}}) == "refusal missing"
+    # a retune that trips the device hurts it, whatever the safe state says of the cause
     assert chaos.verdict(bad, "realtime", {"code": 1, "said": NAMED, "answer": refused}) \
-        == "false alarm"
+        == "loop hurt"
+    assert chaos.verdict(bad, "realtime", {"code": 1, "answer": refused, "said": NAMED +
+                                           "; this node was itself starved"}) == "loop hurt"
 
 
 def test_a_recorder_fault_must_cost_the_loop_nothing():
