@@ -106,6 +106,7 @@ def child(role: str, mode: str, ticks: int, readers: int, fifo: int) -> None:
                                     RECORDING_QOS, TOPICS, loop_publisher, loop_subscription)
     rclpy.init(args=[])
     node = Node(f"floor_{role}")
+    node.params = {"mode": mode}  # the graph's QoS for the mode (`loop_publisher`)
     executor = EventsExecutor()
     executor.add_node(node)
     blobs = _blobs()

@@ -16,9 +16,9 @@ from sensor_msgs.msg import JointState
 
 __all__ = ["HUMAN_STATE", "PLANT_STATE", "FORCE_SENSOR", "MOTOR_FORCE", "CLOCK", "DIAGNOSTICS",
            "PARAMETER_EVENTS", "OPERATOR_ESTIMATE", "GOVERNOR", "TOPICS", "TICK_TOPICS", "DATA_QOS",
-           "RECORDING_QOS", "EVENTS_QOS",
-           "DIAGNOSTICS_QOS", "RECORDER_SLACK", "RECORDER_LEASE", "NODE_NAMES", "qos_of",
-           "loop_publisher", "loop_subscription", "ros_type_name"]
+           "REALTIME_DATA_QOS", "data_qos", "RECORDING_QOS", "EVENTS_QOS", "DIAGNOSTICS_QOS",
+           "RECORDER_SLACK", "RECORDER_LEASE", "NODE_NAMES", "qos_of", "loop_publisher",
+           "loop_subscription", "ros_type_name"]
 
 from fad_msgs_py.names import (CLOCK, DIAGNOSTICS, FORCE_SENSOR, GOVERNOR,  # noqa: F401
                                HUMAN_STATE, MOTOR_FORCE, NODE_NAMES, OPERATOR_ESTIMATE,
@@ -38,6 +38,20 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
+#: Realtime: the same, with 0.2 s of history. What a writer does for a reader that stopped
+#: or died grows with its history: repairing up to 5000 samples a topic when a stopped
+#: recorder is continued, letting go of 5000 unacknowledged ones when its lease ends, long
+#: enough to stall the loop past its stale timeout (docs/faults.md, measured with
+#: bench/chaos.py). A recorder away longer loses samples, which the bag's report names.
+REALTIME_DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.VOLATILE)
+
+
+def data_qos(mode: str) -> QoSProfile:
+    """The loop topics' QoS in a run of `mode` ('lockstep' or 'realtime')."""
+    return DATA_QOS if mode == "lockstep" else REALTIME_DATA_QOS
+
 #: Lockstep: how many ticks the plant may run ahead of a recorder that reports its progress
 #: (names.RECORDING_SUFFIX). A recorder that stops taking data (stopped, its disk stalled)
 #: then holds the run, where it would otherwise lose the samples the writers' DATA_QOS
@@ -46,10 +60,9 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
 RECORDER_SLACK = DATA_QOS.depth * 4 // 5
 
 #: Realtime: the recorder participant's lease (s), given to it by the runner's Fast DDS
-#: profile. Writers pay dearly for every sample to a stopped or dead shared-memory reader
-#: until its lease runs out (20 s by Fast DDS's default). As long as the writers' history
-#: (DATA_QOS) lasts at 1 kHz: a recorder back within it misses nothing, and one let go
-#: is not always found again on every topic (docs/faults.md).
+#: profile. Writers pay for every sample to a stopped or dead reader until its lease runs
+#: out (20 s by Fast DDS's default); one let go is not always found again on every topic
+#: (docs/faults.md).
 RECORDER_LEASE = 5.0
 
 # The runner's observer and the recorder read every tick topic with 60 s of slack of their
@@ -67,27 +80,36 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE)
 
 
-def qos_of(topic: str) -> QoSProfile:
-    """The QoS of one of the graph's topics, for its writers and for every reader that
-    must keep up with them (the recorder, the player)."""
+def qos_of(topic: str, mode: str = "lockstep") -> QoSProfile:
+    """The QoS of one of the graph's topics in a run of `mode`, for its writers and for
+    every reader that must keep up with them (the recorder, the player)."""
     if topic == PARAMETER_EVENTS:
         return EVENTS_QOS
-    return DIAGNOSTICS_QOS if topic in (DIAGNOSTICS, OPERATOR_ESTIMATE, GOVERNOR) else DATA_QOS
+    if topic in (DIAGNOSTICS, OPERATOR_ESTIMATE, GOVERNOR):
+        return DIAGNOSTICS_QOS
+    return data_qos(mode)
+
+
+def _run_mode(node) -> str:
+    """The mode of a graph node's run (`GraphNode.params`); lockstep's deep history for a
+    node that is not one (a probe, a test's peer)."""
+    return getattr(node, "params", {}).get("mode", "lockstep")
 
 
 def loop_publisher(node, topic: str):
-    """A publisher of one of the loop's topics, with its type and QoS; it takes the raw
-    CDR bytes of `fad_msgs_py.codec` (or a message)."""
-    return node.create_publisher(TOPICS[topic], topic, DATA_QOS)
+    """A publisher of one of the loop's topics, with its type and the QoS of the node's
+    run; it takes the raw CDR bytes of `fad_msgs_py.codec` (or a message)."""
+    return node.create_publisher(TOPICS[topic], topic, data_qos(_run_mode(node)))
 
 
 def loop_subscription(node, topic: str, callback, on_matched=None):
-    """A raw subscription to one of the loop's topics: `callback(bytes)`, or
-    `callback(bytes, message_info)` (rclpy tells them apart by the signature).
-    `on_matched(QoSSubscriptionMatchedInfo)`, if given, is called as a writer matches or
-    leaves, on DDS's event: before a new writer's first sample can arrive."""
+    """A raw subscription to one of the loop's topics (QoS as `loop_publisher`):
+    `callback(bytes)`, or `callback(bytes, message_info)` (rclpy tells them apart by the
+    signature). `on_matched(QoSSubscriptionMatchedInfo)`, if given, is called as a writer
+    matches or leaves, on DDS's event: before a new writer's first sample can arrive."""
     events = SubscriptionEventCallbacks(matched=on_matched) if on_matched else None
-    return node.create_subscription(TOPICS[topic], topic, callback, DATA_QOS, raw=True,
+    return node.create_subscription(TOPICS[topic], topic, callback,
+                                    data_qos(_run_mode(node)), raw=True,
                                     event_callbacks=events)
 
 

@@ -3,6 +3,7 @@ that outlives its recorder, and margins that follow a parameter change."""
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -205,12 +206,14 @@ def test_live_margins_follow_a_parameter_change(tmp_path):
 
 @pytest.mark.wall
 @pytest.mark.slow  # load-bound: on a machine 2x slower than usual the recorder lost samples
-def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
+def test_a_recorder_that_lags_to_the_end_says_every_tick_it_lacks(tmp_path):
     """Stopped for the last seconds of a realtime run, the recorder is continued by the
-    runner's stop and drains its readers before it closes the bag: no tick is lost, and the
-    report checks every tick topic against what the plant published. That is with Fast
-    DDS's own lease, from a profile of the user's: under the runner's short one, a
-    recorder stopped longer than RECORDER_LEASE is let go and loses what it missed."""
+    runner's stop and drains its readers before it closes the bag. The realtime writers
+    keep 0.2 s of history (REALTIME_DATA_QOS: a deeper one cost the loop its ticks when a
+    recorder stopped or died), so what the recorder missed beyond it is lost, and the
+    report names it: on every tick topic the samples held and those said missing are the
+    ones expected. That is with Fast DDS's own lease, from a profile of the user's (under
+    the runner's short one a recorder stopped longer than RECORDER_LEASE is let go)."""
     env = isolated_env()
     env[PROFILES_VARIABLE] = str(tmp_path / "users_own.xml")
     Path(env[PROFILES_VARIABLE]).write_text(
@@ -230,17 +233,22 @@ def test_a_recorder_that_lags_to_the_end_still_holds_every_tick(tmp_path):
         err = ended(runner, 60)
     finally:
         stop(runner)
-    assert runner.returncode == 0, err
     report = analyse(bag)
-    assert report["problems"] == [], report["problems"]
-    counts = report["topics"]
-    # how many ticks the plant ran is not the point: a stopped recorder slows the writers
-    # (one CI run: 1440 states in the 5 s); that every one it published is in the bag is
-    plant = counts["/fad/plant/joint_states"]
-    assert plant > 0 and counts["/fad/plant/force_sensor"] == plant
-    assert counts["/fad/controller/motor_force"] == plant
-    assert counts["/fad/human/joint_states"] == plant + 1  # its first state, then answers
-    # one clock on /diagnostics, the wall clock; and clean logs in realtime too
+    counts, stamps = report["topics"], read_bag(bag).stamps
+    held = set(stamps["/fad/plant/joint_states"]) | set(stamps["/fad/plant/force_sensor"])
+    for problem in report["problems"]:  # no problem but a loss, and each loss counted
+        within = re.match(r"(\S+): (\d+) of its (\d+) expected samples missing", problem)
+        tail = re.match(r"(\d+) of the (\d+) ticks fad_plant published", problem)
+        assert within or tail, report["problems"]
+        if within:
+            assert counts[within[1]] + int(within[2]) == int(within[3]), (problem, counts)
+        else:  # after the recorder's last sample: against the plant's own count
+            assert len(held) + int(tail[1]) == int(tail[2]), (problem, len(held))
+    # and the runner says so, as the end of the run it reports
+    if report["problems"]:
+        assert runner.returncode == 1 and "recording incomplete: " in err, err
+    else:
+        assert runner.returncode == 0, err
     assert all(s > 1.7e9 for s in diagnostics_stamps(bag))
     assert_clean_logs(tmp_path / "logs")
 

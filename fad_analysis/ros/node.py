@@ -86,7 +86,8 @@ class AnalysisNode(Node):
         self.recorder = None
         self.sim_now = 0  # lockstep: the newest /clock (ns)
         if self.params["bag_path"]:
-            topics = {t: (ros_type_name(TOPICS[t]), qos_profile(qos_of(t).depth))
+            topics = {t: (ros_type_name(TOPICS[t]),
+                          qos_profile(qos_of(t, self.params["mode"]).depth))
                       for t in TOPICS}
             try:
                 self.recorder = BagRecorder(self.params["bag_path"], topics,
