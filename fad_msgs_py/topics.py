@@ -49,7 +49,7 @@ REALTIME_DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
 
 
 def data_qos(mode: str) -> QoSProfile:
-    """The loop topics' QoS in a run of `mode` ('lockstep' or 'realtime')."""
+    """The loop topics' writers' QoS in a run of `mode` ('lockstep' or 'realtime')."""
     return DATA_QOS if mode == "lockstep" else REALTIME_DATA_QOS
 
 #: Lockstep: how many ticks the plant may run ahead of a recorder that reports its progress
@@ -92,24 +92,25 @@ def qos_of(topic: str, mode: str = "lockstep") -> QoSProfile:
 
 def _run_mode(node) -> str:
     """The mode of a graph node's run (`GraphNode.params`); lockstep's deep history for a
-    node that is not one (a probe, a test's peer)."""
+    writer that is not one (a probe, a test's peer)."""
     return getattr(node, "params", {}).get("mode", "lockstep")
 
 
 def loop_publisher(node, topic: str):
     """A publisher of one of the loop's topics, with its type and the QoS of the node's
-    run; it takes the raw CDR bytes of `fad_msgs_py.codec` (or a message)."""
+    run (its history: `REALTIME_DATA_QOS`); it takes the raw CDR bytes of
+    `fad_msgs_py.codec` (or a message)."""
     return node.create_publisher(TOPICS[topic], topic, data_qos(_run_mode(node)))
 
 
 def loop_subscription(node, topic: str, callback, on_matched=None):
-    """A raw subscription to one of the loop's topics (QoS as `loop_publisher`):
-    `callback(bytes)`, or `callback(bytes, message_info)` (rclpy tells them apart by the
-    signature). `on_matched(QoSSubscriptionMatchedInfo)`, if given, is called as a writer
-    matches or leaves, on DDS's event: before a new writer's first sample can arrive."""
+    """A raw subscription to one of the loop's topics: `callback(bytes)`, or
+    `callback(bytes, message_info)` (rclpy tells them apart by the signature).
+    `on_matched(QoSSubscriptionMatchedInfo)`, if given, is called as a writer matches or
+    leaves, on DDS's event: before a new writer's first sample can arrive. DATA_QOS in
+    both modes: what a reader keeps of what came, before it takes it, costs no writer."""
     events = SubscriptionEventCallbacks(matched=on_matched) if on_matched else None
-    return node.create_subscription(TOPICS[topic], topic, callback,
-                                    data_qos(_run_mode(node)), raw=True,
+    return node.create_subscription(TOPICS[topic], topic, callback, DATA_QOS, raw=True,
                                     event_callbacks=events)
 
 
