@@ -35,7 +35,7 @@ import numpy as np
 
 from fad_analysis.operator.arm_impedance import NAMES, from_linear, to_linear
 from fad_analysis.operator.fit import PHI_LOWER, PHI_UPPER, ArmFit
-from fad_analysis.operator.margins import (dominant_root, growth_interval,
+from fad_analysis.operator.margins import (growth_and_root, growth_interval,
                                            linear_gradient, sampled_growth)
 from fad_analysis.theory.governor import Bands, GainChoice, choose_gain, off_request
 from fad_core.update_ticks import starting_gain
@@ -54,7 +54,7 @@ def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float) -> list[np.ndarray]:
     metric), in the fit's linear coordinates, within its bounds, each kept only where the
     record cannot reject it (`ArmFit.allows`). Empty where the gradient cannot be had."""
     q = {**p, "KA": float(KA)}
-    base, root = dominant_root(q, fit.theta)
+    base, root = growth_and_root(q, fit.theta)
     gradient = linear_gradient(lambda theta: sampled_growth(q, theta, root),
                                to_linear(fit.theta), base)
     if not np.all(np.isfinite(gradient)):

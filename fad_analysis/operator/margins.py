@@ -29,7 +29,7 @@ from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
 
 __all__ = ["operator_margins", "point_margins", "stable_probability",
-           "growth_interval", "linear_gradient", "sampled_growth", "dominant_root"]
+           "growth_interval", "linear_gradient", "sampled_growth", "growth_and_root"]
 
 GAIN_TOLERANCE = 1e-4  # relative, of the largest stable K_A (0.002 was wider than its interval)
 RAY_LIMIT = 10.0  # the ray margin is searched up to this factor; beyond, None
@@ -39,8 +39,8 @@ D_C_LIMIT = 2.0  # s, equal_delay's search for d_c
 def sampled_growth(q: Mapping[str, float], theta, near: complex | None = None) -> float:
     """The sampled loop's growth rate (1/s) of the device `q` with the arm `theta`.
     `near`: the dominant root of a nearby loop, from which Newton's method finds this
-    one's (`dominant_root`: 7x faster than the eigenvalues for the operators a window
-    allows); the eigenvalues where it cannot."""
+    one's (`fad_analysis.theory.dominant_root`: no eigenvalues of the long delay queues of
+    the operators a window allows); the eigenvalues where it cannot."""
     r = params_with(q, theta)
     if near is not None:
         found = growth_from(r, r["rate"], r["d1"], r["d2"], near)
@@ -49,7 +49,7 @@ def sampled_growth(q: Mapping[str, float], theta, near: complex | None = None) -
     return sampled_stability(r, r["rate"], r["d1"], r["d2"]).growth_rate
 
 
-def dominant_root(q: Mapping[str, float], theta) -> tuple[float, complex | None]:
+def growth_and_root(q: Mapping[str, float], theta) -> tuple[float, complex | None]:
     """(growth rate, dominant root) of the device `q` with the arm `theta`, by the
     eigenvalues: the root is where `sampled_growth` starts from for operators nearby."""
     r = params_with(q, theta)
@@ -213,7 +213,7 @@ def growth_interval(p: Mapping[str, float], fit: ArmFit, KA: float) -> list[floa
     arm, as `identify` reports it: first order, widened to hold every plausible parameter
     set's growth. None when the first-order spread cannot be had (no gradient)."""
     q = {**p, "KA": float(KA)}
-    growth, root = dominant_root(q, fit.theta)
+    growth, root = growth_and_root(q, fit.theta)
 
     def growth_of(theta):
         return sampled_growth(q, theta, root)

@@ -13,15 +13,16 @@ import numpy as np
 from fad_analysis.theory.identify import Mode, dominant_mode
 from fad_analysis.theory.margins import margins
 
-__all__ = ["background_pool", "warm_modules", "live_margins", "live_mode", "live_track", "live_govern"]
+__all__ = ["background_pool", "warm_modules", "live_margins", "live_mode", "live_track",
+           "live_govern"]
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def warm_modules(params: Mapping[str, Any]) -> tuple[str, ...]:
-    """What the worker imports before the run when it will track (and govern): 0.7-1.4 s
-    of CPU for scipy's optimisation and statistics, which at SCHED_IDLE had taken seconds
-    of the first update's wall time."""
+    """What the worker imports before the run when it will track (and govern): scipy's
+    optimisation and statistics, whose import at SCHED_IDLE had taken seconds of the
+    first update's wall time."""
     if params["track_every"] <= 0:
         return ()
     return ("fad_analysis.operator.tracking",) + (

@@ -54,7 +54,8 @@ def gain_crossings(p: Mapping[str, float], rate: float, d1: float, d2: float,
     """The gains in (lowest, highest) at which a root of the sampled loop lies on the
     circle |lambda| = radius, ascending: where Im(-A/B) changes sign on a grid of
     frequencies as fine as the winding count's (16 per history sample, at least 4096
-    round the circle), refined by bisection; and lambda = +-radius, where -A/B is real."""
+    round the circle), each refined by the Illinois method; and lambda = +-radius, where
+    -A/B is real."""
     return _Decomposition(p, rate, d1, d2, radius).crossings(lowest, highest)
 
 
