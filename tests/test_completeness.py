@@ -1,9 +1,11 @@
 """Is every tick in the bag? The stamps a recorded run must hold, and the report's problems."""
 
 import numpy as np
+import pytest
 
 from bag_support import TICK_TOPICS, write_bag
-from fad_analysis.bag.completeness import describe_missing, expected_stamps, missing_stamps
+from fad_analysis.bag.completeness import (describe_missing, expected_stamps, missing_stamps,
+                                           off_the_run)
 from fad_analysis.bag.report import analyse
 from fad_msgs_py.params import defaults
 from fad_msgs_py.topics import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE
@@ -31,6 +33,25 @@ def test_a_complete_lockstep_run_misses_nothing():
     assert missing_stamps(lockstep_run(500), PERIOD, True, 500) == {}
     expected = expected_stamps(lockstep_run(500), PERIOD, True, 500)
     assert all(s.size == 500 for s in expected.values())
+
+
+def test_a_second_writers_wall_clock_stamps_are_named_not_owed_in_lockstep():
+    """A second writer on a lockstep run's force-sensor topic (bench/chaos.py's bad inputs:
+    stamped by the wall clock, 1.8e18 ns) had the runner's end-of-run check owe 1.8e12
+    ticks, a 13 TiB array, and end in a traceback: its samples are named and left out."""
+    run = lockstep_run(500)
+    wall = 1_798_120_423_114_000_000
+    run[FORCE_SENSOR] = np.concatenate([run[FORCE_SENSOR], [wall, wall + 1]])
+    run[HUMAN_STATE] = np.concatenate([run[HUMAN_STATE], [-PERIOD, 3 * PERIOD + 1]])
+    expected = expected_stamps(run, PERIOD, True, 500)
+    assert all(s.size == 500 for s in expected.values())
+    assert missing_stamps(run, PERIOD, True, 500) == {}
+    problems = off_the_run(run, PERIOD, 500)
+    assert len(problems) == 2, problems
+    assert problems[0].startswith(f"{FORCE_SENSOR}: 2 samples stamped on no tick of the run "
+                                  "(the first at 1.79812042e+09 s)"), problems
+    assert problems[1].startswith(f"{HUMAN_STATE}: 2 samples"), problems
+    assert off_the_run(lockstep_run(500), PERIOD, 500) == []
 
 
 def test_a_realtime_run_with_skipped_ticks_misses_nothing():
@@ -191,3 +212,18 @@ def test_stamps_out_of_order_or_repeated_give_what_sorted_ones_give():
     again = missing_stamps(shuffled, PERIOD, lockstep=True, ticks=5000)
     assert found.keys() == again.keys() and all(np.array_equal(found[t], again[t]) for t in found)
     assert sum(g.size for g in found.values()) >= 40 * 3  # every topic's 40, less overlaps
+
+
+def test_a_lockstep_report_reads_the_runs_own_samples_not_a_second_writers(tmp_path):
+    """An absurd force sample stamped by the wall clock, as a second writer sends it: the
+    report names it and its force is the graph's own (the "last second" had been such a
+    sample's: a NaN one's gave "human force nan N")."""
+    params = {**defaults(), "mode": "lockstep", "duration": 2.0}
+    run = lockstep_run(2000)
+    forces = np.full(2000, 1.9)
+    run[FORCE_SENSOR] = np.concatenate([run[FORCE_SENSOR], [1_798_120_423_114_000_000]])
+    write_bag(tmp_path / "intruded", run, params,
+              values={FORCE_SENSOR: np.concatenate([forces, [-3e7]])})
+    report = analyse(tmp_path / "intruded")
+    assert any("1 samples stamped on no tick of the run" in p for p in report["problems"])
+    assert report["steady_force"] == pytest.approx(1.9), report["steady_force"]

@@ -314,3 +314,18 @@ def test_a_counted_topic_keeps_its_count_and_ends_not_its_samples():
         tally.add(b"%d" % i)
     assert tally.count == 1000 and tally.blob == b"999" and tally.first <= tally.last
     assert not hasattr(tally, "__dict__")  # its four slots: nothing else can grow
+
+
+def test_a_second_writers_malformed_samples_are_left_out_of_the_summary():
+    """bench/chaos.py's bad inputs on a lockstep run (a JointState with one joint, bytes
+    that are no message) ended the runner's summary in a traceback (rows of two shapes):
+    the observer keeps the topic's own shape, as its nodes refuse the rest."""
+    from fad_analysis.ros.observer import _decoded, _well_formed
+    from fad_msgs_py.codec import decode_joint_values, encode_human_state
+    good = [encode_human_state(k * 1_000_000, 0.0, 0.0, 0.0, 0.0, 0.3, 2.0) for k in range(3)]
+    decoded = [_decoded(decode_joint_values, blob) for blob in good]
+    one_joint = (4_000_000, (0.0, 0.0, 0.0))
+    garbage = _decoded(decode_joint_values, b"\x00\x01\x00\x00garbage")
+    assert garbage is None
+    kept = _well_formed([decoded[0], one_joint, decoded[1], garbage, decoded[2]])
+    assert kept == decoded

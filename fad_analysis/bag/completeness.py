@@ -23,7 +23,7 @@ import numpy as np
 from fad_msgs_py.names import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES, PLANT_STATE
 
 __all__ = ["expected_stamps", "missing_stamps", "describe_missing", "unrecorded_ticks",
-           "is_sorted"]
+           "off_the_run", "on_the_run", "is_sorted"]
 
 #: Runs of missing stamps a problem line names before it says how many more there are.
 SHOWN_RUNS = 3
@@ -53,6 +53,8 @@ def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: 
     run stopped early: the plant stepped past a state only once it had its answers, so it
     may have published `pipeline` + 1 states that were never answered)."""
     published = _plant_stamps(stamps)
+    if lockstep:
+        published = published[on_the_run(published, period, ticks)]
     if not published.size:
         return {}
     if lockstep:
@@ -67,6 +69,30 @@ def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: 
             [np.zeros(1, dtype=np.int64), answered])
     return {PLANT_STATE: published, FORCE_SENSOR: published, MOTOR_FORCE: asked,
             HUMAN_STATE: answered}
+
+
+def on_the_run(values: np.ndarray, period: int, ticks: int | None) -> np.ndarray:
+    """Which lockstep stamps are one of the run's ticks: a multiple of the period from 0 to
+    the tick after its last (N, when the run's length is known: a record of the scheme's
+    N + 1 states holds it)."""
+    last = np.iinfo(np.int64).max if ticks is None else ticks * period
+    return (values >= 0) & (values <= last) & (values % period == 0)
+
+
+def off_the_run(stamps: Mapping[str, Sequence[int]], period: int,
+                ticks: int | None) -> list[str]:
+    """Lockstep: a problem line for each tick topic holding samples stamped on no tick of
+    the run (not the graph's own: a second writer's, stamped by the wall clock; a
+    NaN-stamped or garbled one). They are left out of what the plant published: one
+    wall-clock stamp had made the ticks owed 1.8e12 (a 13 TiB array)."""
+    problems = []
+    for topic in (PLANT_STATE, FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE):
+        values = np.asarray(stamps.get(topic, ()), dtype=np.int64)
+        foreign = values[~on_the_run(values, period, ticks)]
+        if foreign.size:
+            problems.append(f"{topic}: {foreign.size} samples stamped on no tick of the run "
+                            f"(the first at {foreign[0] * 1e-9:.9g} s): not the graph's own")
+    return problems
 
 
 def missing_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: bool,

@@ -19,7 +19,8 @@ import numpy as np
 from fad_analysis.bag.bag_files import BagError, BagFiles, bag_files
 from fad_analysis.bag.governor_log import decisions_in, governor_changes, governor_lines
 from fad_analysis.bag.completeness import (describe_missing, expected_stamps, is_sorted,
-                                           missing_stamps, unrecorded_ticks)
+                                           missing_stamps, off_the_run, on_the_run,
+                                           unrecorded_ticks)
 from fad_analysis.bag.mcap_reading import mcap_records
 from fad_analysis.bag.recorder import PARAMS_FILE
 from fad_msgs_py.safe_yaml import MAX_FILE_BYTES
@@ -73,6 +74,11 @@ class BagData:
         values = np.asarray(self.values.get(topic, ()), dtype=float)
         if not stamps.size or values.shape[:1] != stamps.shape:
             return np.empty(0, dtype=np.int64), np.empty(0)
+        if self.params.get("mode") == "lockstep":  # a second writer's samples are not read
+            own = on_the_run(stamps, int(round(1e9 / self.params["rate"])),
+                             tick_count(self.params))
+            if not own.all():
+                stamps, values = stamps[own], values[own]
         if not is_sorted(stamps):
             order = np.argsort(stamps, kind="stable")
             stamps, values = stamps[order], values[order]
@@ -323,7 +329,7 @@ def _completeness(data: BagData, p: dict[str, Any], period: int,
     runner knows it did, and the answers still in flight are not owed)."""
     lockstep = p["mode"] == "lockstep"
     ticks = tick_count(p)
-    problems = []
+    problems = off_the_run(data.stamps, period, ticks) if lockstep else []
     unanswered = p["pipeline"] + 1 if ended_early else 0
     expected = expected_stamps(data.stamps, period, lockstep, ticks, unanswered)
     origin = int(expected[PLANT][0]) if expected else 0

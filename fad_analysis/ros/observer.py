@@ -8,6 +8,7 @@ their wall-clock arrival times, and decodes them once the run is over.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -15,7 +16,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from fad_msgs_py.codec import decode_clock, decode_force, decode_joint_values
+from fad_msgs_py.codec import Malformed, decode_clock, decode_force, decode_joint_values
 from fad_msgs_py.topics import (CLOCK, FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, PLANT_STATE,
                                 RECORDING_QOS, TOPICS)
 
@@ -116,13 +117,33 @@ class Observer(Node):
                 continue
             decode = decode_force if topic in (FORCE_SENSOR, MOTOR_FORCE) else \
                 decode_joint_values  # position, velocity, effort of every joint, side by side
-            decoded = [decode(b) for b in blobs]
+            decoded = _well_formed([_decoded(decode, b) for b in blobs])
             stamps[topic] = np.array([stamp for stamp, _ in decoded], dtype=np.int64)
             rows = [value for _, value in decoded]
             values[topic] = np.array(rows) if rows else (
                 np.zeros(0) if decode is decode_force else np.zeros((0, 0)))
         arrivals = {t: np.array(a, dtype=np.int64) for t, a in self.arrivals.items()}
         return Series(stamps, arrivals, values)
+
+
+def _decoded(decode, blob: bytes):
+    """(stamp, value) of a sample, or None for bytes that are not its message."""
+    try:
+        return decode(blob)
+    except Malformed:
+        return None
+
+
+def _well_formed(decoded: list) -> list:
+    """The samples of the topic's own shape: a second writer's malformed ones (bytes that
+    are not the message, a JointState with another number of joints) are refused by the
+    nodes and left out here, where one had ended the runner's summary in a traceback."""
+    samples = [d for d in decoded if d is not None]
+    widths = Counter(np.size(value) for _, value in samples)
+    if len(widths) <= 1:
+        return samples
+    width = widths.most_common(1)[0][0]
+    return [d for d in samples if np.size(d[1]) == width]
 
 
 def record_for(topic: str, seconds: float, name: str = "fad_probe",
