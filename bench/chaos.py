@@ -247,10 +247,13 @@ def _names(text: str) -> set[str]:
 
 def verdict(fault: dict, mode: str, seen: dict) -> str:
     kind, text = fault["kind"], seen.get("said", "")
-    # a recorder's failure is a warning and the run goes on: not a loop fault
+    # a recorder's failure is not a loop fault (realtime: a warning, the run goes on;
+    # lockstep: the run ends at once, exit 1, to be rerun)
     loop_text = " | ".join(part for part in text.split(" | ")
                            if "recording failed" not in part)
-    faulted = seen.get("code") not in (0, 130) or bool(loop_text)
+    faulted = bool(loop_text) or (seen.get("code") not in (0, 130) and not text)
+    if kind in HARMLESS and faulted:
+        return "loop hurt"  # a safe state, however it is explained
     if kind in ("param_valid", "param_bad", "param_storm"):
         answer = seen.get("answer")
         if answer is None:
@@ -263,8 +266,6 @@ def verdict(fault: dict, mode: str, seen: dict) -> str:
         if not faulted:
             return "not reported"
         return "true" if "motor commands refused" in text else "wrong culprit"
-    if kind in HARMLESS and faulted:
-        return "loop hurt"  # a safe state, however it is explained
     if kind in ("stop_recorder", "kill_recorder") and seen.get("skipped_ticks"):
         return "loop hurt"  # the recorder must cost the loop nothing (issue 31, part 3)
     if kind == "kill_recorder" and "recording failed" not in text:

@@ -74,6 +74,12 @@ def test_a_recorder_fault_must_cost_the_loop_nothing():
     warned = "warning: recording failed: fad_analysis was killed by SIGKILL"
     assert chaos.verdict(kill, "realtime", {"code": 130, "said": warned}) == "true"
     assert chaos.verdict(kill, "realtime", {"code": 130, "said": ""}) == "not reported"
+    # lockstep ends the run at once, exit 1: the recording's fault, not the loop's
+    assert chaos.verdict(kill, "lockstep", {"code": 1, "said": "error: " + warned[9:]}) \
+        == "true"
+    # a retune that ends the run, whatever else the setter saw, hurt the loop
+    storm = {"kind": "param_storm", "at": 3.0}
+    assert chaos.verdict(storm, "lockstep", {"code": 1, "said": NAMED}) == "loop hurt"
 
 
 def test_our_own_interruption_is_not_what_the_graph_said():
