@@ -37,8 +37,9 @@ names a problem), "loss unsaid" (fewer messages than the observer's and no probl
 culprit" (a fault reported, naming another node), "not reported", "false alarm" (a fault
 where there should be none), "refusal missing" (a bad parameter accepted), "loop hurt" (a
 fault that must cost the loop nothing, a retune, a bad sample or the recorder's, put it
-in its safe state, however explained; or the recorder's cost it ticks). Prints a markdown
-table of counts per kind and verdict, and each fault's line.
+in its safe state, however explained; or the recorder's cost it ticks), "not run" (the
+graph never ran, or a probe hung). Prints a markdown table of counts per kind and verdict,
+and each fault's line.
 """
 
 from __future__ import annotations
@@ -164,6 +165,27 @@ def inject(fault: dict, pids: dict[str, int], env: dict) -> dict:
     return {}
 
 
+def inject_into(runner: subprocess.Popen, fault: dict, env: dict) -> dict:
+    """Once the graph runs, the fault at its time; what the injection saw, and when the
+    run ended by itself (None: not within AFTER s)."""
+    pids = graph_pids(runner)
+    running = subprocess.run([sys.executable, str(TOPIC_RATE), "/fad/plant/joint_states",
+                              "0.5", "0.5"], capture_output=True, text=True, timeout=90,
+                             cwd=ROOT, env=env)
+    if running.returncode != 0:
+        raise RuntimeError(f"the loop never ran: {running.stderr.strip()[-300:]}")
+    time.sleep(fault["at"])
+    started = time.monotonic()
+    seen = inject(fault, pids, env)
+    ended_at = None
+    while time.monotonic() - started < AFTER + fault.get("seconds", 0.0):
+        if runner.poll() is not None:
+            ended_at = time.monotonic() - started
+            break
+        time.sleep(0.05)
+    return {**seen, "ended_after_s": None if ended_at is None else round(ended_at, 2)}
+
+
 def run_one(fault: dict, mode: str, offset: int, folder: Path) -> dict:
     env = bench_env(offset)
     bag = folder / f"fault{offset}"
@@ -173,22 +195,10 @@ def run_one(fault: dict, mode: str, offset: int, folder: Path) -> dict:
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
     seen: dict = {}
     try:
-        pids = graph_pids(runner)
-        running = subprocess.run([sys.executable, str(TOPIC_RATE), "/fad/plant/joint_states",
-                                  "0.5", "0.5"], capture_output=True, text=True, timeout=90,
-                                 cwd=ROOT, env=env)
-        if running.returncode != 0:
-            raise RuntimeError(f"the loop never ran: {running.stderr.strip()[-300:]}")
-        time.sleep(fault["at"])
-        started = time.monotonic()
-        seen = inject(fault, pids, env)
-        ended_at = None
-        while time.monotonic() - started < AFTER + fault.get("seconds", 0.0):
-            if runner.poll() is not None:
-                ended_at = time.monotonic() - started
-                break
-            time.sleep(0.05)
-        seen["ended_after_s"] = None if ended_at is None else round(ended_at, 2)
+        try:
+            seen = inject_into(runner, fault, env)
+        except (RuntimeError, subprocess.TimeoutExpired) as error:  # the storm goes on
+            seen = {"not_run": str(error)[-300:]}
     finally:
         if runner.poll() is None:
             runner.send_signal(signal.SIGINT)
@@ -246,6 +256,8 @@ def _names(text: str) -> set[str]:
 
 
 def verdict(fault: dict, mode: str, seen: dict) -> str:
+    if seen.get("not_run"):
+        return "not run"  # the graph never ran, or a probe hung: no fault was injected
     kind, text = fault["kind"], seen.get("said", "")
     # a recorder's failure is not a loop fault (realtime: a warning, the run goes on;
     # lockstep: the run ends at once, exit 1, to be rerun)
@@ -286,7 +298,7 @@ def verdict(fault: dict, mode: str, seen: dict) -> str:
 
 def table(results: list[dict]) -> str:
     verdicts = ("true", "wrong culprit", "not reported", "false alarm", "refusal missing",
-                "loop hurt")
+                "loop hurt", "not run")
     bags = ("complete", "loss said", "loss unsaid", "unreadable")
     rows = ["| kind | faults | " + " | ".join(verdicts) + " | bag: " + " | ".join(bags) + " |",
             "|---|---|" + "---|" * (len(verdicts) + len(bags))]

@@ -82,6 +82,10 @@ def test_a_recorder_fault_must_cost_the_loop_nothing():
     assert chaos.verdict(storm, "lockstep", {"code": 1, "said": NAMED}) == "loop hurt"
 
 
+def test_a_fault_never_injected_is_counted_as_not_run():
+    assert chaos.verdict(STOP, "realtime", {"not_run": "the loop never ran"}) == "not run"
+
+
 def test_our_own_interruption_is_not_what_the_graph_said():
     assert chaos.said("error: interrupted: nodes stopped\n") == ""
     assert chaos.said("info\nerror: fad_human was killed by SIGKILL\n") == \
