@@ -52,6 +52,7 @@ def data_qos(mode: str) -> QoSProfile:
     """The loop topics' writers' QoS in a run of `mode` ('lockstep' or 'realtime')."""
     return DATA_QOS if mode == "lockstep" else REALTIME_DATA_QOS
 
+
 #: Lockstep: how many ticks the plant may run ahead of a recorder that reports its progress
 #: (names.RECORDING_SUFFIX). A recorder that stops taking data (stopped, its disk stalled)
 #: then holds the run, where it would otherwise lose the samples the writers' DATA_QOS
