@@ -25,7 +25,7 @@ from fad_analysis.bag.mcap_reading import mcap_records
 from fad_analysis.bag.recorder import PARAMS_FILE
 from fad_msgs_py.safe_yaml import MAX_FILE_BYTES
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
-from fad_core.tick import tick_count
+from fad_core.tick import period_ns, tick_count
 from fad_msgs_py.names import (COMMAND_INTRUDER, DIAGNOSTICS, FORCE_SENSOR as FORCE, GOVERNOR,
                                HEALTH_SUFFIX, HUMAN_STATE as HUMAN, MARGINS_STATUS,
                                MOTOR_FORCE as MOTOR, NODE_NAMES, PARAMETER_EVENTS,
@@ -75,8 +75,7 @@ class BagData:
         if not stamps.size or values.shape[:1] != stamps.shape:
             return np.empty(0, dtype=np.int64), np.empty(0)
         if self.params.get("mode") == "lockstep":  # a second writer's samples are not read
-            own = on_the_run(stamps, int(round(1e9 / self.params["rate"])),
-                             tick_count(self.params))
+            own = on_the_run(stamps, period_ns(self.params["rate"]), tick_count(self.params))
             if not own.all():
                 stamps, values = stamps[own], values[own]
         if not is_sorted(stamps):
@@ -354,7 +353,7 @@ def recording_problems(path: str | Path, ended_early: bool = False,
     `ended_early`: a lockstep run the runner ended or saw interrupted before its last
     tick, which the bag is then not expected to reach. `data`: the bag, read already."""
     data = read_bag(path) if data is None else data
-    period = int(round(1e9 / data.params["rate"]))
+    period = period_ns(data.params["rate"])
     return data.problems + _completeness(data, data.params, period, ended_early)
 
 
@@ -448,7 +447,7 @@ def analyse(path: str | Path, data: BagData | None = None) -> dict[str, Any]:
 
     data = read_bag(path) if data is None else data
     p = data.params
-    period = int(round(1e9 / p["rate"]))
+    period = period_ns(p["rate"])
     report: dict[str, Any] = {"bag": str(path), "files": data.files,
                               "topics": dict(sorted(data.counts.items())),
                               "types": data.types, "problems": data.problems,

@@ -41,12 +41,12 @@ def sampled_growth(q: Mapping[str, float], theta, near: complex | None = None) -
     `near`: the dominant root of a nearby loop, from which Newton's method finds this
     one's (`fad_analysis.theory.dominant_root`: no eigenvalues of the long delay queues of
     the operators a window allows); the eigenvalues where it cannot."""
-    r = params_with(q, theta)
     if near is not None:
+        r = params_with(q, theta)
         found = growth_from(r, r["rate"], r["d1"], r["d2"], near)
         if found is not None:
             return found[0]
-    return sampled_stability(r, r["rate"], r["d1"], r["d2"]).growth_rate
+    return growth_and_root(q, theta)[0]
 
 
 def growth_and_root(q: Mapping[str, float], theta) -> tuple[float, complex | None]:

@@ -30,6 +30,20 @@ _REFINEMENTS = 60  # steps refining each crossing's frequency, at most (to round
 _SUBSTEPS, _DEPTH = 64, 3  # how a grid step that passes a root near the circle is cut
 
 
+def _half_circle(layout: sampled._Layout) -> np.ndarray:
+    """Frequencies from 0 to pi as fine as the winding count's: 16 per history sample, at
+    least 4096 round the circle."""
+    return np.linspace(0.0, np.pi, max(4096, 16 * (layout.size - layout.core)) // 2 + 1)
+
+
+def _on_circle(core: np.ndarray, layout: sampled._Layout, taps: list, radius: float,
+               w: np.ndarray) -> np.ndarray:
+    """The folded characteristic of `core` at lambda = radius e^{iw}."""
+    log_radius = math.log(radius)
+    return sampled.folded_characteristic(core, layout, taps, radius * np.exp(1j * w),
+                                         lambda back: np.exp(-back * (log_radius + 1j * w)))
+
+
 def _characteristic(p: Mapping[str, float], rate: float, d1: float, d2: float,
                     radius: float):
     """A function of frequencies w giving (A, B) at lambda = radius e^{iw}; history taps."""
@@ -37,13 +51,9 @@ def _characteristic(p: Mapping[str, float], rate: float, d1: float, d2: float,
     for gain in (0.0, 1.0):
         core, layout = sampled._core_rows({**p, "KA": gain}, rate, d1, d2)
         cores.append((core, sampled._history_taps(core, layout)))
-    log_radius = math.log(radius)
 
     def at(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        lam = radius * np.exp(1j * w)
-        f0, f1 = (sampled.folded_characteristic(
-            core, layout, taps, lam, lambda back: np.exp(-back * (log_radius + 1j * w)))
-            for core, taps in cores)
+        f0, f1 = (_on_circle(core, layout, taps, radius, w) for core, taps in cores)
         return f0, f1 - f0
     return at, layout
 
@@ -67,7 +77,7 @@ class _Decomposition:
                  radius: float):
         self.at, layout = _characteristic(p, rate, d1, d2, radius)
         self.core = layout.core
-        self.w = np.linspace(0.0, np.pi, max(4096, 16 * (layout.size - layout.core)) // 2 + 1)
+        self.w = _half_circle(layout)
         self.a, self.b = self.at(self.w)
 
     def crossings(self, lowest: float, highest: float) -> list[float]:
@@ -149,13 +159,10 @@ def roots_outside(p: Mapping[str, float], rate: float, d1: float, d2: float,
     on the winding count's grid); None where a root is too near the circle to tell."""
     core, layout = sampled._core_rows(p, rate, d1, d2)
     taps = sampled._history_taps(core, layout)
-    log_radius = math.log(radius)
 
     def f(w: np.ndarray) -> np.ndarray:
-        return sampled.folded_characteristic(
-            core, layout, taps, radius * np.exp(1j * w),
-            lambda back: np.exp(-back * (log_radius + 1j * w)))
-    w = np.linspace(0.0, np.pi, max(4096, 16 * (layout.size - layout.core)) // 2 + 1)
+        return _on_circle(core, layout, taps, radius, w)
+    w = _half_circle(layout)
     return _winding_outside(f, w, f(w), layout.core)
 
 
