@@ -207,26 +207,30 @@ def run_one(fault: dict, mode: str, offset: int, folder: Path) -> dict:
         except subprocess.TimeoutExpired:
             runner.kill()
             out, err = runner.communicate()
-    health = summary_health(out)
+    summary = runner_summary(out)
+    health = summary.get("health", {})
     plant = health.get("fad_plant", {})
-    seen.update(code=runner.returncode, said=said(err), bag=bag_verdict(bag, out),
-                health=health, skipped_ticks=int(plant.get("skipped_ticks", 0)),
+    seen.update(code=runner.returncode, said=said(err),
+                bag=bag_verdict(bag, summary.get("messages")), health=health,
+                skipped_ticks=int(plant.get("skipped_ticks", 0)),
                 late_answers=int(plant.get("late_commands", 0))
                 + int(plant.get("late_hand_positions", 0)))
     shutil.rmtree(bag, ignore_errors=True)
     return {**fault, **seen, "verdict": verdict(fault, mode, seen)}
 
 
-def summary_health(runner_stdout: str) -> dict:
-    """Each node's last health values, from the runner's JSON summary."""
+def runner_summary(runner_stdout: str) -> dict:
+    """The runner's JSON summary (its last line), or {} when it printed none."""
     try:
-        return json.loads(runner_stdout.strip().splitlines()[-1]).get("health", {})
+        summary = json.loads(runner_stdout.strip().splitlines()[-1])
     except (IndexError, ValueError):
         return {}
+    return summary if isinstance(summary, dict) else {}
 
 
-def bag_verdict(bag: Path, runner_stdout: str) -> str:
-    """The bag by the report's own checks, against the runner's observer's counts."""
+def bag_verdict(bag: Path, observed: dict | None) -> str:
+    """The bag by the report's own checks, against the runner's observer's counts
+    (`observed`, per topic; None without a summary)."""
     from soak import bag_check
     try:
         checked = bag_check(bag)
@@ -234,9 +238,7 @@ def bag_verdict(bag: Path, runner_stdout: str) -> str:
         return f"unreadable: {str(error)[:120]}"
     if checked["problems"]:
         return "loss said: " + "; ".join(checked["problems"])[:300]
-    try:
-        observed = json.loads(runner_stdout.strip().splitlines()[-1])["messages"]
-    except (IndexError, KeyError, ValueError):
+    if observed is None:
         return "complete"  # no summary to compare with (the runner failed before it)
     short = [t for t, n in observed.items() if checked["messages"].get(t, 0) < n]
     return "loss unsaid" if short else "complete"
