@@ -21,7 +21,7 @@ from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.params import ParamError
 
 __all__ = ["NodeFailure", "NODE_FAILURES", "make_executor", "spin_for", "run_nodes", "die_with_parent",
-           "STOP_LIMIT", "TRACK_DRAIN"]
+           "STOP_LIMIT", "TRACK_DRAIN", "PEER_LOST"]
 
 # Seconds the DDS teardown may take before the process ends itself (exit 1, every thread's
 # stack on stderr). Fast DDS 2.14.5 can livelock destroying a participant while others
@@ -38,6 +38,12 @@ STOP_LIMIT = 10.0
 # A reader starved by a busy machine (a second graph beside it) took more than 2 s; one
 # continued after a stall catches up by the writers' heartbeats (Fast DDS: every 3 s).
 DELIVERY_WAIT = 10.0
+# When a peer has died (the runner stops the others with PEER_LOST), its readers never
+# acknowledge and would hold every writer for the whole DELIVERY_WAIT (the runner took
+# 12.4-12.9 s to end after a SIGKILL): the living readers (the recorder's, the runner's) get
+# this long instead (s). What one of them still lacks then, its bag or summary says.
+PEER_LOST = signal.SIGUSR2
+PEER_LOST_WAIT = 2.0
 # At the end of a lockstep run the recorder waits this long (s) at most for the operator
 # updates still being computed (track_every), so that the bag holds every update its
 # record gives; the runner gives it that much more before it stops a node that lingers.
@@ -80,18 +86,21 @@ class StopRequests:
     readers hold). The first signal asks each node to stop (`request_stop`), at once when
     the nodes are built: a peer's silence must not read as a fault while the others are
     still told. A second signal stops at once; later ones are ignored (the teardown in
-    progress must not be cut short by a traceback)."""
+    progress must not be cut short by a traceback). PEER_LOST asks the same as SIGINT and
+    says a peer has died (`peer_lost`: deliver for PEER_LOST_WAIT only)."""
 
     def __init__(self):
         self.requested = False
         self.interrupted = False
+        self.peer_lost = False
         self.nodes: list[Node] = []
         self.on_finished: Callable[[], None] = lambda: None
         self.asked = False
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, PEER_LOST):
             signal.signal(sig, self._on_signal)
 
     def _on_signal(self, signum, frame) -> None:
+        self.peer_lost = self.peer_lost or signum == PEER_LOST
         if self.interrupted:
             return
         if self.requested:
@@ -114,21 +123,30 @@ class StopRequests:
         self.on_finished()
 
 
-def deliver(nodes: list[Node]) -> None:
-    """Wait (DELIVERY_WAIT in all) until every reader acknowledged what `nodes` published;
-    say on stderr which topics it did not, and how long it took when it was slow."""
+def deliver(nodes: list[Node], peer_lost: Callable[[], bool] = lambda: False) -> None:
+    """Wait (DELIVERY_WAIT in all; PEER_LOST_WAIT once `peer_lost()`, which may turn true
+    while we wait: a node that failed on its own is often told after) until every reader
+    acknowledged what `nodes` published; say on stderr which topics it did not, and how
+    long it took when it was slow."""
     start = time.monotonic()
-    deadline = start + DELIVERY_WAIT
+
+    def left() -> float:
+        wait = PEER_LOST_WAIT if peer_lost() else DELIVERY_WAIT
+        return max(0.0, start + wait - time.monotonic())
+
     unacknowledged = []
     for node in nodes:
         for publisher in node.publishers:
-            left = max(0.0, deadline - time.monotonic())
-            if not publisher.wait_for_all_acked(Duration(seconds=left)):
-                unacknowledged.append(publisher.topic_name)
+            while not publisher.wait_for_all_acked(Duration(seconds=min(left(), STOP_POLL))):
+                if not left():
+                    unacknowledged.append(publisher.topic_name)
+                    break
     took = time.monotonic() - start
     if unacknowledged:
+        why = " (a peer died: its own readers never will)" if peer_lost() else ""
         print(f"warning: after {took:.1f} s a reader still had not acknowledged every sample "
-              f"on {', '.join(unacknowledged)}: it may lack the last of them", file=sys.stderr)
+              f"on {', '.join(unacknowledged)}{why}: it may lack the last of them",
+              file=sys.stderr)
     elif took > 0.5:
         print(f"every reader acknowledged our samples after {took:.1f} s", file=sys.stderr)
 
@@ -205,7 +223,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             loop = getattr(node, "loop", None)  # realtime mode's fixed-rate thread
             if loop is not None:
                 loop.stop()
-        deliver(nodes)
+        deliver(nodes, lambda: stops.peer_lost)
         if executor is not None:
             executor.shutdown()
         for node in nodes:

@@ -15,7 +15,7 @@ import yaml
 
 from fad_msgs_py.topics import NODE_NAMES, RECORDER_LEASE
 from fad_runner.capacity import process_cpu_seconds, process_status
-from fad_ros.node_main import DELIVERY_WAIT, STOP_LIMIT, die_with_parent
+from fad_ros.node_main import DELIVERY_WAIT, PEER_LOST, STOP_LIMIT, die_with_parent
 
 NODE_MODULES = {"plant": "fad_plant_sim.node", "human": "fad_human_model.node",
                 "controller": "fad_control.node"}  # the analysis node joins them with --bag
@@ -230,22 +230,29 @@ def last_error_line(logs: Path, role: str) -> str:
 def stop(children: dict[str, subprocess.Popen]) -> None:
     """The loop nodes first, then the recorder, which drains its readers before it closes
     the bag (within node_main.STOP_LIMIT): nothing it was sent is lost. All are continued
-    first: a stalled reader would not acknowledge what the loop nodes wait to deliver."""
+    first: a stalled reader would not acknowledge what the loop nodes wait to deliver.
+    When a node was killed, the others are told so (PEER_LOST): its readers never
+    acknowledge, and waiting for them held the end of the run for DELIVERY_WAIT."""
     for child in children.values():
         if child.poll() is None:
             child.send_signal(signal.SIGCONT)
+    killed = any(child.poll() is not None and child.returncode < 0
+                 for child in children.values())
+    first = PEER_LOST if killed else signal.SIGINT
     loop = {r: c for r, c in children.items() if r != "analysis"}
-    signal_until_gone(loop, DELIVERY_WAIT + STOP_GRACE)
+    signal_until_gone(loop, DELIVERY_WAIT + STOP_GRACE, first)
     signal_until_gone({r: c for r, c in children.items() if r == "analysis"},
-                      STOP_LIMIT + DELIVERY_WAIT + STOP_GRACE)
+                      STOP_LIMIT + DELIVERY_WAIT + STOP_GRACE, first)
 
 
-def signal_until_gone(children: dict[str, subprocess.Popen], grace: float) -> None:
-    """SIGINT, then `grace` seconds for the nodes to finish their work and go; then
-    SIGTERM (which a node takes as "at once") and SIGKILL, STOP_GRACE seconds apart. A
-    node SIGKILL had to end is waited for until it is gone (KILL_WAIT at most: a process
-    tearing down its shared-memory segments can take seconds) and named on stderr."""
-    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, STOP_GRACE),
+def signal_until_gone(children: dict[str, subprocess.Popen], grace: float,
+                      first: int = signal.SIGINT) -> None:
+    """`first` (SIGINT, or PEER_LOST), then `grace` seconds for the nodes to finish their
+    work and go; then SIGTERM (which a node takes as "at once") and SIGKILL, STOP_GRACE
+    seconds apart. A node SIGKILL had to end is waited for until it is gone (KILL_WAIT at
+    most: a process tearing down its shared-memory segments can take seconds) and named on
+    stderr."""
+    for sig, wait in ((first, grace), (signal.SIGTERM, STOP_GRACE),
                       (signal.SIGKILL, KILL_WAIT)):
         alive = {r: c for r, c in children.items() if c.poll() is None}
         if not alive:

@@ -92,9 +92,11 @@ def stop(runner: subprocess.Popen) -> str:
 
 def ended(runner: subprocess.Popen, timeout: float) -> str:
     """The stderr of a runner that must end by itself within `timeout` s; if it does not,
-    stop it and fail the test with what it printed."""
+    stop it and fail the test with what it printed (its stdout: `runner.final_stdout`)."""
     try:
-        return runner.communicate(timeout=timeout)[1]
+        out, err = runner.communicate(timeout=timeout)
+        runner.final_stdout = out or ""
+        return err
     except subprocess.TimeoutExpired:
         raise AssertionError(f"the runner still ran after {timeout:g} s:\n{stop(runner)}")
 

@@ -138,11 +138,15 @@ def test_bad_runtime_parameter_is_refused_and_the_node_keeps_running(tmp_path):
     assert summary["expected_steady_force"] == pytest.approx(expected, rel=1e-12)
 
 
-def test_runner_names_the_node_that_died():
+def test_runner_names_the_node_that_died(tmp_path):
+    """A SIGKILLed node is named; the survivors are told a peer died (its readers never
+    acknowledge: waiting for them held the run's end 10 s), and still deliver what they
+    sent to the living: the recorder's bag holds every plant state the runner counted."""
     env = isolated_env()
     # the runner sees the exit at once; the default lockstep_timeout leaves a slow start-up
     # on a busy machine the time it needs
-    runner = start("--duration", "60", "--no-analysis", env=env)
+    runner = start("--duration", "60", "--json", "--bag", str(tmp_path / "bag"),
+                   "--logs", str(tmp_path / "logs"), env=env)
     try:
         victim = child_pid(runner, "fad_human_model.node")
         time.sleep(3.0)
@@ -152,6 +156,13 @@ def test_runner_names_the_node_that_died():
         stop(runner)
     assert runner.returncode == 1
     assert "fad_human was killed by SIGKILL" in err, err
+    plant_log = (tmp_path / "logs" / "plant.log").read_text()
+    assert "a peer died: its own readers never will" in plant_log, plant_log[-2000:]
+    from fad_analysis.bag.report import read_bag
+    summary = json.loads(runner.final_stdout.strip().splitlines()[-1])
+    counted = summary["messages"]["/fad/plant/joint_states"]
+    assert counted > 0 and read_bag(str(tmp_path / "bag")).counts[
+        "/fad/plant/joint_states"] == counted
 
 
 @pytest.mark.wall
