@@ -177,3 +177,23 @@ def test_the_region_holds_only_operators_the_record_cannot_reject():
     assert len(kept) < 2 and all(cost(theta, record.spectra, fit.la) <= limit
                                  for theta in kept)
     assert len(region_of(p, fit, 125.0)) == 2  # the fit's own: near enough to be linear
+
+
+def test_a_decisions_growths_from_each_others_roots_are_the_eigenvalues():
+    """The governor finds each gain's growth from the last gain's dominant root (Newton,
+    proved dominant) and its interval from one gradient; both equal what the eigenvalues
+    give at each gain alone, for a fit of a real window (its plausible sets included)."""
+    from fad_analysis.operator.governor import _Growths
+    from fad_analysis.operator.margins import growth_interval
+    from fad_analysis.operator.report import fit_record
+    p = {**defaults(), **load_scenario("cocontraction_governed"), "duration": 8.0}
+    run = run_scheme(p)
+    fit = fit_record(p, run.t[6000:8000], run.force_sensor[6000:8000], run.y_e[6000:8000],
+                     drift=2).fit
+    assert fit.plausible.shape[0] > 0
+    growths = _Growths(p, fit)
+    for gain in (125.0, 140.0, 90.0, 300.0):
+        at = growths.at(gain)
+        assert at.growth == pytest.approx(growth(dict(zip(NAMES, fit.theta)), gain), abs=1e-9)
+        assert growths.interval(gain) == pytest.approx(growth_interval(p, fit, gain), abs=1e-6)
+    assert growths.near is not None and len(growths.found) == 4

@@ -35,8 +35,7 @@ import numpy as np
 
 from fad_analysis.operator.arm_impedance import NAMES, from_linear, to_linear
 from fad_analysis.operator.fit import PHI_LOWER, PHI_UPPER, ArmFit
-from fad_analysis.operator.margins import (growth_and_root, growth_interval,
-                                           linear_gradient, sampled_growth)
+from fad_analysis.operator.margins import GrowthAt, growth_at, growth_interval
 from fad_analysis.theory.governor import Bands, GainChoice, choose_gain, off_request
 from fad_core.update_ticks import starting_gain
 from fad_msgs_py.names import GOVERNOR_REASON, KA_TARGET
@@ -48,15 +47,14 @@ GROWTH_TOLERANCE = 1e-6  # 1/s: at a band's edge an operator's growth is -sigma_
 SCAN_RATIO, SCAN_STEPS = 1.05, 24  # then gains 5 % apart, away from the request
 
 
-def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float) -> list[np.ndarray]:
+def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float,
+              at: GrowthAt | None = None) -> list[np.ndarray]:
     """The first-order extremes of the sampled growth at `KA` over the fit's 95 % region:
     theta moved by -+1.96 sigma of the growth along its gradient (the covariance's
     metric), in the fit's linear coordinates, within its bounds, each kept only where the
-    record cannot reject it (`ArmFit.allows`). Empty where the gradient cannot be had."""
-    q = {**p, "KA": float(KA)}
-    base, root = growth_and_root(q, fit.theta)
-    gradient = linear_gradient(lambda theta: sampled_growth(q, theta, root),
-                               to_linear(fit.theta), base)
+    record cannot reject it (`ArmFit.allows`). Empty where the gradient cannot be had.
+    `at`: the growth at KA already found (`growth_at`)."""
+    gradient = (growth_at(p, fit, KA) if at is None else at).gradient
     if not np.all(np.isfinite(gradient)):
         return []
     step = fit.phi_covariance @ gradient
@@ -72,6 +70,31 @@ def region_of(p: Mapping[str, Any], fit: ArmFit, KA: float) -> list[np.ndarray]:
     # the operator outright (cost 2318 and 3810 against 44.6 allowed, for a co-contracted
     # arm at K_A 162: one of them left no gain, and a needless safe state): not in the region
     return [theta for theta in extremes if fit.allows(theta)]
+
+
+class _Growths:
+    """The growth at each gain a decision looks at, for one fit, each found once: its
+    region's extremes and its interval rest on the same gradient. Each gain's dominant
+    root starts from the last one found (Newton's method, proved dominant; the
+    eigenvalues where that fails): one eigenvalue problem per decision, not one a gain."""
+
+    def __init__(self, p: Mapping[str, Any], fit: ArmFit):
+        self.p, self.fit = p, fit
+        self.found: dict[float, GrowthAt] = {}
+        self.near: complex | None = None  # the last dominant root found
+
+    def at(self, KA: float) -> GrowthAt:
+        KA = float(KA)
+        if KA not in self.found:
+            self.found[KA] = growth_at(self.p, self.fit, KA, self.near)
+            self.near = self.found[KA].root or self.near
+        return self.found[KA]
+
+    def region(self, KA: float) -> list[np.ndarray]:
+        return region_of(self.p, self.fit, KA, self.at(KA))
+
+    def interval(self, KA: float) -> list[float] | None:
+        return growth_interval(self.p, self.fit, KA, self.at(KA))
 
 
 def _choice(p: Mapping[str, Any], operators: list[np.ndarray], request: float,
@@ -101,24 +124,25 @@ class Decision:
                 json.dumps(self.growth_ci95)}
 
 
-def _robust_choice(p: Mapping[str, Any], fit: ArmFit, request: float
+def _robust_choice(p: Mapping[str, Any], fit: ArmFit, request: float, growths: _Growths
                    ) -> tuple[float | None, Bands, list[float] | None, str]:
-    """(gain, admissible bands, its growth interval, why none) for the fitted operator;
-    gain None when no gain of the band keeps the margin across the region."""
-    operators = [fit.theta, *fit.plausible, *region_of(p, fit, request)]
+    """(gain, admissible bands, its growth interval, why none) for the fitted operator
+    (`growths`: of that fit); gain None when no gain of the band keeps the margin across
+    the region."""
+    operators = [fit.theta, *fit.plausible, *growths.region(request)]
     interval, known = None, {}
     for _ in range(CHECKS):
         choice = _choice(p, operators, request, known)
         if choice.gain is None:
             return None, choice.allowed, None, choice.reason
-        interval = growth_interval(p, fit, choice.gain)
+        interval = growths.interval(choice.gain)
         if interval is not None and interval[1] <= -p["sigma_min"] + GROWTH_TOLERANCE:
             return choice.gain, choice.allowed, interval, ""
-        operators += region_of(p, fit, choice.gain)
+        operators += growths.region(choice.gain)
     # the first-order spread still reaches past -sigma_min at the nearest admissible gain:
     # step away from the request through the admissible bands until it does not
     for gain in _candidates(choice.allowed, request):
-        candidate = growth_interval(p, fit, gain)
+        candidate = growths.interval(gain)
         if candidate is not None and candidate[1] <= -p["sigma_min"] + GROWTH_TOLERANCE:
             return gain, choice.allowed, candidate, ""
     return None, choice.allowed, interval, (
@@ -197,7 +221,8 @@ class Governor:
             return Decision(self.KA, f"holding K_A {self.KA:g} ({state}): {cannot_tell}",
                             verified=self.verified, held=True)
         self._estimated_at = now
-        gain, bands, interval, why = _robust_choice(self.p, fit, self.request)
+        growths = _Growths(self.p, fit)
+        gain, bands, interval, why = _robust_choice(self.p, fit, self.request, growths)
         if gain is None:
             self.KA, self.verified, self._relax_since = None, False, None
             return Decision(None, why, bands)
@@ -211,7 +236,7 @@ class Governor:
                 return Decision(self.KA, f"holding K_A {self.KA:g}: K_A {gain:.4g} nearer "
                                 f"the request allowed for {now - self._relax_since:.1f} of "
                                 f"{self.p['governor_hold']:g} s", bands,
-                                growth_interval(self.p, fit, self.KA), True, True)
+                                growths.interval(self.KA), True, True)
         self._relax_since = None
         if self.KA is not None and gain != self.KA:
             self._settled_at = (now + self.p["governor_delay"]

@@ -15,6 +15,7 @@ largest stable K_A gets its interval from the implicit function theorem at the b
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -29,7 +30,8 @@ from fad_analysis.theory.sampled import largest_stable, sampled_stability
 from fad_analysis.theory.spectrum import rightmost_roots
 
 __all__ = ["operator_margins", "point_margins", "stable_probability",
-           "growth_interval", "linear_gradient", "sampled_growth", "growth_and_root"]
+           "growth_interval", "linear_gradient", "sampled_growth", "growth_and_root",
+           "GrowthAt", "growth_at"]
 
 GAIN_TOLERANCE = 1e-4  # relative, of the largest stable K_A (0.002 was wider than its interval)
 RAY_LIMIT = 10.0  # the ray margin is searched up to this factor; beyond, None
@@ -37,24 +39,45 @@ D_C_LIMIT = 2.0  # s, equal_delay's search for d_c
 
 
 def sampled_growth(q: Mapping[str, float], theta, near: complex | None = None) -> float:
-    """The sampled loop's growth rate (1/s) of the device `q` with the arm `theta`.
-    `near`: the dominant root of a nearby loop, from which Newton's method finds this
-    one's (`fad_analysis.theory.dominant_root`: no eigenvalues of the long delay queues of
-    the operators a window allows); the eigenvalues where it cannot."""
+    """The sampled loop's growth rate (1/s) of the device `q` with the arm `theta`
+    (`growth_and_root`)."""
+    return growth_and_root(q, theta, near)[0]
+
+
+def growth_and_root(q: Mapping[str, float], theta, near: complex | None = None
+                    ) -> tuple[float, complex | None]:
+    """(growth rate, dominant root) of the device `q` with the arm `theta`. `near`: the
+    dominant root of a nearby loop, from which Newton's method finds this one's
+    (`fad_analysis.theory.dominant_root`: no eigenvalues of the long delay queues of the
+    operators a window allows); the eigenvalues where it cannot, or without `near`."""
+    r = params_with(q, theta)
     if near is not None:
-        r = params_with(q, theta)
         found = growth_from(r, r["rate"], r["d1"], r["d2"], near)
         if found is not None:
-            return found[0]
-    return growth_and_root(q, theta)[0]
-
-
-def growth_and_root(q: Mapping[str, float], theta) -> tuple[float, complex | None]:
-    """(growth rate, dominant root) of the device `q` with the arm `theta`, by the
-    eigenvalues: the root is where `sampled_growth` starts from for operators nearby."""
-    r = params_with(q, theta)
+            return found
     result = sampled_stability(r, r["rate"], r["d1"], r["d2"])
     return result.growth_rate, root_of(result)
+
+
+@dataclass(frozen=True)
+class GrowthAt:
+    """The sampled growth rate at one gain for the fitted arm, its dominant root and its
+    gradient in the fit's linear coordinates (NaN where one cannot be had)."""
+
+    KA: float
+    growth: float
+    root: complex | None
+    gradient: np.ndarray
+
+
+def growth_at(p: Mapping[str, float], fit: FisherEstimate, KA: float,
+              near: complex | None = None) -> GrowthAt:
+    """The growth at `KA` for `fit`'s arm and its gradient (`near`: as `growth_and_root`)."""
+    q = {**p, "KA": float(KA)}
+    growth, root = growth_and_root(q, fit.theta, near)
+    gradient = linear_gradient(lambda theta: sampled_growth(q, theta, root),
+                               to_linear(fit.theta), growth)
+    return GrowthAt(float(KA), growth, root, gradient)
 
 
 def linear_gradient(value, phi: np.ndarray, base: float) -> np.ndarray:
@@ -208,21 +231,19 @@ def operator_margins(p: Mapping[str, float], fit: FisherEstimate, KA: float | No
     }
 
 
-def growth_interval(p: Mapping[str, float], fit: ArmFit, KA: float) -> list[float] | None:
+def growth_interval(p: Mapping[str, float], fit: ArmFit, KA: float,
+                    at: GrowthAt | None = None) -> list[float] | None:
     """The 95 % interval of the sampled loop's growth rate (1/s) at `KA` for the fitted
     arm, as `identify` reports it: first order, widened to hold every plausible parameter
-    set's growth. None when the first-order spread cannot be had (no gradient)."""
-    q = {**p, "KA": float(KA)}
-    growth, root = growth_and_root(q, fit.theta)
-
-    def growth_of(theta):
-        return sampled_growth(q, theta, root)
-
-    sigma = _spread(growth_of, fit, growth)
-    if sigma is None:
+    set's growth. None when the first-order spread cannot be had (no gradient). `at`: the
+    growth at KA already found (`growth_at`)."""
+    at = growth_at(p, fit, KA) if at is None else at
+    if not np.all(np.isfinite(at.gradient)):
         return None
-    low, high = growth - 1.96 * sigma, growth + 1.96 * sigma
+    sigma = float(np.sqrt(max(at.gradient @ fit.phi_covariance @ at.gradient, 0.0)))
+    low, high = at.growth - 1.96 * sigma, at.growth + 1.96 * sigma
+    q = {**p, "KA": float(KA)}
     for other in fit.plausible:
-        value = growth_of(other)
+        value = sampled_growth(q, other, at.root)
         low, high = min(low, value), max(high, value)
     return [float(low), float(high)]
