@@ -142,11 +142,15 @@ def deliver(nodes: list[Node], peer_lost: Callable[[], bool] = lambda: False) ->
                     unacknowledged.append(publisher.topic_name)
                     break
     took = time.monotonic() - start
+    lost = f"a peer died: delivered for {took:.1f} s (at most {PEER_LOST_WAIT:g})" \
+        if peer_lost() else ""
     if unacknowledged:
-        why = " (a peer died: its own readers never will)" if peer_lost() else ""
+        why = f" ({lost}; its own readers never acknowledge)" if lost else ""
         print(f"warning: after {took:.1f} s a reader still had not acknowledged every sample "
               f"on {', '.join(unacknowledged)}{why}: it may lack the last of them",
               file=sys.stderr)
+    elif lost:
+        print(f"{lost}: every reader had acknowledged our samples", file=sys.stderr)
     elif took > 0.5:
         print(f"every reader acknowledged our samples after {took:.1f} s", file=sys.stderr)
 
