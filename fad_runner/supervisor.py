@@ -38,6 +38,10 @@ RECORDER_LAG, RECORDER_CATCH_UP = RECORDER_SLACK // 2, 3.0
 # did: only it knows which answer it lacks (a node stopped inside a publish can hand its
 # last sample to the observer and not to the plant, which the observer would then blame).
 PLANT_VERDICT_GRACE = 2.0
+# Seconds a lockstep graph whose nodes all still run may make no step before a fault's
+# linger ends anyway: a loaded machine stalled one 0.8 s (the linger's own length) and the
+# run ended with 104 of its 500 ticks of hold recorded.
+LINGER_STALL = 5.0
 TIMED_OUT = re.compile(r": no .+ within \S+ s \(")  # a lockstep watchdog's words
 FAIL_SAFE_ROLES = ("plant", "controller")  # the nodes with a safe state
 
@@ -202,7 +206,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             name, message = faults[0]
             failure = f"{name} reported a fault: {message}"
         if failure:
-            linger = FaultLinger(params, observer, now)
+            linger = FaultLinger(params, observer, now, children)
             continue
         if lockstep and all(c.poll() == 0 for c in watched.values()):
             drain(observer, executor, ticks)
@@ -294,13 +298,15 @@ class FaultLinger:
     that the recording shows the safe state take over: seconds of wall time in realtime;
     in lockstep, of simulated time (a loaded machine steps far slower than the wall
     clock) as the observer's newest carriage stamp tells, or to the run's last tick, or
-    until the graph made no step for that long (a node that exited stalls it)."""
+    until the graph made no step for that long once a node exited (which stalls it), for
+    LINGER_STALL while all run."""
 
-    def __init__(self, params: dict, observer, now: float):
+    def __init__(self, params: dict, observer, now: float, children: dict):
         self.seconds = params["safe_ramp"] + 0.3
         self.lockstep = params["mode"] == "lockstep"
         self.ticks = tick_count(params)
         self.observer = observer
+        self.children = children
         self.started_at = self.stepped_at = now
         self.count = observer.count(PLANT_STATE)
         self.sim_start = self.sim_now = self.newest_stamp()
@@ -315,5 +321,6 @@ class FaultLinger:
         count = self.observer.count(PLANT_STATE)
         if count != self.count:
             self.count, self.stepped_at, self.sim_now = count, now, self.newest_stamp()
-        return (count >= self.ticks or now - self.stepped_at >= self.seconds
-                or self.sim_now - self.sim_start >= self.seconds)
+        exited = any(child.poll() is not None for child in self.children.values())
+        return (count >= self.ticks or self.sim_now - self.sim_start >= self.seconds
+                or now - self.stepped_at >= (self.seconds if exited else LINGER_STALL))

@@ -120,22 +120,37 @@ class SteppingObserver:
         return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+class Child:
+    """A child process as FaultLinger sees it: `poll()` None while it runs."""
+
+    def __init__(self, code=None):
+        self.code = code
+
+    def poll(self):
+        return self.code
+
+
 def test_after_a_fault_a_lockstep_run_lingers_in_simulated_time():
     """The safe state's ramp and hold (0.5 s) must be in the recording however slowly a
     loaded machine steps: 0.5 s of simulated time, not of wall time; a graph that stops
-    stepping (a node exited) ends the linger after 0.5 s of wall time."""
+    stepping ends the linger after 0.5 s of wall time once a node exited (which stalls
+    it), after LINGER_STALL while every node runs (a loaded machine's pause)."""
     params = {**defaults(), "duration": 3.0, "safe_ramp": 0.2}
     observer = SteppingObserver()
     observer.ticks = 100  # the fault at 0.099 s
-    linger = supervisor.FaultLinger(params, observer, now=0.0)
+    running = {"plant": Child(), "human": Child()}
+    linger = supervisor.FaultLinger(params, observer, 0.0, running)
     for wall, ticks in ((10.0, 300), (20.0, 598), (30.0, 599)):  # 0.05 s of sim per 10 s
         observer.ticks = ticks
         assert not linger.over(wall), (wall, ticks)
     observer.ticks = 600  # 0.599 s: 0.5 s after the fault
     assert linger.over(40.0)
-    stalled = supervisor.FaultLinger(params, observer, now=50.0)
+    stalled = supervisor.FaultLinger(params, observer, 50.0, {**running, "human": Child(-9)})
     assert not stalled.over(50.4) and stalled.over(50.5)
-    realtime = supervisor.FaultLinger({**params, "mode": "realtime"}, observer, now=0.0)
+    paused = supervisor.FaultLinger(params, observer, 60.0, running)
+    assert not paused.over(60.5) and not paused.over(60.0 + supervisor.LINGER_STALL - 0.01)
+    assert paused.over(60.0 + supervisor.LINGER_STALL)
+    realtime = supervisor.FaultLinger({**params, "mode": "realtime"}, observer, 0.0, running)
     assert not realtime.over(0.49) and realtime.over(0.5)
 
 
