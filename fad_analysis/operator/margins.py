@@ -98,7 +98,12 @@ def _spread(value, fit: FisherEstimate, base: float | None) -> float | None:
     for a margin that depends on the arm's impedance near the crossing, a small gradient."""
     if base is None:
         return None
-    gradient = linear_gradient(value, to_linear(fit.theta), base)
+    return _sigma(linear_gradient(value, to_linear(fit.theta), base), fit)
+
+
+def _sigma(gradient: np.ndarray, fit: FisherEstimate) -> float | None:
+    """First-order 1 sigma of a value whose gradient in the fit's linear coordinates is
+    `gradient`; None where the gradient could not be had."""
     if not np.all(np.isfinite(gradient)):
         return None
     return float(np.sqrt(max(gradient @ fit.phi_covariance @ gradient, 0.0)))
@@ -238,9 +243,9 @@ def growth_interval(p: Mapping[str, float], fit: ArmFit, KA: float,
     set's growth. None when the first-order spread cannot be had (no gradient). `at`: the
     growth at KA already found (`growth_at`)."""
     at = growth_at(p, fit, KA) if at is None else at
-    if not np.all(np.isfinite(at.gradient)):
+    sigma = _sigma(at.gradient, fit)
+    if sigma is None:
         return None
-    sigma = float(np.sqrt(max(at.gradient @ fit.phi_covariance @ at.gradient, 0.0)))
     low, high = at.growth - 1.96 * sigma, at.growth + 1.96 * sigma
     q = {**p, "KA": float(KA)}
     for other in fit.plausible:
