@@ -4,10 +4,14 @@
 
 Each repeat runs, interleaved, the bare probe and the graph, each a short and a long time;
 CPU per tick is the long run's CPU less the short run's (start-up and teardown cancel) over
-the ticks between, per process: the probe's from the kernel at its exit (wait4), the
-graph's from the runner (`cpu_seconds`, its nodes read from /proc, its own observer). In
+the ticks between, per process: the probe's as each role reports it when its work is done,
+the graph's from the runner (`cpu_seconds`, its nodes read from /proc as the run ends,
+before they stop; its own observer): neither counts the DDS teardown. In
 lockstep the probe has one all-topics reader, as the graph has the runner's observer; with
-`--bag` the probe gets a second reader, as the graph gets the recorder.
+`--bag` the probe gets a second reader, as the graph gets the recorder. In realtime the
+probe's roles take the graph's default `realtime_priority` (SCHED_FIFO) once samples flow,
+as the graph's nodes do: SCHED_OTHER, the bare human cost 1.2x what it did in FIFO (its
+threads preempted, 1.8 involuntary context switches a tick).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from isolation import bench_env, spread  # noqa: E402
+from fad_msgs_py.params import defaults  # noqa: E402
 
 SHORT, LONG = 2.0, 12.0  # s of ticks at 1 kHz
 # the probe's roles, by the graph's process names
@@ -58,7 +63,9 @@ def one_repeat(mode: str, bag_folder: str | None, offset: int) -> dict:
     """One side-by-side pair: {'floor': {...}, 'graph': {...}} with ticks/s and CPU/tick."""
     readers = 2 if bag_folder else 1
     ticks = (LONG - SHORT) * 1000
-    floor = [floor_run(mode, int(s * 1000), readers, offset) for s in (SHORT, LONG)]
+    # in realtime the graph's threads run in SCHED_FIFO once samples flow: so do the probe's
+    fifo = defaults()["realtime_priority"] if mode == "realtime" else 0
+    floor = [floor_run(mode, int(s * 1000), readers, offset, fifo) for s in (SHORT, LONG)]
     graph = [graph_run(mode, s, f"{bag_folder}/{offset}_{s:g}" if bag_folder else None,
                        offset + 1) for s in (SHORT, LONG)]
     floor_cpu = {ROLE_NAMES[r]: v for r, v in

@@ -41,6 +41,9 @@ READERS = ("reader", "reader2")
 PERIOD_NS = 1_000_000
 SETTLE = 1.0  # s after every endpoint matched, before the first tick (as ping_pong.py)
 GIVE_UP = 60.0  # s beyond the ticks' own time after which a role stops waiting
+# s a role may take to tear down once its figures are out: Fast DDS 2.14.5 can livelock in
+# `destroy_node` (docs/faults.md), and a controller spun there for minutes
+TEARDOWN_WAIT = 10.0
 
 
 def _blobs():
@@ -177,10 +180,13 @@ def child(role: str, mode: str, ticks: int, readers: int, fifo: int) -> None:
         for publisher in publishers:
             publisher.wait_for_all_acked(Duration(seconds=10))
         if role == "plant":
-            print(json.dumps(plant if done.is_set() else gave_up()), flush=True)
+            figures = plant if done.is_set() else gave_up()
         elif role in READERS:
-            print(json.dumps({"missing": len(counts) * ticks - sum(counts.values())}),
-                  flush=True)
+            figures = {"missing": len(counts) * ticks - sum(counts.values())}
+        else:
+            figures = {}
+        times = os.times()  # the work's CPU, not the teardown's (TEARDOWN_WAIT)
+        print(json.dumps({**figures, "cpu_s": round(times.user + times.system, 3)}), flush=True)
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -294,15 +300,23 @@ def run(mode: str, ticks: int, readers: int, fifo: int = 0) -> dict:
         env=env,
         stdout=subprocess.PIPE, text=True, preexec_fn=lambda: die_with_parent(signal.SIGKILL))
         for role in roles}
-    cpu, out = {}, {}
+    last = {}
     try:
         for role, process in children.items():
-            _, status, usage = os.wait4(process.pid, 0)
-            process.returncode = os.waitstatus_to_exitcode(status)
-            out[role] = process.stdout.read()
-            if process.returncode != 0:
-                raise RuntimeError(f"floor {role} exited with code {process.returncode}")
-            cpu[role] = usage.ru_utime + usage.ru_stime
+            for line in process.stdout:  # its figures come once its work is done
+                if line.startswith("{"):
+                    last[role] = json.loads(line)
+                    break
+            else:
+                process.wait()
+                raise RuntimeError(f"floor {role} exited with code {process.returncode} "
+                                   "before its figures")
+        for role, process in children.items():
+            try:
+                process.wait(timeout=TEARDOWN_WAIT)
+            except subprocess.TimeoutExpired:
+                print(f"floor.py: {role} still tearing down after {TEARDOWN_WAIT:g} s "
+                      "(its figures are in): killed", file=sys.stderr)
     finally:
         for process in children.values():
             if process.returncode is None:
@@ -311,8 +325,7 @@ def run(mode: str, ticks: int, readers: int, fifo: int = 0) -> dict:
         folder.cleanup()
     # the plant's figures: ticks/s (or what never came), in realtime its timing; the readers'
     # losses
-    last = {role: json.loads(text.strip().splitlines()[-1]) for role, text in out.items()
-            if text.strip()}
+    cpu = {role: figures.pop("cpu_s") for role, figures in last.items()}
     return {**last["plant"], "cpu_s": cpu,
             "readers_missing": {role: last[role]["missing"] for role in READERS if role in last}}
 

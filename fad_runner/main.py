@@ -136,6 +136,7 @@ def main(argv=None) -> int:
         finally:
             finish_uninterrupted()
             usage.sample(force=True)  # the nodes' CPU up to the run's end, before they stop
+            observer_cpu = usage.own_cpu()  # and ours, before the summary's decoding
             stop(children)
         # what the nodes sent as they stopped, and what a starved observer still holds
         # (an interrupted run too: its summary counts accepted parameter changes)
@@ -160,7 +161,7 @@ def main(argv=None) -> int:
             series = series_of_bag(bag, series)
     doc = summarise(params, series, wall, active, in_force)
     doc["peak_rss_mib"] = usage.mib
-    doc["cpu_seconds"] = {**usage.cpu, "fad_observer": usage.own_cpu()}  # start-up and run
+    doc["cpu_seconds"] = {**usage.cpu, "fad_observer": observer_cpu}  # start-up and run
     if usage.first_second is not None and usage.first_second.result is not None:
         doc["capacity"] = usage.first_second.result
     doc["health"] = health
