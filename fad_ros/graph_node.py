@@ -13,6 +13,7 @@ from typing import Any
 from rclpy.node import Node
 
 from fad_msgs_py.names import CHANGED_PARAM, UNKNOWN_NAME
+from fad_ros.check_cadence import CheckCadence, backup_period
 from fad_ros.health import ERROR, OK, WARN, Health
 from fad_ros.inputs import InputCheck, StaleInputs
 from fad_ros.node_main import NODE_FAILURES, NodeFailure
@@ -26,6 +27,7 @@ from fad_msgs_py.topics import NODE_NAMES
 __all__ = ["GraphNode", "safe_state_logged"]
 
 GIL_SWITCH_INTERVAL = 1e-4  # s
+WATCH_PERIOD = 0.01  # s between `on_watch` calls
 # Asked to stop, a node answers what its readers still hold, until no input came for this
 # long (s); run_nodes then lets its own readers acknowledge what it published.
 STOP_QUIET = 0.2
@@ -49,7 +51,7 @@ class GraphNode(Node):
     runtime parameter changes through `retune`, never in the middle of a realtime tick
     (subclasses step their model under `self.stepping`).
 
-    Subclasses implement `retune` and `on_watch` (called every 10 ms of wall time); the
+    Subclasses implement `retune` and `on_watch` (called every WATCH_PERIOD of wall time); the
     plant and the controller set `self.fail_safe` and enter it with `enter_safe_state`.
     """
 
@@ -58,6 +60,8 @@ class GraphNode(Node):
     #: what ended the node (`_end_with`); a class attribute: rclpy's Node.__init__ makes
     #: entities before ours are set
     failure: Exception | None = None
+    #: realtime: the stale and watch checks, run after input callbacks (CheckCadence)
+    checks: CheckCadence | None = None
 
     def __init__(self, role: str):
         super().__init__(NODE_NAMES[role])
@@ -83,19 +87,21 @@ class GraphNode(Node):
         self._warned: set[str] = set()
         self.health = Health(self, self.health_report, self.stamp_ns)
         watch(self, lambda: self.params, self._apply)
-        self.create_timer(0.01, self._watch, clock=steady_clock())
         self.scheduling = "not raised"  # realtime: this node's threads', see `arrived`
         self.stopping = None  # (inputs read, since when) once asked to stop
-        if not self.lockstep:
+        if self.lockstep:
+            self.create_timer(WATCH_PERIOD, self._watch, clock=steady_clock())
+        else:
             # a thread waiting for the GIL gets it within this (Python's default is 5 ms,
             # a tick in realtime is 1 ms)
             sys.setswitchinterval(GIL_SWITCH_INTERVAL)
             # Checked on the executor thread, where arrivals are noted: a message that came
-            # in while this process was starved is handled before this timer's late call,
-            # so our own starvation never reads as a peer's silence.
+            # in while this process was starved is handled before the next check, so our
+            # own starvation never reads as a peer's silence.
             period = min(0.005, max(0.001, self.params["stale_timeout"] / 10))
-            self._last_check: float | None = None  # set by the first check, once spinning
-            self.create_timer(period, self._check_stale, clock=steady_clock())
+            self.checks = CheckCadence(
+                self, ((period, self._check_stale), (WATCH_PERIOD, self._watch)),
+                backup_period(period, self.params["stale_timeout"]), steady_clock())
         # also warms up rcutils logging: a node's first log line costs tens of ms, which
         # must not fall on the first fault report
         self.get_logger().info(
@@ -109,6 +115,8 @@ class GraphNode(Node):
             self.params = params
             self.inputs.retune(params)
             self.stale.timeout = params["stale_timeout"]
+            if self.checks is not None:
+                self.checks.retune(backup_period(self.checks.fast, params["stale_timeout"]))
             if self.fail_safe is not None:
                 self.fail_safe.retune(params)
             self.retune(params)
@@ -137,16 +145,16 @@ class GraphNode(Node):
         if self.stopping is not None:
             return  # the peers are stopping too: their silence is no fault
         now = time.monotonic()
-        # from the first check on: the time from construction to the first spin (the
-        # node's start-up, a gc.freeze) is not a starvation
-        gap, self._last_check = now - (self._last_check or now), now
+        # from the first spin on: the time from construction to it (the node's start-up,
+        # a gc.freeze) is not a starvation
+        gap = self.checks.idle_since_asked()
         if gap > self.stale.timeout / 2:
             longest = self.stale.longest_starvation
             self.stale.starved_for(gap, now)
             if gap > longest:  # logged when a new longest, counted on its health always
                 self.get_logger().warning(
-                    f"this node was starved for {1e3 * gap:.0f} ms (its own checks that far "
-                    "apart): its inputs' silence over it is not blamed on its peers")
+                    f"this node was starved for {1e3 * gap:.0f} ms (its executor ran nothing "
+                    "for that long): its inputs' silence over it is not blamed on its peers")
             self.health.changed()
         stale = self.stale.stale(now)
         if stale:
@@ -246,8 +254,20 @@ class GraphNode(Node):
         finish(self)
 
     def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
-        return super().create_subscription(msg_type, topic, self._guarded(callback), *args,
+        return super().create_subscription(msg_type, topic,
+                                           self._guarded(self._then_checks(callback)), *args,
                                            **kwargs)
+
+    def _then_checks(self, callback):
+        """`callback`, then the checks that are due (realtime; after the callback's answer
+        has gone out, so that no check delays it)."""
+        @functools.wraps(callback)
+        def then_checks(*args):
+            result = callback(*args)
+            if self.checks is not None:
+                self.checks.after_input()
+            return result
+        return then_checks
 
     def create_timer(self, period, callback, *args, **kwargs):
         return super().create_timer(period, self._guarded(callback), *args, **kwargs)

@@ -267,7 +267,8 @@ def test_a_realtime_safe_state_is_read_from_the_logs_the_first_one_named(tmp_pat
     (tmp_path / "plant.log").write_text(
         "[INFO] [1797924007.969118515] [fad_plant]: realtime at 1000 Hz; stale after 0.5 s\n"
         "[WARN] [1797924008.317855451] [fad_plant]: this node was starved for 386 ms (its "
-        "own checks that far apart): its inputs' silence over it is not blamed on its peers\n")
+        "executor ran nothing for that long): its inputs' silence over it is not blamed on "
+        "its peers\n")
     assert supervisor.safe_state_in_logs(tmp_path, STARTED) == ""
     (tmp_path / "controller.log").write_text(
         "[ERROR] [1797924014.611000000] [fad_controller]: SAFE STATE: nothing on "
