@@ -1,9 +1,9 @@
 """A realtime node's periodic checks, carried by its input callbacks while inputs flow.
 
 Every timer firing wakes two threads of the EventsExecutor (its timers thread, then the
-executor's), and two timers at 500 Hz and 100 Hz cost a realtime loop node more than the
-rest of its Python did: without them the human's CPU per tick fell to its bare
-counterpart's (BENCHMARKS.md, "Checks carried by the inputs"). So each check runs at the end
+executor's): with its 500 Hz and 100 Hz timers slowed to 1 Hz, the human made as few
+context switches a tick as its bare counterpart and cost 20-35 % less CPU (BENCHMARKS.md,
+"Checks carried by the inputs"). So each check runs at the end
 of an input callback once it is due, on the executor thread as before, and the timer only
 backs them up: at `backup` s while the callbacks carry them, at the checks' own period
 (`fast`) once it finds that no callback ran them for that long (the inputs stopped, or come
