@@ -146,9 +146,10 @@ class GraphNode(Node):
             return  # the peers are stopping too: their silence is no fault
         now = time.monotonic()
         # from the first spin on: the time from construction to it (the node's start-up,
-        # a gc.freeze) is not a starvation
+        # a gc.freeze) is not a starvation; nor, before any input came, is a check of our
+        # own (the controller subscribing): there is no silence yet to excuse
         gap = self.checks.idle_since_asked()
-        if gap > self.stale.timeout / 2:
+        if gap > self.stale.timeout / 2 and self.stale.last:
             longest = self.stale.longest_starvation
             self.stale.starved_for(gap, now)
             if gap > longest:  # logged when a new longest, counted on its health always

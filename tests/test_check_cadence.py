@@ -106,3 +106,41 @@ def test_the_longest_idle_time_is_measured_and_taken_once(monkeypatch):
     graph.cadence.after_input()
     assert graph.cadence.idle_since_asked() == pytest.approx(0.03, abs=0.0011)
     assert graph.cadence.idle_since_asked() == 0.0
+
+
+class Logger:
+    def __init__(self):
+        self.lines = []
+
+    def warning(self, line):
+        self.lines.append(line)
+
+
+def a_node_that_was_idle(seconds: float, inputs: dict[str, float]):
+    """What GraphNode._check_stale uses of a realtime node, idle for `seconds` before it."""
+    from types import SimpleNamespace
+
+    from fad_ros.inputs import StaleInputs
+    stale = StaleInputs(TIMEOUT)
+    for topic, when in inputs.items():
+        stale.arrived(topic, when)
+    logger = Logger()
+    node = SimpleNamespace(stopping=None, stale=stale, stale_seen=[],
+                           checks=SimpleNamespace(idle_since_asked=lambda: seconds),
+                           health=SimpleNamespace(changed=lambda: None),
+                           get_logger=lambda: logger)
+    node.on_stale = lambda stale_inputs, now: node.stale_seen.append(stale_inputs)
+    return node, logger
+
+
+def test_an_idle_executor_is_a_starvation_once_inputs_are_watched(monkeypatch):
+    from fad_ros import graph_node
+    monkeypatch.setattr(graph_node.time, "monotonic", lambda: 10.0)
+    node, logger = a_node_that_was_idle(0.03, {"/a": 10.0 - 0.03})
+    graph_node.GraphNode._check_stale(node)
+    assert node.stale.starved == 1 and node.stale_seen == []  # the 30 ms are ours, not /a's
+    assert "starved for 30 ms" in logger.lines[0]
+    # before any input came, our own 30 ms (a check creating subscriptions) excuse nothing
+    node, logger = a_node_that_was_idle(0.03, {})
+    graph_node.GraphNode._check_stale(node)
+    assert node.stale.starved == 0 and logger.lines == []
