@@ -36,8 +36,7 @@ class CheckCadence:
                  backup: float, clock):
         self.checks = [[period, check, 0.0] for period, check in checks]  # [.., next due]
         self.fast = min(period for period, _ in checks)
-        self.backup = max(backup, self.fast)
-        self.last_run = 0.0  # when the checks last ran (monotonic s)
+        self.backup = backup  # at least `fast` (backup_period)
         self.last_active = None  # when the executor last ran an input callback or the timer
         self.longest_idle = 0.0  # s, since `idle_since_asked`
         self.last_input = None  # when an input callback last returned
@@ -45,7 +44,7 @@ class CheckCadence:
         self.timer = node.create_timer(self.fast, self.on_timer, clock=clock)
 
     def retune(self, backup: float) -> None:
-        self.backup = max(backup, self.fast)
+        self.backup = backup
         if self.carried:
             self._period(self.backup)
 
@@ -73,9 +72,9 @@ class CheckCadence:
     def on_timer(self) -> None:
         now = time.monotonic()
         self._active(now)
-        if self.carried:
-            if now - self.last_run < self.fast:
-                return  # the callbacks ran them
+        if self.carried:  # only the callbacks have run them since it began
+            if now - self.last_input < self.fast:
+                return  # and still do
             self.carried = False  # they stopped: the timer takes over at once
             self._period(self.fast)
         self.run_due(now, self.fast / 2)
@@ -84,7 +83,6 @@ class CheckCadence:
         """Run the checks due by `now` + `early` (s): the timer, at the fast period itself,
         must not miss every other check by its jitter; an input, every tick, must not run
         them a tick early."""
-        self.last_run = now
         for entry in self.checks:
             period, check, due = entry
             if now + early >= due:
