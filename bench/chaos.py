@@ -30,6 +30,10 @@ what the graph should say:
                fault and no skipped tick, the bag holds what was written.
   thief        bench/cpu_thief.py taking 40 % of each core for 3 s: no fault blamed on a
                peer (a safe state only if it says the node was itself starved).
+  disk_full    the bag on a 64 MiB tmpfs of its own (root only), which another writer fills
+               to 0-2 MiB of free space: the recording stops, said at once ("recording
+               stopped: the disk ..."), no loop fault and no skipped tick; the bag is
+               closed and names the stop as its problem (lockstep: the run ends there).
 Every run records (`--bag`): after it, the bag by the report's own checks: "complete"
 (every loop message the runner's observer counted, no problem), "loss said" (the report
 names a problem), "loss unsaid" (fewer messages than the observer's and no problem), or
@@ -45,6 +49,7 @@ and each fault's line.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -66,15 +71,16 @@ from soak import children  # noqa: E402
 LOOP = {"fad_plant_sim": "fad_plant", "fad_human_model": "fad_human",
         "fad_control": "fad_controller"}  # module: node name
 KINDS = ("stop_node", "kill_node", "stall_graph", "param_valid", "param_bad", "param_storm",
-         "intruder", "bad_inputs", "stop_recorder", "kill_recorder", "thief")
+         "intruder", "bad_inputs", "stop_recorder", "kill_recorder", "thief", "disk_full")
 #: kinds that must cost the loop nothing: a safe state after one is "loop hurt", even one
 #: that names a starvation (a retune or a recorder that trips the device hurts its user)
 HARMLESS = ("param_valid", "param_bad", "param_storm", "bad_inputs", "stop_recorder",
-            "kill_recorder")
+            "kill_recorder", "disk_full")
 #: kinds after which the loop must go on: no safe state, unless it names a starvation
 #: (the machine did stall: the safe state protects the device, and says why)
 NO_FAULT = HARMLESS + ("stall_graph", "thief")
 AFTER = 6.0  # s of run after the injection: trip, linger, and the runner's end
+DISK_MIB = 64  # the disk_full kind's tmpfs
 SET_PARAM = ROOT / "tests" / "probes" / "set_param.py"
 INJECT = ROOT / "tests" / "probes" / "inject.py"
 THIEF = ROOT / "bench" / "cpu_thief.py"
@@ -96,6 +102,8 @@ def draw(rng: np.random.Generator, kinds: tuple[str, ...]) -> dict:
         fault["samples"] = "one" if rng.uniform() < 0.5 else "stream"
     if kind == "stop_recorder":
         fault["seconds"] = round(float(np.exp(rng.uniform(np.log(0.5), np.log(10.0)))), 3)
+    if kind == "disk_full":
+        fault["left_mib"] = round(float(rng.uniform(0.0, 2.0)), 2)
     return fault
 
 
@@ -131,7 +139,32 @@ def signal_all(pids, sig: signal.Signals) -> None:
             pass
 
 
-def inject(fault: dict, pids: dict[str, int], env: dict) -> dict:
+def fill(disk: Path, left: int) -> int:
+    """Another program takes the free space of `disk` but `left` bytes; how many it took."""
+    target, taken = max(0, shutil.disk_usage(disk).free - left), 0
+    with open(disk / "filler", "wb", buffering=0) as filler:
+        with contextlib.suppress(OSError):  # the bag grew meanwhile: the disk is full
+            while taken < target:
+                taken += filler.write(bytes(min(1 << 20, target - taken)))
+    return taken
+
+
+@contextlib.contextmanager
+def small_disk(folder: Path):
+    """A 64 MiB tmpfs at `folder` for the disk_full kind (RuntimeError where mount is not
+    allowed), unmounted after."""
+    folder.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={DISK_MIB}M", "tmpfs",
+                              str(folder)], capture_output=True, text=True)
+    if mounted.returncode != 0:
+        raise RuntimeError(f"cannot mount a tmpfs for the bag: {mounted.stderr.strip()}")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", "-l", str(folder)], check=False)
+
+
+def inject(fault: dict, pids: dict[str, int], env: dict, disk: Path | None = None) -> dict:
     """Do it; what the injection itself saw (a parameter's answer, a probe's report)."""
     kind = fault["kind"]
     loop = [pid for name, pid in pids.items() if name in LOOP.values()]
@@ -162,12 +195,15 @@ def inject(fault: dict, pids: dict[str, int], env: dict) -> dict:
     elif kind == "thief":
         return {"thief_code": subprocess.run([sys.executable, str(THIEF), "0.4", "3"],
                                              capture_output=True, timeout=60).returncode}
+    elif kind == "disk_full":
+        return {"filled_mib": round(fill(disk, int(fault["left_mib"] * 2**20)) / 2**20, 1)}
     return {}
 
 
-def inject_into(runner: subprocess.Popen, fault: dict, env: dict) -> dict:
+def inject_into(runner: subprocess.Popen, fault: dict, env: dict,
+                disk: Path | None = None) -> dict:
     """Once the graph runs, the fault at its time; what the injection saw, and when the
-    run ended by itself (None: not within AFTER s)."""
+    run ended by itself (None: not within AFTER s). `disk`: the bag's own, if it has one."""
     pids = graph_pids(runner)
     running = subprocess.run([sys.executable, str(TOPIC_RATE), "/fad/plant/joint_states",
                               "0.5", "0.5"], capture_output=True, text=True, timeout=90,
@@ -176,7 +212,7 @@ def inject_into(runner: subprocess.Popen, fault: dict, env: dict) -> dict:
         raise RuntimeError(f"the loop never ran: {running.stderr.strip()[-300:]}")
     time.sleep(fault["at"])
     started = time.monotonic()
-    seen = inject(fault, pids, env)
+    seen = inject(fault, pids, env, disk)
     ended_at = None
     while time.monotonic() - started < AFTER + fault.get("seconds", 0.0):
         if runner.poll() is not None:
@@ -187,8 +223,18 @@ def inject_into(runner: subprocess.Popen, fault: dict, env: dict) -> dict:
 
 
 def run_one(fault: dict, mode: str, offset: int, folder: Path) -> dict:
+    if fault["kind"] != "disk_full":
+        return run_graph(fault, mode, offset, folder / f"fault{offset}")
+    try:
+        with small_disk(folder / f"disk{offset}") as disk:
+            return run_graph(fault, mode, offset, disk / "bag", disk)
+    except RuntimeError as error:
+        return {**fault, "not_run": str(error), "verdict": "not run"}
+
+
+def run_graph(fault: dict, mode: str, offset: int, bag: Path, disk: Path | None = None
+              ) -> dict:
     env = bench_env(offset)
-    bag = folder / f"fault{offset}"
     runner = subprocess.Popen(
         [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", "paper", "--mode", mode,
          "--duration", "600", "--no-analysis", "--json", "--bag", str(bag)],
@@ -196,7 +242,7 @@ def run_one(fault: dict, mode: str, offset: int, folder: Path) -> dict:
     seen: dict = {}
     try:
         try:
-            seen = inject_into(runner, fault, env)
+            seen = inject_into(runner, fault, env, disk)
         except (RuntimeError, subprocess.TimeoutExpired) as error:  # the storm goes on
             seen = {"not_run": str(error)[-300:]}
     finally:
@@ -280,9 +326,11 @@ def verdict(fault: dict, mode: str, seen: dict) -> str:
         if not faulted:
             return "not reported"
         return "true" if "motor commands refused" in text else "wrong culprit"
-    if kind in ("stop_recorder", "kill_recorder") and seen.get("skipped_ticks"):
+    if kind in ("stop_recorder", "kill_recorder", "disk_full") and seen.get("skipped_ticks"):
         return "loop hurt"  # the recorder must cost the loop nothing (issue 31, part 3)
     if kind == "kill_recorder" and "recording failed" not in text:
+        return "not reported"
+    if kind == "disk_full" and "recording stopped: the disk" not in text:
         return "not reported"
     if kind == "bad_inputs":
         rejected = any(key.startswith("rejected") for values in seen.get("health", {}).values()

@@ -77,8 +77,11 @@ def governor_decision_in(values: dict[str, str]) -> tuple[int, float | None, str
 
 #: A recorder's progress on /diagnostics in lockstep ("<node>: recording", the value
 #: RECORDED_TICKS): the plant runs at most `topics.RECORDER_SLACK` ticks ahead of it.
+#: At ERROR, in either mode, the recording has stopped (its disk full; the message says
+#: why) and NOT_RECORDED counts the messages dropped since: a recording fault, no loop's.
 RECORDING_SUFFIX = ": recording"
 RECORDED_TICKS = "recorded_ticks"
+NOT_RECORDED = "not_recorded"
 #: The plant's health value while a lockstep run waits for a recorder (what it waits for).
 RECORDER_HOLD = "waiting_for_recorder"
 #: The plant's health value naming who else published motor commands ("node /ns/name

@@ -18,7 +18,7 @@ from fad_msgs_py.names import HEALTH_SUFFIX, RECORDED_TICKS, RECORDING_SUFFIX
 from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS
 
 __all__ = ["Health", "HEALTH_SUFFIX", "faults_in",
-           "health_values_in", "recorded_ticks_in", "OK", "WARN", "ERROR"]
+           "health_values_in", "recorded_ticks_in", "recording_failures_in", "OK", "WARN", "ERROR"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 HARDWARE_ID = "fad"
@@ -64,6 +64,13 @@ def health_values_in(array: DiagnosticArray) -> dict[str, dict[str, str]]:
     """{node name: {key: value}} of the health statuses in a /diagnostics message."""
     return {s.name[:-len(HEALTH_SUFFIX)]: {kv.key: kv.value for kv in s.values}
             for s in array.status if s.name.endswith(HEALTH_SUFFIX)}
+
+
+def recording_failures_in(array: DiagnosticArray) -> list[tuple[str, str]]:
+    """[(recorder node, message)] of the recordings a /diagnostics message says stopped
+    (RECORDING_SUFFIX statuses at ERROR)."""
+    return [(s.name[:-len(RECORDING_SUFFIX)], s.message) for s in array.status
+            if s.name.endswith(RECORDING_SUFFIX) and s.level == ERROR]
 
 
 def recorded_ticks_in(array: DiagnosticArray) -> dict[str, int]:

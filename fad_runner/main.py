@@ -182,6 +182,8 @@ def main(argv=None) -> int:
         from fad_analysis.bag.report import recording_problems
         lost = [unreadable] if unreadable else recording_problems(
             args.bag, ended_early=code != 0, data=bag)
+        # not twice what the run's message says already (a recording that stopped early)
+        lost = [p for p in lost if p.split(": ", 1)[-1] not in message]
         if lost:
             said = f"recording incomplete: {lost[0]}" + (
                 f" (and {len(lost) - 1} more: fad-analysis bag {args.bag})"

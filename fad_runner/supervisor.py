@@ -16,7 +16,8 @@ from fad_msgs_py.topics import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENTS_QOS, HUMAN_
                                 MOTOR_FORCE, NODE_NAMES, PARAMETER_EVENTS, PLANT_STATE,
                                 RECORDER_SLACK, TOPICS)
 from fad_ros.graph_node import safe_state_logged
-from fad_ros.health import faults_in, health_values_in, recorded_ticks_in
+from fad_ros.health import (faults_in, health_values_in, recorded_ticks_in,
+                             recording_failures_in)
 from fad_ros.lockstep import STARTUP_LIMIT, stalled_role
 from fad_ros.node_main import TRACK_DRAIN, spin_for
 from fad_ros.ros_params import changed_in_force, with_changes
@@ -127,6 +128,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     ticks = tick_count(params)
     faults: list[tuple[str, str]] = []
     recorded: dict[str, int] = {}  # lockstep: each recorder's progress
+    stopped_recordings: list[tuple[str, str]] = []  # a recorder's disk filled
     verdict_from = None  # lockstep: when the linger ended and the stall's cause was sought
     # a tracking recorder finishes its operator updates before it exits
     exit_grace = EXIT_GRACE + (TRACK_DRAIN if params["track_every"] > 0 else 0.0)
@@ -134,6 +136,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
         recorded.update(recorded_ticks_in(msg))
+        stopped_recordings.extend(recording_failures_in(msg))
         reported = health_values_in(msg)
         health.update(reported)
         for name, values in reported.items():  # a missed /parameter_events is caught here
@@ -195,8 +198,15 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             # A recording fault, not the graph's: no node is blamed. A lockstep run (which
             # can be rerun) ends now; a realtime one, a device in use, runs on to its end.
             del watched[role]
-            recording = (f"recording failed: fad_analysis {how_it_ended(code, logs, role)}; "
-                         "the bag holds what it wrote before")
+            if not recording:
+                recording = (f"recording failed: fad_analysis {how_it_ended(code, logs, role)}"
+                             "; the bag holds what it wrote before")
+                if lockstep:
+                    return ended(1, "")
+                print(f"warning: {recording}; the run goes on", file=sys.stderr)
+        if stopped_recordings and not recording:  # the recorder lives on, its bag closed
+            name, why = stopped_recordings[0]
+            recording = f"recording failed: {name}: {why}"
             if lockstep:
                 return ended(1, "")
             print(f"warning: {recording}; the run goes on", file=sys.stderr)

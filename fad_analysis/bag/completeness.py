@@ -22,7 +22,7 @@ import numpy as np
 
 from fad_msgs_py.names import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES, PLANT_STATE
 
-__all__ = ["expected_stamps", "missing_stamps", "describe_missing", "unrecorded_ticks",
+__all__ = ["expected_stamps", "until_the_stop", "missing_stamps", "describe_missing", "unrecorded_ticks",
            "off_the_run", "on_the_run", "is_sorted"]
 
 #: Runs of missing stamps a problem line names before it says how many more there are.
@@ -69,6 +69,16 @@ def expected_stamps(stamps: Mapping[str, Sequence[int]], period: int, lockstep: 
             [np.zeros(1, dtype=np.int64), answered])
     return {PLANT_STATE: published, FORCE_SENSOR: published, MOTOR_FORCE: asked,
             HUMAN_STATE: answered}
+
+
+def until_the_stop(expected: Mapping[str, np.ndarray], period: int,
+                   margin: int) -> dict[str, np.ndarray]:
+    """`expected_stamps` of a recording that stopped before the run's end (its disk full):
+    the ticks before the last `margin` the bag holds of the plant, whose second topic and
+    answers may have come after the recorder stopped writing."""
+    cut = int(expected[PLANT_STATE][-1]) - margin * period
+    return {topic: stamps[stamps <= cut + (period if topic == HUMAN_STATE else 0)]
+            for topic, stamps in expected.items()}
 
 
 def on_the_run(values: np.ndarray, period: int, ticks: int | None) -> np.ndarray:

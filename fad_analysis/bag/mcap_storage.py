@@ -11,6 +11,7 @@ metadata as rosbag2_storage_mcap sets it, `offered_qos_profiles` and `topic_type
 
 from __future__ import annotations
 
+import errno
 from pathlib import Path
 
 from mcap.writer import CompressionType, Writer as McapFileWriter
@@ -21,12 +22,45 @@ from rosbags.rosbag2.enums import CompressionMode, StoragePlugin
 __all__ = ["CheckedMcapStorage", "BagWriter"]
 
 
+class WholeWrites:
+    """The MCAP file, unbuffered, each write written whole: one the disk refuses for lack of
+    space is taken up again, once, after `on_full` (the recorder gives back its reserve
+    for it), so that the file never holds part of a record followed by more."""
+
+    def __init__(self, path: Path):
+        self.file = path.open("xb", buffering=0)
+        self.position = 0
+        self.on_full = None
+
+    def write(self, data) -> int:
+        rest = memoryview(data)
+        while rest:
+            try:
+                rest = rest[self.file.write(rest):]
+            except OSError as error:
+                if error.errno != errno.ENOSPC or self.on_full is None:
+                    raise
+                on_full, self.on_full = self.on_full, None
+                on_full()
+        self.position += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self.position
+
+    def flush(self) -> None:
+        """Nothing is buffered here."""
+
+    def close(self) -> None:
+        self.file.close()
+
+
 class CheckedMcapStorage:
     """rosbags' StorageWriter protocol over the `mcap` library's writer."""
 
     def __init__(self, path: Path, compression: CompressionMode) -> None:
         self.path = path / f"{path.name}.mcap"
-        self.stream = self.path.open("xb")
+        self.stream = WholeWrites(self.path)
         self.mcap = McapFileWriter(
             self.stream, compression=CompressionType.ZSTD
             if compression == CompressionMode.STORAGE else CompressionType.NONE,

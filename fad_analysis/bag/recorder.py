@@ -5,11 +5,21 @@ with `offered_qos_profiles` as a list, and `<bag>/<bag>.mcap` with the `ros2` pr
 through `mcap_storage` (chunk CRCs, rosbag2's channel metadata). A
 writer thread takes serialized messages from a queue, so that a subscription callback only
 appends bytes and lockstep never waits for the disk.
+
+A disk that fills ends the recording, not the bag: the writer stops while the disk still
+has room for the next chunk and the summary (`SpaceGuard`), closes the bag properly and
+says why in it (`STOPPED_KEY`); a write the disk refuses anyway (another program filled
+it) leaves the file as written, which the report recovers. Either way `stopped` says what
+happened and every message dropped after it is counted.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import os
 import queue
+import shutil
 import threading
 from pathlib import Path
 from typing import Mapping
@@ -21,10 +31,12 @@ from rosbags.typesys import Stores, get_typestore
 
 from fad_analysis.bag.mcap_storage import BagWriter
 
-__all__ = ["BagRecorder", "qos_profile", "PARAMS_FILE"]
+__all__ = ["BagRecorder", "SpaceGuard", "qos_profile", "PARAMS_FILE", "STOPPED_KEY"]
 
 #: Beside metadata.yaml: the parameters a run started with, readable even if it is killed.
 PARAMS_FILE = "fad_params.json"
+#: metadata.yaml's custom data: why the recording stopped before the run's end, if it did.
+STOPPED_KEY = "fad_recording_stopped"
 
 _INFINITE = QosTime(sec=9223372036, nsec=854775807)  # how rosbag2 writes "no deadline"
 
@@ -36,11 +48,72 @@ def qos_profile(depth: int, reliable: bool = True) -> Qos:
                _INFINITE, False)
 
 
+class SpaceGuard:
+    """Room on the bag's disk to close it properly, whoever fills the disk.
+
+    While recording, a reserve file (RESERVE_FILE, CHUNK + CLOSING bytes) holds the room
+    for the chunk in memory and the closing summary and metadata; the writer stops when
+    the free space left beside it could not take the next chunk (written whole, at most
+    once between two checks) and the summary's growth (an index per chunk written). On
+    stopping, the reserve is given back and the bag closes into it. A chunk the disk
+    refuses (another program filled it between two checks) is written into the reserve
+    (`mcap_storage.WholeWrites`), and the next check stops the recording."""
+
+    CHECK_EVERY = 256  # messages between two looks at the free space (a statvfs each)
+    CHUNK = 1 << 20  # mcap.writer.Writer's chunk_size, the one the storage uses
+    CLOSING = 256 << 10  # summary, metadata record and metadata.yaml of a short bag
+    PER_CHUNK = 256  # bytes of summary each chunk adds (its index and message indexes)
+    RESERVE_FILE = ".fad_space_reserve"
+
+    def __init__(self, folder: Path, free_bytes=None):
+        self.folder = folder
+        self.reserve = folder / self.RESERVE_FILE
+        self.free_bytes = free_bytes or (lambda: shutil.disk_usage(self.folder).free)
+        self.written = 0  # bytes of messages written, before compression
+        self.held = False  # the reserve: given back to close, or to a write that needed it
+
+    def hold(self) -> None:
+        """Take the reserve (OSError when the disk lacks it: the recording cannot start)."""
+        size = self.CHUNK + self.CLOSING
+        with open(self.reserve, "wb") as reserve:
+            try:
+                os.posix_fallocate(reserve.fileno(), 0, size)
+            except OSError as error:
+                if error.errno not in (errno.EOPNOTSUPP, errno.EINVAL):
+                    raise OSError(error.errno, f"no room for the {size >> 10} KiB a bag "
+                                  f"needs to close ({error.strerror})") from None
+                reserve.write(bytes(size))  # a file system without fallocate
+        self.held = True
+
+    def release(self) -> None:
+        self.held = False
+        with contextlib.suppress(OSError):
+            self.reserve.unlink()
+
+    def needed(self) -> int:
+        return self.CHUNK + self.PER_CHUNK * (self.written // self.CHUNK)
+
+    def short(self, messages: int, size: int) -> str:
+        """'' while there is room; otherwise why the recording must stop now."""
+        self.written += size
+        if messages % self.CHECK_EVERY:
+            return ""
+        if not self.held:
+            return (f"the disk holding {self.folder} filled: a chunk took the room held to "
+                    "close the bag")
+        free, needed = self.free_bytes(), self.needed()
+        if free >= needed:
+            return ""
+        return (f"the disk holding {self.folder} has {free / 2**20:.2f} MiB free beside the "
+                f"bag's reserve, less than the {needed / 2**20:.2f} MiB its next chunk needs")
+
+
 class BagRecorder:
-    """Record `topics` (name -> (ROS type name like 'sensor_msgs/msg/JointState', Qos))."""
+    """Record `topics` (name -> (ROS type name like 'sensor_msgs/msg/JointState', Qos)).
+    `free_bytes`: the free space of the bag's disk (tests give their own)."""
 
     def __init__(self, path: str | Path, topics: Mapping[str, tuple[str, Qos]],
-                 custom_data: Mapping[str, str] = ()):
+                 custom_data: Mapping[str, str] = (), free_bytes=None):
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f"bag {self.path} exists already; pick a new path")
@@ -50,6 +123,14 @@ class BagRecorder:
         for key, value in dict(custom_data).items():
             self.writer.set_custom_data(key, value)
         self.writer.open()
+        self.guard = SpaceGuard(self.path, free_bytes)
+        try:
+            self.guard.hold()
+        except OSError:
+            self.writer.storage.abort()
+            shutil.rmtree(self.path, ignore_errors=True)
+            raise
+        self.writer.storage.stream.on_full = self.guard.release  # a disk filled by others
         if "fad_params" in dict(custom_data):
             (self.path / PARAMS_FILE).write_text(dict(custom_data)["fad_params"])
         self.connections = {
@@ -57,6 +138,8 @@ class BagRecorder:
                                               offered_qos_profiles=[qos])
             for topic, (msgtype, qos) in topics.items()}
         self.counts = {topic: 0 for topic in topics}
+        self.dropped = {topic: 0 for topic in topics}  # put after the recording stopped
+        self.stopped = ""  # why the recording stopped early ('' while it records)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._drain, daemon=True, name="fad-bag-writer")
         self._thread.start()
@@ -66,19 +149,65 @@ class BagRecorder:
         self._queue.put((topic, timestamp_ns, data))
 
     def _drain(self) -> None:
+        written, first = 0, None
         while True:
             item = self._queue.get()
             if item is None:
                 return
             topic, timestamp, data = item
-            self.writer.write(self.connections[topic], timestamp, data)
+            if self.stopped:
+                self.dropped[topic] += 1
+                continue
+            try:
+                self.writer.write(self.connections[topic], timestamp, data)
+            except OSError as error:
+                self._abort(f"writing {self.path.name}.mcap failed: {error.strerror or error}"
+                            "; the file ends with the last record written", topic)
+                continue
             self.counts[topic] += 1
+            written += 1
+            first = timestamp if first is None else first
+            short = self.guard.short(written, len(data))
+            if short:
+                self._stop(f"{short}: stopped {(timestamp - first) * 1e-9:.2f} s into the "
+                           f"recording, after {written} messages")
+
+    def _stop(self, reason: str) -> None:
+        """Close the bag now, into the reserve, saying in it why it ends here."""
+        self.writer.set_custom_data(STOPPED_KEY, reason)
+        failed = self._close_writer()  # `stopped` is read by the node's thread: set once
+        self.stopped = f"{reason}; {failed}" if failed else f"{reason}; the bag is closed"
+
+    def _abort(self, reason: str, topic: str) -> None:
+        """The disk refused a write (it filled faster than the checks saw): the MCAP
+        writer's state is lost with it, so the file stays as written (the report reads its
+        whole records) and metadata.yaml is not written."""
+        self.stopped = reason
+        self.dropped[topic] += 1
+        self.guard.release()
+        with contextlib.suppress(OSError):
+            self.writer.storage.abort()
+
+    def _close_writer(self) -> str:
+        """The summary and metadata.yaml, into the room the reserve held; '' if they were
+        written, else what failed."""
+        self.guard.release()
+        try:
+            self.writer.close()
+            return ""
+        except OSError as error:
+            with contextlib.suppress(OSError):
+                self.writer.storage.abort()
+            return (f"closing the bag failed ({error.strerror or error}): its summary and "
+                    "metadata.yaml are lost, the records before are read")
 
     def close(self) -> None:
-        """Write what is queued, the MCAP summary and metadata.yaml. Idempotent."""
+        """Write what is queued, the MCAP summary and metadata.yaml. Idempotent. A failure
+        of the disk is not raised: `stopped` says it."""
         if self.closed:
             return
         self.closed = True
         self._queue.put(None)
         self._thread.join()
-        self.writer.close()
+        if not self.stopped:
+            self.stopped = self._close_writer()

@@ -20,9 +20,9 @@ from fad_analysis.bag.bag_files import BagError, BagFiles, bag_files
 from fad_analysis.bag.governor_log import decisions_in, governor_changes, governor_lines
 from fad_analysis.bag.completeness import (describe_missing, expected_stamps, is_sorted,
                                            missing_stamps, off_the_run, on_the_run,
-                                           unrecorded_ticks)
+                                           unrecorded_ticks, until_the_stop)
 from fad_analysis.bag.mcap_reading import mcap_records
-from fad_analysis.bag.recorder import PARAMS_FILE
+from fad_analysis.bag.recorder import PARAMS_FILE, STOPPED_KEY
 from fad_msgs_py.safe_yaml import MAX_FILE_BYTES
 from fad_msgs_py.params import SCHEMA, ParamError, defaults, validate, validate_one
 from fad_core.tick import period_ns, tick_count
@@ -48,6 +48,7 @@ class BagData:
     parameter_changes: list[tuple[str, str, Any]] = field(default_factory=list)
     types: dict[str, str] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    stopped_early: bool = False  # the recorder says it stopped before the run's end
     params: dict[str, Any] = field(default_factory=dict)
     health: dict[str, dict[str, Any]] = field(default_factory=dict)  # per graph node
     foreign: dict[str, str] = field(default_factory=dict)  # not fad's topics: topic -> type
@@ -181,6 +182,11 @@ def read_bag(path: str | Path, every_value: bool = False) -> BagData:
     undecodable: dict[str, int] = {}
     files = bag_files(path, data.problems)
     data.files, data.metadata = [f.name for f in files.files], files.info
+    custom = data.metadata.get("custom_data") if isinstance(data.metadata, dict) else None
+    stopped = custom.get(STOPPED_KEY) if isinstance(custom, dict) else None
+    if stopped:
+        data.stopped_early = True
+        data.problems.append(f"the recording stopped before the run's end: {stopped}")
     for topic, _, payload in bag_messages(path, data.types, data.problems, files=files):
         if TYPE_NAMES.get(topic) != data.types[topic]:  # another writer's topic (or a fad
             # name with another type): listed and counted, not read
@@ -325,12 +331,16 @@ def _completeness(data: BagData, p: dict[str, Any], period: int,
                   ended_early: bool = False) -> list[str]:
     """Problem lines for every tick topic that misses stamps the plant's own say it must
     hold, and for a lockstep run that stopped before its last tick (`ended_early`: the
-    runner knows it did, and the answers still in flight are not owed)."""
+    runner knows it did, and the answers still in flight are not owed; so is a recording
+    that says it stopped early, which that problem names)."""
+    ended_early = ended_early or data.stopped_early
     lockstep = p["mode"] == "lockstep"
     ticks = tick_count(p)
     problems = off_the_run(data.stamps, period, ticks) if lockstep else []
     unanswered = p["pipeline"] + 1 if ended_early else 0
     expected = expected_stamps(data.stamps, period, lockstep, ticks, unanswered)
+    if data.stopped_early and expected:
+        expected = until_the_stop(expected, period, p["pipeline"] + 1)
     origin = int(expected[PLANT][0]) if expected else 0
     for topic, gone in missing_stamps(data.stamps, period, lockstep, ticks, unanswered,
                                       expected).items():

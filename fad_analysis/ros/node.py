@@ -36,8 +36,8 @@ from fad_msgs_py.codec import Malformed, decode_clock, decode_force, leading_tim
 from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_ros.lockstep import finish as finish_node, steady_clock
 from fad_ros.node_main import STOP_LIMIT, TRACK_DRAIN, run_nodes
-from fad_msgs_py.names import (LOOP_NODES, MARGINS_STATUS, OPERATOR_JSON, OPERATOR_STATUS,
-                               RECORDED_TICKS, RECORDING_SUFFIX)
+from fad_msgs_py.names import (LOOP_NODES, MARGINS_STATUS, NOT_RECORDED, OPERATOR_JSON,
+                               OPERATOR_STATUS, RECORDED_TICKS, RECORDING_SUFFIX)
 from fad_msgs_py.params import ParamError
 from fad_ros.ros_params import changed_in_force, declare_all, operator_in_force
 from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, FORCE_SENSOR, NODE_NAMES,
@@ -84,6 +84,7 @@ class AnalysisNode(Node):
         self.lockstep = self.params["mode"] == "lockstep"
         self.ticks = tick_count(self.params)
         self.recorder = None
+        self.recording_said = False  # the recording's early stop is in the log
         self.sim_now = 0  # lockstep: the newest /clock (ns)
         if self.params["bag_path"]:
             topics = {t: (ros_type_name(TOPICS[t]),
@@ -181,10 +182,22 @@ class AnalysisNode(Node):
         if ticks == self.reported_ticks:
             return
         self.reported_ticks = ticks
-        self.publish_status(DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=self.get_name() + RECORDING_SUFFIX,
-            message=f"{ticks} ticks recorded", hardware_id="fad",
-            values=[KeyValue(key=RECORDED_TICKS, value=str(ticks))]))
+        self.publish_status(self.recording_status())
+
+    def recording_status(self) -> DiagnosticStatus:
+        """The recording's status: in lockstep the ticks it has taken from the graph
+        (read, whether written or not: the graph waits for a reader, not for a disk); at
+        ERROR once it stopped, with why and how many messages it dropped since."""
+        values = {}
+        if self.lockstep:
+            values[RECORDED_TICKS] = str(min(self.counts[t] for t in TICK_TOPICS))
+        level, message = DiagnosticStatus.OK, f"{values.get(RECORDED_TICKS)} ticks recorded"
+        if self.recorder.stopped:
+            level, message = DiagnosticStatus.ERROR, f"recording stopped: {self.recorder.stopped}"
+            values[NOT_RECORDED] = str(sum(self.recorder.dropped.values()))
+        return DiagnosticStatus(level=level, name=self.get_name() + RECORDING_SUFFIX,
+                                message=message, hardware_id="fad",
+                                values=[KeyValue(key=k, value=v) for k, v in values.items()])
 
     def request_stop(self) -> None:
         """SIGINT / SIGTERM (run_nodes): drain the readers, then finish."""
@@ -203,9 +216,25 @@ class AnalysisNode(Node):
         finish_node(self)
 
     def close_outputs(self) -> None:
-        """SIGINT / SIGTERM / end of run: the bag is closed properly, before DDS teardown."""
-        if self.recorder is not None:
+        """SIGINT / SIGTERM / end of run: the bag is closed properly, before DDS teardown.
+        A recording that stopped early ends the node with exit 1, saying why."""
+        if self.recorder is not None and not self.recorder.closed:
             self.recorder.close()
+            if self.recorder.stopped:
+                self.exit_code = 1
+                self.check_recording()
+
+    def check_recording(self) -> None:
+        """Once the recording has stopped (its disk full): say so at once, in the log and
+        on /diagnostics (ERROR, the recording's status: no loop fault), and again each
+        second. The node goes on: its margins, tracking and governor need no disk."""
+        if self.recorder is None or not self.recorder.stopped:
+            return
+        if not self.recording_said:
+            self.recording_said = True
+            print(f"error: recording stopped: {self.recorder.stopped}", file=sys.stderr,
+                  flush=True)
+        self.publish_status(self.recording_status())
 
     def destroy_node(self) -> None:
         self.close_outputs()
@@ -322,6 +351,7 @@ class AnalysisNode(Node):
             self.announcements_due -= 1
             self.announce_again()
         self.last_second = now
+        self.check_recording()
         if self.governing is not None and self.governing.working():
             self.last_data = now  # the lockstep graph waits for our decision, not silent
         silent = now - self.last_data

@@ -1,0 +1,185 @@
+"""A bag's disk that fills: the recording stops while the bag can still close, says why in
+the bag, and the run says so at once; nothing written before the stop is lost."""
+
+import contextlib
+import errno
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.serialization import serialize_message
+
+from bag_support import TICK_TOPICS
+from fad_analysis.bag.recorder import STOPPED_KEY, BagRecorder, SpaceGuard, qos_profile
+from fad_analysis.bag.report import read_bag
+from fad_msgs_py.conversions import plant_state_msg, stamp_of_ns
+from fad_msgs_py.params import defaults
+from fad_msgs_py.topics import PLANT_STATE, TOPICS, ros_type_name
+from graph_support import ended, isolated_env, start, stop
+
+MiB = 1 << 20
+PLANT_ONLY = {PLANT_STATE: (ros_type_name(TOPICS[PLANT_STATE]), qos_profile(5000))}
+
+
+@contextlib.contextmanager
+def small_disk(folder: Path, size: str):
+    """A tmpfs of `size` at `folder` (root only: the test is skipped where mount is not
+    allowed), unmounted after."""
+    folder.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here: {done.stderr.strip()}")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", "-l", str(folder)], check=True)
+
+
+def record_states(recorder: BagRecorder, count: int, first: int = 0) -> None:
+    """`count` carriage states at 1 kHz from tick `first`, each with its own varying
+    value (zstd cannot squeeze them to nothing)."""
+    for k in range(first, first + count):
+        msg = plant_state_msg(stamp_of_ns(k * 10**6), 0.2 * (k % 997) / 997, 1e-3 * k, 0.0)
+        recorder.put(PLANT_STATE, k * 10**6, serialize_message(msg))
+
+
+def stamps_in_rosbags(path: Path) -> list[int]:
+    """The carriage stamps as rosbags' own reader sees them (not fad's)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        return [timestamp for _, timestamp, _ in reader.messages()]
+
+
+def test_the_recording_stops_before_the_disk_is_full_and_the_bag_closes(tmp_path):
+    """A disk that runs low: the writer stops at the check that sees it, the bag is closed
+    (metadata.yaml and the summary), holds every message written before and says in it
+    why it ends there; what came after is counted as dropped."""
+    looks = []
+
+    def free_bytes():  # room for three checks, then less than a chunk
+        looks.append(1)
+        return 100 * MiB if len(looks) <= 3 else SpaceGuard.CHUNK - 1
+
+    recorder = BagRecorder(tmp_path / "bag", PLANT_ONLY, {"fad_params": json.dumps(defaults())},
+                           free_bytes=free_bytes)
+    assert (tmp_path / "bag" / SpaceGuard.RESERVE_FILE).stat().st_size == \
+        SpaceGuard.CHUNK + SpaceGuard.CLOSING
+    record_states(recorder, 3000)
+    recorder.close()
+    assert recorder.stopped.startswith("the disk holding")
+    assert "1.00 MiB free beside the bag's reserve, less than the 1.00 MiB its next chunk " \
+           "needs: stopped 1.02 s into the recording, after 1024 messages; the bag is " \
+           "closed" in recorder.stopped, recorder.stopped
+    assert recorder.counts[PLANT_STATE] == 4 * SpaceGuard.CHECK_EVERY
+    assert recorder.dropped[PLANT_STATE] == 3000 - 4 * SpaceGuard.CHECK_EVERY
+    assert not (tmp_path / "bag" / SpaceGuard.RESERVE_FILE).exists()
+    bag = read_bag(tmp_path / "bag")
+    stamps = list(bag.stamps[PLANT_STATE])
+    assert stamps == [k * 10**6 for k in range(1024)] == stamps_in_rosbags(tmp_path / "bag")
+    assert bag.metadata["custom_data"][STOPPED_KEY] in recorder.stopped
+    # the stop is the bag's one problem: no sample of the ticks before it is missing
+    assert [p for p in bag.problems if "recording stopped before the run's end" in p] \
+        == bag.problems and len(bag.problems) == 1, bag.problems
+
+
+def fill(disk: Path) -> None:
+    """Another program takes every byte left on `disk`."""
+    with open(disk / "filler", "wb", buffering=0) as filler:
+        with contextlib.suppress(OSError):
+            while filler.write(bytes(64 << 10)):
+                pass
+
+
+def test_a_disk_another_program_fills_still_gets_the_bag_closed(tmp_path):
+    """The reserve holds the room to close: every message the writer took is in a bag
+    that rosbags reads, with its summary and metadata.yaml."""
+    with small_disk(tmp_path / "disk", "8M") as disk:
+        recorder = BagRecorder(disk / "bag", PLANT_ONLY)
+        record_states(recorder, 1000)
+        fill(disk)
+        record_states(recorder, 3000, first=1000)
+        recorder.close()
+        assert "0.00 MiB free beside the bag's reserve" in recorder.stopped, recorder.stopped
+        assert recorder.stopped.endswith("the bag is closed"), recorder.stopped
+        written = recorder.counts[PLANT_STATE]
+        assert written + recorder.dropped[PLANT_STATE] == 4000 and written >= 256
+        assert (disk / "bag" / "metadata.yaml").is_file()
+        assert stamps_in_rosbags(disk / "bag") == [k * 10**6 for k in range(written)]
+
+
+def test_a_chunk_the_disk_refuses_is_written_into_the_reserve(tmp_path):
+    """The disk filled between two checks (here the guard is told it never fills): the
+    chunk that found no room takes the reserve's, the next check stops the recording, and
+    the bag still closes with every message it took."""
+    with small_disk(tmp_path / "disk", "8M") as disk:
+        recorder = BagRecorder(disk / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
+        fill(disk)
+        record_states(recorder, 30_000)  # more than a chunk's worth
+        recorder.close()
+        assert recorder.stopped.startswith(
+            f"the disk holding {disk / 'bag'} filled: a chunk took the room held to close "
+            "the bag: stopped "), recorder.stopped
+        assert recorder.stopped.endswith("the bag is closed"), recorder.stopped
+        written = recorder.counts[PLANT_STATE]
+        assert written + recorder.dropped[PLANT_STATE] == 30_000 and written < 30_000
+        assert stamps_in_rosbags(disk / "bag") == [k * 10**6 for k in range(written)]
+
+
+def test_a_write_the_disk_refuses_leaves_the_records_before_it(tmp_path):
+    """A write that fails even so (here the reserve is gone too) ends the recording,
+    said, and the report reads every record written before."""
+    with small_disk(tmp_path / "disk", "8M") as disk:
+        recorder = BagRecorder(disk / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
+        (disk / "bag" / SpaceGuard.RESERVE_FILE).unlink()  # so that nothing can save it
+        record_states(recorder, 20_000)  # some chunks written while there is room
+        while recorder.counts[PLANT_STATE] < 20_000:
+            time.sleep(0.01)
+        fill(disk)
+        record_states(recorder, 30_000, first=20_000)  # more than a chunk: a write fails
+        recorder.close()
+        assert recorder.stopped == ("writing bag.mcap failed: No space left on device; the "
+                                    "file ends with the last record written"), recorder.stopped
+        assert recorder.counts[PLANT_STATE] + recorder.dropped[PLANT_STATE] == 50_000
+        bag = read_bag(disk / "bag")
+        assert any("cut short or never closed" in p for p in bag.problems), bag.problems
+        held = list(bag.stamps[PLANT_STATE])  # whole chunks, from the first tick on
+        assert held == [k * 10**6 for k in range(len(held))] and len(held) > 1000
+
+
+def test_a_disk_without_room_to_close_a_bag_refuses_to_start_one(tmp_path):
+    with small_disk(tmp_path / "disk", "1M") as disk:
+        with pytest.raises(OSError) as refused:
+            BagRecorder(disk / "bag", PLANT_ONLY)
+        assert refused.value.errno == errno.ENOSPC
+        assert "no room for the 1280 KiB a bag needs to close" in str(refused.value)
+        assert not (disk / "bag").exists()
+
+
+def test_a_lockstep_run_whose_disk_fills_ends_at_once_saying_so(tmp_path):
+    """The recording is the run's product in lockstep: the run ends (exit 1) with the
+    recorder's reason, no graph node is blamed, and the bag holds the run up to the stop
+    with that reason as its only problem."""
+    with small_disk(tmp_path / "disk", "3M") as disk:
+        env = isolated_env()
+        runner = start("--duration", "600", "--no-analysis", "--bag", str(disk / "bag"),
+                       "--json", env=env)
+        try:
+            err = ended(runner, 120)
+        finally:
+            stop(runner)
+        assert runner.returncode == 1, err
+        line = [x for x in err.splitlines() if x.startswith("error:")]
+        assert len(line) == 1 and line[0].startswith(
+            f"error: recording failed: fad_analysis: recording stopped: the disk holding "
+            f"{disk / 'bag'} has "), err
+        assert "reported a fault" not in err and "stalled" not in err, err
+        assert err.count("recording stopped") == 1, err  # said once, not again by the check
+        bag = read_bag(disk / "bag")
+        assert [p for p in bag.problems if "recording stopped before the run's end" in p] \
+            == bag.problems and len(bag.problems) == 1, bag.problems
+        ticks = len(bag.stamps[PLANT_STATE])
+        assert ticks > 1000 and all(len(bag.stamps[t]) >= ticks - 2 for t in TICK_TOPICS)
