@@ -16,6 +16,7 @@ markdown table, or JSON.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -147,9 +148,15 @@ def main() -> None:
     parser.add_argument("--scenario", default="paper")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: from the pid)")
+    parser.add_argument("--keep", type=Path, metavar="DIR",
+                        help="record the bag in DIR/soak and keep it (for `play`, rosbags)")
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as folder:
-        run = soak(args.minutes, args.sample, args.scenario, Path(folder), args.domain)
+    if args.keep is not None and (args.keep / "soak").exists():
+        parser.error(f"{args.keep / 'soak'} exists already: pick another --keep folder")
+    with contextlib.ExitStack() as stack:
+        folder = args.keep or Path(stack.enter_context(tempfile.TemporaryDirectory()))
+        folder.mkdir(parents=True, exist_ok=True)
+        run = soak(args.minutes, args.sample, args.scenario, folder, args.domain)
         checked = bag_check(run["bag"]) if run["bag"].exists() else {"problems": ["no bag"]}
     summary = run["summary"]
     plant = summary.get("health", {}).get("fad_plant", {})

@@ -62,16 +62,16 @@ def test_the_recording_stops_before_the_disk_is_full_and_the_bag_closes(tmp_path
 
     def free_bytes():  # room for three checks, then less than a chunk
         looks.append(1)
-        return 100 * MiB if len(looks) <= 3 else SpaceGuard.CHUNK - 1
+        return 100 * MiB if len(looks) <= 3 else SpaceGuard.NEXT_WRITE // 4
 
     recorder = BagRecorder(tmp_path / "bag", PLANT_ONLY, {"fad_params": json.dumps(defaults())},
                            free_bytes=free_bytes)
     assert (tmp_path / "bag" / SpaceGuard.RESERVE_FILE).stat().st_size == \
-        SpaceGuard.CHUNK + SpaceGuard.CLOSING
+        SpaceGuard.NEXT_WRITE + SpaceGuard.CLOSING
     record_states(recorder, 3000)
     recorder.close()
     assert recorder.stopped.startswith("the disk holding")
-    assert "1.00 MiB free beside the bag's reserve, less than the 1.00 MiB its next chunk " \
+    assert "0.31 MiB free beside the bag's reserve, less than the 1.25 MiB its next chunk " \
            "needs: stopped 1.02 s into the recording, after 1024 messages; the bag is " \
            "closed" in recorder.stopped, recorder.stopped
     assert recorder.counts[PLANT_STATE] == 4 * SpaceGuard.CHECK_EVERY
@@ -86,9 +86,24 @@ def test_the_recording_stops_before_the_disk_is_full_and_the_bag_closes(tmp_path
         == bag.problems and len(bag.problems) == 1, bag.problems
 
 
+def test_the_reserve_grows_with_the_bag_s_summary(tmp_path):
+    recorder = BagRecorder(tmp_path / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
+    record_states(recorder, 30_000)
+    while recorder.counts[PLANT_STATE] < 30_000:
+        time.sleep(0.01)
+    chunks = recorder.guard.written // SpaceGuard.CHUNK
+    assert chunks >= 2, recorder.guard.written  # the messages fill chunks
+    held = (tmp_path / "bag" / SpaceGuard.RESERVE_FILE).stat().st_size
+    # grown at the last look at the disk, every 256 messages
+    assert SpaceGuard.NEXT_WRITE + SpaceGuard.CLOSING < held <= SpaceGuard.NEXT_WRITE + \
+        SpaceGuard.CLOSING + SpaceGuard.PER_CHUNK * chunks
+    recorder.close()
+    assert recorder.stopped == "" and not (tmp_path / "bag" / SpaceGuard.RESERVE_FILE).exists()
+
+
 def fill(disk: Path) -> None:
     """Another program takes every byte left on `disk`."""
-    with open(disk / "filler", "wb", buffering=0) as filler:
+    with open(disk / "filler", "ab", buffering=0) as filler:
         with contextlib.suppress(OSError):
             while filler.write(bytes(64 << 10)):
                 pass
@@ -130,15 +145,17 @@ def test_a_chunk_the_disk_refuses_is_written_into_the_reserve(tmp_path):
 
 
 def test_a_write_the_disk_refuses_leaves_the_records_before_it(tmp_path):
-    """A write that fails even so (here the reserve is gone too) ends the recording,
-    said, and the report reads every record written before."""
+    """A write that fails even so (the program filling the disk takes the reserve too,
+    as it is given back) ends the recording, said, and the report reads every record
+    written before."""
     with small_disk(tmp_path / "disk", "8M") as disk:
         recorder = BagRecorder(disk / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
-        (disk / "bag" / SpaceGuard.RESERVE_FILE).unlink()  # so that nothing can save it
         record_states(recorder, 20_000)  # some chunks written while there is room
         while recorder.counts[PLANT_STATE] < 20_000:
             time.sleep(0.01)
         fill(disk)
+        stream = recorder.writer.storage.stream
+        stream.on_full = lambda: (recorder.guard.release(), fill(disk))  # the filler races
         record_states(recorder, 30_000, first=20_000)  # more than a chunk: a write fails
         recorder.close()
         assert recorder.stopped == ("writing bag.mcap failed: No space left on device; the "
@@ -155,7 +172,7 @@ def test_a_disk_without_room_to_close_a_bag_refuses_to_start_one(tmp_path):
         with pytest.raises(OSError) as refused:
             BagRecorder(disk / "bag", PLANT_ONLY)
         assert refused.value.errno == errno.ENOSPC
-        assert "no room for the 1280 KiB a bag needs to close" in str(refused.value)
+        assert "no room for the 1536 KiB a bag needs to close" in str(refused.value)
         assert not (disk / "bag").exists()
 
 
@@ -163,7 +180,7 @@ def test_a_lockstep_run_whose_disk_fills_ends_at_once_saying_so(tmp_path):
     """The recording is the run's product in lockstep: the run ends (exit 1) with the
     recorder's reason, no graph node is blamed, and the bag holds the run up to the stop
     with that reason as its only problem."""
-    with small_disk(tmp_path / "disk", "3M") as disk:
+    with small_disk(tmp_path / "disk", "4M") as disk:
         env = isolated_env()
         runner = start("--duration", "600", "--no-analysis", "--bag", str(disk / "bag"),
                        "--json", env=env)

@@ -51,18 +51,22 @@ def qos_profile(depth: int, reliable: bool = True) -> Qos:
 class SpaceGuard:
     """Room on the bag's disk to close it properly, whoever fills the disk.
 
-    While recording, a reserve file (RESERVE_FILE, CHUNK + CLOSING bytes) holds the room
-    for the chunk in memory and the closing summary and metadata; the writer stops when
-    the free space left beside it could not take the next chunk (written whole, at most
-    once between two checks) and the summary's growth (an index per chunk written). On
-    stopping, the reserve is given back and the bag closes into it. A chunk the disk
-    refuses (another program filled it between two checks) is written into the reserve
+    While recording, a reserve file (RESERVE_FILE) holds the room to close the bag: the
+    chunk in memory and its message index (NEXT_WRITE), and the closing summary, metadata
+    and metadata.yaml (CLOSING, and PER_CHUNK more for each chunk written: the reserve
+    grows with the bag). The writer stops when the free space beside the reserve could no
+    longer take the next chunk, written whole at most once between two checks; the
+    reserve is then given back and the bag closes into it. A chunk the disk refuses
+    (another program filled it between two checks) is written into the reserve
     (`mcap_storage.WholeWrites`), and the next check stops the recording."""
 
     CHECK_EVERY = 256  # messages between two looks at the free space (a statvfs each)
-    CHUNK = 1 << 20  # mcap.writer.Writer's chunk_size, the one the storage uses
+    CHUNK = 1 << 20  # mcap.writer.Writer's chunk_size (before compression), the storage's
+    # a chunk's finishing write: at most the chunk (zstd never grows it by much) and its
+    # message index, 16 bytes a message of 64 bytes or more
+    NEXT_WRITE = CHUNK + CHUNK // 4
     CLOSING = 256 << 10  # summary, metadata record and metadata.yaml of a short bag
-    PER_CHUNK = 256  # bytes of summary each chunk adds (its index and message indexes)
+    PER_CHUNK = 256  # bytes of summary each chunk adds (its chunk index)
     RESERVE_FILE = ".fad_space_reserve"
 
     def __init__(self, folder: Path, free_bytes=None):
@@ -70,28 +74,28 @@ class SpaceGuard:
         self.reserve = folder / self.RESERVE_FILE
         self.free_bytes = free_bytes or (lambda: shutil.disk_usage(self.folder).free)
         self.written = 0  # bytes of messages written, before compression
-        self.held = False  # the reserve: given back to close, or to a write that needed it
+        self.held = 0  # bytes the reserve holds: 0 once given back, to close or to a chunk
+
+    def reserve_size(self) -> int:
+        return self.NEXT_WRITE + self.CLOSING + self.PER_CHUNK * (self.written // self.CHUNK)
 
     def hold(self) -> None:
-        """Take the reserve (OSError when the disk lacks it: the recording cannot start)."""
-        size = self.CHUNK + self.CLOSING
-        with open(self.reserve, "wb") as reserve:
+        """Take (or grow) the reserve; OSError when the disk lacks the room."""
+        size = self.reserve_size()
+        with open(self.reserve, "ab") as reserve:
             try:
                 os.posix_fallocate(reserve.fileno(), 0, size)
             except OSError as error:
                 if error.errno not in (errno.EOPNOTSUPP, errno.EINVAL):
                     raise OSError(error.errno, f"no room for the {size >> 10} KiB a bag "
                                   f"needs to close ({error.strerror})") from None
-                reserve.write(bytes(size))  # a file system without fallocate
-        self.held = True
+                reserve.write(bytes(size - reserve.tell()))  # no fallocate on this disk
+        self.held = size
 
     def release(self) -> None:
-        self.held = False
+        self.held = 0
         with contextlib.suppress(OSError):
             self.reserve.unlink()
-
-    def needed(self) -> int:
-        return self.CHUNK + self.PER_CHUNK * (self.written // self.CHUNK)
 
     def short(self, messages: int, size: int) -> str:
         """'' while there is room; otherwise why the recording must stop now."""
@@ -101,11 +105,17 @@ class SpaceGuard:
         if not self.held:
             return (f"the disk holding {self.folder} filled: a chunk took the room held to "
                     "close the bag")
-        free, needed = self.free_bytes(), self.needed()
-        if free >= needed:
+        if self.held < self.reserve_size():
+            try:
+                self.hold()
+            except OSError as error:
+                return f"the disk holding {self.folder} has {error.strerror}"
+        free = self.free_bytes()
+        if free >= self.NEXT_WRITE:
             return ""
         return (f"the disk holding {self.folder} has {free / 2**20:.2f} MiB free beside the "
-                f"bag's reserve, less than the {needed / 2**20:.2f} MiB its next chunk needs")
+                f"bag's reserve, less than the {self.NEXT_WRITE / 2**20:.2f} MiB its next "
+                "chunk needs")
 
 
 class BagRecorder:
