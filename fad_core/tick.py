@@ -60,9 +60,9 @@ class HoldDiscretization:
         gamma_ramp = block[:n, n + m:]
         return cls(block[:n, :n], gamma_hold - gamma_ramp, gamma_ramp)
 
-    def step(self, x, u0, u1) -> list[float]:
-        """x1 from x0 and the inputs at the tick's two ends (sequences of floats)."""
-        inputs = (*x, *u0, *u1)
+    def step(self, inputs: tuple) -> list[float]:
+        """x1 from (*x0, *u0, *u1): the state and the inputs at the tick's two ends, floats
+        in one tuple."""
         return [sum(map(mul, row, inputs)) for row in self._rows]
 
 

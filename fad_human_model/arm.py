@@ -87,7 +87,11 @@ class ArmModel:
         p = {**self.params, **operator}
         self.lag1 = p["d1"] / self.h
         self.lag2 = p["d2"] / self.h
+        # how each queue is read at a tick's two ends (th(t - d1), th'(t - d2))
+        self._theta_reads = (DelayQueue.plan(self.lag1), DelayQueue.plan(self.lag1 - 1.0))
+        self._omega_reads = (DelayQueue.plan(self.lag2), DelayQueue.plan(self.lag2 - 1.0))
         self._gains = (1.0 + p["Gp"], p["Gv"])
+        self._next_reference = None  # (tick, r) of the tick after the last step, these gains
         self.hold = HoldDiscretization.of(*arm_dynamics(p), self.h)
 
     def desired(self, k: int) -> tuple[float, float]:
@@ -125,15 +129,26 @@ class ArmModel:
             self.schedule = self.schedule[1:]
 
     def step(self, force: float) -> ArmState:
-        """Advance one tick with the interaction force F_e (N) held; return the new state."""
-        self._follow_schedule(self.k * self.h)
+        """Advance one tick with the interaction force F_e (N) held; return the new state.
+        (Once a tick in the human node: written for few Python calls, each value computed
+        as `reference`, `DelayQueue.read` and `state` compute it.)"""
+        k = self.k
+        if self.schedule:
+            self._follow_schedule(k * self.h)
         self.force = force
-        u0 = (self.theta_queue.read(self.lag1), self.omega_queue.read(self.lag2),
-              self.reference(self.k), force)
-        u1 = (self.theta_queue.read(self.lag1 - 1.0), self.omega_queue.read(self.lag2 - 1.0),
-              self.reference(self.k + 1), force)
-        self.x = self.hold.step(self.x, u0, u1)
-        self.k += 1
-        self.theta_queue.push(self.x[0])
-        self.omega_queue.push(self.x[1])
-        return self.state()
+        theta_start, theta_end = self.theta_queue.read_tick(*self._theta_reads)
+        omega_start, omega_end = self.omega_queue.read_tick(*self._omega_reads)
+        known = self._next_reference
+        r_start = known[1] if known is not None and known[0] == k else self.reference(k)
+        theta_vd, rate_vd = self.desired(k + 1)
+        position_gain, velocity_gain = self._gains
+        r_end = position_gain * theta_vd + velocity_gain * rate_vd
+        self._next_reference = (k + 1, r_end)
+        self.x = x = self.hold.step((*self.x, theta_start, omega_start, r_start, force,
+                                     theta_end, omega_end, r_end, force))
+        self.k = k + 1
+        theta, omega = x
+        self.theta_queue.push(theta)
+        self.omega_queue.push(omega)
+        la = self.params["la"]
+        return ArmState(k + 1, theta, omega, la * theta, -la * force, theta_vd)

@@ -60,11 +60,40 @@ class DelayQueue:
 
         A lag of zero or less reads the newest sample: the queue never extrapolates.
         """
+        return self.read_planned(self.plan(lag_ticks))
+
+    @staticmethod
+    def plan(lag_ticks: float) -> tuple[int, float]:
+        """How `read` reads `lag_ticks` back: (whole ticks back, fraction of the next
+        older sample; 0.0 for a whole lag). Made once per lag, read every tick."""
         if lag_ticks <= 0.0:
-            return self.sample(0)
+            return 0, 0.0
         whole = round(lag_ticks)
         if abs(lag_ticks - whole) < WHOLE_TICK_TOLERANCE:
-            return self.sample(whole)
+            return whole, 0.0
         i = math.floor(lag_ticks)
-        frac = lag_ticks - i
-        return (1.0 - frac) * self.sample(i) + frac * self.sample(i + 1)
+        return i, lag_ticks - i
+
+    def read_planned(self, plan: tuple[int, float]) -> float:
+        """`read` of the lag `plan` was made for."""
+        back, frac = plan
+        if not frac:
+            return self.sample(back)
+        return (1.0 - frac) * self.sample(back) + frac * self.sample(back + 1)
+
+    def read_tick(self, start: tuple[int, float], end: tuple[int, float]
+                  ) -> tuple[float, float]:
+        """`read_planned` of two plans, the delayed signal at a tick's start and end, in
+        one call (the arm reads two queues so every tick; unrolled, as `sample` is)."""
+        buffer, newest = self._buffer, self._newest
+        size = len(buffer)
+        last = size - 1
+        back, frac = start
+        first = buffer[(newest - min(back, last)) % size]
+        if frac:
+            first = (1.0 - frac) * first + frac * buffer[(newest - min(back + 1, last)) % size]
+        back, frac = end
+        second = buffer[(newest - min(back, last)) % size]
+        if frac:
+            second = (1.0 - frac) * second + frac * buffer[(newest - min(back + 1, last)) % size]
+        return first, second

@@ -94,21 +94,20 @@ class FixedLayout:
             position = end
         self.struct = struct.Struct(fmt)
         self.template = blob
-        self._args: list = [None] * slot
-        for constant_slot, constant in self.constants:
-            self._args[constant_slot] = constant
         # Encoding and decoding run several times a tick in every node: the slots are
         # gathered by one itemgetter each, not by a Python loop over them.
         self._constant_values = tuple(constant for _, constant in self.constants)
         self._constant_parts = _tuple_getter([s for s, _ in self.constants])
         self._field_parts = _tuple_getter(self.field_slots)
+        # encoding: the struct's slots in order, from (*constants, sec, nanosec, *values)
+        given = {s: i for i, (s, _) in enumerate(self.constants)}
+        given.update({s: len(self.constants) + i for i, s in enumerate(self.field_slots)})
+        self._in_slot_order = _tuple_getter([given[s] for s in range(slot)])
 
     def encode(self, stamp: int, values: Sequence[float]) -> bytes:
         """The CDR bytes with header.stamp = `stamp` (ns) and the float fields = `values`."""
-        args = self._args.copy()
-        for slot, value in zip(self.field_slots, (stamp // _NS, stamp % _NS, *values)):
-            args[slot] = value
-        return self.struct.pack(*args)
+        return self.struct.pack(*self._in_slot_order(
+            (*self._constant_values, stamp // _NS, stamp % _NS, *values)))
 
     def decode(self, blob: bytes) -> tuple[int, tuple[float, ...]] | None:
         """(stamp in ns, values), or None when `blob` is not of this layout."""

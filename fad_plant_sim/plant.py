@@ -116,7 +116,7 @@ class PlantModel:
         """Advance one tick: F_A held, y_h ramping to `y_h_next`; return the new state."""
         self.applied = self.saturate(motor_force)
         push = self.applied + self._disturbance(self.k) - self.params["M"] * self.params["g"]
-        self.x = self.hold.step(self.x, (self.y_h, push), (y_h_next, push))
+        self.x = self.hold.step((*self.x, self.y_h, push, y_h_next, push))
         self.y_h = y_h_next
         self.k += 1
         if self.params["end_stops"]:

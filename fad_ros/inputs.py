@@ -40,7 +40,15 @@ class InputCheck:
                        "force": params["max_force"]}
 
     def force(self, topic: str, blob: bytes) -> tuple[int | None, float | None]:
-        """F (N) of a WrenchStamped."""
+        """F (N) of a WrenchStamped. (A good sample, the human's every tick, takes the
+        short way: one comparison, false for NaN, infinity and an out-of-range value.)"""
+        try:
+            stamp, force = decode_force(blob)
+        except Malformed:
+            return self._checked(topic, blob, decode_force, ("force",))
+        if abs(force) <= self.limits["force"]:
+            self.read += 1
+            return stamp, force
         return self._checked(topic, blob, decode_force, ("force",))
 
     def plant_state(self, topic: str, blob: bytes

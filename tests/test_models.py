@@ -57,7 +57,7 @@ def test_hold_discretisation_is_exact_for_a_ramp():
     A = np.array([[0.0, 1.0], [-4.0, -0.4]])
     B = np.array([[0.0], [1.0]])
     hold = HoldDiscretization.of(A, B, 0.01)
-    x = hold.step(np.array([0.1, 0.0]), np.array([0.0]), np.array([2.0]))
+    x = hold.step((0.1, 0.0, 0.0, 2.0))  # x0, then the input at the tick's two ends
     from scipy.integrate import solve_ivp
     exact = solve_ivp(lambda t, y: A @ y + B[:, 0] * (200.0 * t), (0, 0.01), [0.1, 0.0],
                       rtol=1e-12, atol=1e-14).y[:, -1]
