@@ -17,8 +17,8 @@ from fad_ros.lockstep import steady_clock
 from fad_msgs_py.names import HEALTH_SUFFIX, RECORDED_TICKS, RECORDING_SUFFIX
 from fad_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS
 
-__all__ = ["Health", "HEALTH_SUFFIX", "faults_in",
-           "health_values_in", "recorded_ticks_in", "recording_failures_in", "OK", "WARN", "ERROR"]
+__all__ = ["Health", "HEALTH_SUFFIX", "faults_in", "health_values_in", "recorded_ticks_in",
+           "recording_failures_in", "OK", "WARN", "ERROR"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 HARDWARE_ID = "fad"

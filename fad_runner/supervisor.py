@@ -136,7 +136,8 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
     def on_diagnostics(msg: DiagnosticArray) -> None:
         faults.extend(faults_in(msg))
         recorded.update(recorded_ticks_in(msg))
-        stopped_recordings.extend(recording_failures_in(msg))
+        if not stopped_recordings:  # the first says it (the recorder repeats it each second)
+            stopped_recordings.extend(recording_failures_in(msg))
         reported = health_values_in(msg)
         health.update(reported)
         for name, values in reported.items():  # a missed /parameter_events is caught here

@@ -22,8 +22,8 @@ import numpy as np
 
 from fad_msgs_py.names import FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES, PLANT_STATE
 
-__all__ = ["expected_stamps", "until_the_stop", "missing_stamps", "describe_missing", "unrecorded_ticks",
-           "off_the_run", "on_the_run", "is_sorted"]
+__all__ = ["expected_stamps", "until_the_stop", "missing_stamps", "describe_missing",
+           "unrecorded_ticks", "off_the_run", "on_the_run", "is_sorted"]
 
 #: Runs of missing stamps a problem line names before it says how many more there are.
 SHOWN_RUNS = 3
