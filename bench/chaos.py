@@ -139,10 +139,10 @@ def signal_all(pids, sig: signal.Signals) -> None:
             pass
 
 
-def fill(disk: Path, left: int) -> int:
+def fill(disk: Path, left: int = 0) -> int:
     """Another program takes the free space of `disk` but `left` bytes; how many it took."""
     target, taken = max(0, shutil.disk_usage(disk).free - left), 0
-    with open(disk / "filler", "wb", buffering=0) as filler:
+    with open(disk / "filler", "ab", buffering=0) as filler:
         with contextlib.suppress(OSError):  # the bag grew meanwhile: the disk is full
             while taken < target:
                 taken += filler.write(bytes(min(1 << 20, target - taken)))
@@ -150,11 +150,11 @@ def fill(disk: Path, left: int) -> int:
 
 
 @contextlib.contextmanager
-def small_disk(folder: Path):
-    """A 64 MiB tmpfs at `folder` for the disk_full kind (RuntimeError where mount is not
-    allowed), unmounted after."""
+def small_disk(folder: Path, mib: int = DISK_MIB):
+    """A tmpfs of `mib` MiB at `folder` (RuntimeError where mount is not allowed),
+    unmounted after."""
     folder.mkdir()
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={DISK_MIB}M", "tmpfs",
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={mib}M", "tmpfs",
                               str(folder)], capture_output=True, text=True)
     if mounted.returncode != 0:
         raise RuntimeError(f"cannot mount a tmpfs for the bag: {mounted.stderr.strip()}")

@@ -60,7 +60,8 @@ class DelayQueue:
 
         A lag of zero or less reads the newest sample: the queue never extrapolates.
         """
-        return self.read_planned(self.plan(lag_ticks))
+        plan = self.plan(lag_ticks)
+        return self.read_tick(plan, plan)[0]  # the one definition of the interpolation
 
     @staticmethod
     def plan(lag_ticks: float) -> tuple[int, float]:
@@ -74,17 +75,10 @@ class DelayQueue:
         i = math.floor(lag_ticks)
         return i, lag_ticks - i
 
-    def read_planned(self, plan: tuple[int, float]) -> float:
-        """`read` of the lag `plan` was made for."""
-        back, frac = plan
-        if not frac:
-            return self.sample(back)
-        return (1.0 - frac) * self.sample(back) + frac * self.sample(back + 1)
-
     def read_tick(self, start: tuple[int, float], end: tuple[int, float]
                   ) -> tuple[float, float]:
-        """`read_planned` of two plans, the delayed signal at a tick's start and end, in
-        one call (the arm reads two queues so every tick; unrolled, as `sample` is)."""
+        """`read` of two lags' plans, the delayed signal at a tick's start and end, in one
+        call (the arm reads two queues so every tick; unrolled, as `sample` is)."""
         buffer, newest = self._buffer, self._newest
         size = len(buffer)
         last = size - 1

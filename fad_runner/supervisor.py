@@ -186,6 +186,7 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
                     failure = blame_stall(params, observer, children, exited, logs) + failure
                 return ended(1, failure)
             continue
+        recording_failed = ""
         for role, child in list(watched.items()):
             code = child.poll()
             if code in (None, 0):
@@ -199,15 +200,14 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             # A recording fault, not the graph's: no node is blamed. A lockstep run (which
             # can be rerun) ends now; a realtime one, a device in use, runs on to its end.
             del watched[role]
-            if not recording:
-                recording = (f"recording failed: fad_analysis {how_it_ended(code, logs, role)}"
-                             "; the bag holds what it wrote before")
-                if lockstep:
-                    return ended(1, "")
-                print(f"warning: {recording}; the run goes on", file=sys.stderr)
-        if stopped_recordings and not recording:  # the recorder lives on, its bag closed
+            recording_failed = (f"recording failed: fad_analysis "
+                                f"{how_it_ended(code, logs, role)}; the bag holds what it "
+                                "wrote before")
+        if stopped_recordings and not recording_failed:  # or it lives on, its bag closed
             name, why = stopped_recordings[0]
-            recording = f"recording failed: {name}: {why}"
+            recording_failed = f"recording failed: {name}: {why}"
+        if recording_failed and not recording:
+            recording = recording_failed
             if lockstep:
                 return ended(1, "")
             print(f"warning: {recording}; the run goes on", file=sys.stderr)

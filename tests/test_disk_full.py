@@ -4,7 +4,7 @@ the bag, and the run says so at once; nothing written before the stop is lost.""
 import contextlib
 import errno
 import json
-import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -17,25 +17,27 @@ from fad_analysis.bag.report import read_bag
 from fad_msgs_py.conversions import plant_state_msg, stamp_of_ns
 from fad_msgs_py.params import defaults
 from fad_msgs_py.topics import PLANT_STATE, TOPICS, ros_type_name
-from graph_support import ended, isolated_env, start, stop
+from graph_support import ROOT, ended, isolated_env, start, stop
+
+sys.path.insert(0, str(ROOT / "bench"))
+import chaos  # noqa: E402
+from chaos import fill  # noqa: E402
 
 MiB = 1 << 20
 PLANT_ONLY = {PLANT_STATE: (ros_type_name(TOPICS[PLANT_STATE]), qos_profile(5000))}
 
 
-@contextlib.contextmanager
-def small_disk(folder: Path, size: str):
-    """A tmpfs of `size` at `folder` (root only: the test is skipped where mount is not
-    allowed), unmounted after."""
-    folder.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a small tmpfs here: {done.stderr.strip()}")
-    try:
-        yield folder
-    finally:
-        subprocess.run(["umount", "-l", str(folder)], check=True)
+@pytest.fixture
+def small_disk(tmp_path):
+    """small_disk(MiB): a tmpfs of that size (bench/chaos.py's, as its disk_full kind
+    uses), unmounted after the test; the test is skipped where mount is not allowed."""
+    with contextlib.ExitStack() as mounted:
+        def mount(mib: int) -> Path:
+            try:
+                return mounted.enter_context(chaos.small_disk(tmp_path / "disk", mib))
+            except RuntimeError as error:
+                pytest.skip(str(error))
+        yield mount
 
 
 def record_states(recorder: BagRecorder, count: int, first: int = 0) -> None:
@@ -101,102 +103,94 @@ def test_the_reserve_grows_with_the_bag_s_summary(tmp_path):
     assert recorder.stopped == "" and not (tmp_path / "bag" / SpaceGuard.RESERVE_FILE).exists()
 
 
-def fill(disk: Path) -> None:
-    """Another program takes every byte left on `disk`."""
-    with open(disk / "filler", "ab", buffering=0) as filler:
-        with contextlib.suppress(OSError):
-            while filler.write(bytes(64 << 10)):
-                pass
-
-
-def test_a_disk_another_program_fills_still_gets_the_bag_closed(tmp_path):
+def test_a_disk_another_program_fills_still_gets_the_bag_closed(small_disk):
     """The reserve holds the room to close: every message the writer took is in a bag
     that rosbags reads, with its summary and metadata.yaml."""
-    with small_disk(tmp_path / "disk", "8M") as disk:
-        recorder = BagRecorder(disk / "bag", PLANT_ONLY)
-        record_states(recorder, 1000)
-        fill(disk)
-        record_states(recorder, 3000, first=1000)
-        recorder.close()
-        assert "0.00 MiB free beside the bag's reserve" in recorder.stopped, recorder.stopped
-        assert recorder.stopped.endswith("the bag is closed"), recorder.stopped
-        written = recorder.counts[PLANT_STATE]
-        assert written + recorder.dropped[PLANT_STATE] == 4000 and written >= 256
-        assert (disk / "bag" / "metadata.yaml").is_file()
-        assert stamps_in_rosbags(disk / "bag") == [k * 10**6 for k in range(written)]
+    disk = small_disk(8)
+    recorder = BagRecorder(disk / "bag", PLANT_ONLY)
+    record_states(recorder, 1000)
+    fill(disk)
+    record_states(recorder, 3000, first=1000)
+    recorder.close()
+    assert "0.00 MiB free beside the bag's reserve" in recorder.stopped, recorder.stopped
+    assert recorder.stopped.endswith("the bag is closed"), recorder.stopped
+    written = recorder.counts[PLANT_STATE]
+    assert written + recorder.dropped[PLANT_STATE] == 4000 and written >= 256
+    assert (disk / "bag" / "metadata.yaml").is_file()
+    assert stamps_in_rosbags(disk / "bag") == [k * 10**6 for k in range(written)]
 
 
-def test_a_chunk_the_disk_refuses_is_written_into_the_reserve(tmp_path):
+def test_a_chunk_the_disk_refuses_is_written_into_the_reserve(small_disk):
     """The disk filled between two checks (here the guard is told it never fills): the
     chunk that found no room takes the reserve's, the next check stops the recording, and
     the bag still closes with every message it took."""
-    with small_disk(tmp_path / "disk", "8M") as disk:
-        recorder = BagRecorder(disk / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
-        fill(disk)
-        record_states(recorder, 30_000)  # more than a chunk's worth
-        recorder.close()
-        assert recorder.stopped.startswith(
-            f"the disk holding {disk / 'bag'} filled: a chunk took the room held to close "
-            "the bag: stopped "), recorder.stopped
-        assert recorder.stopped.endswith("the bag is closed"), recorder.stopped
-        written = recorder.counts[PLANT_STATE]
-        assert written + recorder.dropped[PLANT_STATE] == 30_000 and written < 30_000
-        assert stamps_in_rosbags(disk / "bag") == [k * 10**6 for k in range(written)]
+    disk = small_disk(8)
+    recorder = BagRecorder(disk / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
+    fill(disk)
+    record_states(recorder, 30_000)  # more than a chunk's worth
+    recorder.close()
+    assert recorder.stopped.startswith(
+        f"the disk holding {disk / 'bag'} filled: a chunk took the room held to close "
+        "the bag: stopped "), recorder.stopped
+    assert recorder.stopped.endswith("the bag is closed"), recorder.stopped
+    written = recorder.counts[PLANT_STATE]
+    assert written + recorder.dropped[PLANT_STATE] == 30_000 and written < 30_000
+    assert stamps_in_rosbags(disk / "bag") == [k * 10**6 for k in range(written)]
 
 
-def test_a_write_the_disk_refuses_leaves_the_records_before_it(tmp_path):
+def test_a_write_the_disk_refuses_leaves_the_records_before_it(small_disk):
     """A write that fails even so (the program filling the disk takes the reserve too,
     as it is given back) ends the recording, said, and the report reads every record
     written before."""
-    with small_disk(tmp_path / "disk", "8M") as disk:
-        recorder = BagRecorder(disk / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
-        record_states(recorder, 20_000)  # some chunks written while there is room
-        while recorder.counts[PLANT_STATE] < 20_000:
-            time.sleep(0.01)
-        fill(disk)
-        stream = recorder.writer.storage.stream
-        stream.on_full = lambda: (recorder.guard.release(), fill(disk))  # the filler races
-        record_states(recorder, 30_000, first=20_000)  # more than a chunk: a write fails
-        recorder.close()
-        assert recorder.stopped == ("writing bag.mcap failed: No space left on device; the "
-                                    "file ends with the last record written"), recorder.stopped
-        assert recorder.counts[PLANT_STATE] + recorder.dropped[PLANT_STATE] == 50_000
-        bag = read_bag(disk / "bag")
-        assert any("cut short or never closed" in p for p in bag.problems), bag.problems
-        held = list(bag.stamps[PLANT_STATE])  # whole chunks, from the first tick on
-        assert held == [k * 10**6 for k in range(len(held))] and len(held) > 1000
+    disk = small_disk(8)
+    recorder = BagRecorder(disk / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
+    record_states(recorder, 20_000)  # some chunks written while there is room
+    while recorder.counts[PLANT_STATE] < 20_000:
+        time.sleep(0.01)
+    fill(disk)
+    stream = recorder.writer.storage.stream
+    stream.on_full = lambda: (recorder.guard.release(), fill(disk))  # the filler races
+    record_states(recorder, 30_000, first=20_000)  # more than a chunk: a write fails
+    recorder.close()
+    assert recorder.stopped == ("writing bag.mcap failed: No space left on device; the "
+                                "file ends with the last record written"), recorder.stopped
+    assert recorder.counts[PLANT_STATE] + recorder.dropped[PLANT_STATE] == 50_000
+    bag = read_bag(disk / "bag")
+    assert any("cut short or never closed" in p for p in bag.problems), bag.problems
+    held = list(bag.stamps[PLANT_STATE])  # whole chunks, from the first tick on
+    assert held == [k * 10**6 for k in range(len(held))] and len(held) > 1000
 
 
-def test_a_disk_without_room_to_close_a_bag_refuses_to_start_one(tmp_path):
-    with small_disk(tmp_path / "disk", "1M") as disk:
-        with pytest.raises(OSError) as refused:
-            BagRecorder(disk / "bag", PLANT_ONLY)
-        assert refused.value.errno == errno.ENOSPC
-        assert "no room for the 1536 KiB a bag needs to close" in str(refused.value)
-        assert not (disk / "bag").exists()
+def test_a_disk_without_room_to_close_a_bag_refuses_to_start_one(small_disk):
+    disk = small_disk(1)
+    with pytest.raises(OSError) as refused:
+        BagRecorder(disk / "bag", PLANT_ONLY)
+    assert refused.value.errno == errno.ENOSPC
+    assert "no room for the 1536 KiB a bag needs to close" in str(refused.value)
+    assert not (disk / "bag").exists()
 
 
-def test_a_lockstep_run_whose_disk_fills_ends_at_once_saying_so(tmp_path):
+def test_a_lockstep_run_whose_disk_fills_ends_at_once_saying_so(small_disk):
     """The recording is the run's product in lockstep: the run ends (exit 1) with the
     recorder's reason, no graph node is blamed, and the bag holds the run up to the stop
     with that reason as its only problem."""
-    with small_disk(tmp_path / "disk", "4M") as disk:
-        env = isolated_env()
-        runner = start("--duration", "600", "--no-analysis", "--bag", str(disk / "bag"),
-                       "--json", env=env)
-        try:
-            err = ended(runner, 120)
-        finally:
-            stop(runner)
-        assert runner.returncode == 1, err
-        line = [x for x in err.splitlines() if x.startswith("error:")]
-        assert len(line) == 1 and line[0].startswith(
-            f"error: recording failed: fad_analysis: recording stopped: the disk holding "
-            f"{disk / 'bag'} has "), err
-        assert "reported a fault" not in err and "stalled" not in err, err
-        assert err.count("recording stopped") == 1, err  # said once, not again by the check
-        bag = read_bag(disk / "bag")
-        assert [p for p in bag.problems if "recording stopped before the run's end" in p] \
-            == bag.problems and len(bag.problems) == 1, bag.problems
-        ticks = len(bag.stamps[PLANT_STATE])
-        assert ticks > 1000 and all(len(bag.stamps[t]) >= ticks - 2 for t in TICK_TOPICS)
+    disk = small_disk(4)
+    env = isolated_env()
+    runner = start("--duration", "600", "--no-analysis", "--bag", str(disk / "bag"),
+                   "--json", env=env)
+    try:
+        err = ended(runner, 120)
+    finally:
+        stop(runner)
+    assert runner.returncode == 1, err
+    line = [x for x in err.splitlines() if x.startswith("error:")]
+    assert len(line) == 1 and line[0].startswith(
+        f"error: recording failed: fad_analysis: recording stopped: the disk holding "
+        f"{disk / 'bag'} has "), err
+    assert "reported a fault" not in err and "stalled" not in err, err
+    assert err.count("recording stopped") == 1, err  # said once, not again by the check
+    bag = read_bag(disk / "bag")
+    assert [p for p in bag.problems if "recording stopped before the run's end" in p] \
+        == bag.problems and len(bag.problems) == 1, bag.problems
+    ticks = len(bag.stamps[PLANT_STATE])
+    assert ticks > 1000 and all(len(bag.stamps[t]) >= ticks - 2 for t in TICK_TOPICS)
