@@ -10,8 +10,12 @@ import numpy as np
 import pytest
 
 from bag_support import TICK_TOPICS, write_bag
+from fad_analysis.bag.log_order import LogOrder
+from fad_analysis.bag.recorder import BagRecorder, qos_profile
 from fad_analysis.bag.report import bag_messages
+from fad_analysis.ros.player import LatenessHistogram
 from fad_msgs_py.params import defaults
+from fad_msgs_py.topics import TOPICS, ros_type_name
 from graph_support import ROOT, assert_error, isolated_env, launch
 
 CLI = [sys.executable, "-m", "fad_analysis.cli"]
@@ -21,6 +25,69 @@ def scheme_like_bag(path, ticks: int = 400):
     stamps = np.arange(ticks) * 1_000_000
     write_bag(path, {t: stamps for t in TICK_TOPICS}, defaults(),
               {t: np.sin(np.arange(ticks) * 0.01) for t in TICK_TOPICS})
+
+
+def interleaved_bag(path, ticks: int) -> None:
+    """The tick topics as a recorder receives them: interleaved, each tick's human state
+    logged 1.5 ticks after the others (a reader's lag), so the file is out of log-time
+    order by a little everywhere and the chunks' times overlap."""
+    recorder = BagRecorder(path, {t: (ros_type_name(TOPICS[t]), qos_profile(5000))
+                                  for t in TICK_TOPICS})
+    payload = bytes(200)  # the size of a sample: what fills the chunks, not its content
+    for tick in range(ticks):
+        for topic in TICK_TOPICS:
+            lag = 1_500_000 if topic == TICK_TOPICS[-1] else 0
+            recorder.put(topic, (tick + 2) * 1_000_000 - lag, payload + tick.to_bytes(4, "little"))
+    recorder.close()
+
+
+def sorted_by_log_time(path) -> list:
+    """The independent answer: the whole bag, sorted (stable: equal times in file order)."""
+    return sorted(((stamp, topic, data) for topic, stamp, data in bag_messages(path, {}, [])),
+                  key=lambda m: m[0])
+
+
+def test_log_order_is_the_stable_sort_holding_a_few_chunks_only(tmp_path):
+    bag = tmp_path / "bag"
+    interleaved_bag(bag, ticks=20_000)
+    order = LogOrder(bag)
+    assert order.bounded
+    played = list(order.messages())
+    assert played == sorted_by_log_time(bag)
+    assert len(played) == 80_000 and order.problems == []
+    assert 0 < order.most_held < len(played) / 4  # a chunk or two, not the bag
+    assert list(order.messages()) == played  # a second pass (a loop) is the same
+    assert order.topics == set(TICK_TOPICS) and order.end_ns == 20_001_000_000
+
+
+def test_log_order_of_a_bag_written_topic_after_topic_and_of_one_cut_short(tmp_path):
+    """Disorder as wide as the bag (write_bag writes one topic after another) still comes
+    out sorted; a bag without its summary gives no bound and is sorted whole."""
+    bag = tmp_path / "bag"
+    scheme_like_bag(bag, ticks=300)
+    assert list(LogOrder(bag).messages()) == sorted_by_log_time(bag)
+    cut = tmp_path / "cut.mcap"
+    blob = (bag / "bag.mcap").read_bytes()
+    cut.write_bytes(blob[:len(blob) - 200])
+    order = LogOrder(cut)
+    assert not order.bounded
+    assert list(order.messages()) == sorted_by_log_time(cut)
+    assert any("cut short" in problem for problem in order.problems), order.problems
+
+
+def test_lateness_percentiles_in_fixed_memory_match_numpy_to_their_bin():
+    rng = np.random.default_rng(7)
+    seconds = np.concatenate([rng.exponential(40e-6, 5000), rng.uniform(0.1, 3.0, 60)])
+    histogram = LatenessHistogram()
+    for value in seconds:
+        histogram.add(float(value))
+    got = histogram.percentiles_us()
+    exact = {key: np.percentile(seconds, q, method="lower") * 1e6
+             for key, q in (("p50", 50), ("p99", 99))}
+    bin_us = {key: 1.0 if exact[key] < 1e5 else 1000.0 for key in exact}  # p99: coarse
+    assert all(exact[k] - bin_us[k] < got[k] <= exact[k] for k in exact), (got, exact)
+    assert got["max"] == round(seconds.max() * 1e6, 1)
+    assert LatenessHistogram().percentiles_us() == {"p50": None, "p99": None, "max": None}
 
 
 def test_play_publishes_every_recorded_message_byte_for_byte(tmp_path):

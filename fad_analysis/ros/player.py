@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import gc
 import importlib
+import itertools
 import time
 from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
 
-from fad_analysis.bag.report import BagError, bag_messages
+from fad_analysis.bag.log_order import LogOrder
+from fad_analysis.bag.report import BagError
 from fad_msgs_py.topics import CLOCK, NODE_NAMES, TOPICS, qos_of, ros_type_name
 
 __all__ = ["play", "READERS_WAIT"]
@@ -58,73 +60,77 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
     from fad_msgs_py.codec import encode_clock
     from fad_ros.node_main import deliver
 
-    types: dict[str, str] = {}
-    problems: list[str] = []
-    metadata: dict[str, dict[str, str]] = {}
+    order = LogOrder(path)  # in log-time order without holding the bag (see log_order)
     wanted = None if topics is None else set(topics)
-    messages = sorted(((stamp, topic, data) for topic, stamp, data
-                       in bag_messages(path, types, problems, metadata)
-                       if wanted is None or topic in wanted), key=lambda m: m[0])
-    for problem in problems:
+    first_pass = order.messages()
+    first = next(first_pass, None)  # the summaries' schemas and channels come first
+    known_problems = len(order.problems)
+    for problem in order.problems:
         warn(f"warning: {problem}")
     for name, topics_named in (("topic", wanted), ("remapped topic", set(remap or ()))):
-        unknown = (topics_named or set()) - set(types)
+        unknown = (topics_named or set()) - set(order.types)
         if unknown:
             raise BagError(f"{path} has no {name} {', '.join(sorted(unknown))} "
-                           f"(it has {', '.join(sorted(types))})")
-    classes = {topic: message_class(types[topic]) for topic in {m[1] for m in messages}}
+                           f"(it has {', '.join(sorted(order.types))})")
+    classes = {topic: message_class(order.types[topic]) for topic in order.topics
+               if wanted is None or topic in wanted}
     for topic in sorted(t for t, cls in classes.items() if cls is None):
-        warn(f"warning: {topic} not played: no Python message type {types[topic]} here")
+        warn(f"warning: {topic} not played: no Python message type {order.types[topic]} here")
     if clock_hz > 0 and CLOCK in classes:
         raise BagError(f"{path} has its own {CLOCK} (a lockstep bag): --clock would publish "
                        "a second one; leave --clock out")
-    if messages:
-        begin = messages[0][0] + int(round(start_offset * 1e9))
-        messages = [m for m in messages if classes[m[1]] is not None and m[0] >= begin]
-    if not messages:
+    begin = 0 if first is None else first[0] + int(round(start_offset * 1e9))
+
+    def playable(messages):
+        return (m for m in messages if m[0] >= begin and classes.get(m[1]) is not None)
+    first_round = playable(itertools.chain([first] if first else [], first_pass))
+    first = next(first_round, None)
+    if first is None:
         raise BagError(f"{path} holds no message to play"
                        + (f" after --start-offset {start_offset:g} s" if start_offset else ""))
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(NODE_NAMES["player"])
     counts = {topic: 0 for topic in classes if classes[topic] is not None}
-    took, rounds = 0.0, 0
+    took, rounds, last = 0.0, 0, first[0]
+    lateness = LatenessHistogram()  # s past each message's time, first round
     try:
         publishers = {topic: node.create_publisher(
                           cls, (remap or {}).get(topic, topic),
-                          recorded_qos(metadata.get(topic, {})) or qos_of(topic))
+                          recorded_qos(order.metadata.get(topic, {})) or qos_of(topic))
                       for topic, cls in classes.items() if cls is not None}
         clock = node.create_publisher(Clock, CLOCK, qos_of(CLOCK)) if clock_hz > 0 else None
         if wait_for_readers:
             _wait_for_readers(publishers)
-        # the bag's messages live as long as the replay: out of the collector's sight, a
-        # full collection no longer stops the replay mid-way (as run_nodes does for a node)
+        # a full collection would stop the replay mid-way: what lives now is frozen out of
+        # the collector's sight (as run_nodes does for a node)
         gc.collect()
         gc.freeze()
-        first = messages[0][0]
         start = time.monotonic()
-        lateness = np.zeros(len(messages))  # s past each message's time, first round
+        end_s = ((order.end_ns or first[0]) - first[0]) * 1e-9
         try:
+            messages = itertools.chain([first], first_round)
             while True:
                 started = time.monotonic()
-                next_tick = first
+                next_tick = first[0]
                 for index, (stamp, topic, data) in enumerate(messages):
-                    due = started + (stamp - first) * 1e-9 / rate
+                    due = started + (stamp - first[0]) * 1e-9 / rate
                     delay = due - time.monotonic()
                     if delay > 0:
                         time.sleep(delay)
                     if not rounds:
-                        lateness[index] = time.monotonic() - due
+                        lateness.add(time.monotonic() - due)
                     while clock is not None and next_tick <= stamp:
                         clock.publish(encode_clock(next_tick))
                         next_tick += int(1e9 / clock_hz)
                     publishers[topic].publish(data)
                     counts[topic] += 1
+                    last = stamp
                     if progress is not None and index % 1000 == 0:
-                        progress(f"played {(stamp - first) * 1e-9:.1f} of "
-                                 f"{(messages[-1][0] - first) * 1e-9:.1f} s")
+                        progress(f"played {(stamp - first[0]) * 1e-9:.1f} of {end_s:.1f} s")
                 rounds += 1
                 if not loop:
                     break
+                messages = playable(order.messages())
         finally:
             took = time.monotonic() - start
             gc.unfreeze()  # play() may be called again in this process
@@ -132,15 +138,50 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    span = (messages[-1][0] - first) * 1e-9 * rounds
-    late_us = 1e6 * lateness[:sum(counts.values()) if not rounds else len(messages)]
+    for problem in order.problems[known_problems:]:
+        warn(f"warning: {problem}")
+    span = (last - first[0]) * 1e-9 * max(rounds, 1)
     return {"bag": str(path), "played": counts, "log_span_seconds": round(span, 6),
             "seconds": round(took, 3), "pace": round(span / took, 3) if took > 0 else None,
-            "rate": rate, "rounds": rounds, "problems": problems,
+            "rate": rate, "rounds": rounds, "problems": order.problems,
             # how late each message of the first round went out against its time in the
             # bag scaled by `rate` (publish call start; a reader sees the transport on top)
-            "lateness_us": {key: round(float(np.percentile(late_us, q)), 1) if late_us.size
-                            else None for key, q in (("p50", 50), ("p99", 99), ("max", 100))}}
+            "lateness_us": lateness.percentiles_us(),
+            # messages held at once to play in log-time order (the whole bag: no summary)
+            "held_most": order.most_held}
+
+
+class LatenessHistogram:
+    """Lateness percentiles in fixed memory: 1 us bins to 100 ms, 1 ms bins to 100 s."""
+    FINE_S, COARSE_S = 1e-6, 1e-3
+    FINE_BINS = COARSE_BINS = 100_000
+
+    def __init__(self):
+        self.fine = np.zeros(self.FINE_BINS, dtype=np.int64)
+        self.coarse = np.zeros(self.COARSE_BINS, dtype=np.int64)
+        self.most = 0.0
+
+    def add(self, seconds: float) -> None:
+        seconds = max(seconds, 0.0)
+        self.most = max(self.most, seconds)
+        fine = int(seconds / self.FINE_S)
+        if fine < self.FINE_BINS:
+            self.fine[fine] += 1
+        else:
+            self.coarse[min(int(seconds / self.COARSE_S), self.COARSE_BINS - 1)] += 1
+
+    def percentiles_us(self) -> dict[str, float | None]:
+        """p50 and p99 to their bin's lower edge (1 us, or 1 ms past 100 ms); max exact."""
+        counts = np.concatenate([self.fine, self.coarse])
+        edges_us = np.concatenate([np.arange(self.FINE_BINS) * self.FINE_S,
+                                   np.arange(self.COARSE_BINS) * self.COARSE_S]) * 1e6
+        total = int(counts.sum())
+        if not total:
+            return {"p50": None, "p99": None, "max": None}
+        ranks = np.cumsum(counts)
+        at = {key: float(edges_us[np.searchsorted(ranks, int(q / 100 * (total - 1)) + 1)])
+              for key, q in (("p50", 50), ("p99", 99))}
+        return {**at, "max": round(self.most * 1e6, 1)}
 
 
 def recorded_qos(channel_metadata: dict[str, str]):
