@@ -7,7 +7,8 @@ things do tell:
   * the subscription's matched-publisher count, which DDS raises when a writer matches,
     before that writer's first sample can arrive: more than one is an intrusion. The plant
     checks it on DDS's matched event, on every sample (so a sample is never applied while
-    a second writer is matched) and every 10 ms;
+    a second writer is matched) and every 10 ms; the event also counts the writers matched
+    since the start, which catches one that came and went before the event was taken;
   * the graph: who publishes on the topic (node name and endpoint GID), asked then and
     every 100 ms. A node's name reaches the graph after its endpoints (ROS sends it on a
     discovery topic of its own), so an intruder is named once the graph has it, by GID
@@ -64,15 +65,20 @@ class CommandSource:
         strangers = [p for p in publishers if _gid(p) != self.trusted]
         return self._refuse(strangers, "") if strangers else ""
 
-    def matched(self, count: int, publishers: Iterable[Endpoint]) -> str:
-        """'' while at most one writer is matched; else why the commands are refused,
-        naming the strangers the graph lists (`publishers`), if it lists them yet."""
-        if count <= 1:
+    def matched(self, count: int, publishers: Iterable[Endpoint], ever: int = 0) -> str:
+        """'' while at most one writer is matched and (`ever`, where known) at most one
+        has matched since the start; else why the commands are refused, naming the
+        strangers the graph lists (`publishers`), if it lists them yet."""
+        if count <= 1 and ever <= 1:
             return ""
         why = self.check(publishers)
         if why:
             return why
         self.refused = True
+        if count <= 1:
+            return (f"motor commands refused: {ever} writers have matched on {self.topic} "
+                    "since the start, and one left before the graph named it (only the "
+                    "controller the plant started with may command it)")
         return (f"motor commands refused: {count} writers are matched on {self.topic}, and "
                 "the graph does not name the second yet (only the controller the plant "
                 "started with may command it)")

@@ -99,15 +99,21 @@ class PlantNode(GraphNode):
             self.stepper.start()
 
     def on_motor_writers(self, info) -> None:
-        if info.current_count > 1:  # a second writer: refuse it before its first sample
-            self.check_command_source()
+        # a second writer: refuse it before its first sample. total_count counts every
+        # writer matched since the start: one that matched and left before this event was
+        # taken (the executor busy) shows only there, and its samples, taken after the
+        # event, would otherwise pass (a 5-sample writer on a loaded CI machine, twice)
+        if info.current_count > 1 or info.total_count > 1:
+            self.check_command_source(info.total_count)
 
-    def check_command_source(self) -> None:
+    def check_command_source(self, ever_matched: int = 0) -> None:
         """Refuse every motor command once anyone but our controller publishes them; name
-        the intruder once the graph knows its node (a report of its own, after the trip)."""
+        the intruder once the graph knows its node (a report of its own, after the trip).
+        `ever_matched`: the writers matched since the start, where an event said it."""
         publishers = self.get_publishers_info_by_topic(MOTOR_FORCE)
         intruder = (self.source.matched(self.motor_subscription.get_publisher_count(),
-                                        publishers) or self.source.check(publishers))
+                                        publishers, ever_matched)
+                    or self.source.check(publishers))
         if not intruder:
             return
         tripped = self.fail_safe.tripped

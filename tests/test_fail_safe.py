@@ -195,6 +195,17 @@ def test_command_source_trusts_the_first_controller_and_refuses_anyone_else():
     assert "gid 03" in source.check([Endpoint("fad_controller", 3)])
 
 
+def test_a_writer_that_matched_and_left_before_the_event_was_taken_is_refused():
+    """DDS's matched event counts every writer matched since the start: with one matched
+    now but two ever, the second came and went (its samples may still be queued)."""
+    source = CommandSource("fad_controller", "/cmd")
+    ours = [Endpoint("fad_controller", 1)]
+    assert source.matched(1, ours, ever=1) == "" and not source.refused
+    refused = source.matched(1, ours, ever=2)
+    assert "2 writers have matched on /cmd since the start" in refused and source.refused
+    assert "2 writers are matched" in CommandSource("c", "/cmd").matched(2, [], ever=2)
+
+
 def test_divergence_guard_stops_an_unstable_plant_before_any_nan():
     plant = PlantModel({**P, "max_position": 5.0})
     with pytest.raises(Diverged, match="diverged at t ="):
