@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from fad_analysis.theory import sampled
+from fad_analysis.theory.folded import folded_determinant
 from fad_analysis.theory.gain_bands import _characteristic, _Decomposition, gain_bands
 from fad_msgs_py.params import defaults
 
@@ -36,8 +37,8 @@ def test_the_characteristic_function_is_affine_in_the_gain():
         for gain in (7.0, 3000.0):
             core, _ = sampled._core_rows({**p, "KA": gain}, 1000.0, d1, d2)
             taps = sampled._history_taps(core, layout)
-            f = sampled.folded_characteristic(
-                core, layout, taps, radius * np.exp(1j * w),
+            f = folded_determinant(
+                core, layout.core, taps, radius * np.exp(1j * w),
                 lambda back: np.exp(-back * (np.log(radius) + 1j * w)))
             assert np.allclose(f, a + gain * b, rtol=1e-9, atol=1e-12 * np.abs(f).max())
 

@@ -36,7 +36,8 @@ import numpy as np
 from fad_analysis.operator.arm_impedance import NAMES, from_linear, to_linear
 from fad_analysis.operator.fit import PHI_LOWER, PHI_UPPER, ArmFit
 from fad_analysis.operator.margins import GrowthAt, growth_at, growth_interval
-from fad_analysis.theory.governor import Bands, GainChoice, choose_gain, off_request
+from fad_analysis.theory.governor import (Bands, GainChoice, admits, choose_gain,
+                                          off_request)
 from fad_core.update_ticks import starting_gain
 from fad_msgs_py.names import GOVERNOR_REASON, KA_TARGET
 
@@ -97,11 +98,21 @@ class _Growths:
         return growth_interval(self.p, self.fit, KA, self.at(KA))
 
 
+def _named(operators: list[np.ndarray]) -> list[dict[str, float]]:
+    return [dict(zip(NAMES, map(float, theta))) for theta in operators]
+
+
 def _choice(p: Mapping[str, Any], operators: list[np.ndarray], request: float,
             known: dict) -> GainChoice:
-    return choose_gain(p, [dict(zip(NAMES, map(float, theta))) for theta in operators],
-                       request, (float(p["KA_min"]), float(p["KA_max"])), p["sigma_min"],
-                       known)
+    return choose_gain(p, _named(operators), request,
+                       (float(p["KA_min"]), float(p["KA_max"])), p["sigma_min"], known)
+
+
+def _admitted(p: Mapping[str, Any], operators: list[np.ndarray], gain: float,
+              known: dict) -> bool:
+    """Every operator keeps -sigma_min at `gain` (`admits`)."""
+    return all(admits(p, operator, gain, p["sigma_min"], known)
+               for operator in _named(operators))
 
 
 @dataclass(frozen=True)
@@ -111,7 +122,9 @@ class Decision:
 
     KA: float | None
     reason: str
-    bands: Bands | None = None  # the admissible bands, where an estimate gave them
+    # the bands of the operators that bound KA, where an estimate gave them: they hold
+    # every admissible gain, and may hold gains another operator refuses (`choose_gain`)
+    bands: Bands | None = None
     growth_ci95: list[float] | None = None  # at KA, for the operator as identified
     verified: bool = False  # KA was checked against the estimate
     held: bool = False  # the gain in force was kept (no estimate, or waiting to relax)
@@ -124,31 +137,47 @@ class Decision:
                 json.dumps(self.growth_ci95)}
 
 
+@dataclass
+class _Choice:
+    """What `_robust_choice` found: the gain (None: none keeps the margin across the
+    region), the bands of the operators that bound it, its growth interval, why there is
+    none; and the operators and verdicts it rests on, to judge another gain by."""
+    gain: float | None
+    bands: Bands
+    interval: list[float] | None
+    why: str
+    operators: list[np.ndarray]
+    known: dict
+
+    def admits(self, p: Mapping[str, Any], gain: float) -> bool:
+        return _admitted(p, self.operators, gain, self.known)
+
+
 def _robust_choice(p: Mapping[str, Any], fit: ArmFit, request: float, growths: _Growths
-                   ) -> tuple[float | None, Bands, list[float] | None, str]:
-    """(gain, admissible bands, its growth interval, why none) for the fitted operator
-    (`growths`: of that fit); gain None when no gain of the band keeps the margin across
-    the region."""
+                   ) -> _Choice:
+    """The gain for the fitted operator (`growths`: of that fit) that keeps the margin
+    across the region."""
     operators = [fit.theta, *fit.plausible, *growths.region(request)]
     interval, known = None, {}
     for _ in range(CHECKS):
         choice = _choice(p, operators, request, known)
         if choice.gain is None:
-            return None, choice.allowed, None, choice.reason
+            return _Choice(None, choice.allowed, None, choice.reason, operators, known)
         interval = growths.interval(choice.gain)
         if interval is not None and interval[1] <= -p["sigma_min"] + GROWTH_TOLERANCE:
-            return choice.gain, choice.allowed, interval, ""
+            return _Choice(choice.gain, choice.allowed, interval, "", operators, known)
         operators += growths.region(choice.gain)
     # the first-order spread still reaches past -sigma_min at the nearest admissible gain:
     # step away from the request through the admissible bands until it does not
     for gain in _candidates(choice.allowed, request):
         candidate = growths.interval(gain)
-        if candidate is not None and candidate[1] <= -p["sigma_min"] + GROWTH_TOLERANCE:
-            return gain, choice.allowed, candidate, ""
-    return None, choice.allowed, interval, (
+        if candidate is not None and candidate[1] <= -p["sigma_min"] + GROWTH_TOLERANCE \
+                and _admitted(p, operators, gain, known):
+            return _Choice(gain, choice.allowed, candidate, "", operators, known)
+    return _Choice(None, choice.allowed, interval, (
         f"no K_A keeps a growth of -{p['sigma_min']:g} 1/s across the estimate's 95 % "
         f"interval (at K_A {choice.gain:.4g}: {interval}; {SCAN_STEPS} gains beyond it "
-        "tried)")
+        "tried)"), operators, known)
 
 
 def _candidates(bands: Bands, request: float) -> list[float]:
@@ -222,13 +251,15 @@ class Governor:
                             verified=self.verified, held=True)
         self._estimated_at = now
         growths = _Growths(self.p, fit)
-        gain, bands, interval, why = _robust_choice(self.p, fit, self.request, growths)
+        choice = _robust_choice(self.p, fit, self.request, growths)
+        gain, bands, interval = choice.gain, choice.bands, choice.interval
         if gain is None:
             self.KA, self.verified, self._relax_since = None, False, None
-            return Decision(None, why, bands)
+            return Decision(None, choice.why, bands)
         nearer = self.KA is not None and \
             off_request(gain, self.request) < off_request(self.KA, self.request)
-        current_ok = self.KA is not None and any(a <= self.KA <= b for a, b in bands)
+        current_ok = self.KA is not None and any(a <= self.KA <= b for a, b in bands) \
+            and choice.admits(self.p, self.KA)
         if nearer and current_ok and self.verified:
             if self._relax_since is None:
                 self._relax_since = now

@@ -1,12 +1,12 @@
 """The sampled loop's growth rate from a root nearby, without the eigenvalues of Phi.
 
 The eigenvalues of Phi are the roots of lambda^L f(lambda), f the folded characteristic
-function of the loop's core (`sampled.folded_characteristic`), a c x c determinant (c = 5
+function of the loop's core (`folded.folded_determinant`), a c x c determinant (c = 5
 or 6) whatever the delays. Given a root of a nearby loop (an operator the same record
 allows, the same operator at a nearby gain), Newton's method on f finds this loop's root
 on that branch; the winding count on a circle just outside it (`gain_bands.roots_outside`,
 its steps cut where they pass a root) then proves that no root lies farther out. Each check
-is a few hundred 6 x 6 determinants, against the O(n^3) eigenvalues of the n-state Phi
+is f on a few thousand points of a circle (`folded`), against the O(n^3) eigenvalues of the n-state Phi
 (0.35 s at 551 states). Where Newton does not converge, or a root lies farther out (the
 branch was not the dominant one), the answer is None and the caller takes the eigenvalues.
 """
@@ -19,6 +19,7 @@ from typing import Mapping
 import numpy as np
 
 from fad_analysis.theory import sampled
+from fad_analysis.theory.folded import folded_determinant
 from fad_analysis.theory.gain_bands import roots_outside
 from fad_core.tick import period_ns
 
@@ -47,20 +48,20 @@ def growth_from(p: Mapping[str, float], rate: float, d1: float, d2: float,
     core, layout = sampled._core_rows(p, rate, d1, d2)
     taps = sampled._history_taps(core, layout)
 
-    def f(lam: complex) -> complex:
-        lam_array = np.array([lam])
-        return complex(sampled.folded_characteristic(
-            core, layout, taps, lam_array, lambda back: lam_array ** -back)[0])
+    def f(points: list[complex]) -> np.ndarray:
+        at = np.array(points)
+        return folded_determinant(core, layout.core, taps, at, lambda back: at ** -back)
 
     lam = complex(start)
     for _ in range(NEWTON_STEPS):
         if not (np.isfinite(lam) and abs(lam) > 0.0):
             return None
         delta = 1e-7 * abs(lam)
-        slope = (f(lam + delta) - f(lam - delta)) / (2.0 * delta)
+        value, above, below = f([lam, lam + delta, lam - delta])  # one call: 3x cheaper
+        slope = complex(above - below) / (2.0 * delta)
         if slope == 0.0:
             return None
-        step = f(lam) / slope
+        step = complex(value) / slope
         lam -= step
         if abs(step) <= NEWTON_TOLERANCE * abs(lam):
             break

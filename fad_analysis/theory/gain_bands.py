@@ -18,10 +18,11 @@ from typing import Callable, Mapping
 import numpy as np
 
 from fad_analysis.theory import sampled
+from fad_analysis.theory.folded import FoldedCharacteristic
 from fad_core.tick import period_ns
 
 __all__ = ["LOWEST_GAIN", "HIGHEST_GAIN", "gain_crossings", "gain_bands", "describe_bands",
-           "roots_outside"]
+           "roots_outside", "keeps_growth"]
 
 #: the gains every report searches for bands: K_A below 1 attenuates the operator's force
 LOWEST_GAIN, HIGHEST_GAIN = 1.0, 1e6
@@ -30,31 +31,48 @@ _REFINEMENTS = 60  # steps refining each crossing's frequency, at most (to round
 _SUBSTEPS, _DEPTH = 64, 3  # how a grid step that passes a root near the circle is cut
 
 
+def _round_circle(layout: sampled._Layout) -> int:
+    """Points round the circle as fine as the winding count's: 16 per history sample, at
+    least 4096 (even)."""
+    return max(4096, 16 * (layout.size - layout.core)) // 2 * 2
+
+
 def _half_circle(layout: sampled._Layout) -> np.ndarray:
-    """Frequencies from 0 to pi as fine as the winding count's: 16 per history sample, at
-    least 4096 round the circle."""
-    return np.linspace(0.0, np.pi, max(4096, 16 * (layout.size - layout.core)) // 2 + 1)
+    """The frequencies of `_round_circle`'s points from 0 to pi."""
+    return np.linspace(0.0, np.pi, _round_circle(layout) // 2 + 1)
 
 
-def _on_circle(core: np.ndarray, layout: sampled._Layout, taps: list, radius: float,
-               w: np.ndarray) -> np.ndarray:
-    """The folded characteristic of `core` at lambda = radius e^{iw}."""
+def _on_circle(folded: FoldedCharacteristic, radius: float, w: np.ndarray) -> np.ndarray:
+    """The folded characteristic at lambda = radius e^{iw}."""
     log_radius = math.log(radius)
-    return sampled.folded_characteristic(core, layout, taps, radius * np.exp(1j * w),
-                                         lambda back: np.exp(-back * (log_radius + 1j * w)))
+    return folded(radius * np.exp(1j * w),
+                  lambda shifts: np.exp(-shifts[:, None] * (log_radius + 1j * w)[None, :]))
+
+
+def _on_half_circle(folded: FoldedCharacteristic, layout: sampled._Layout,
+                    radius: float) -> np.ndarray:
+    """`_on_circle` at `_half_circle`'s frequencies w_k = 2 pi k / n: each e^{-i s w_k}
+    looked up by its exact phase (s k mod n), not computed."""
+    n = _round_circle(layout)
+    k = np.arange(n // 2 + 1)
+    unit = np.exp(2j * np.pi * np.arange(n) / n)
+    return folded(radius * unit[k], lambda shifts: radius ** -shifts[:, None].astype(float)
+                  * unit[(-shifts[:, None] * k[None, :]) % n])
 
 
 def _characteristic(p: Mapping[str, float], rate: float, d1: float, d2: float,
                     radius: float):
-    """A function of frequencies w giving (A, B) at lambda = radius e^{iw}; history taps."""
-    cores = []
-    for gain in (0.0, 1.0):
-        core, layout = sampled._core_rows({**p, "KA": gain}, rate, d1, d2)
-        cores.append((core, sampled._history_taps(core, layout)))
+    """A function of frequencies w giving (A, B) at lambda = radius e^{iw} (w None: on
+    `_half_circle`); the layout."""
+    (f_0, layout), (f_1, _) = (sampled.folded_of({**p, "KA": gain}, rate, d1, d2)
+                               for gain in (0.0, 1.0))
 
-    def at(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        f0, f1 = (_on_circle(core, layout, taps, radius, w) for core, taps in cores)
-        return f0, f1 - f0
+    def at(w: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        if w is None:
+            a = _on_half_circle(f_0, layout, radius)
+            return a, _on_half_circle(f_1, layout, radius) - a
+        a = _on_circle(f_0, radius, w)
+        return a, _on_circle(f_1, radius, w) - a
     return at, layout
 
 
@@ -78,7 +96,7 @@ class _Decomposition:
         self.at, layout = _characteristic(p, rate, d1, d2, radius)
         self.core = layout.core
         self.w = _half_circle(layout)
-        self.a, self.b = self.at(self.w)
+        self.a, self.b = self.at(None)
 
     def crossings(self, lowest: float, highest: float) -> list[float]:
         w, a, b = self.w, self.a, self.b
@@ -157,13 +175,25 @@ def roots_outside(p: Mapping[str, float], rate: float, d1: float, d2: float,
                   radius: float) -> int | None:
     """The sampled loop's roots outside the circle |lambda| = radius (`_winding_outside`
     on the winding count's grid); None where a root is too near the circle to tell."""
-    core, layout = sampled._core_rows(p, rate, d1, d2)
-    taps = sampled._history_taps(core, layout)
+    folded, layout = sampled.folded_of(p, rate, d1, d2)
 
     def f(w: np.ndarray) -> np.ndarray:
-        return _on_circle(core, layout, taps, radius, w)
-    w = _half_circle(layout)
-    return _winding_outside(f, w, f(w), layout.core)
+        return _on_circle(folded, radius, w)
+    return _winding_outside(f, _half_circle(layout), _on_half_circle(folded, layout, radius),
+                            layout.core)
+
+
+def keeps_growth(p: Mapping[str, float], rate: float, d1: float, d2: float,
+                 growth_at_most: float) -> bool:
+    """Whether the loop of `p` (its K_A) grows at most `growth_at_most` (1/s): no root
+    outside the circle exp(growth_at_most h), by the winding count (the eigenvalues where
+    a root sits too near the circle for it). The verdict that one gain is in one
+    operator's bands, without the bands."""
+    radius = math.exp(growth_at_most * period_ns(rate) * 1e-9)
+    outside = roots_outside(p, rate, d1, d2, radius)
+    if outside is None:
+        return sampled._stable(p, rate, d1, d2, radius)
+    return outside == 0
 
 
 def gain_bands(p: Mapping[str, float], rate: float, d1: float, d2: float,

@@ -25,6 +25,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from fad_analysis.theory.budget import BeyondBudget
+from fad_analysis.theory.folded import FoldedCharacteristic
 from fad_control.controller import augmenting_force
 from fad_human_model.arm import arm_dynamics
 from fad_human_model.delay_queue import WHOLE_TICK_TOLERANCE
@@ -209,7 +210,8 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
 
     The history entries of an eigenvector are powers of 1 / lambda times their core
     quantity, so det(lambda I - Phi) = lambda^L f(lambda) with f = det(lambda I_c - M(lambda)),
-    M the c x c core with each history column folded in as lambda^-back. The number of
+    M the c x c core with each history column folded in as lambda^-back
+    (`folded.FoldedCharacteristic`). The number of
     eigenvalues outside the unit circle is c minus the winding number of f around 0 on
     |lambda| = 1. Cost grows with the history length L, not L^3: it serves any rate.
     """
@@ -220,20 +222,27 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
                            f"limit is {MAX_HISTORY:,}: lower the rate or the delays")
     core, layout = _core_rows(p, rate, d1, d2, latency, hand_latency)
     samples = max(4096, 16 * (layout.size - layout.core))
-    taps = _history_taps(core, layout)
+    folded = FoldedCharacteristic(core, layout.core, _history_taps(core, layout))
     # lambda_k^-back = exp(-2 pi i k back / samples), looked up by the exact integer phase
     # (k back mod samples): a complex power per sample is far slower at high rates
     unit = np.exp(2j * np.pi * np.arange(samples) / samples)
     turned, previous = 0.0, None  # total change of arg f, summed increment by increment
     for begin in range(0, samples + 1, _WINDING_CHUNK):  # chunks bound the memory
         k = np.arange(begin, min(begin + _WINDING_CHUNK, samples + 1))
-        f = folded_characteristic(core, layout, taps, radius * unit[k % samples],
-                                  lambda back: radius ** -back * unit[(-k * back) % samples])
+        f = folded(radius * unit[k % samples], lambda shifts: radius ** -shifts[:, None]
+                   * unit[(-k[None, :] * shifts[:, None]) % samples])
         chain = f if previous is None else np.concatenate([[previous], f])
         turned += float(np.sum(np.angle(chain[1:] / chain[:-1])))
         previous = f[-1]
     winding = int(round(turned / (2 * np.pi)))
     return layout.core - winding
+
+
+def folded_of(p: Mapping[str, float], rate: float, d1: float, d2: float
+              ) -> tuple[FoldedCharacteristic, _Layout]:
+    """The folded characteristic function of the loop (default latencies) and its layout."""
+    core, layout = _core_rows(p, rate, d1, d2)
+    return FoldedCharacteristic(core, layout.core, _history_taps(core, layout)), layout
 
 
 def _history_taps(core: np.ndarray, layout: _Layout) -> list[tuple[int, int, np.ndarray]]:
@@ -242,19 +251,6 @@ def _history_taps(core: np.ndarray, layout: _Layout) -> list[tuple[int, int, np.
     return [(column, back, core[:, start + back - 1])
             for column, start, length in layout.chains
             for back in range(1, length + 1) if start + back - 1 in used]
-
-
-def folded_characteristic(core: np.ndarray, layout: _Layout,
-                          taps: list[tuple[int, int, np.ndarray]], lam: np.ndarray,
-                          inverse_power: Callable[[int], np.ndarray]) -> np.ndarray:
-    """f(lambda) = det(lambda I_c - M(lambda)) at each lambda: the core with each history
-    column folded in as lambda^-back (`inverse_power(back)`, one value per lambda), so that
-    det(lambda I - Phi) = lambda^history f(lambda) (`unstable_count_winding`)."""
-    c = layout.core
-    folded = np.broadcast_to(core[:, :c].astype(complex), (lam.size, c, c)).copy()
-    for column, back, weights in taps:
-        folded[:, :, column] += weights[None, :] * inverse_power(back)[:, None]
-    return np.linalg.det(lam[:, None, None] * np.eye(c)[None] - folded)
 
 
 @dataclass(frozen=True)
