@@ -60,6 +60,27 @@ def test_log_order_is_the_stable_sort_holding_a_few_chunks_only(tmp_path):
     assert order.topics == set(TICK_TOPICS) and order.end_ns == 20_001_000_000
 
 
+def test_the_packed_chunk_indexes_write_the_file_the_writer_would(tmp_path, monkeypatch):
+    """The recorder keeps the chunk indexes as their records' bytes (`PackedChunkIndexes`):
+    the file is byte for byte the one the mcap writer writes from its own list, and its
+    summary leads mcap's indexed reader to every message."""
+    from mcap.reader import make_reader
+
+    from fad_analysis.bag import mcap_storage
+    packed, listed = tmp_path / "packed" / "bag", tmp_path / "listed" / "bag"
+    for folder in (packed, listed):
+        folder.parent.mkdir()
+        monkeypatch.setattr(mcap_storage, "PACK_CHUNK_INDEXES", folder == packed)
+        interleaved_bag(folder, ticks=8_000)
+    assert (packed / "bag.mcap").read_bytes() == (listed / "bag.mcap").read_bytes()
+    with open(packed / "bag.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        assert len(reader.get_summary().chunk_indexes) >= 3
+        indexed = [(m.log_time, c.topic, m.data) for _, c, m in
+                   reader.iter_messages(log_time_order=True)]
+    assert indexed == sorted_by_log_time(packed)
+
+
 def test_log_order_of_a_bag_written_topic_after_topic_and_of_one_cut_short(tmp_path):
     """Disorder as wide as the bag (write_bag writes one topic after another) still comes
     out sorted; a bag without its summary gives no bound and is sorted whole."""

@@ -14,12 +14,39 @@ from __future__ import annotations
 import errno
 from pathlib import Path
 
+from mcap.data_stream import RecordBuilder
+from mcap.records import ChunkIndex
 from mcap.writer import CompressionType, Writer as McapFileWriter
 from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionMode, StoragePlugin
 
-__all__ = ["CheckedMcapStorage", "BagWriter"]
+__all__ = ["CheckedMcapStorage", "BagWriter", "PackedChunkIndexes"]
+
+PACK_CHUNK_INDEXES = True  # bench: False measures the mcap writer's own list
+
+
+class PackedChunkIndexes:
+    """The MCAP writer's chunk indexes, kept as the bytes of their summary records in one
+    buffer: the writer keeps one ChunkIndex object per chunk until the summary, about
+    790 B each with its dict of offsets (1.6 MiB an hour of a realtime bag), where the
+    record is about 140 B. `finish()` writes each index it holds: this writes them all."""
+
+    def __init__(self) -> None:
+        self.records = bytearray()
+        self.count = 0
+
+    def append(self, index: ChunkIndex) -> None:
+        builder = RecordBuilder()
+        index.write(builder)
+        self.records += builder.end()
+        self.count += 1
+
+    def __iter__(self):
+        yield self
+
+    def write(self, stream: RecordBuilder) -> None:
+        stream.write(bytes(self.records))
 
 
 class WholeWrites:
@@ -65,6 +92,9 @@ class CheckedMcapStorage:
             self.stream, compression=CompressionType.ZSTD
             if compression == CompressionMode.STORAGE else CompressionType.NONE,
             enable_crcs=True)
+        if PACK_CHUNK_INDEXES:  # the writer's own list (mcap 1.6.0, pinned): replaced
+            assert isinstance(self.mcap._Writer__chunk_indices, list)
+            self.mcap._Writer__chunk_indices = PackedChunkIndexes()
         self.mcap.start(profile="ros2", library="fad (mcap-python)")
         self.schemas: dict[str, int] = {}
         self.channels: dict[int, int] = {}  # rosbags connection id -> MCAP channel id
