@@ -101,7 +101,8 @@ class LogOrder:
         yield from self._merged()
 
     def _file_order(self) -> Iterator[tuple[str, int, bytes]]:
-        """The first pass says what it finds as it finds it; a later one (a loop) again."""
+        """The bag in file order; what is wrong with it is said by the first pass, as it
+        is found (a loop's later passes find the same again, not repeated)."""
         problems = self.problems if not self._passes else []
         self._passes += 1
         yield from bag_messages(self.path, self.types, problems, self.metadata, self.files)

@@ -79,6 +79,9 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
     if clock_hz > 0 and CLOCK in classes:
         raise BagError(f"{path} has its own {CLOCK} (a lockstep bag): --clock would publish "
                        "a second one; leave --clock out")
+    first_pass = itertools.chain([first] if first else [], first_pass)
+    first = next((m for m in first_pass if wanted is None or m[1] in wanted), None)
+    # --start-offset counts from the first message of the topics asked for
     begin = 0 if first is None else first[0] + int(round(start_offset * 1e9))
 
     def playable(messages):
@@ -140,7 +143,7 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
         rclpy.try_shutdown()
     for problem in order.problems[known_problems:]:
         warn(f"warning: {problem}")
-    span = (last - first[0]) * 1e-9 * max(rounds, 1)
+    span = (last - first[0]) * 1e-9 * rounds
     return {"bag": str(path), "played": counts, "log_span_seconds": round(span, 6),
             "seconds": round(took, 3), "pace": round(span / took, 3) if took > 0 else None,
             "rate": rate, "rounds": rounds, "problems": order.problems,
