@@ -20,7 +20,7 @@ whole grid instead of a determinant per point. Near lambda = 1 the terms cancel 
 is I + O(h), and lambda^-s is about 1 for every s): there the sum loses digits (1e-4
 relative at 5 kHz, where the determinant keeps 1e-14), so each point's rounding is bounded
 from the terms' sizes and every point whose bound exceeds RELATIVE_ERROR of its value is
-computed again as the determinant.
+computed again as the determinant (tests: 2e-10 of the determinant at every point).
 """
 
 from __future__ import annotations
@@ -96,8 +96,8 @@ class FoldedCharacteristic:
         inverse = inverse_powers(self.shifts)
         f = np.einsum("ms,sm->m", offsets @ self.polynomials, inverse)
         # rounding: each shift's coefficients to its size at the nodes, over the sum's
-        # terms; 2 (c + 1) times that held the error under a third of the bound over the
-        # tests' loops, 250 Hz to 20 kHz (1 (c + 1) was exceeded); 2-3 % recomputed
+        # terms. Over the tests' loops (250 Hz to 20 kHz) (c + 1) times that held the error
+        # to a third of the bound, once that did not: twice (c + 1), a few % recomputed
         bound = (2.0 * (self.columns + 1) * _ROUNDING * np.abs(offsets).sum(axis=1)
                  * (self._sizes @ np.abs(inverse)))
         coarse = np.flatnonzero(~(bound <= RELATIVE_ERROR * np.abs(f)))
