@@ -88,15 +88,45 @@ def _parsed(data, position: int, end: int, opcode: int) -> list:
     or the records of a chunk (its CRC checked); none for any other kind."""
     from mcap.data_stream import ReadDataStream
     from mcap.records import Channel, Chunk, Message, Schema
-    from mcap.stream_reader import breakup_chunk
+    from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
     kinds = {0x03: Schema, 0x04: Channel, 0x05: Message, CHUNK: Chunk}
     if opcode not in kinds:
         return []
     body = ReadDataStream(BytesIO(data[position + _FRAME.size:end]))
     if opcode == CHUNK:
         _check_chunk_size(data, position, end - position - _FRAME.size)
-        return breakup_chunk(Chunk.read(body), validate_crc=True)
+        chunk = Chunk.read(body)
+        if chunk.uncompressed_crc:  # decompressed and checked whole here, parsed as read
+            return _chunk_records(*get_chunk_data_stream(chunk, validate_crc=True))
+        return breakup_chunk(chunk, validate_crc=True)
     return [kinds[opcode].read(body)]
+
+
+def _chunk_records(stream, length: int) -> Iterator:
+    """A checked chunk's records, each parsed as it is asked for (as `breakup_chunk`
+    parses them all): a player then spreads a chunk's 10 k messages over their due times
+    instead of taking tens of ms when the first is due."""
+    from mcap.records import Channel, Message, Schema
+    kinds = {0x03: Schema, 0x04: Channel}
+    while stream.count < length:
+        opcode, size = stream.read1(), stream.read8()
+        if opcode == 0x05:
+            yield Message.read(stream, size)
+        elif opcode in kinds:
+            yield kinds[opcode].read(stream)
+        else:
+            stream.read(size)
+
+
+def _guarded(records, problems: list[str], position: int, end: int) -> Iterator:
+    """`records`, and where a chunk parsed as it is read fails (a writer's malformed
+    record under a good CRC), the rest of it skipped and said."""
+    try:
+        yield from records
+    except Exception as exc:  # noqa: BLE001 - struct and decode errors on malformed bytes
+        what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        problems.append(f"damaged chunk at bytes {position}-{end} ({what}): the rest of it "
+                        "skipped")
 
 
 def _data_records(data, size: int, problems: list[str]) -> Iterator:
@@ -131,7 +161,7 @@ def _data_records(data, size: int, problems: list[str]) -> Iterator:
                 return
             position = resumed
             continue
-        yield from records
+        yield from _guarded(records, problems, position, end)
         if opcode in (FOOTER, DATA_END):
             return  # the summary follows, read already
         position = end

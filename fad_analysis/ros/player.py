@@ -176,13 +176,14 @@ class LatenessHistogram:
     def percentiles_us(self) -> dict[str, float | None]:
         """p50 and p99 to their bin's lower edge (1 us, or 1 ms past 100 ms); max exact."""
         counts = np.concatenate([self.fine, self.coarse])
-        edges_us = np.concatenate([np.arange(self.FINE_BINS) * self.FINE_S,
-                                   np.arange(self.COARSE_BINS) * self.COARSE_S]) * 1e6
+        edges_us = np.concatenate([np.arange(self.FINE_BINS) * (self.FINE_S * 1e6),
+                                   np.arange(self.COARSE_BINS) * (self.COARSE_S * 1e6)])
         total = int(counts.sum())
         if not total:
             return {"p50": None, "p99": None, "max": None}
         ranks = np.cumsum(counts)
-        at = {key: float(edges_us[np.searchsorted(ranks, int(q / 100 * (total - 1)) + 1)])
+        at = {key: round(float(edges_us[np.searchsorted(ranks, int(q / 100 * (total - 1))
+                                                        + 1)]), 1)
               for key, q in (("p50", 50), ("p99", 99))}
         return {**at, "max": round(self.most * 1e6, 1)}
 
