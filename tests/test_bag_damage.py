@@ -233,3 +233,18 @@ def test_a_split_bag_is_read_file_after_file_and_a_short_file_is_counted(bag, tm
     listed = first["message_count"]
     assert f"bag_1.mcap: {listed} of the {listed + 7} messages metadata.yaml counts could be " \
         "read" in data.problems, data.problems
+
+
+def test_a_chunk_that_fails_as_its_records_are_read_keeps_those_before_and_says_so():
+    """A chunk with a good CRC is parsed record by record as it is read (`_guarded`): a
+    malformed record (a writer's bug under a good CRC) ends that chunk, said, not the run."""
+    from fad_analysis.bag.mcap_reading import _guarded
+
+    def records():
+        yield "first"
+        yield "second"
+        raise ValueError("unpack requires a buffer of 8 bytes")
+    problems = []
+    assert list(_guarded(records(), problems, 100, 900)) == ["first", "second"]
+    assert problems == ["damaged chunk at bytes 100-900 (unpack requires a buffer of 8 "
+                        "bytes): the rest of it skipped"]
