@@ -31,15 +31,9 @@ _REFINEMENTS = 60  # steps refining each crossing's frequency, at most (to round
 _SUBSTEPS, _DEPTH = 64, 3  # how a grid step that passes a root near the circle is cut
 
 
-def _round_circle(layout: sampled._Layout) -> int:
-    """Points round the circle as fine as the winding count's: 16 per history sample, at
-    least 4096 (even)."""
-    return max(4096, 16 * (layout.size - layout.core)) // 2 * 2
-
-
 def _half_circle(layout: sampled._Layout) -> np.ndarray:
-    """The frequencies of `_round_circle`'s points from 0 to pi."""
-    return np.linspace(0.0, np.pi, _round_circle(layout) // 2 + 1)
+    """The frequencies from 0 to pi of the winding count's points (`winding_points`)."""
+    return np.linspace(0.0, np.pi, sampled.winding_points(layout) // 2 + 1)
 
 
 def _on_circle(folded: FoldedCharacteristic, radius: float, w: np.ndarray) -> np.ndarray:
@@ -53,7 +47,7 @@ def _on_half_circle(folded: FoldedCharacteristic, layout: sampled._Layout,
                     radius: float) -> np.ndarray:
     """`_on_circle` at `_half_circle`'s frequencies w_k = 2 pi k / n: each e^{-i s w_k}
     looked up by its exact phase (s k mod n), not computed."""
-    n = _round_circle(layout)
+    n = sampled.winding_points(layout)
     k = np.arange(n // 2 + 1)
     unit = np.exp(2j * np.pi * np.arange(n) / n)
     return folded(radius * unit[k], lambda shifts: radius ** -shifts[:, None].astype(float)

@@ -220,9 +220,8 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
         raise BeyondBudget(f"the sampled loop at {rate:g} Hz with delays of {d1:g} s and "
                            f"{d2:g} s holds {layout.size - layout.core} past samples; the "
                            f"limit is {MAX_HISTORY:,}: lower the rate or the delays")
-    core, layout = _core_rows(p, rate, d1, d2, latency, hand_latency)
-    samples = max(4096, 16 * (layout.size - layout.core))
-    folded = FoldedCharacteristic(core, layout.core, _history_taps(core, layout))
+    folded, layout = folded_of(p, rate, d1, d2, latency, hand_latency)
+    samples = winding_points(layout)
     # lambda_k^-back = exp(-2 pi i k back / samples), looked up by the exact integer phase
     # (k back mod samples): a complex power per sample is far slower at high rates
     unit = np.exp(2j * np.pi * np.arange(samples) / samples)
@@ -238,10 +237,18 @@ def unstable_count_winding(p: Mapping[str, float], rate: float, d1: float, d2: f
     return layout.core - winding
 
 
-def folded_of(p: Mapping[str, float], rate: float, d1: float, d2: float
+def winding_points(layout: _Layout) -> int:
+    """Points round the circle a winding count takes: 16 per history sample, at least
+    4096 (an even number)."""
+    return max(4096, 16 * (layout.size - layout.core))
+
+
+def folded_of(p: Mapping[str, float], rate: float, d1: float, d2: float,
+              latency: int | None = None, hand_latency: int | None = None
               ) -> tuple[FoldedCharacteristic, _Layout]:
-    """The folded characteristic function of the loop (default latencies) and its layout."""
-    core, layout = _core_rows(p, rate, d1, d2)
+    """The folded characteristic function of the loop (latencies as for
+    `transition_matrix`) and its layout."""
+    core, layout = _core_rows(p, rate, d1, d2, latency, hand_latency)
     return FoldedCharacteristic(core, layout.core, _history_taps(core, layout)), layout
 
 
