@@ -63,7 +63,7 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
     order = LogOrder(path)  # in log-time order without holding the bag (see log_order)
     wanted = None if topics is None else set(topics)
     first_pass = order.messages()
-    first = next(first_pass, None)  # the summaries' schemas and channels come first
+    head = next(first_pass, None)  # read first: it brings the summaries' types and channels
     known_problems = len(order.problems)
     for problem in order.problems:
         warn(f"warning: {problem}")
@@ -79,14 +79,14 @@ def play(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = Non
     if clock_hz > 0 and CLOCK in classes:
         raise BagError(f"{path} has its own {CLOCK} (a lockstep bag): --clock would publish "
                        "a second one; leave --clock out")
-    first_pass = itertools.chain([first] if first else [], first_pass)
-    first = next((m for m in first_pass if wanted is None or m[1] in wanted), None)
+    first_pass = itertools.chain([head] if head else [], first_pass)
+    asked = next((m for m in first_pass if wanted is None or m[1] in wanted), None)
     # --start-offset counts from the first message of the topics asked for
-    begin = 0 if first is None else first[0] + int(round(start_offset * 1e9))
+    begin = 0 if asked is None else asked[0] + int(round(start_offset * 1e9))
 
     def playable(messages):
         return (m for m in messages if m[0] >= begin and classes.get(m[1]) is not None)
-    first_round = playable(itertools.chain([first] if first else [], first_pass))
+    first_round = playable(itertools.chain([asked] if asked else [], first_pass))
     first = next(first_round, None)
     if first is None:
         raise BagError(f"{path} holds no message to play"
