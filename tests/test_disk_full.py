@@ -88,6 +88,24 @@ def test_the_recording_stops_before_the_disk_is_full_and_the_bag_closes(tmp_path
         == bag.problems and len(bag.problems) == 1, bag.problems
 
 
+def test_messages_put_from_another_thread_are_written_in_order_and_late_ones_counted(
+        tmp_path):
+    """The writer takes what was queued in batches, never waking per message: what a
+    second thread puts while it writes is in the bag in the order put, and a message put
+    after the bag closed is counted as dropped, not lost unsaid."""
+    import threading
+    recorder = BagRecorder(tmp_path / "bag", PLANT_ONLY)
+    feeder = threading.Thread(target=record_states, args=(recorder, 2500))
+    feeder.start()
+    feeder.join()
+    record_states(recorder, 500, first=2500)
+    recorder.close()
+    record_states(recorder, 3, first=3000)
+    assert recorder.counts[PLANT_STATE] == 3000
+    assert recorder.dropped[PLANT_STATE] == 3
+    assert stamps_in_rosbags(tmp_path / "bag") == [k * 10**6 for k in range(3000)]
+
+
 def test_the_reserve_grows_with_the_bag_s_summary(tmp_path):
     recorder = BagRecorder(tmp_path / "bag", PLANT_ONLY, free_bytes=lambda: 100 * MiB)
     record_states(recorder, 30_000)

@@ -18,9 +18,9 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
-import queue
 import shutil
 import threading
+from collections import deque
 from pathlib import Path
 from typing import Mapping
 
@@ -37,6 +37,9 @@ __all__ = ["BagRecorder", "SpaceGuard", "qos_profile", "PARAMS_FILE", "STOPPED_K
 PARAMS_FILE = "fad_params.json"
 #: metadata.yaml's custom data: why the recording stopped before the run's end, if it did.
 STOPPED_KEY = "fad_recording_stopped"
+
+#: s between two writes of what was queued (about 100 messages of a realtime graph)
+WRITE_EVERY = 0.02
 
 _INFINITE = QosTime(sec=9223372036, nsec=854775807)  # how rosbag2 writes "no deadline"
 
@@ -150,37 +153,49 @@ class BagRecorder:
         self.counts = {topic: 0 for topic in topics}
         self.dropped = {topic: 0 for topic in topics}  # put after the recording stopped
         self.stopped = ""  # why the recording stopped early ('' while it records)
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._pending: deque[tuple[str, int, bytes]] = deque()
+        self._closing = threading.Event()
+        self._written, self._first = 0, None
         self._thread = threading.Thread(target=self._drain, daemon=True, name="fad-bag-writer")
         self._thread.start()
         self.closed = False
 
     def put(self, topic: str, timestamp_ns: int, data: bytes) -> None:
-        self._queue.put((topic, timestamp_ns, data))
+        """Queue a message (a deque append: no lock, no wake-up of the writer)."""
+        if self.closed:
+            self.dropped[topic] += 1  # the writer has gone: counted, never lost unsaid
+            return
+        self._pending.append((topic, timestamp_ns, data))
 
     def _drain(self) -> None:
-        written, first = 0, None
+        """Every WRITE_EVERY s, write what was queued: at most 50 wake-ups a second
+        whatever the message rate (a blocking queue may wake the writer for each message:
+        twice the context switches of a paced feeder, BENCHMARKS.md)."""
         while True:
-            item = self._queue.get()
-            if item is None:
+            closing = self._closing.wait(WRITE_EVERY)
+            pending = self._pending
+            while pending:
+                self._write(*pending.popleft())
+            if closing:
                 return
-            topic, timestamp, data = item
-            if self.stopped:
-                self.dropped[topic] += 1
-                continue
-            try:
-                self.writer.write(self.connections[topic], timestamp, data)
-            except OSError as error:
-                self._abort(f"writing {self.path.name}.mcap failed: {error.strerror or error}"
-                            "; the file ends with the last record written", topic)
-                continue
-            self.counts[topic] += 1
-            written += 1
-            first = timestamp if first is None else first
-            short = self.guard.short(written, len(data))
-            if short:
-                self._stop(f"{short}: stopped {(timestamp - first) * 1e-9:.2f} s into the "
-                           f"recording, after {written} messages")
+
+    def _write(self, topic: str, timestamp: int, data: bytes) -> None:
+        if self.stopped:
+            self.dropped[topic] += 1
+            return
+        try:
+            self.writer.write(self.connections[topic], timestamp, data)
+        except OSError as error:
+            self._abort(f"writing {self.path.name}.mcap failed: {error.strerror or error}"
+                        "; the file ends with the last record written", topic)
+            return
+        self.counts[topic] += 1
+        self._written += 1
+        self._first = timestamp if self._first is None else self._first
+        short = self.guard.short(self._written, len(data))
+        if short:
+            self._stop(f"{short}: stopped {(timestamp - self._first) * 1e-9:.2f} s into the "
+                       f"recording, after {self._written} messages")
 
     def _stop(self, reason: str) -> None:
         """Close the bag now, into the reserve, saying in it why it ends here."""
@@ -217,7 +232,7 @@ class BagRecorder:
         if self.closed:
             return
         self.closed = True
-        self._queue.put(None)
+        self._closing.set()
         self._thread.join()
         if not self.stopped:
             self.stopped = self._close_writer()
