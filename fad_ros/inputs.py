@@ -42,14 +42,14 @@ class InputCheck:
     def force(self, topic: str, blob: bytes) -> tuple[int | None, float | None]:
         """F (N) of a WrenchStamped. (A good sample, the human's every tick, takes the
         short way: one comparison, false for NaN, infinity and an out-of-range value.)"""
+        self.read += 1
         try:
             stamp, force = decode_force(blob)
-        except Malformed:
-            return self._checked(topic, blob, decode_force, ("force",))
+        except Malformed as exc:
+            return exc.stamp, self._reject(topic, str(exc), "malformed")
         if abs(force) <= self.limits["force"]:
-            self.read += 1
             return stamp, force
-        return self._checked(topic, blob, decode_force, ("force",))
+        return stamp, self._values(topic, (force,), ("force",))
 
     def plant_state(self, topic: str, blob: bytes
                     ) -> tuple[int | None, tuple[float, float] | None]:
@@ -66,15 +66,20 @@ class InputCheck:
             stamp, *values = decode(blob)
         except Malformed as exc:
             return exc.stamp, self._reject(topic, str(exc), "malformed")
+        return stamp, self._values(topic, values, kinds)
+
+    def _values(self, topic, values, kinds):
+        """The decoded `values` (one, or a tuple), or None when one of them is not finite
+        or out of its limit (counted, its reason kept)."""
         for value, kind in zip(values, kinds):
             if not math.isfinite(value):
-                return stamp, self._reject(topic, f"a non-finite {kind} ({value})",
-                                           f"non-finite {kind}")
+                return self._reject(topic, f"a non-finite {kind} ({value})",
+                                    f"non-finite {kind}")
             if abs(value) > self.limits[kind]:
-                return stamp, self._reject(topic, f"an out-of-range {kind} ({value:.6g}, "
-                                                  f"limit {self.limits[kind]:g})",
-                                           f"out-of-range {kind}")
-        return stamp, (tuple(values) if len(values) > 1 else values[0])
+                return self._reject(topic, f"an out-of-range {kind} ({value:.6g}, "
+                                           f"limit {self.limits[kind]:g})",
+                                    f"out-of-range {kind}")
+        return tuple(values) if len(values) > 1 else values[0]
 
     def _reject(self, topic: str, what: str, kind: str) -> None:
         self.rejected[topic] += 1

@@ -179,11 +179,11 @@ def main(argv=None) -> int:
     # it ended (the plant stepped only on answers that were sent, so a gap before its last
     # ticks is the recorder's), after a realtime one that went well.
     if args.bag and (code == 0 or lockstep):
-        from fad_analysis.bag.report import recording_problems
+        from fad_analysis.bag.report import recording_problems, stopped_problem
         lost = [unreadable] if unreadable else recording_problems(
             args.bag, ended_early=code != 0, data=bag)
-        # not twice what the run's message says already (a recording that stopped early)
-        lost = [p for p in lost if p.split(": ", 1)[-1] not in message]
+        if bag is not None and bag.stopped and bag.stopped in message:
+            lost.remove(stopped_problem(bag.stopped))  # the recorder's own line said it
         if lost:
             said = f"recording incomplete: {lost[0]}" + (
                 f" (and {len(lost) - 1} more: fad-analysis bag {args.bag})"

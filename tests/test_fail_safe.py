@@ -31,8 +31,10 @@ def wrench(value):
 def test_input_check_refuses_nan_absurd_and_malformed_and_counts_them():
     check = InputCheck(P)
     assert check.force("/f", serialize_message(wrench(2.0))) == (0, 2.0)
-    for bad in (math.nan, math.inf, -2e9):
+    for bad, kind in ((math.nan, "non-finite"), (math.inf, "non-finite"),
+                      (-2e9, "out-of-range")):
         assert check.force("/f", serialize_message(wrench(bad))) == (0, None)
+        assert check.last_kind == f"{kind} force on /f", check.last_reason
     no_hand = JointState(name=["arm"], position=[0.0])
     assert check.hand_position("/h", serialize_message(no_hand)) == (0, None)
     carriage = JointState(name=["carriage"], position=[0.1], velocity=[1e6])
@@ -40,6 +42,7 @@ def test_input_check_refuses_nan_absurd_and_malformed_and_counts_them():
     carriage.velocity = [0.2]
     assert check.plant_state("/p", serialize_message(carriage)) == (0, (0.1, 0.2))
     assert dict(check.rejected) == {"/f": 3, "/h": 1, "/p": 1}
+    assert check.read == 7  # every sample read counted once, refused or not
     assert "velocity" in check.last_reason and "/p" in check.last_reason
 
 

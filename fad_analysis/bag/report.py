@@ -48,7 +48,7 @@ class BagData:
     parameter_changes: list[tuple[str, str, Any]] = field(default_factory=list)
     types: dict[str, str] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
-    stopped_early: bool = False  # the recorder says it stopped before the run's end
+    stopped: str = ""  # why the recorder stopped before the run's end, as the bag says
     params: dict[str, Any] = field(default_factory=dict)
     health: dict[str, dict[str, Any]] = field(default_factory=dict)  # per graph node
     foreign: dict[str, str] = field(default_factory=dict)  # not fad's topics: topic -> type
@@ -185,8 +185,8 @@ def read_bag(path: str | Path, every_value: bool = False) -> BagData:
     custom = data.metadata.get("custom_data") if isinstance(data.metadata, dict) else None
     stopped = custom.get(STOPPED_KEY) if isinstance(custom, dict) else None
     if stopped:
-        data.stopped_early = True
-        data.problems.append(f"the recording stopped before the run's end: {stopped}")
+        data.stopped = str(stopped)
+        data.problems.append(stopped_problem(data.stopped))
     for topic, _, payload in bag_messages(path, data.types, data.problems, files=files):
         if TYPE_NAMES.get(topic) != data.types[topic]:  # another writer's topic (or a fad
             # name with another type): listed and counted, not read
@@ -333,13 +333,13 @@ def _completeness(data: BagData, p: dict[str, Any], period: int,
     hold, and for a lockstep run that stopped before its last tick (`ended_early`: the
     runner knows it did, and the answers still in flight are not owed; so is a recording
     that says it stopped early, which that problem names)."""
-    ended_early = ended_early or data.stopped_early
+    ended_early = ended_early or bool(data.stopped)
     lockstep = p["mode"] == "lockstep"
     ticks = tick_count(p)
     problems = off_the_run(data.stamps, period, ticks) if lockstep else []
     unanswered = p["pipeline"] + 1 if ended_early else 0
     expected = expected_stamps(data.stamps, period, lockstep, ticks, unanswered)
-    if data.stopped_early and expected:
+    if data.stopped and expected:
         expected = until_the_stop(expected, period, p["pipeline"] + 1)
     origin = int(expected[PLANT][0]) if expected else 0
     for topic, gone in missing_stamps(data.stamps, period, lockstep, ticks, unanswered,
@@ -354,6 +354,11 @@ def _completeness(data: BagData, p: dict[str, Any], period: int,
         if unrecorded:
             problems.append(unrecorded)
     return problems
+
+
+def stopped_problem(reason: str) -> str:
+    """The problem of a bag whose recorder stopped early, for `reason` (its STOPPED_KEY)."""
+    return f"the recording stopped before the run's end: {reason}"
 
 
 def recording_problems(path: str | Path, ended_early: bool = False,
