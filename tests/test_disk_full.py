@@ -90,9 +90,9 @@ def test_the_recording_stops_before_the_disk_is_full_and_the_bag_closes(tmp_path
 
 def test_messages_put_from_another_thread_are_written_in_order_and_late_ones_counted(
         tmp_path):
-    """The writer takes what was queued in batches, never waking per message: what a
-    second thread puts while it writes is in the bag in the order put, and a message put
-    after the bag closed is counted as dropped, not lost unsaid."""
+    """The writer takes what was queued in batches: what a second thread puts while it
+    writes is in the bag in the order put, and a message put after the bag closed is
+    counted as dropped, not lost unsaid."""
     import threading
     recorder = BagRecorder(tmp_path / "bag", PLANT_ONLY)
     feeder = threading.Thread(target=record_states, args=(recorder, 2500))
