@@ -23,6 +23,7 @@ __all__ = ["MAGIC", "mcap_records"]
 
 MAGIC = b"\x89MCAP0\r\n"
 CHUNK, FOOTER, DATA_END = 0x06, 0x02, 0x0F
+SCHEMA, CHANNEL, MESSAGE = 0x03, 0x04, 0x05  # the records a player reads
 _FRAME = struct.Struct("<BQ")  # opcode, record length
 #: a chunk's body before its compressed records: start and end time, uncompressed size,
 #: uncompressed CRC, then the compression name (u32 length + text) and the records' length
@@ -89,7 +90,7 @@ def _parsed(data, position: int, end: int, opcode: int) -> list:
     from mcap.data_stream import ReadDataStream
     from mcap.records import Channel, Chunk, Message, Schema
     from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
-    kinds = {0x03: Schema, 0x04: Channel, 0x05: Message, CHUNK: Chunk}
+    kinds = {SCHEMA: Schema, CHANNEL: Channel, MESSAGE: Message, CHUNK: Chunk}
     if opcode not in kinds:
         return []
     body = ReadDataStream(BytesIO(data[position + _FRAME.size:end]))
@@ -107,10 +108,10 @@ def _chunk_records(stream, length: int) -> Iterator:
     parses them all): a player then spreads a chunk's 10 k messages over their due times
     instead of taking tens of ms when the first is due."""
     from mcap.records import Channel, Message, Schema
-    kinds = {0x03: Schema, 0x04: Channel}
+    kinds = {SCHEMA: Schema, CHANNEL: Channel}
     while stream.count < length:
         opcode, size = stream.read1(), stream.read8()
-        if opcode == 0x05:
+        if opcode == MESSAGE:  # its reader needs the record's length
             yield Message.read(stream, size)
         elif opcode in kinds:
             yield kinds[opcode].read(stream)
