@@ -14,15 +14,17 @@ from pathlib import Path
 _FRAME = re.compile(r"^(?P<function>.*?) \((?P<file>[^:()]+)(?::\d+)?\)$")
 
 
-RATE = 250  # samples per second
+RATE = 229  # samples per second: prime, so that its phase does not lock to the 1 kHz tick's
 
 
 def record_command(pid: int, seconds: float, out: Path, rate: int = RATE,
-                   gil: bool = False) -> list[str]:
+                   gil: bool = False, fifo: int = 0) -> list[str]:
     """py-spy's command line; `gil`: only samples of a thread holding the GIL (a thread
-    waiting in the executor's C++ loop has released it, and reads as busy otherwise)."""
-    return ["py-spy", "record", "--pid", str(pid), "--duration", str(int(seconds)),
-            "--rate", str(rate), "--format", "raw", "--output", str(out), "--nonblocking",
+    waiting in the executor's C++ loop has released it, and reads as busy otherwise);
+    `fifo` > 0: py-spy in SCHED_FIFO at that priority, above the nodes' own (a sampler
+    that runs only when they do not would rarely see them on CPU)."""
+    return [*(["chrt", "-f", str(fifo)] if fifo else []), "py-spy", "record", "--pid",
+            str(pid), "--duration", str(int(seconds)), "--rate", str(rate), "--format", "raw", "--output", str(out), "--nonblocking",
             *(["--gil"] if gil else [])]
 
 
@@ -59,15 +61,20 @@ def top(raw: Path, count: int = 8) -> list[tuple[str, float, float]]:
 
 #: What a sample was spent on: in rclpy's publish (the middleware's write), in the
 #: executor's own loop (taking messages and dispatching them: the leaf is the function that
-#: spins, whose time is in C), or in the callbacks' Python (the node's code or the probe's).
-CATEGORIES = ("publish", "callbacks' Python", "executor")
+#: spins, whose time is in C), in the realtime tick thread's own loop (its sleep and
+#: wake-up: the leaf is the loop), or in the callbacks' Python (the node's code or the
+#: probe's).
+CATEGORIES = ("publish", "callbacks' Python", "executor", "tick loop")
 SPINNING = frozenset({"run_nodes", "spin_for", "child"})  # fad_ros.node_main, bench/floor.py
+TICKING = frozenset({"FixedRateLoop._run", "_plant.<locals>.tick_thread"})  # fad_ros, floor
 
 
 def _category(frames: list[str]) -> str:
     names = [_name(frame).split(" (")[0] for frame in frames]
     if "Publisher.publish" in names:
         return "publish"
+    if names[-1] in TICKING:
+        return "tick loop"
     return "executor" if names[-1] in SPINNING else "callbacks' Python"
 
 

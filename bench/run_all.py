@@ -275,7 +275,8 @@ PROFILED = (("plant", "fad_plant_sim.node"), ("human", "fad_human_model.node"),
 
 
 def _profile_children(command: list[str], marks: dict[str, str], seconds: float, offset: int,
-                      folder: str, kind: str, gil: bool = False) -> dict[str, Path]:
+                      folder: str, kind: str, gil: bool = False,
+                      fifo: int = 0) -> dict[str, Path]:
     """py-spy records, all at once, of the children of `command` whose command line holds
     each role's mark; {role: raw file}."""
     from pyspy_profile import record_command
@@ -288,7 +289,7 @@ def _profile_children(command: list[str], marks: dict[str, str], seconds: float,
         time.sleep(4.0)  # past start-up and discovery
         recorders = [subprocess.Popen(record_command(pid, seconds,
                                                      Path(folder) / f"{kind}_{role}.raw",
-                                                     gil=gil),
+                                                     gil=gil, fifo=fifo),
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                      for role, pid in pids.items()]
         for process in recorders:
@@ -303,29 +304,36 @@ def _profile_children(command: list[str], marks: dict[str, str], seconds: float,
     return {role: Path(f"{folder}/{kind}_{role}.raw") for role in marks}
 
 
-def bench_profile(seconds: float) -> dict:
-    """py-spy samples of the loop nodes in a lockstep run, and of their bare counterparts
+def bench_profile(seconds: float, mode: str = "lockstep") -> dict:
+    """py-spy samples of the loop nodes in a run of `mode`, and of their bare counterparts
     in the floor probe's (bench/floor.py), recorded at once per kind: where the time goes,
-    by function (the graph's) and by category (both)."""
+    by function (the graph's) and by category (both). Lockstep compares GIL-holding shares
+    (the rates differ); realtime, where graph and floor both tick at 1 kHz, on-CPU samples
+    as us per tick."""
     import shutil
     import tempfile
     from pyspy_profile import categories, top
     if shutil.which("py-spy") is None:
         return {"not measured": "py-spy is not installed (make bench installs it)"}
-    out: dict = {"functions": {}, "categories": {}, "seconds": seconds}
+    out: dict = {"functions": {}, "categories": {}, "seconds": seconds, "mode": mode}
+    fifo = defaults()["realtime_priority"] if mode == "realtime" else 0
     graph_command = [sys.executable, str(ROOT / "launch_fad.py"), "--no-analysis",
-                     "--duration", "600"]
-    floor_command = [sys.executable, str(ROOT / "bench" / "floor.py"), "run", "lockstep",
-                     "2000000", "--readers", "1"]
+                     "--mode", mode, "--duration", "600"]
+    floor_command = [sys.executable, str(ROOT / "bench" / "floor.py"), "run", mode,
+                     "2000000" if mode == "lockstep" else "600000", "--readers", "1",
+                     "--fifo", str(fifo)]
+    held = mode == "lockstep"  # the kind the categories are taken from
     with tempfile.TemporaryDirectory() as folder:
-        graph = _profile_children(graph_command, dict(PROFILED), seconds, 90, folder, "graph")
-        held = _profile_children(graph_command, dict(PROFILED), seconds, 91, folder, "gil",
-                                 gil=True)
+        sampler = fifo + 1 if fifo else 0
+        graph = _profile_children(graph_command, dict(PROFILED), seconds, 90, folder, "graph",
+                                  fifo=sampler)
+        graph_held = (_profile_children(graph_command, dict(PROFILED), seconds, 91, folder,
+                                        "gil", gil=True) if held else graph)
         floor = _profile_children(floor_command, {role: role for role, _ in PROFILED},
-                                  seconds, 92, folder, "floor", gil=True)
+                                  seconds, 92, folder, "floor", gil=held, fifo=sampler)
         for role, _ in PROFILED:
             out["functions"][role] = top(graph[role], 8)
-            out["categories"][role] = {"graph": categories(held[role]),
+            out["categories"][role] = {"graph": categories(graph_held[role]),
                                        "floor": categories(floor[role])}
     return out
 
@@ -336,20 +344,38 @@ def _profile_rows(profile: dict) -> list[str]:
         return ["## Profile (py-spy)", "", profile["not measured"]]
     from pyspy_profile import CATEGORIES, RATE
     wall = profile["seconds"] * RATE
-    rows = ["## Profile (py-spy, lockstep; the graph's loop nodes and their bare counterparts "
-            "in bench/floor.py, each kind recorded at once)", "",
-            f"Samples of a thread holding the GIL (`--gil`) over {profile['seconds']:g} s: "
-            "their share of the wall time, and by category (in rclpy's `Publisher.publish`; "
-            "in the callbacks' Python, the node's or the probe's; in the executor's own "
-            "loop), floor / graph. The tick rates differ: compare per tick with the CPU "
-            "table above.", "",
-            "| node | GIL held | " + " | ".join(CATEGORIES) + " |",
-            "|---|---|" + "---|" * len(CATEGORIES)]
+    realtime = profile.get("mode") == "realtime"
+    # realtime: a sample is 1/RATE s of a thread on CPU, over seconds * 1000 ticks
+    per_tick = 1e6 / (RATE * profile["seconds"] * 1000)
+    rows = [f"## Profile (py-spy, {profile.get('mode', 'lockstep')}; the graph's loop nodes "
+            "and their bare counterparts in bench/floor.py, each kind recorded at once)", ""]
+    if realtime:
+        rows += [f"On-CPU samples of the Python threads over {profile['seconds']:g} s, both "
+                 "at 1000 ticks/s, as us per tick: all, and by category (in rclpy's "
+                 "`Publisher.publish`; in the callbacks' Python, the node's or the probe's; "
+                 "in the executor's own loop; in the tick thread's loop, its sleep and "
+                 "wake-up), floor / graph. py-spy (in SCHED_FIFO above the nodes) counts a "
+                 "thread runnable when sampled, preempted ones included, so these read "
+                 "above /proc's CPU figures: compare floor with graph, not with other "
+                 "tables. Fast DDS's own threads are not Python's and not sampled.", ""]
+    else:
+        rows += [f"Samples of a thread holding the GIL (`--gil`) over {profile['seconds']:g}"
+                 " s: their share of the wall time, and by category (in rclpy's "
+                 "`Publisher.publish`; in the callbacks' Python, the node's or the probe's; "
+                 "in the executor's own loop), floor / graph. The tick rates differ: compare "
+                 "per tick with the CPU table above.", ""]
+    rows += ["| node | " + ("us per tick" if realtime else "GIL held") + " | "
+             + " | ".join(CATEGORIES) + " |", "|---|---|" + "---|" * len(CATEGORIES)]
     for role, kinds in profile["categories"].items():
         floor, graph = kinds["floor"], kinds["graph"]
-        rows.append(f"| {role} | {floor['samples'] / wall:.0%} / {graph['samples'] / wall:.0%}"
-                    f" | " + " | ".join(f"{floor[n]:.0%} / {graph[n]:.0%}" for n in CATEGORIES)
-                    + " |")
+        if realtime:
+            cells = [f"{floor['samples'] * per_tick:.0f} / {graph['samples'] * per_tick:.0f}"]
+            cells += [f"{floor[n] * floor['samples'] * per_tick:.0f} / "
+                      f"{graph[n] * graph['samples'] * per_tick:.0f}" for n in CATEGORIES]
+        else:
+            cells = [f"{floor['samples'] / wall:.0%} / {graph['samples'] / wall:.0%}"]
+            cells += [f"{floor[n]:.0%} / {graph[n]:.0%}" for n in CATEGORIES]
+        rows.append(f"| {role} | " + " | ".join(cells) + " |")
     rows += ["", "On-CPU samples per function of the graph's nodes (without `--gil`):", "",
              "| node | function | self | inclusive |", "|---|---|---|---|"]
     rows += [f"| {role} | {name} | {own:.1%} | {incl:.1%} |"
@@ -429,7 +455,7 @@ def floor_heading() -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true", help="fewer, shorter runs")
-    parser.add_argument("--only", choices=("floor", "realtime"), help="one section, "
+    parser.add_argument("--only", choices=("floor", "realtime", "profile"), help="one section, "
                         "written to BENCHMARKS.md as measured by hand")
     args = parser.parse_args()
     repeats = 1 if args.quick else 5
@@ -448,6 +474,7 @@ def main() -> None:
     realtime = bench_realtime_thief(repeats, realtime_seconds)
     hops = bench_hops(5.0 if args.quick else 20.0)
     profile = bench_profile(3.0 if args.quick else 8.0)
+    profile_realtime = bench_profile(3.0 if args.quick else 8.0, "realtime")
     memory = bench_memory(duration)
     play = bench_play(repeats, duration)
     typed = statistics.median(ping["reliable5000, typed"] + ping_after["reliable5000, typed"])
@@ -482,7 +509,7 @@ def main() -> None:
         *_realtime_rows(realtime), "",
         "## Per-hop latency in realtime (nominal tick time to receipt by the runner, same "
         "clock)", "", *_hop_rows(hops), "",
-        *_profile_rows(profile), "",
+        *_profile_rows(profile), "", *_profile_rows(profile_realtime), "",
         f"## Memory: peak resident set per node (lockstep, {duration:g} s, `--bag`)", "",
         "| node | peak RSS (MiB) |", "|---|---|",
         *[f"| {k} | {v:g} |" for k, v in memory.items()], "",
@@ -505,6 +532,9 @@ def realtime_heading(seconds: float) -> list[str]:
 def only_section(name: str, repeats: int, realtime_seconds: float) -> list[str]:
     if name == "floor":
         lines = floor_heading() + floor_sections(repeats)
+    elif name == "profile":
+        lines = _profile_rows(bench_profile(8.0, "realtime")) + [""]
+        repeats = 1
     else:
         lines = realtime_heading(realtime_seconds) + _realtime_rows(
             bench_realtime_thief(repeats, realtime_seconds)) + [""]
