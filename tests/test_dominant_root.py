@@ -40,3 +40,19 @@ def test_a_root_that_is_not_the_dominant_one_is_refused():
     assert abs(upper[1]) < abs(upper[0]) - 1e-6
     assert growth_from(p, RATE, d1, d2, upper[1]) is None
     assert growth_from(p, RATE, d1, d2, upper[0]) is not None
+
+
+@pytest.mark.parametrize("change, d1, d2", LOOPS)
+def test_the_count_with_a_root_divided_out_is_the_eigenvalues(change, d1, d2):
+    """Just outside each of the loop's three largest complex roots (upper half-plane),
+    the winding count with that root's pair divided out (`outside_of`, as the proof
+    takes it) and without it both give the eigenvalues of Phi farther out."""
+    from fad_analysis.theory.gain_bands import outside_of
+    p = {**defaults(), **change, "KA": 125.0}
+    eig = np.linalg.eigvals(sampled.transition_matrix(p, RATE, d1, d2))
+    folded, layout = sampled.folded_of(p, RATE, d1, d2)
+    for root in sorted(eig[eig.imag > 1e-6], key=abs, reverse=True)[:3]:
+        radius = abs(root) * (1.0 + 1e-7)
+        farther = int(np.sum(np.abs(eig) > radius))
+        assert outside_of(folded, layout, radius, root) == farther
+        assert outside_of(folded, layout, radius) == farther

@@ -77,12 +77,13 @@ class _Growths:
     """The growth at each gain a decision looks at, for one fit, each found once: its
     region's extremes and its interval rest on the same gradient. Each gain's dominant
     root starts from the last one found (Newton's method, proved dominant; the
-    eigenvalues where that fails): one eigenvalue problem per decision, not one a gain."""
+    eigenvalues where that fails), the first from the last decision's: no eigenvalue
+    problem while the operator moves little from one window to the next."""
 
-    def __init__(self, p: Mapping[str, Any], fit: ArmFit):
+    def __init__(self, p: Mapping[str, Any], fit: ArmFit, near: complex | None = None):
         self.p, self.fit = p, fit
         self.found: dict[float, GrowthAt] = {}
-        self.near: complex | None = None  # the last dominant root found
+        self.near = near  # the last dominant root found
 
     def at(self, KA: float) -> GrowthAt:
         KA = float(KA)
@@ -207,6 +208,7 @@ class Governor:
         self._relax_since: float | None = None  # run time a nearer gain was first allowed
         self._estimated_at: float | None = None  # run time of the last window that told
         self._settled_at = -math.inf  # run time our last move of the gain is complete
+        self._root: complex | None = None  # the last decision's last dominant root found
 
     @property
     def request(self) -> float:
@@ -250,8 +252,9 @@ class Governor:
             return Decision(self.KA, f"holding K_A {self.KA:g} ({state}): {cannot_tell}",
                             verified=self.verified, held=True)
         self._estimated_at = now
-        growths = _Growths(self.p, fit)
+        growths = _Growths(self.p, fit, self._root)
         choice = _robust_choice(self.p, fit, self.request, growths)
+        self._root = growths.near
         gain, bands, interval = choice.gain, choice.bands, choice.interval
         if gain is None:
             self.KA, self.verified, self._relax_since = None, False, None

@@ -4,7 +4,7 @@ The eigenvalues of Phi are the roots of lambda^L f(lambda), f the folded charact
 function of the loop's core (`folded.folded_determinant`), a c x c determinant (c = 5
 or 6) whatever the delays. Given a root of a nearby loop (an operator the same record
 allows, the same operator at a nearby gain), Newton's method on f finds this loop's root
-on that branch; the winding count on a circle just outside it (`gain_bands.roots_outside`,
+on that branch; the winding count on a circle just outside it (`gain_bands.outside_of`,
 its steps cut where they pass a root) then proves that no root lies farther out. Each check
 is f on a few thousand points of a circle (`folded`), against the O(n^3) eigenvalues of the n-state Phi
 (0.35 s at 551 states). Where Newton does not converge, or a root lies farther out (the
@@ -20,7 +20,7 @@ import numpy as np
 
 from fad_analysis.theory import sampled
 from fad_analysis.theory.folded import folded_determinant
-from fad_analysis.theory.gain_bands import roots_outside
+from fad_analysis.theory.gain_bands import outside_of
 from fad_core.tick import period_ns
 
 __all__ = ["root_of", "growth_from"]
@@ -30,6 +30,7 @@ NEWTON_TOLERANCE = 1e-13  # |step| / |lambda| at which the root has converged
 #: the proof's circle lies this much (relative) outside the root: the growth rate is then
 #: exact to rate * VERIFY_MARGIN (1e-4 1/s at 1 kHz)
 VERIFY_MARGIN = 1e-7
+COMPLEX_ROOT = 1e-6  # |Im| / |lambda| above which a root is one of a conjugate pair
 
 
 def root_of(result: sampled.SampledResult) -> complex | None:
@@ -45,12 +46,12 @@ def growth_from(p: Mapping[str, float], rate: float, d1: float, d2: float,
     """(growth rate in 1/s, the dominant root) of the sampled loop at `rate` Hz with delays
     d1, d2, by Newton's method from `start`, proved dominant by the winding count; None
     where that fails (the caller then takes the eigenvalues)."""
-    core, layout = sampled._core_rows(p, rate, d1, d2)
-    taps = sampled._history_taps(core, layout)
+    folded, layout = sampled.folded_of(p, rate, d1, d2)
 
     def f(points: list[complex]) -> np.ndarray:
         at = np.array(points)
-        return folded_determinant(core, layout.core, taps, at, lambda back: at ** -back)
+        return folded_determinant(folded.core, layout.core, folded.taps, at,
+                                  lambda back: at ** -back)
 
     lam = complex(start)
     for _ in range(NEWTON_STEPS):
@@ -68,7 +69,10 @@ def growth_from(p: Mapping[str, float], rate: float, d1: float, d2: float,
     else:
         return None
     radius = abs(lam) * (1.0 + VERIFY_MARGIN)
-    if roots_outside(p, rate, d1, d2, radius) != 0:
+    # a complex root is divided out of the count (`outside_of`); a real one, or one too
+    # near the real axis to tell from a double real root, is counted as it is
+    pair = lam if abs(lam.imag) > COMPLEX_ROOT * abs(lam) else None
+    if outside_of(folded, layout, radius, pair) != 0:
         return None
     h = period_ns(rate) * 1e-9
     return math.log(abs(lam)) / h, complex(lam.real, abs(lam.imag))

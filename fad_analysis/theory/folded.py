@@ -83,23 +83,32 @@ class FoldedCharacteristic:
         # each shift's coefficients are exact to rounding of its largest value at the nodes
         self._sizes = np.array([np.abs(values[shifts == s]).max(axis=1).sum()
                                 for s in self.shifts])
-        self._powers = np.arange(c + 1)
         self.recomputed = 0  # points computed again as the determinant, for the record
 
-    def __call__(self, lam: np.ndarray,
-                 inverse_powers: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    def __call__(self, lam: np.ndarray, inverse_powers: Callable[[np.ndarray], np.ndarray],
+                 inverse_sizes: Callable[[np.ndarray], np.ndarray] | None = None
+                 ) -> np.ndarray:
         """f at each lambda (1-d); `inverse_powers(shifts)` gives lambda^-shift for each
         of the integer `shifts` (rows) and each lambda (columns), the caller's way: exact
-        phases on a grid, powers for a single point."""
+        phases on a grid, powers for a single point. `inverse_sizes(shifts)`: their
+        magnitudes (rows; one column where every lambda has the same), else taken from
+        the powers."""
         lam = np.asarray(lam, dtype=complex)
-        offsets = (lam - 1.0)[:, None] ** self._powers
+        offset = lam - 1.0
+        offsets = np.empty((lam.size, self.columns + 1), dtype=complex)
+        offsets[:, 0] = 1.0
+        for power in range(1, self.columns + 1):  # column by column: np.vander is slower
+            offsets[:, power] = offsets[:, power - 1] * offset
         inverse = inverse_powers(self.shifts)
         f = np.einsum("ms,sm->m", offsets @ self.polynomials, inverse)
         # rounding: each shift's coefficients to its size at the nodes, over the sum's
         # terms. Over the tests' loops (250 Hz to 20 kHz) (c + 1) times that held the error
         # to a third of the bound, once that did not: twice (c + 1), a few % recomputed
-        bound = (2.0 * (self.columns + 1) * _ROUNDING * np.abs(offsets).sum(axis=1)
-                 * (self._sizes @ np.abs(inverse)))
+        sizes = np.abs(inverse) if inverse_sizes is None else inverse_sizes(self.shifts)
+        distance, terms = np.abs(offset), np.ones(lam.size)
+        for _ in range(self.columns):  # sum of |lambda - 1|^j, j = 0..c, by Horner
+            terms = terms * distance + 1.0
+        bound = 2.0 * (self.columns + 1) * _ROUNDING * terms * (self._sizes @ sizes)
         coarse = np.flatnonzero(~(bound <= RELATIVE_ERROR * np.abs(f)))
         if coarse.size:
             self.recomputed += coarse.size

@@ -12,6 +12,7 @@ rho = exp(-sigma h) asks for growth <= -sigma instead of stability.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Callable, Mapping
 
@@ -22,7 +23,7 @@ from fad_analysis.theory.folded import FoldedCharacteristic
 from fad_core.tick import period_ns
 
 __all__ = ["LOWEST_GAIN", "HIGHEST_GAIN", "gain_crossings", "gain_bands", "describe_bands",
-           "roots_outside", "keeps_growth"]
+           "roots_outside", "outside_of", "keeps_growth"]
 
 #: the gains every report searches for bands: K_A below 1 attenuates the operator's force
 LOWEST_GAIN, HIGHEST_GAIN = 1.0, 1e6
@@ -48,10 +49,28 @@ def _on_half_circle(folded: FoldedCharacteristic, layout: sampled._Layout,
     """`_on_circle` at `_half_circle`'s frequencies w_k = 2 pi k / n: each e^{-i s w_k}
     looked up by its exact phase (s k mod n), not computed."""
     n = sampled.winding_points(layout)
+    upper = _unit_circle(n)[: n // 2 + 1]
+
+    def sizes(shifts: np.ndarray) -> np.ndarray:
+        return radius ** -shifts[:, None].astype(float)
+    return folded(radius * upper, lambda shifts: sizes(shifts) * _phases(n, tuple(shifts)),
+                  sizes)
+
+
+@functools.lru_cache(maxsize=4)
+def _unit_circle(n: int) -> np.ndarray:
+    """The n-th roots of unity: every winding count of a layout takes the same grid."""
+    return np.exp(2j * np.pi * np.arange(n) / n)
+
+
+@functools.lru_cache(maxsize=32)
+def _phases(n: int, shifts: tuple[int, ...]) -> np.ndarray:
+    """e^{-i s w_k} on the upper half of the n-point grid (`_on_half_circle`), one row per
+    shift s: the loops a decision judges share their delays, so their shifts, often."""
     k = np.arange(n // 2 + 1)
-    unit = np.exp(2j * np.pi * np.arange(n) / n)
-    return folded(radius * unit[k], lambda shifts: radius ** -shifts[:, None].astype(float)
-                  * unit[(-shifts[:, None] * k[None, :]) % n])
+    phases = _unit_circle(n)[(-np.array(shifts)[:, None] * k[None, :]) % n]
+    phases.flags.writeable = False  # shared
+    return phases
 
 
 def _characteristic(p: Mapping[str, float], rate: float, d1: float, d2: float,
@@ -169,12 +188,27 @@ def roots_outside(p: Mapping[str, float], rate: float, d1: float, d2: float,
                   radius: float) -> int | None:
     """The sampled loop's roots outside the circle |lambda| = radius (`_winding_outside`
     on the winding count's grid); None where a root is too near the circle to tell."""
-    folded, layout = sampled.folded_of(p, rate, d1, d2)
+    return outside_of(*sampled.folded_of(p, rate, d1, d2), radius)
+
+
+def outside_of(folded: FoldedCharacteristic, layout: sampled._Layout, radius: float,
+               inside: complex | None = None) -> int | None:
+    """`roots_outside` of the loop whose folded characteristic is `folded`. `inside`: a
+    complex root (upper or lower half-plane) known to lie inside the circle and near it;
+    f is counted divided by (lambda - root)(lambda - conj root), whose turn round the
+    circle is known (two roots inside), so that the grid's steps near the root need not
+    be cut (a root 1e-7 inside the circle took three rounds of cuts, each point computed
+    as the determinant near lambda = 1)."""
+    def divided(lam: np.ndarray, values: np.ndarray) -> np.ndarray:
+        if inside is None:
+            return values
+        return values / ((lam - inside) * (lam - np.conj(inside)))
 
     def f(w: np.ndarray) -> np.ndarray:
-        return _on_circle(folded, radius, w)
-    return _winding_outside(f, _half_circle(layout), _on_half_circle(folded, layout, radius),
-                            layout.core)
+        return divided(radius * np.exp(1j * w), _on_circle(folded, radius, w))
+    w = _half_circle(layout)
+    values = divided(radius * np.exp(1j * w), _on_half_circle(folded, layout, radius))
+    return _winding_outside(f, w, values, layout.core - (0 if inside is None else 2))
 
 
 def keeps_growth(p: Mapping[str, float], rate: float, d1: float, d2: float,
