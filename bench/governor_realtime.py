@@ -70,21 +70,27 @@ def main() -> None:
                 print(f"{name}: {({k: v for k, v in run.items() if k != 'bag'})}",
                       file=sys.stderr, flush=True)
     print(f"realtime `{args.scenario}`, {args.seconds:g} s, --bag\n")
-    print("| governor | late answers % | skipped ticks | safe state | decisions "
-          "| decision lateness after its window (s) | gains set |\n|---|---|---|---|---|---|---|")
+    print("| governor | late answers % | skipped ticks | safe state | bag complete "
+          "| worker CPU, cores | decisions | decision lateness after its window (s) "
+          "| gains set |\n|---|---|---|---|---|---|---|---|---|")
     for name, rows in runs.items():
         on = name == "on"
         count = "; ".join(str(r["decisions"]) for r in rows) if on else "-"
         late = spread([x for r in rows for x in r["lateness_s"]]) if on else "-"
         gains = "; ".join(", ".join(f"{g:.4g}" for g in r["gains"]) for r in rows) if on else "-"
+        worker = spread([r["worker_cpu_s"] / r["run_s"] for r in rows
+                         if r["worker_cpu_s"] is not None])
         print(f"| {name} | {spread([r['late_answers_percent'] for r in rows])} "
               f"| {spread([r['skipped_ticks'] for r in rows])} "
-              f"| {sum(r['safe_state'] for r in rows)} of {len(rows)} | {count} | {late} "
-              f"| {gains} |")
+              f"| {sum(r['safe_state'] for r in rows)} of {len(rows)} "
+              f"| {sum(not r['bag_problems'] for r in rows)} of {len(rows)} | {worker} "
+              f"| {count} | {late} | {gains} |")
     for name, rows in runs.items():
         for r in rows:
             if r.get("error"):
                 print(f"\n{name}: {r['error']}")
+            for problem in r["bag_problems"]:
+                print(f"\n{name}, the bag: {problem}")
 
 
 if __name__ == "__main__":

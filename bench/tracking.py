@@ -28,27 +28,70 @@ from isolation import bench_env, spread  # noqa: E402
 
 def one_run(seconds: float, tracking: dict, folder: Path, offset: int,
             scenario: str = "identify") -> dict:
+    """One realtime run: the plant's late answers and skipped ticks, the safe state, what
+    the bag lacks (the report's own checks), and the CPU of the analysis node's worker
+    (tracker, governor, margins) over the run, read from /proc while it runs."""
+    from fad_analysis.bag.report import recording_problems
     bag = folder / f"run{offset}"  # offsets differ: one per run
     sets = {"duration": seconds, **tracking}
-    out = subprocess.run(
+    runner = subprocess.Popen(
         [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", scenario, "--mode",
          "realtime", "--json", "--no-analysis", "--bag", str(bag),
          *[arg for k, v in sets.items() for arg in ("--set", f"{k}={v}")]],
-        capture_output=True, text=True, cwd=ROOT, env=bench_env(offset), timeout=seconds + 300)
-    if not out.stdout.strip():
-        raise SystemExit(f"tracking.py: the runner gave no summary: {out.stderr.strip()[-300:]}")
-    summary = json.loads(out.stdout.strip().splitlines()[-1])
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=ROOT,
+        env=bench_env(offset))
+    worker_cpu = _watch_worker(runner, seconds + 300)
+    stdout = runner.stdout.read()
+    runner.wait()
+    if not stdout.strip():
+        raise SystemExit("tracking.py: the runner gave no summary")
+    summary = json.loads(stdout.strip().splitlines()[-1])
     plant = summary.get("health", {}).get("fad_plant", {})
     ticks = int(plant.get("ticks", 0)) or 1
     late = int(plant.get("late_commands", 0)) + int(plant.get("late_hand_positions", 0))
     result = {"late_answers_percent": round(100.0 * late / ticks, 3),
               "skipped_ticks": int(plant.get("skipped_ticks", 0)),
-              "safe_state": "error" in summary, "bag": bag}
+              "safe_state": "error" in summary, "bag": bag,
+              "worker_cpu_s": worker_cpu, "run_s": seconds,
+              "bag_problems": recording_problems(bag, ended_early="error" in summary)}
     if summary.get("error"):
         result["error"] = summary["error"]
     if tracking and scenario == "identify":
         result.update(updates(bag))
     return result
+
+
+def _watch_worker(runner: subprocess.Popen, limit: float) -> float | None:
+    """The CPU s of the runner's grandchild that is a multiprocessing worker (the analysis
+    node's), last read before it ended; None if none was seen. Returns once the runner
+    has ended (or after `limit` s)."""
+    from fad_runner.capacity import process_cpu_seconds
+    seen, deadline = None, time.monotonic() + limit
+    while runner.poll() is None and time.monotonic() < deadline:
+        for pid in _descendants(runner.pid):
+            try:
+                if b"multiprocessing" in Path(f"/proc/{pid}/cmdline").read_bytes() \
+                        and b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    seen = process_cpu_seconds(pid)
+            except (OSError, IndexError, ValueError):
+                continue  # gone meanwhile
+        time.sleep(0.25)
+    return seen
+
+
+def _descendants(pid: int) -> list[int]:
+    found, todo = [], [pid]
+    while todo:
+        parent = todo.pop()
+        children = []
+        try:  # a child is listed under the thread that started it
+            for task in Path(f"/proc/{parent}/task").iterdir():
+                children += (task / "children").read_text().split()
+        except OSError:
+            continue
+        found += [int(c) for c in children]
+        todo += [int(c) for c in children]
+    return found
 
 
 def updates(bag: Path) -> dict:
@@ -108,16 +151,20 @@ def main() -> None:
         cpu = cpu_of_one_update(last["bag"], last["last_tick"]) if last else None
     print(f"realtime `identify`, {args.seconds:g} s, --bag; tracking: every {args.every:g} s "
           f"over {args.window:g} s\n")
-    print("| run | late answers % | skipped ticks | safe state | updates (identifiable) "
-          "| update latency s |\n|---|---|---|---|---|---|")
+    print("| run | late answers % | skipped ticks | safe state | bag complete | worker CPU, "
+          "cores | updates (identifiable) | update latency s |\n|---|---|---|---|---|---|---|---|")
     for name, rows in runs.items():
         counts = "; ".join(f"{r['updates']} ({r['identifiable']})" for r in rows) \
             if name == "with" else "-"
         latency = spread([x for r in rows for x in r.get("latency_s", [])]) \
             if name == "with" else "-"
+        worker = spread([r["worker_cpu_s"] / r["run_s"] for r in rows
+                         if r["worker_cpu_s"] is not None])
         print(f"| {name} tracking | {spread([r['late_answers_percent'] for r in rows])} "
               f"| {spread([r['skipped_ticks'] for r in rows])} "
-              f"| {sum(r['safe_state'] for r in rows)} of {len(rows)} | {counts} | {latency} |")
+              f"| {sum(r['safe_state'] for r in rows)} of {len(rows)} "
+              f"| {sum(not r['bag_problems'] for r in rows)} of {len(rows)} | {worker} "
+              f"| {counts} | {latency} |")
     print(f"\nCPU of one update, offline on the last record: "
           f"{'n/a' if cpu is None else f'{cpu:.2f} s'}")
 

@@ -20,7 +20,7 @@ from fad_msgs_py.topics import qos_of
 
 __all__ = ["GovernorFeed", "GainDecision", "HOLD_LIMIT"]
 
-HOLD_LIMIT = 120.0  # s a lockstep run waits for one decision (one takes 1-10 s of CPU)
+HOLD_LIMIT = 120.0  # s a lockstep run waits for one decision (one took 1-10 s of CPU once)
 
 
 class GainDecision(NamedTuple):

@@ -56,7 +56,7 @@ def test_the_stable_bands_of_k_a_reach_the_summary_and_the_live_margins(paper_ru
 def test_the_live_margins_follow_a_scheduled_operator(tmp_path):
     """The operator stiffens 2 s in (a schedule: no parameter event): the live margins
     end with that operator's, as `sampled` and `gain_bands` give them (before, they kept
-    the starting operator's to the end). The margins worker runs at SCHED_IDLE, which a
+    the starting operator's to the end). The margins worker runs at nice 19, which a
     lockstep graph on a busy machine can starve until the bag is closed: then the bag's
     last report is still the first operator's (the unit test of `operator_in_force` in
     test_operator_schedule.py holds under any load)."""

@@ -134,3 +134,19 @@ def test_the_status_level_follows_the_growth_interval():
     level, line, values = status_of(doc(0.4, [-0.1, 0.9]))  # grows as identified
     assert level == "ERROR" and "sampled growth +0.400 1/s" in line
     assert values["largest_stable_KA"] == "140.0" and values["confounded"] == "[]"
+
+
+def test_the_worker_runs_below_everything_the_graph_runs():
+    """The analysis node's worker (tracker, governor, margins): an ordinary process at the
+    lowest CFS priority, so that every SCHED_FIFO loop thread preempts it and the recorder
+    outweighs it, while it still gets the CPU they leave (SCHED_IDLE gave it too little)."""
+    import os
+    from fad_analysis.ros.live import WORKER_NICE, background_pool
+    pool = background_pool()
+    try:
+        policy = pool.submit(os.sched_getscheduler, 0).result(timeout=60)
+        nice = pool.submit(os.getpriority, os.PRIO_PROCESS, 0).result(timeout=60)
+    finally:
+        pool.shutdown(wait=True)
+    assert policy == os.SCHED_OTHER
+    assert nice == WORKER_NICE == 19

@@ -38,8 +38,8 @@ class GovernorLink:
 
     def due(self, tick: int, window: dict[str, list[bytes]], origin: int) -> None:
         """An update is due with the window that ends at `tick`. In realtime a window still
-        waiting gives way to it: a decision costs 1-10 s of CPU, and one queued behind each
-        other came 18 s after its window in a 20 s run that went unstable meanwhile; the
+        waiting gives way to it: a decision costs up to 0.6 s of CPU, and (at 1-10 s, before)
+        one queued behind each other came 18 s after its window in a 20 s run that went unstable meanwhile; the
         newest window is the operator as they are. Lockstep decides every one, in order."""
         if self.realtime and self.queue:
             self.skipped += len(self.queue)

@@ -17,11 +17,12 @@ __all__ = ["background_pool", "warm_modules", "live_margins", "live_mode", "live
            "live_govern"]
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+WORKER_NICE = 19  # the lowest CFS priority (`background_pool`)
 
 
 def warm_modules(params: Mapping[str, Any]) -> tuple[str, ...]:
     """What the worker imports before the run when it will track (and govern): scipy's
-    optimisation and statistics, whose import at SCHED_IDLE had taken seconds of the
+    optimisation and statistics, whose import at low priority had taken seconds of the
     first update's wall time."""
     if params["track_every"] <= 0:
         return ()
@@ -30,13 +31,17 @@ def warm_modules(params: Mapping[str, Any]) -> tuple[str, ...]:
 
 
 def background_pool(warm: tuple[str, ...] = ()) -> ProcessPoolExecutor:
-    """One worker process that runs only on CPU time the graph leaves idle.
+    """One worker process below everything else the graph runs.
 
-    Its bursts (a live mode fit: 38 ms wall, 74 ms CPU on two BLAS threads) take both
+    Its bursts (a live mode fit: 38 ms wall, 74 ms CPU on two BLAS threads) took both
     cores of this 2-core VM, long enough to push a realtime node past its 20 ms stale
     timeout. So the worker gets one BLAS thread (read from the environment when the spawned
     child loads numpy; the parent's BLAS is loaded already and keeps its threads) and
-    SCHED_IDLE. (Stalls of 22-23 ms still tripped 2 of 3 realtime --bag runs after this.)
+    WORKER_NICE: every thread of a realtime loop node is SCHED_FIFO, which any CFS task
+    waits for, and the recorder and the runner (nice 0) outweigh it 68 to 1. Not
+    SCHED_IDLE, which it had been: that gave the governor's decisions what the loop left
+    between its ticks' wake-ups, a tenth to half of a core, and decisions seconds late
+    (BENCHMARKS.md, "The worker at nice 19").
     Spawn, not fork: a forked child would inherit the DDS threads of this process.
     """
     os.environ.update({name: "1" for name in BLAS_THREADS})
@@ -47,7 +52,7 @@ def background_pool(warm: tuple[str, ...] = ()) -> ProcessPoolExecutor:
 def _in_background(warm: tuple[str, ...]) -> None:
     from fad_ros.node_main import die_with_parent
     die_with_parent()
-    os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    os.setpriority(os.PRIO_PROCESS, 0, WORKER_NICE)
     for module in warm:  # `warm_modules`: now, before the node subscribes
         importlib.import_module(module)
 
