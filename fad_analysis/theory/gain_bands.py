@@ -49,26 +49,40 @@ def _on_half_circle(folded: FoldedCharacteristic, layout: sampled._Layout,
     """`_on_circle` at `_half_circle`'s frequencies w_k = 2 pi k / n: each e^{-i s w_k}
     looked up by its exact phase (s k mod n), not computed."""
     n = sampled.winding_points(layout)
-    upper = _unit_circle(n)[: n // 2 + 1]
 
     def sizes(shifts: np.ndarray) -> np.ndarray:
         return radius ** -shifts[:, None].astype(float)
-    return folded(radius * upper, lambda shifts: sizes(shifts) * _phases(n, tuple(shifts)),
-                  sizes)
+
+    def powers(shifts: np.ndarray) -> np.ndarray:
+        table = _phases if n <= _CACHED_POINTS else _phases.__wrapped__
+        return sizes(shifts) * table(n, tuple(shifts))
+    return folded(radius * _grid(n)[: n // 2 + 1], powers, sizes)
+
+
+#: the grids and phase tables kept for reuse are of circles of at most this many points
+#: (a governor's loops at 1 kHz; not a long history at a high rate): a table of twelve
+#: shifts on the half circle is then 0.75 MiB at most
+_CACHED_POINTS = 8192
+
+
+def _grid(n: int) -> np.ndarray:
+    return (_unit_circle if n <= _CACHED_POINTS else _unit_circle.__wrapped__)(n)
 
 
 @functools.lru_cache(maxsize=4)
 def _unit_circle(n: int) -> np.ndarray:
     """The n-th roots of unity: every winding count of a layout takes the same grid."""
-    return np.exp(2j * np.pi * np.arange(n) / n)
+    unit = np.exp(2j * np.pi * np.arange(n) / n)
+    unit.flags.writeable = False  # shared
+    return unit
 
 
-@functools.lru_cache(maxsize=32)
+@functools.lru_cache(maxsize=16)
 def _phases(n: int, shifts: tuple[int, ...]) -> np.ndarray:
     """e^{-i s w_k} on the upper half of the n-point grid (`_on_half_circle`), one row per
     shift s: the loops a decision judges share their delays, so their shifts, often."""
     k = np.arange(n // 2 + 1)
-    phases = _unit_circle(n)[(-np.array(shifts)[:, None] * k[None, :]) % n]
+    phases = _grid(n)[(-np.array(shifts)[:, None] * k[None, :]) % n]
     phases.flags.writeable = False  # shared
     return phases
 
