@@ -150,3 +150,21 @@ def test_the_worker_runs_below_everything_the_graph_runs():
         pool.shutdown(wait=True)
     assert policy == os.SCHED_OTHER
     assert nice == WORKER_NICE == 19
+
+
+def test_the_live_mode_reads_the_force_samples_as_they_were_sent():
+    """The worker's live mode of serialized force samples, read by their fixed layout, is
+    `dominant_mode` of the forces that were encoded (a free decay of the paper's loop at
+    12.2 Hz); bytes that are not a force sample are left out."""
+    from fad_analysis.ros.live import live_mode
+    from fad_analysis.theory.identify import dominant_mode
+    from fad_msgs_py.codec import encode_force
+    from fad_msgs_py.conversions import FORCE_SENSOR_FRAME
+    t = np.arange(3000) * 1e-3
+    force = 2.0 + 0.3 * np.exp(-1.15 * t) * np.sin(2 * np.pi * 12.2 * t)
+    blobs = [encode_force(int(k * 1e6), float(f), FORCE_SENSOR_FRAME)
+             for k, f in enumerate(force)]
+    expected = dominant_mode(force, 1e-3)
+    assert expected is not None and abs(expected.frequency_hz - 12.2) < 0.05
+    assert live_mode(blobs, 1e-3) == expected
+    assert live_mode(blobs[:1500] + [b"\x00\x01 not a sample"] + blobs[1500:], 1e-3) == expected

@@ -62,12 +62,17 @@ def live_margins(params: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def live_mode(force_cdr: list[bytes], h: float) -> Mode | None:
-    """Dominant mode of a window of serialized WrenchStamped force-sensor messages."""
-    from rosbags.typesys import Stores, get_typestore
-    store = get_typestore(Stores.ROS2_JAZZY)
-    force = np.array([store.deserialize_cdr(b, "geometry_msgs/msg/WrenchStamped").wrench.force.z
-                      for b in force_cdr])
-    return dominant_mode(force, h)
+    """Dominant mode of a window of serialized WrenchStamped force-sensor messages, read by
+    their fixed layout (rosbags' deserializer took 24 ms of the worker's a second); a
+    sample that is not one is left out, as in the tracker's windows."""
+    from fad_msgs_py.codec import Malformed, decode_force
+    force = []
+    for blob in force_cdr:
+        try:
+            force.append(decode_force(blob)[1])
+        except Malformed:
+            continue
+    return dominant_mode(np.array(force), h)
 
 
 def _window_series(params: Mapping[str, Any], force_cdr: list[bytes],
