@@ -24,8 +24,8 @@ def record_command(pid: int, seconds: float, out: Path, rate: int = RATE,
     `fifo` > 0: py-spy in SCHED_FIFO at that priority, above the nodes' own (a sampler
     that runs only when they do not would rarely see them on CPU)."""
     return [*(["chrt", "-f", str(fifo)] if fifo else []), "py-spy", "record", "--pid",
-            str(pid), "--duration", str(int(seconds)), "--rate", str(rate), "--format", "raw", "--output", str(out), "--nonblocking",
-            *(["--gil"] if gil else [])]
+            str(pid), "--duration", str(int(seconds)), "--rate", str(rate), "--format", "raw",
+            "--output", str(out), "--nonblocking", *(["--gil"] if gil else [])]
 
 
 def _name(frame: str) -> str:

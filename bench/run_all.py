@@ -455,8 +455,8 @@ def floor_heading() -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true", help="fewer, shorter runs")
-    parser.add_argument("--only", choices=("floor", "realtime", "profile"), help="one section, "
-                        "written to BENCHMARKS.md as measured by hand")
+    parser.add_argument("--only", choices=("floor", "realtime", "profile"),
+                        help="one section, written to BENCHMARKS.md as measured by hand")
     args = parser.parse_args()
     repeats = 1 if args.quick else 5
     duration = 3.0 if args.quick else 10.0

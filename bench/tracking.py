@@ -34,15 +34,19 @@ def one_run(seconds: float, tracking: dict, folder: Path, offset: int,
     from fad_analysis.bag.report import recording_problems
     bag = folder / f"run{offset}"  # offsets differ: one per run
     sets = {"duration": seconds, **tracking}
-    runner = subprocess.Popen(
-        [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", scenario, "--mode",
-         "realtime", "--json", "--no-analysis", "--bag", str(bag),
-         *[arg for k, v in sets.items() for arg in ("--set", f"{k}={v}")]],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=ROOT,
-        env=bench_env(offset))
-    worker_cpu = _watch_worker(runner, seconds + 300)
-    stdout = runner.stdout.read()
-    runner.wait()
+    out = folder / f"run{offset}.out"  # a file, not a pipe the runner could fill
+    with out.open("w") as stdout:
+        runner = subprocess.Popen(
+            [sys.executable, str(ROOT / "launch_fad.py"), "--scenario", scenario, "--mode",
+             "realtime", "--json", "--no-analysis", "--bag", str(bag),
+             *[arg for k, v in sets.items() for arg in ("--set", f"{k}={v}")]],
+            stdout=stdout, stderr=subprocess.DEVNULL, cwd=ROOT, env=bench_env(offset))
+        worker_cpu = _watch_worker(runner, seconds + 300)
+        if runner.poll() is None:  # past the limit: stopped, by its pid
+            runner.kill()
+            runner.wait()
+            raise SystemExit(f"tracking.py: the runner did not end within {seconds + 300:g} s")
+    stdout = out.read_text()
     if not stdout.strip():
         raise SystemExit("tracking.py: the runner gave no summary")
     summary = json.loads(stdout.strip().splitlines()[-1])
