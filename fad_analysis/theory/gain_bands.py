@@ -213,15 +213,16 @@ def outside_of(folded: FoldedCharacteristic, layout: sampled._Layout, radius: fl
     circle is known (two roots inside), so that the grid's steps near the root need not
     be cut (a root 1e-7 inside the circle took three rounds of cuts, each point computed
     as the determinant near lambda = 1)."""
-    def divided(lam: np.ndarray, values: np.ndarray) -> np.ndarray:
+    def divided(w: np.ndarray, values: np.ndarray) -> np.ndarray:
         if inside is None:
             return values
+        lam = radius * np.exp(1j * w)
         return values / ((lam - inside) * (lam - np.conj(inside)))
 
     def f(w: np.ndarray) -> np.ndarray:
-        return divided(radius * np.exp(1j * w), _on_circle(folded, radius, w))
+        return divided(w, _on_circle(folded, radius, w))
     w = _half_circle(layout)
-    values = divided(radius * np.exp(1j * w), _on_half_circle(folded, layout, radius))
+    values = divided(w, _on_half_circle(folded, layout, radius))
     return _winding_outside(f, w, values, layout.core - (0 if inside is None else 2))
 
 
