@@ -74,9 +74,8 @@ def _watch_worker(runner: subprocess.Popen, limit: float) -> float | None:
     while runner.poll() is None and time.monotonic() < deadline:
         for pid in _descendants(runner.pid):
             try:
-                if b"multiprocessing" in Path(f"/proc/{pid}/cmdline").read_bytes() \
-                        and b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
-                    seen = process_cpu_seconds(pid)
+                if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    seen = process_cpu_seconds(pid)  # multiprocessing's spawned worker
             except (OSError, IndexError, ValueError):
                 continue  # gone meanwhile
         time.sleep(0.25)
