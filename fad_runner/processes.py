@@ -44,6 +44,14 @@ RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 # and tripped the loop (docs/faults.md, "A newcomer froze the loop").
 UDP_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT")
 MAX_LOCAL_PARTICIPANTS = 32  # rmw_fastrtps's LOCALHOST maxInitialPeersRange
+# Realtime: the UDP receive buffer (bytes) asked for the readers off the loop, the
+# recorder's and the runner's observer's, which run at ordinary priority. The default
+# (net.core.rmem_default, 212 992 B here) held about 0.04 s of the loop's 4 000 datagrams
+# a second: every recorder stop of 0.3-3 s lost samples, and the writers' repairs of what
+# the socket dropped then put the loop in its safe state in 2 of 6 (BENCHMARKS.md,
+# "A stopped recorder"). The kernel caps the request at net.core.rmem_max and doubles it:
+# 8 MiB here held about 1.5 s (docs/recording.md).
+READER_RECEIVE_BUFFER = 16 * 2**20
 
 
 @contextlib.contextmanager
@@ -82,14 +90,17 @@ def _duration(seconds: float) -> str:
     return f"<sec>{int(seconds)}</sec><nanosec>{round(seconds % 1 * 1e9)}</nanosec>"
 
 
-def _udp_only(localhost: bool) -> tuple[str, str, str]:
+def _udp_only(localhost: bool, receive_buffer: int = 0) -> tuple[str, str, str]:
     """A UDP-only participant's transport descriptor, builtin and rtps settings; on
     this host only (`localhost`, as rmw_fastrtps's LOCALHOST range does it: unicast
-    discovery of the ports of MAX_LOCAL_PARTICIPANTS participants on 127.0.0.1)."""
+    discovery of the ports of MAX_LOCAL_PARTICIPANTS participants on 127.0.0.1); its
+    sockets' `receive_buffer` in bytes (0: the system's default)."""
     loopback = "<locator><udpv4><address>127.0.0.1</address></udpv4></locator>"
     descriptor = (
         '  <transport_descriptors><transport_descriptor>\n'
         '    <transport_id>fad_udp</transport_id><type>UDPv4</type>\n'
+        + (f'    <receiveBufferSize>{receive_buffer}</receiveBufferSize>\n'
+           if receive_buffer else "")
         + (f'    <maxInitialPeersRange>{MAX_LOCAL_PARTICIPANTS}</maxInitialPeersRange>\n'
            '    <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>\n'
            if localhost else "") +
@@ -101,17 +112,21 @@ def _udp_only(localhost: bool) -> tuple[str, str, str]:
                                  '</userTransports><useBuiltinTransports>false</useBuiltinTransports>')
 
 
-def write_profile(folder: Path, recorder: bool, lockstep: bool, discovery: str) -> Path:
+def write_profile(folder: Path, role: str, lockstep: bool, discovery: str) -> Path:
     """The Fast DDS profile of a run's processes: their announcements (INITIAL_ANNOUNCEMENTS),
     UDP only (see UDP_RANGES) for a `discovery` range in UDP_RANGES; in realtime also every
-    writer's heartbeat every WRITER_HEARTBEAT, and for the recorder's process its
-    participant's short lease. Not those in lockstep, where nothing times out on a link's
-    repair and the run holds for a stopped recorder (RECORDER_SLACK), whose writers must
-    keep it to repair what it missed."""
+    writer's heartbeat every WRITER_HEARTBEAT, for the readers off the loop (the
+    recorder's and the observer's process) a deep receive buffer (READER_RECEIVE_BUFFER),
+    and for the recorder's its participant's short lease. Not those in lockstep, where
+    nothing times out on a link's repair and the run holds for a stopped recorder
+    (RECORDER_SLACK), whose writers must keep it to repair what it missed."""
+    recorder = role == "analysis" and not lockstep
+    off_loop = role in ("analysis", "observer") and not lockstep
     descriptor, builtin, transports = (
-        _udp_only(discovery == "LOCALHOST") if discovery in UDP_RANGES else ("", "", ""))
-    recorder = recorder and not lockstep
-    name = "lockstep" if lockstep else "recorder" if recorder else "loop"
+        _udp_only(discovery == "LOCALHOST", READER_RECEIVE_BUFFER if off_loop else 0)
+        if discovery in UDP_RANGES else ("", "", ""))
+    name = ("lockstep" if lockstep else "recorder" if recorder else
+            "observer" if off_loop else "loop")
     announcements = (f'<initialAnnouncements><count>{INITIAL_ANNOUNCEMENTS}</count><period>'
                      f'{_duration(INITIAL_ANNOUNCEMENT_PERIOD)}</period></initialAnnouncements>')
     lease = (f'<leaseDuration>{_duration(RECORDER_LEASE)}</leaseDuration>'
@@ -147,7 +162,7 @@ def fast_dds_env(env: dict[str, str], role: str, lockstep: bool,
     discovery = env.get(RANGE_VARIABLE, "LOCALHOST")
     if env.get("ROS_STATIC_PEERS"):  # rmw_fastrtps's to apply, with its own transports
         discovery = "static peers"
-    profile = write_profile(folder, role == "analysis", lockstep, discovery)
+    profile = write_profile(folder, role, lockstep, discovery)
     moved = {RANGE_VARIABLE: "SYSTEM_DEFAULT"} if discovery == "LOCALHOST" else {}
     return {**env, PROFILES_VARIABLE: str(profile), **moved}
 

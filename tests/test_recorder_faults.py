@@ -19,10 +19,10 @@ from fad_analysis.bag.report import BagError, analyse, read_bag
 from fad_analysis.ros.node import SILENCE_MARGIN
 from fad_core.tick import period_ns
 from fad_msgs_py.params import defaults
-from fad_msgs_py.topics import (NODE_NAMES, PLANT_STATE, RECORDER_LEASE, RECORDER_SLACK,
-                                TICK_TOPICS)
-from fad_runner.processes import (PROFILES_VARIABLE, RANGE_VARIABLE, WRITER_HEARTBEAT,
-                                  external_profile, fast_dds_env)
+from fad_msgs_py.topics import (FORCE_SENSOR, HUMAN_STATE, MOTOR_FORCE, NODE_NAMES,
+                                PLANT_STATE, RECORDER_LEASE, RECORDER_SLACK, TICK_TOPICS)
+from fad_runner.processes import (PROFILES_VARIABLE, RANGE_VARIABLE, READER_RECEIVE_BUFFER,
+                                  WRITER_HEARTBEAT, external_profile, fast_dds_env)
 from graph_support import (ROOT, child_pid, ended, isolated_env, json_lines, next_where, probe,
                            probe_result, start, start_probe, stop)
 
@@ -122,20 +122,24 @@ def test_a_stopped_realtime_recorder_is_let_go_by_its_writers(tmp_path, continue
         stop(runner)  # which continues the recorder first
 
 
-def test_realtime_nodes_get_fast_heartbeats_the_recorder_its_lease_never_over_the_users(
+def test_realtime_profiles_fast_heartbeats_deep_reader_sockets_recorder_lease_not_users(
         tmp_path):
     def seconds(profile, tag):
         found = profile.find(f".//{{*}}{tag}")
         if found is None:
             return None
         return int(found.find("{*}sec").text) + int(found.find("{*}nanosec").text) * 1e-9
-    for role in ("plant", "human", "controller", "composed", "analysis"):
+    for role in ("plant", "human", "controller", "composed", "analysis", "observer"):
         realtime = fast_dds_env({"A": "1"}, role, lockstep=False, folder=tmp_path)
         assert realtime["A"] == "1"
         profile = ElementTree.parse(realtime[PROFILES_VARIABLE]).getroot()
         assert seconds(profile, "heartbeatPeriod") == WRITER_HEARTBEAT, role
         assert seconds(profile, "leaseDuration") == (
             RECORDER_LEASE if role == "analysis" else None), role
+        # the readers off the loop: a socket deep enough to ride out a stall of theirs
+        buffer = profile.find(".//{*}transport_descriptor/{*}receiveBufferSize")
+        assert (buffer is not None and int(buffer.text)) == (
+            READER_RECEIVE_BUFFER if role in ("analysis", "observer") else False), role
         # frequent announcements, so that a participant made after it matches it at once
         assert seconds(profile, "initialAnnouncements/{*}period") == 0.2
         assert int(profile.find(".//{*}initialAnnouncements/{*}count").text) == 50
@@ -143,6 +147,7 @@ def test_realtime_nodes_get_fast_heartbeats_the_recorder_its_lease_never_over_th
         lockstep = fast_dds_env({"A": "1"}, role, lockstep=True, folder=tmp_path)
         profile = ElementTree.parse(lockstep[PROFILES_VARIABLE]).getroot()
         assert seconds(profile, "heartbeatPeriod") is seconds(profile, "leaseDuration") is None
+        assert profile.find(".//{*}receiveBufferSize") is None
         own = {PROFILES_VARIABLE: "/theirs.xml"}
         assert fast_dds_env(own, role, lockstep=False, folder=tmp_path) == own
         assert fast_dds_env(own, role, lockstep=True, folder=tmp_path) == own
@@ -251,6 +256,43 @@ def test_a_recorder_that_lags_to_the_end_says_every_tick_it_lacks(tmp_path):
         assert runner.returncode == 0, err
     assert all(s > 1.7e9 for s in diagnostics_stamps(bag))
     assert_clean_logs(tmp_path / "logs")
+
+
+@pytest.mark.wall
+@pytest.mark.slow  # a 12 s realtime run
+def test_a_realtime_recorder_stopped_for_half_a_second_loses_nothing(tmp_path):
+    """What the writers send it meanwhile waits in its socket (READER_RECEIVE_BUFFER).
+    With the system's default buffer every stop of 0.3-3 s lost samples, and the writers'
+    repairs of them put the loop in its safe state in 2 of 6 (BENCHMARKS.md)."""
+    granted = 2 * min(READER_RECEIVE_BUFFER,
+                      int(Path("/proc/sys/net/core/rmem_max").read_text()))
+    if granted < 4 * 2**20:  # about 0.75 s of the loop's traffic
+        pytest.skip(f"net.core.rmem_max grants the recorder's socket {granted} B only")
+    env = isolated_env()
+    bag = tmp_path / "stopped"
+    runner = start("--mode", "realtime", "--duration", "12", "--no-analysis", "--bag",
+                   str(bag), "--json", env=env)
+    try:
+        probe("topic_rate.py", PLANT_STATE, "0.5", "0.5", env=env)  # running
+        recorder = child_pid(runner, "fad_analysis.ros.node")
+        os.kill(recorder, signal.SIGSTOP)
+        time.sleep(0.5)
+        os.kill(recorder, signal.SIGCONT)
+        err = ended(runner, 90)
+    finally:
+        stop(runner)
+    # no safe state, and the runner found every message its observer saw in the bag
+    assert runner.returncode == 0, err
+    plant = json.loads(runner.final_stdout.strip().splitlines()[-1])["health"]["fad_plant"]
+    data = read_bag(bag)
+    assert not data.problems, data.problems
+    # and every state the plant published: its stamps step by a tick but where it said
+    # it skipped ticks, the other topics one a tick too
+    states = np.array(data.stamps[PLANT_STATE])
+    gaps = np.diff(states) // period_ns(defaults()["rate"]) - 1
+    assert gaps.sum() == int(plant["skipped_ticks"]), (gaps.sum(), plant)
+    for topic in (FORCE_SENSOR, MOTOR_FORCE, HUMAN_STATE):  # no /clock in realtime
+        assert abs(len(data.stamps[topic]) - states.size) <= 1 + defaults()["pipeline"], topic
 
 
 @pytest.mark.wall
