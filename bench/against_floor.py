@@ -1,6 +1,7 @@
 """The graph against the floor of its own topology (bench/floor.py), side by side.
 
-    python bench/against_floor.py [--repeats N] [--mode lockstep|realtime|both]
+    python bench/against_floor.py [--repeats N] [--mode lockstep|realtime|both] [--bag]
+                                  [--window]
 
 Each repeat runs, interleaved, the bare probe and the graph, each a short and a long time;
 CPU per tick is the long run's CPU less the short run's (start-up and teardown cancel) over
@@ -12,6 +13,11 @@ lockstep the probe has one all-topics reader, as the graph has the runner's obse
 probe's roles take the graph's default `realtime_priority` (SCHED_FIFO) once samples flow,
 as the graph's nodes do: SCHED_OTHER, the bare human cost 1.2x what it did in FIFO (its
 threads preempted, 1.8 involuntary context switches a tick).
+
+`--window` (realtime only): one run of each instead of two, and CPU per tick over a
+steady window of it, the same way for both: each process's CPU time read from /proc
+WINDOW_AFTER s after all three loop processes turned SCHED_FIFO (samples flow) and
+WINDOW s later, over WINDOW s x the rate. One run's noise, not two runs' difference.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ import argparse
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,6 +36,13 @@ from isolation import bench_env, spread  # noqa: E402
 from fad_msgs_py.params import defaults  # noqa: E402
 
 SHORT, LONG = 2.0, 12.0  # s of ticks at 1 kHz
+WINDOW_AFTER, WINDOW = 3.0, 10.0  # s (`--window`); its runs last WINDOW_RUN s of ticks
+WINDOW_RUN = 30.0
+# a process's role by its command line: the graph's (`python -m MODULE`, the runner) and
+# the probe's (`floor.py ROLE ...`), by the graph's process names
+GRAPH_MODULES = {"fad_plant_sim.node": "fad_plant", "fad_human_model.node": "fad_human",
+                 "fad_control.node": "fad_controller", "fad_analysis.ros.node": "fad_analysis"}
+LOOP_PROCESSES = ("fad_plant", "fad_human", "fad_controller")
 # the probe's roles, by the graph's process names
 ROLE_NAMES = {"plant": "fad_plant", "human": "fad_human", "controller": "fad_controller",
               "reader": "fad_observer", "reader2": "fad_analysis"}
@@ -78,9 +92,90 @@ def one_repeat(mode: str, bag_folder: str | None, offset: int) -> dict:
                       "error": graph[1].get("error")}}
 
 
-def compare(mode: str, repeats: int, bag: bool = False, offset: int = 0) -> list[dict]:
+def role_of(pid: int, floor: bool) -> str | None:
+    """The graph's name for process `pid`'s role, or None."""
+    words = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    if floor:
+        return ROLE_NAMES.get(words[2]) if len(words) > 2 and words[1].endswith(
+            "floor.py") else None
+    if "-m" in words:
+        return GRAPH_MODULES.get(words[words.index("-m") + 1])
+    return "fad_observer" if len(words) > 1 and words[1].endswith("launch_fad.py") else None
+
+
+def _roles(top: int, floor: bool) -> dict[str, int]:
+    """{role: pid} of `top` and its children."""
+    found = {}
+    children = Path(f"/proc/{top}/task/{top}/children").read_text().split()
+    for pid in [top, *map(int, children)]:
+        try:
+            role = role_of(pid, floor)
+        except OSError:
+            continue
+        if role:
+            found[role] = pid
+    return found
+
+
+def _fifo(pid: int) -> bool:
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[38]) == 1
+
+
+def window_run(command: list[str], floor: bool, offset: int, folder: str) -> dict:
+    """{role: CPU us per tick} over the steady window of one run of `command`."""
+    from fad_runner.capacity import process_cpu_seconds
+    with open(Path(folder) / f"{offset}.out", "w") as out:
+        proc = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT,
+                                env=bench_env(offset))
+    try:
+        deadline = time.monotonic() + 120
+        while True:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"{command[1]}: no steady loop ({proc.poll()})")
+            roles = _roles(proc.pid, floor)
+            try:
+                if all(name in roles and _fifo(roles[name]) for name in LOOP_PROCESSES):
+                    break
+            except OSError:
+                pass
+            time.sleep(0.05)
+        time.sleep(WINDOW_AFTER)
+        before = {name: process_cpu_seconds(pid) for name, pid in roles.items()}
+        started = time.monotonic()
+        time.sleep(WINDOW)
+        after = {name: process_cpu_seconds(pid) for name, pid in roles.items()}
+        ticks = (time.monotonic() - started) * defaults()["rate"]
+        if proc.poll() is not None:
+            raise RuntimeError(f"{command[1]}: ended inside the window")
+        proc.wait(timeout=600)
+    finally:
+        if proc.poll() is None:  # past its limit or a failure above: stopped, by its pid
+            proc.kill()
+            proc.wait()
+    return per_tick_us(before, after, ticks)
+
+
+def window_repeat(bag_folder: str | None, offset: int, folder: str) -> dict:
+    """`one_repeat` over steady windows (realtime)."""
+    fifo = defaults()["realtime_priority"]
+    floor = window_run([sys.executable, str(ROOT / "bench" / "floor.py"), "run", "realtime",
+                        str(int(WINDOW_RUN * 1000)), "--readers", "2" if bag_folder else "1",
+                        "--fifo", str(fifo)], True, offset, folder)
+    graph = window_run([sys.executable, str(ROOT / "launch_fad.py"), "--json", "--no-analysis",
+                        "--mode", "realtime", "--duration", str(WINDOW_RUN),
+                        *(["--bag", f"{bag_folder}/{offset}"] if bag_folder else [])],
+                       False, offset + 1, folder)
+    return {"floor": {"ticks_per_s": None, "cpu_us": floor},
+            "graph": {"ticks_per_s": None, "cpu_us": graph, "error": None}}
+
+
+def compare(mode: str, repeats: int, bag: bool = False, offset: int = 0,
+            window: bool = False) -> list[dict]:
     import tempfile
     with tempfile.TemporaryDirectory() as folder:
+        if window:
+            return [window_repeat(folder if bag else None, offset + 3 * r, folder)
+                    for r in range(repeats)]
         return [one_repeat(mode, folder if bag else None, offset + 3 * r)
                 for r in range(repeats)]
 
@@ -110,10 +205,16 @@ def main() -> None:
     parser.add_argument("--mode", choices=("lockstep", "realtime", "both"), default="both")
     parser.add_argument("--bag", action="store_true", help="the graph with --bag, the "
                         "probe with a second reader")
+    parser.add_argument("--window", action="store_true", help="realtime: CPU per tick over "
+                        "a steady window of one run each")
     args = parser.parse_args()
+    if args.window and args.mode != "realtime":
+        parser.error("--window needs --mode realtime")
     for mode in (("lockstep", "realtime") if args.mode == "both" else (args.mode,)):
-        print(f"### {mode}{', --bag' if args.bag else ''}\n")
-        print("\n".join(rows(compare(mode, args.repeats, args.bag), mode)) + "\n")
+        print(f"### {mode}{', --bag' if args.bag else ''}"
+              f"{f', a {WINDOW:g} s window' if args.window else ''}\n")
+        print("\n".join(rows(compare(mode, args.repeats, args.bag, window=args.window),
+                             mode)) + "\n")
 
 
 if __name__ == "__main__":
