@@ -3,8 +3,8 @@
     python bench/soak.py [--minutes M] [--sample S] [--scenario NAME] [--json]
 
 Runs realtime NAME (`paper`) with `--bag` for M minutes and, every S seconds, reads each
-of the runner's processes from /proc: resident set, file descriptors, threads and CPU
-time; and the /dev/shm files (Fast DDS's shared-memory ports and their locks). At the end:
+of the runner's processes from /proc: resident set, file descriptors, threads, CPU time
+and the datagrams its UDP sockets dropped (a full receive buffer); and the /dev/shm files (Fast DDS's shared-memory ports and their locks). At the end:
 the runner's summary (skipped ticks, late answers, safe state), the bag by the report's
 own checks (every message there, or what it lacks), and for each process the growth of its
 resident set (and its trend, a line fitted), its descriptors and threads from the first
@@ -55,13 +55,35 @@ def children(pid: int) -> dict[str, int]:
     return found
 
 
-def reading(pid: int) -> dict | None:
-    """Resident set (KiB), its peak, descriptors, threads and CPU (s) of `pid`."""
+def udp_drops() -> dict[str, int]:
+    """{socket inode: datagrams dropped so far} of every UDP socket (/proc/net/udp)."""
+    drops = {}
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            fields = line.split()
+            drops[fields[9]] = int(fields[-1])
+    return drops
+
+
+def _link(path: str) -> str:
+    try:
+        return os.readlink(path)
+    except OSError:  # closed since it was listed
+        return ""
+
+
+def reading(pid: int, drops: dict[str, int]) -> dict | None:
+    """Resident set (KiB), its peak, descriptors, threads, CPU (s) of `pid`, and what its
+    UDP sockets dropped (`drops`: udp_drops())."""
     try:
         status = process_status(pid)
+        fds = os.listdir(f"/proc/{pid}/fd")
+        links = [_link(f"/proc/{pid}/fd/{fd}") for fd in fds]
         return {"rss_kib": status["VmRSS"], "hwm_kib": status["VmHWM"],
-                "threads": status["Threads"], "fds": len(os.listdir(f"/proc/{pid}/fd")),
-                "cpu_s": process_cpu_seconds(pid)}
+                "threads": status["Threads"], "fds": len(fds),
+                "cpu_s": process_cpu_seconds(pid),
+                "udp_drops": sum(drops.get(link[8:-1], 0) for link in links
+                                 if link.startswith("socket:["))}
     except (OSError, KeyError, ValueError, IndexError):
         return None
 
@@ -88,7 +110,8 @@ def soak(minutes: float, sample: float, scenario: str, folder: Path,
     while runner.poll() is None and time.monotonic() - start < seconds + 120.0:
         time.sleep(sample)
         roles.update(children(runner.pid))
-        now = {role: reading(pid) for role, pid in roles.items()}
+        drops = udp_drops()
+        now = {role: reading(pid, drops) for role, pid in roles.items()}
         samples.append((time.monotonic() - start, {r: v for r, v in now.items() if v}))
         shm_peak = max(shm_peak, shm_files())
     try:
@@ -130,6 +153,7 @@ def per_process(samples: list[tuple[float, dict[str, dict]]], seconds: float,
                      "peak_rss_mib": round(max(r["hwm_kib"] for _, r in rows) / 1024.0, 1),
                      "fds": [first["fds"], last["fds"]],
                      "threads": [first["threads"], last["threads"]],
+                     "udp_drops": last["udp_drops"],
                      "cpu_per_s_first_fifth": rate(early), "cpu_per_s_last_fifth": rate(late)}
     return out
 
@@ -179,13 +203,14 @@ def main() -> None:
           f"{run['shm']['before']} before, {run['shm']['after']} after\n")
     print("| process | RSS growth after 1 min (MiB) | RSS trend (MiB/h) | peak RSS (MiB) "
           "| fds after 1 min -> end | threads after 1 min -> end | CPU s/s first fifth "
-          "| CPU s/s last fifth |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| CPU s/s last fifth | UDP datagrams dropped |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for role, p in sorted(result["processes"].items()):
         print(f"| {role} | {p['rss_growth_mib']} | {p['rss_slope_mib_per_hour']} "
               f"| {p['peak_rss_mib']} "
               f"| {p['fds'][0]} -> {p['fds'][1]} | {p['threads'][0]} -> {p['threads'][1]} "
-              f"| {p['cpu_per_s_first_fifth']} | {p['cpu_per_s_last_fifth']} |")
+              f"| {p['cpu_per_s_first_fifth']} | {p['cpu_per_s_last_fifth']} "
+              f"| {p['udp_drops']} |")
 
 
 if __name__ == "__main__":
