@@ -197,3 +197,45 @@ def test_a_decisions_growths_from_each_others_roots_are_the_eigenvalues():
         assert at.growth == pytest.approx(growth(dict(zip(NAMES, fit.theta)), gain), abs=1e-9)
         assert growths.interval(gain) == pytest.approx(growth_interval(p, fit, gain), abs=1e-6)
     assert growths.near is not None and len(growths.found) == 4
+
+
+def test_an_estimate_too_wide_to_verify_any_gain_cannot_tell_and_is_not_the_safe_state():
+    """A stationary stiffer arm (growth -1.398 at K_A 125): one 2 s window's Fisher matrix
+    was nearly singular (1 sigma of d1 49 s), its growth at 125 -1.36 +- 16.5 1/s first
+    order, so no gain could be verified, while every parameter set that window cannot
+    reject grows at -1.57 to -1.21 there, and the windows either side told within 0.2. It
+    is a window that cannot tell: the verified gain stands for governor_patience, as for
+    an unidentifiable window, where it used to be the safe state (1 of 60 calibration
+    runs of stationary operators)."""
+    from fad_analysis.operator.margins import growth_interval, sampled_growth
+    from fad_analysis.operator.report import fit_record
+    arm = {"Gp": 2.5, "Gv": 0.4, "K": 5.0, "B": 1.1, "d1": 0.05, "d2": 0.05}
+    p = {**defaults(), **load_scenario("stationary"), **arm, "pulse_force": 0.0,
+         "perturb_rms": 20.0, "perturb_start": 3.0, "perturb_period": 1.0,
+         "perturb_low_hz": 1.0, "perturb_high_hz": 20.0, "perturb_lines": 20,
+         "noise_force": 0.05, "noise_position": 1e-5, "perturb_seed": 4, "noise_seed": 4,
+         "duration": 8.001, "KA_min": 1.0, "KA_max": 1e4, "sigma_min": SIGMA,
+         "governor_patience": 2.0}
+    run = run_scheme(p)
+
+    def window_fit(end):
+        window = slice(end - 2000, end)
+        return fit_record(p, np.arange(end - 2000, end) * 1e-3, run.force_sensor[window],
+                          run.y_e[window], drift=2).fit
+    told, wide = window_fit(7001), window_fit(8001)
+    assert told is not None and wide is not None
+    interval = growth_interval(p, wide, 125.0)
+    assert interval[1] - interval[0] > 20.0  # the premise: a first-order spread gone wild
+    plausible = [sampled_growth({**p, "KA": 125.0}, theta) for theta in wide.plausible]
+    assert plausible and max(plausible) < -1.0
+    governor = Governor(p)
+    first = governor.decide(told, 7.0, window_start=5.0)
+    assert (first.KA, first.verified) == (125.0, True)
+    held = governor.decide(wide, 8.0, window_start=6.0)
+    assert (held.KA, held.verified, held.held) == (125.0, True, True)
+    assert held.reason.startswith("holding K_A 125 (verified): the estimate cannot verify "
+                                  "a gain: no K_A keeps a growth of -0.5"), held.reason
+    # as long as no window tells: then the safe state, saying why
+    gone = governor.decide(wide, 9.5, window_start=7.5)
+    assert gone.KA is None and gone.reason.startswith("the operator is not known: no "
+                                                      "window has told for 2.5 s")

@@ -94,3 +94,34 @@ def test_a_stable_loops_noise_rung_resonance_is_left_in(swap):
     ringing = dominant_mode(t, np.column_stack([run.force_sensor[window], theta]),
                             spectra.frequencies, 2, share=0.0)
     assert ringing is not None and abs(ringing.imag / (2 * np.pi) - 12.3) < 0.3
+
+
+def test_after_the_gain_is_raised_the_window_shows_the_decay_of_what_grew():
+    """A co-contracted arm at K_A 125 grows (+0.805 1/s) until the gain is raised to 166 at
+    6.5 s, where its loop decays: the window after shows that decay, the new loop's
+    dominant pole (its transition matrix's eigenvalues, a second route: -0.796 1/s at
+    13.81 Hz), and its lines stand out again. Nelder-Mead's own first simplex, 0.00025
+    1/s wide in growth about a start of 0, stopped at -0.024 here, the lines buried
+    (median SNR 1.3) and the governor's next windows unable to tell (a needless safe
+    state in 1 of 60 calibration runs)."""
+    arm = {"Gp": 3.2, "Gv": 0.7, "K": 6.5, "B": 1.6}
+    p = {**defaults(), **load_scenario("stationary"), **arm, "pulse_force": 0.0,
+         "perturb_rms": 20.0, "perturb_start": 3.0, "perturb_period": 1.0,
+         "perturb_low_hz": 1.0, "perturb_high_hz": 20.0, "perturb_lines": 20,
+         "noise_force": 0.05, "noise_position": 1e-5, "perturb_seed": 9, "noise_seed": 9,
+         "duration": 9.0}
+    raised = 166.232
+
+    def raise_gain(k, loop, series):  # at 0.1 a tick from 6.5 s, as the governor's slew
+        if k >= 6500:
+            loop.controller.KA = min(raised, 125.0 + 0.1 * (k - 6499))
+        return True
+    run = run_scheme(p, each_tick=raise_gain)
+    window = slice(7_001, 9_001)
+    t = np.arange(7_001, 9_001) * H
+    spectra = line_spectra(p, t, run.force_sensor[window], run.y_e[window], drift=2)
+    after = sampled_stability({**p, "KA": raised}, p["rate"], p["d1"], p["d2"])
+    assert after.growth_rate < -0.5 and spectra.mode is not None
+    assert abs(spectra.mode.real - after.growth_rate) < 0.05
+    assert abs(spectra.mode.imag / (2 * np.pi) - after.dominant_frequency_hz) < 0.05
+    assert np.median(spectra.snr()) > 10

@@ -20,8 +20,9 @@ device goes to its safe state: an operator who changed leaves windows that canno
 (the three across an operator swap could not; those after it can, the loop's growing free
 mode taken away: `window_trend`).
 Before the first estimate the request stands, unverified, and the decision says so. When
-no gain of the band keeps the margin, the decision has no gain: the device goes to its
-safe state, with the reason.
+no gain of the band keeps the margin for the region's operators, the decision has no
+gain: the device goes to its safe state, with the reason. When gains they admit exist
+but the growth's interval is too wide at every one tried, the window cannot tell (above).
 """
 
 from __future__ import annotations
@@ -142,13 +143,17 @@ class Decision:
 class _Choice:
     """What `_robust_choice` found: the gain (None: none keeps the margin across the
     region), the bands of the operators that bound it, its growth interval, why there is
-    none; and the operators and verdicts it rests on, to judge another gain by."""
+    none; and the operators and verdicts it rests on, to judge another gain by.
+    `too_wide`: gains the region's operators admit exist, but the growth's first-order
+    interval was too wide at every one tried: the estimate cannot tell, rather than
+    telling that no gain will do."""
     gain: float | None
     bands: Bands
     interval: list[float] | None
     why: str
     operators: list[np.ndarray]
     known: dict
+    too_wide: bool = False
 
     def admits(self, p: Mapping[str, Any], gain: float) -> bool:
         return _admitted(p, self.operators, gain, self.known)
@@ -178,7 +183,7 @@ def _robust_choice(p: Mapping[str, Any], fit: ArmFit, request: float, growths: _
     return _Choice(None, choice.allowed, interval, (
         f"no K_A keeps a growth of -{p['sigma_min']:g} 1/s across the estimate's 95 % "
         f"interval (at K_A {choice.gain:.4g}: {interval}; {SCAN_STEPS} gains beyond it "
-        "tried)"), operators, known)
+        "tried)"), operators, known, too_wide=True)
 
 
 def _candidates(bands: Bands, request: float) -> list[float]:
@@ -223,6 +228,22 @@ class Governor:
         return Decision(self.KA, f"no estimate yet: K_A {self.KA:g} (the request) "
                         "unverified", held=True)
 
+    def _untold(self, now: float, cannot_tell: str) -> Decision:
+        """A window that cannot tell: the gain in force stands, for `governor_patience` s
+        after the last window that told; then no gain (the safe state)."""
+        self._relax_since = None
+        since = None if self._estimated_at is None else now - self._estimated_at
+        if since is not None and since > self.p["governor_patience"] + 1e-9:
+            self.KA, self.verified = None, False
+            return Decision(None, f"the operator is not known: no window has told for "
+                            f"{since:.1f} s (governor_patience "
+                            f"{self.p['governor_patience']:g} s): {cannot_tell}")
+        if self.KA is None:
+            return Decision(None, f"still no gain: {cannot_tell}")
+        state = "verified" if self.verified else "unverified"
+        return Decision(self.KA, f"holding K_A {self.KA:g} ({state}): {cannot_tell}",
+                        verified=self.verified, held=True)
+
     def decide(self, fit: ArmFit | None, now: float, cannot_tell: str = "",
                window_start: float | None = None) -> Decision:
         """The decision of the update at run time `now` (s) from the window's fit (None:
@@ -239,23 +260,18 @@ class Governor:
                             + (f"; {cannot_tell}" if cannot_tell else ""),
                             verified=self.verified, held=True)
         if fit is None:
-            self._relax_since = None
-            since = None if self._estimated_at is None else now - self._estimated_at
-            if since is not None and since > self.p["governor_patience"] + 1e-9:
-                self.KA, self.verified = None, False
-                return Decision(None, f"the operator is not known: no window has told for "
-                                f"{since:.1f} s (governor_patience "
-                                f"{self.p['governor_patience']:g} s): {cannot_tell}")
-            if self.KA is None:
-                return Decision(None, f"still no gain: {cannot_tell}")
-            state = "verified" if self.verified else "unverified"
-            return Decision(self.KA, f"holding K_A {self.KA:g} ({state}): {cannot_tell}",
-                            verified=self.verified, held=True)
-        self._estimated_at = now
+            return self._untold(now, cannot_tell)
         growths = _Growths(self.p, fit, self._root)
         choice = _robust_choice(self.p, fit, self.request, growths)
         self._root = growths.near
         gain, bands, interval = choice.gain, choice.bands, choice.interval
+        if gain is None and choice.too_wide:
+            # gains the estimate's operators admit, but a first-order spread too wide to
+            # verify any (a window whose Fisher matrix was nearly singular: -1.36 +- 16.5
+            # 1/s, its extremes at 150-4 000 times the cost the record allows, where the
+            # windows either side gave +-0.2): it cannot tell
+            return self._untold(now, f"the estimate cannot verify a gain: {choice.why}")
+        self._estimated_at = now
         if gain is None:
             self.KA, self.verified, self._relax_since = None, False, None
             return Decision(None, choice.why, bands)

@@ -98,8 +98,13 @@ def dominant_mode(t: np.ndarray, signals: np.ndarray, frequencies: np.ndarray, d
     power[hz < LOWEST_MODE_HZ] = 0.0
     start = float(hz[int(np.argmax(power))])
     bounds = [(-GROWTH_BOUND, GROWTH_BOUND), (LOWEST_MODE_HZ, 0.5 / h)]
-    best = minimize(lambda x: -explained(x), np.array([0.0, start]), method="Nelder-Mead",
-                    bounds=bounds, options={"xatol": 1e-4, "fatol": 1e-6})
+    # the first simplex a 1/s and a bin wide: Nelder-Mead's own, 5 % of each start value
+    # (0.00025 where it is 0), left the growth of a ringing that decayed at -0.8 1/s at
+    # -0.024, and the lines buried (median SNR 1.3)
+    width = 1.0 / max(float(t[-1] - t[0]), h)
+    simplex = np.array([[0.0, start], [1.0, start], [0.0, start + width]])
+    best = minimize(lambda x: -explained(x), simplex[0], method="Nelder-Mead", bounds=bounds,
+                    options={"xatol": 1e-4, "fatol": 1e-6, "initial_simplex": simplex})
     leftover = (residual.size - explained(best.x)) / max(residual.size - 4, 1)
     if not explained(best.x) >= MODE_SIGNIFICANCE * leftover:
         return None
