@@ -268,8 +268,8 @@ class Governor:
         if gain is None and choice.too_wide:
             # gains the estimate's operators admit, but a first-order spread too wide to
             # verify any (a window whose Fisher matrix was nearly singular: -1.36 +- 16.5
-            # 1/s, its extremes at 150-4 000 times the cost the record allows, where the
-            # windows either side gave +-0.2): it cannot tell
+            # 1/s, its first-order extremes at 140-4 400 times the cost the record allows,
+            # where the windows either side gave intervals 0.2-0.3 wide): it cannot tell
             return self._untold(now, f"the estimate cannot verify a gain: {choice.why}")
         self._estimated_at = now
         if gain is None:

@@ -102,7 +102,8 @@ def dominant_mode(t: np.ndarray, signals: np.ndarray, frequencies: np.ndarray, d
     # (0.00025 where it is 0), left the growth of a ringing that decayed at -0.8 1/s at
     # -0.024, and the lines buried (median SNR 1.3)
     width = 1.0 / max(float(t[-1] - t[0]), h)
-    simplex = np.array([[0.0, start], [1.0, start], [0.0, start + width]])
+    beside = start + width if start + width <= bounds[1][1] else start - width
+    simplex = np.array([[0.0, start], [1.0, start], [0.0, beside]])
     best = minimize(lambda x: -explained(x), simplex[0], method="Nelder-Mead", bounds=bounds,
                     options={"xatol": 1e-4, "fatol": 1e-6, "initial_simplex": simplex})
     leftover = (residual.size - explained(best.x)) / max(residual.size - 4, 1)
