@@ -4,7 +4,8 @@
 
 Runs realtime NAME (`paper`) with `--bag` for M minutes and, every S seconds, reads each
 of the runner's processes from /proc: resident set, file descriptors, threads, CPU time
-and the datagrams its UDP sockets dropped (a full receive buffer); and the /dev/shm files (Fast DDS's shared-memory ports and their locks). At the end:
+and the datagrams its UDP sockets dropped (a full receive buffer); and the /dev/shm files
+(Fast DDS's shared-memory ports and their locks). At the end:
 the runner's summary (skipped ticks, late answers, safe state), the bag by the report's
 own checks (every message there, or what it lacks), and for each process the growth of its
 resident set (and its trend, a line fitted), its descriptors and threads from the first

@@ -203,10 +203,10 @@ def test_an_estimate_too_wide_to_verify_any_gain_cannot_tell_and_is_not_the_safe
     """A stationary stiffer arm (growth -1.398 at K_A 125): one 2 s window's Fisher matrix
     was nearly singular (1 sigma of d1 49 s), its growth at 125 -1.36 +- 16.5 1/s first
     order, so no gain could be verified, while every parameter set that window cannot
-    reject grows at -1.57 to -1.21 there, and the windows either side told within 0.2. It
-    is a window that cannot tell: the verified gain stands for governor_patience, as for
-    an unidentifiable window, where it used to be the safe state (1 of 60 calibration
-    runs of stationary operators)."""
+    reject grows at -1.57 to -1.21 there, and the windows either side gave intervals
+    0.2-0.3 wide. It is a window that cannot tell: the verified gain stands for
+    governor_patience, as for an unidentifiable window, where it used to be the safe state
+    (1 of 60 calibration runs of stationary operators)."""
     from fad_analysis.operator.margins import growth_interval, sampled_growth
     from fad_analysis.operator.report import fit_record
     arm = {"Gp": 2.5, "Gv": 0.4, "K": 5.0, "B": 1.1, "d1": 0.05, "d2": 0.05}

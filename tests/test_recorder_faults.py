@@ -138,8 +138,9 @@ def test_realtime_profiles_fast_heartbeats_deep_reader_sockets_recorder_lease_no
             RECORDER_LEASE if role == "analysis" else None), role
         # the readers off the loop: a socket deep enough to ride out a stall of theirs
         buffer = profile.find(".//{*}transport_descriptor/{*}receiveBufferSize")
-        assert (buffer is not None and int(buffer.text)) == (
-            READER_RECEIVE_BUFFER if role in ("analysis", "observer") else False), role
+        size = None if buffer is None else int(buffer.text)
+        assert size == (READER_RECEIVE_BUFFER if role in ("analysis", "observer") else None), \
+            role
         # frequent announcements, so that a participant made after it matches it at once
         assert seconds(profile, "initialAnnouncements/{*}period") == 0.2
         assert int(profile.find(".//{*}initialAnnouncements/{*}count").text) == 50
