@@ -32,17 +32,17 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from chaos import LOOP  # noqa: E402
 from isolation import bench_env, spread  # noqa: E402
+from soak import children  # noqa: E402
 from fad_msgs_py.params import defaults  # noqa: E402
 
 SHORT, LONG = 2.0, 12.0  # s of ticks at 1 kHz
 WINDOW_AFTER, WINDOW = 3.0, 10.0  # s (`--window`); its runs last WINDOW_RUN s of ticks
 WINDOW_RUN = 30.0
-# a process's role by its command line: the graph's (`python -m MODULE`, the runner) and
-# the probe's (`floor.py ROLE ...`), by the graph's process names
-GRAPH_MODULES = {"fad_plant_sim.node": "fad_plant", "fad_human_model.node": "fad_human",
-                 "fad_control.node": "fad_controller", "fad_analysis.ros.node": "fad_analysis"}
-LOOP_PROCESSES = ("fad_plant", "fad_human", "fad_controller")
+# the graph's processes by the graph's names: the runner (its observer) and its nodes, as
+# bench/soak.py's `children` finds them
+GRAPH_ROLES = {"runner": "fad_observer", **LOOP, "fad_analysis": "fad_analysis"}
 # the probe's roles, by the graph's process names
 ROLE_NAMES = {"plant": "fad_plant", "human": "fad_human", "controller": "fad_controller",
               "reader": "fad_observer", "reader2": "fad_analysis"}
@@ -92,28 +92,20 @@ def one_repeat(mode: str, bag_folder: str | None, offset: int) -> dict:
                       "error": graph[1].get("error")}}
 
 
-def role_of(pid: int, floor: bool) -> str | None:
-    """The graph's name for process `pid`'s role, or None."""
-    words = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
-    if floor:
-        return ROLE_NAMES.get(words[2]) if len(words) > 2 and words[1].endswith(
-            "floor.py") else None
-    if "-m" in words:
-        return GRAPH_MODULES.get(words[words.index("-m") + 1])
-    return "fad_observer" if len(words) > 1 and words[1].endswith("launch_fad.py") else None
-
-
 def _roles(top: int, floor: bool) -> dict[str, int]:
-    """{role: pid} of `top` and its children."""
+    """{the graph's name: pid} of the processes of `top`: the graph's runner and nodes, or
+    the probe's roles (`floor.py ROLE ...`, children of `floor.py run`)."""
+    if not floor:
+        return {GRAPH_ROLES[m]: pid for m, pid in children(top).items() if m in GRAPH_ROLES}
     found = {}
-    children = Path(f"/proc/{top}/task/{top}/children").read_text().split()
-    for pid in [top, *map(int, children)]:
+    for pid in Path(f"/proc/{top}/task/{top}/children").read_text().split():
         try:
-            role = role_of(pid, floor)
+            words = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
         except OSError:
             continue
+        role = ROLE_NAMES.get((words.split("\0") + ["", "", ""])[2])
         if role:
-            found[role] = pid
+            found[role] = int(pid)
     return found
 
 
@@ -134,7 +126,7 @@ def window_run(command: list[str], floor: bool, offset: int, folder: str) -> dic
                 raise RuntimeError(f"{command[1]}: no steady loop ({proc.poll()})")
             roles = _roles(proc.pid, floor)
             try:
-                if all(name in roles and _fifo(roles[name]) for name in LOOP_PROCESSES):
+                if all(name in roles and _fifo(roles[name]) for name in LOOP.values()):
                     break
             except OSError:
                 pass
