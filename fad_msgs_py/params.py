@@ -199,8 +199,8 @@ _TABLE = (
     Param("answer_wait", 0.004, "s", "realtime: how long past its tick the plant waits for "
           "the motor command and hand position its step needs (see pipeline) before it goes "
           "on with the newest ones it has (late, counted); 0 = never wait", ge=0, le=0.1),
-    Param("realtime_priority", 50, "", "realtime: SCHED_FIFO priority of the plant's tick "
-          "thread and of every thread of each node once samples flow (needs root or an "
+    Param("realtime_priority", 50, "", "realtime: SCHED_FIFO priority of every thread of "
+          "each node once samples flow, the plant's tick thread one above (needs root or an "
           "rtprio limit; if refused, the node runs on and its health status says so); "
           "0 = ordinary scheduling", ge=0, le=99),
     Param("safe_damping", 200.0, "N s/m", "safe state: damping added to gravity "

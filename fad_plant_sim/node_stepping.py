@@ -22,7 +22,7 @@ from fad_msgs_py.topics import (CLOCK, DIAGNOSTICS, DIAGNOSTICS_QOS, HUMAN_STATE
 from fad_plant_sim.plant import Diverged
 from fad_ros.health import recorded_ticks_in
 from fad_ros.lockstep import finish
-from fad_ros.realtime import FixedRateLoop
+from fad_ros.realtime import FixedRateLoop, tick_priority
 
 __all__ = ["LockstepStepping", "RealtimeStepping"]
 
@@ -148,7 +148,7 @@ class RealtimeStepping:
     def __init__(self, node):
         self.node = node
         self.loop = FixedRateLoop(node.params["rate"], self.on_tick,
-                                  node.params["realtime_priority"])
+                                  tick_priority(node.params["realtime_priority"]))
         # the newest inputs (held when an answer is late), and the tick of each recent
         # state by its wall-clock stamp
         self.latest_motor = node.plant.applied

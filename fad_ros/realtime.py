@@ -18,7 +18,7 @@ import numpy as np
 
 from fad_core.tick import period_ns
 
-__all__ = ["FixedRateLoop", "raise_priority"]
+__all__ = ["FixedRateLoop", "raise_priority", "tick_priority"]
 
 MAX_BEHIND = 50
 LATENESS_BIN_NS, LATENESS_BINS = 10_000, 10_000  # 10 us bins up to 100 ms
@@ -36,10 +36,27 @@ def raise_priority(priority: int, whole_process: bool = False) -> str:
     threads = [int(t) for t in os.listdir("/proc/self/task")] if whole_process else [0]
     try:
         for thread in threads:
+            if whole_process and _fifo_above(thread, priority):
+                continue  # the tick thread, already above the rest (FixedRateLoop)
             os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(priority))
     except (PermissionError, OSError) as exc:  # no CAP_SYS_NICE or rtprio limit
         return f"not granted ({exc.strerror or exc})"
     return f"SCHED_FIFO {priority}" + (f", {len(threads)} threads" if whole_process else "")
+
+
+def tick_priority(priority: int) -> int:
+    """The tick thread's FIFO priority: one above its node's other threads (`priority`),
+    so that it starts its tick the moment it wakes instead of waiting for a DDS or executor
+    thread of the graph, FIFO at `priority`, to block (0: ordinary, as they are)."""
+    return min(priority + 1, 99) if priority > 0 else 0
+
+
+def _fifo_above(thread: int, priority: int) -> bool:
+    try:
+        return (os.sched_getscheduler(thread) == os.SCHED_FIFO
+                and os.sched_getparam(thread).sched_priority > priority)
+    except OSError:  # the thread has ended
+        return False
 
 
 class FixedRateLoop:
