@@ -81,6 +81,30 @@ def test_the_packed_chunk_indexes_write_the_file_the_writer_would(tmp_path, monk
     assert indexed == sorted_by_log_time(packed)
 
 
+def test_messages_written_directly_make_the_file_add_message_would(tmp_path, monkeypatch):
+    """The recorder writes each message's record itself (`DirectMessages`, one struct call)
+    where mcap's `add_message` builds it field by field: the file is byte for byte the
+    same (chunks, their message indexes and times out of log order, the statistics), and
+    mcap's indexed reader finds every message in it."""
+    from mcap.reader import make_reader
+
+    from fad_analysis.bag import mcap_storage
+    direct, added = tmp_path / "direct" / "bag", tmp_path / "added" / "bag"
+    for folder in (direct, added):
+        folder.parent.mkdir()
+        monkeypatch.setattr(mcap_storage, "DIRECT_MESSAGES", folder == direct)
+        interleaved_bag(folder, ticks=8_000)
+    assert (direct / "bag.mcap").read_bytes() == (added / "bag.mcap").read_bytes()
+    with open(direct / "bag.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert len(summary.chunk_indexes) >= 3
+        assert summary.statistics.message_count == 8_000 * len(TICK_TOPICS)
+        indexed = [(m.log_time, c.topic, m.data) for _, c, m in
+                   reader.iter_messages(log_time_order=True)]
+    assert indexed == sorted_by_log_time(direct)
+
+
 def test_log_order_of_a_bag_written_topic_after_topic_and_of_one_cut_short(tmp_path):
     """Disorder as wide as the bag (write_bag writes one topic after another) still comes
     out sorted; a bag without its summary gives no bound and is sorted whole."""

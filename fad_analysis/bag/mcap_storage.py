@@ -12,18 +12,23 @@ metadata as rosbag2_storage_mcap sets it, `offered_qos_profiles` and `topic_type
 from __future__ import annotations
 
 import errno
+import struct
+import sys
+from array import array
 from pathlib import Path
 
 from mcap.data_stream import RecordBuilder
-from mcap.records import ChunkIndex
+from mcap.opcode import Opcode
+from mcap.records import ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, Writer as McapFileWriter
 from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionMode, StoragePlugin
 
-__all__ = ["CheckedMcapStorage", "BagWriter", "PackedChunkIndexes"]
+__all__ = ["CheckedMcapStorage", "BagWriter", "PackedChunkIndexes", "DirectMessages"]
 
 PACK_CHUNK_INDEXES = True  # bench: False measures the mcap writer's own list
+DIRECT_MESSAGES = True  # bench and test: False writes each message with `add_message`
 
 
 class PackedChunkIndexes:
@@ -47,6 +52,71 @@ class PackedChunkIndexes:
 
     def write(self, stream: RecordBuilder) -> None:
         stream.write(bytes(self.records))
+
+
+class FlatMessageIndex(MessageIndex):
+    """A chunk's MessageIndex of one channel with its (log time, offset) pairs in one flat
+    array, written in one call (the record's own write makes two calls a pair)."""
+
+    def __init__(self, channel_id: int):
+        super().__init__(channel_id, array("Q"))
+
+    def write(self, stream: RecordBuilder) -> None:
+        pairs = self.records
+        if sys.byteorder != "little":  # MCAP is little-endian
+            pairs = array("Q", pairs)
+            pairs.byteswap()
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(pairs) * 8)
+        stream.write(pairs.tobytes())
+        stream.finish_record()
+
+
+class DirectMessages:
+    """`add_message` of mcap 1.6.0's Writer (pinned) for a chunked writer, the same bytes
+    and the same bookkeeping in one `struct` call and a few attribute updates: the writer's
+    own builds a Message object and writes its six fields one call each, 58 Python calls a
+    message, most of what the recorder's writer thread spends (BENCHMARKS.md)."""
+
+    # a Message record: opcode, record length, channel id, sequence, log and publish time
+    HEADER = struct.Struct("<BQHIQQ")
+    FIXED = HEADER.size - 9  # the record's length less its data
+
+    def __init__(self, writer: McapFileWriter):
+        self.writer = writer
+        self.statistics = writer._Writer__statistics
+        self.builder = writer._Writer__chunk_builder
+        self.chunk_size = writer._Writer__chunk_size
+        self.finalize_chunk = writer._Writer__finalize_chunk
+        if self.builder is None:
+            raise ValueError("DirectMessages writes chunks: the writer has no chunk builder")
+
+    def add(self, channel: int, log_time: int, data: bytes) -> None:
+        """`Writer.add_message(channel, log_time, data, publish_time=log_time)`."""
+        statistics, builder = self.statistics, self.builder
+        if not statistics.message_count or log_time < statistics.message_start_time:
+            statistics.message_start_time = log_time
+        if log_time > statistics.message_end_time:
+            statistics.message_end_time = log_time
+        statistics.channel_message_counts[channel] += 1
+        statistics.message_count += 1
+        if not builder.num_messages or log_time < builder.message_start_time:
+            builder.message_start_time = log_time
+        if log_time > builder.message_end_time:
+            builder.message_end_time = log_time
+        buffer = builder.record_writer._buffer  # a new one after each chunk
+        offset = buffer.tell()
+        index = builder.message_indices.get(channel)
+        if index is None:
+            index = builder.message_indices[channel] = FlatMessageIndex(channel)
+        index.records.extend((log_time, offset))
+        builder.num_messages += 1
+        buffer.write(self.HEADER.pack(Opcode.MESSAGE, self.FIXED + len(data), channel, 0,
+                                      log_time, log_time))
+        buffer.write(data)
+        if offset + self.HEADER.size + len(data) > self.chunk_size:
+            self.finalize_chunk()
 
 
 class WholeWrites:
@@ -96,6 +166,7 @@ class CheckedMcapStorage:
             assert isinstance(self.mcap._Writer__chunk_indices, list)
             self.mcap._Writer__chunk_indices = PackedChunkIndexes()
         self.mcap.start(profile="ros2", library="fad (mcap-python)")
+        self.messages = DirectMessages(self.mcap) if DIRECT_MESSAGES else None
         self.schemas: dict[str, int] = {}
         self.channels: dict[int, int] = {}  # rosbags connection id -> MCAP channel id
 
@@ -112,6 +183,9 @@ class CheckedMcapStorage:
             {"offered_qos_profiles": offered_qos_profiles, "topic_type_hash": connection.digest})
 
     def write(self, connection, timestamp: int, data: bytes | memoryview) -> None:
+        if self.messages is not None:
+            self.messages.add(self.channels[connection.id], timestamp, data)
+            return
         self.mcap.add_message(self.channels[connection.id], log_time=timestamp,
                               data=bytes(data), publish_time=timestamp)
 
