@@ -20,7 +20,8 @@ from rclpy.signals import SignalHandlerOptions
 from fad_msgs_py.conversions import NonFiniteValue
 from fad_msgs_py.params import ParamError
 
-__all__ = ["NodeFailure", "NODE_FAILURES", "make_executor", "spin_for", "run_nodes", "die_with_parent",
+__all__ = ["NodeFailure", "NODE_FAILURES", "make_executor", "spin_for", "spin_until_done",
+           "run_nodes", "die_with_parent",
            "STOP_LIMIT", "TRACK_DRAIN", "PEER_LOST"]
 
 # Seconds the DDS teardown may take before the process ends itself (exit 1, every thread's
@@ -28,11 +29,12 @@ __all__ = ["NodeFailure", "NODE_FAILURES", "make_executor", "spin_for", "run_nod
 # leave (docs/faults.md) with the GIL held, so only faulthandler's own C thread can end it.
 # Longer than the runner's EXIT_GRACE, which stops such a node first when it runs one.
 TEARDOWN_LIMIT = 15.0
-# How long the spin loop may go without running Python (where a signal is handled), and
+# How long a node's spin may go without running Python (where a signal is handled), and
 # how long a node asked to stop may take to finish (`request_stop`; the runner waits that
 # long), in seconds.
 STOP_POLL = 0.1
 STOP_LIMIT = 10.0
+SPIN_CALL = 3600.0  # s: the longest call of the executor's spin (`spin_until_done`)
 # However a node ends (finished, stopped, failed), its readers get this long in all to
 # acknowledge what it published (s): samples a writer takes with it when it exits are lost.
 # A reader starved by a busy machine (a second graph beside it) took more than 2 s; one
@@ -73,6 +75,21 @@ def make_executor(kind: str = "single"):
     return SingleThreadedExecutor()
 
 
+def spin_until_done(executor, node: Node, done: Future) -> None:
+    """Spin until `done` completes, in one call of the executor an hour: rclpy's
+    EventsExecutor leaks about 24 bytes at each call of `spin_until_future_complete` (the
+    pybind11 function it makes for the future's callback), and a loop of STOP_POLL spins
+    grew each node by 0.9 MiB an hour (BENCHMARKS.md). A timer on `node` runs Python every
+    STOP_POLL s instead, where a signal is handled. (Without a timeout that executor's
+    call never returned and never ran a timer here.)"""
+    poll = node.create_timer(STOP_POLL, lambda: None)
+    try:
+        while rclpy.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=SPIN_CALL)
+    finally:
+        node.destroy_timer(poll)
+
+
 def spin_for(executor, seconds: float) -> None:
     """Take every event that comes within `seconds`. (`spin_once` takes one: a loop that
     checks its own state between single events spent more on its checks than on the
@@ -85,9 +102,12 @@ class StopRequests:
     at once: a node asked to stop may still need the graph (the recorder takes what its
     readers hold). The first signal asks each node to stop (`request_stop`), at once when
     the nodes are built: a peer's silence must not read as a fault while the others are
-    still told. A second signal stops at once; later ones are ignored (the teardown in
-    progress must not be cut short by a traceback). PEER_LOST asks the same as SIGINT and
-    says a peer has died (`peer_lost`: deliver for PEER_LOST_WAIT only)."""
+    still told. A second signal stops at once: it raises KeyboardInterrupt while the nodes
+    are built, and once they spin ends the spin (`stop_now`), after which run_nodes raises
+    it (raised inside a callback, the EventsExecutor would log it and spin on); later ones
+    are ignored (the teardown in progress must not be cut short by a traceback). PEER_LOST
+    asks the same as SIGINT and says a peer has died (`peer_lost`: deliver for
+    PEER_LOST_WAIT only)."""
 
     def __init__(self):
         self.requested = False
@@ -95,6 +115,7 @@ class StopRequests:
         self.peer_lost = False
         self.nodes: list[Node] = []
         self.on_finished: Callable[[], None] = lambda: None
+        self.stop_now: Callable[[], None] | None = None  # ends the spin, once it spins
         self.asked = False
         for sig in (signal.SIGINT, signal.SIGTERM, PEER_LOST):
             signal.signal(sig, self._on_signal)
@@ -105,7 +126,10 @@ class StopRequests:
             return
         if self.requested:
             self.interrupted = True
-            raise KeyboardInterrupt
+            if self.stop_now is None:
+                raise KeyboardInterrupt
+            self.stop_now()
+            return
         self.requested = True
         self.ask()
 
@@ -207,9 +231,11 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         # the GIL for 12-18 ms in the middle of a run.
         gc.collect()
         gc.freeze()
-        # one call spins many events in the executor's own loop: no Python per event
-        while rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=STOP_POLL)
+        stops.stop_now = lambda: done.done() or done.set_result(True)
+        # one call spins every event in the executor's own loop: no Python per event
+        spin_until_done(executor, nodes[0], done)
+        if stops.interrupted:
+            raise KeyboardInterrupt
         code = max((getattr(n, "exit_code", 0) for n in nodes), default=0)
     except ParamError as exc:
         print(f"error: {exc}", file=sys.stderr)
