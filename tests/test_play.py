@@ -60,49 +60,31 @@ def test_log_order_is_the_stable_sort_holding_a_few_chunks_only(tmp_path):
     assert order.topics == set(TICK_TOPICS) and order.end_ns == 20_001_000_000
 
 
-def test_the_packed_chunk_indexes_write_the_file_the_writer_would(tmp_path, monkeypatch):
-    """The recorder keeps the chunk indexes as their records' bytes (`PackedChunkIndexes`):
-    the file is byte for byte the one the mcap writer writes from its own list, and its
-    summary leads mcap's indexed reader to every message."""
+@pytest.mark.parametrize("shortcut", ["PACK_CHUNK_INDEXES", "DIRECT_MESSAGES"])
+def test_the_recorders_shortcuts_write_the_file_the_mcap_writer_would(tmp_path, monkeypatch,
+                                                                      shortcut):
+    """The recorder keeps the chunk indexes as their records' bytes (`PackedChunkIndexes`)
+    and writes each message's record itself (`DirectMessages`, one struct call, where
+    mcap's `add_message` builds it field by field): with either on or off the file is byte
+    for byte the same (chunks, their message indexes and times out of log order, the
+    statistics), and its summary leads mcap's indexed reader to every message."""
     from mcap.reader import make_reader
 
     from fad_analysis.bag import mcap_storage
-    packed, listed = tmp_path / "packed" / "bag", tmp_path / "listed" / "bag"
-    for folder in (packed, listed):
+    taken, plain = tmp_path / "taken" / "bag", tmp_path / "plain" / "bag"
+    for folder in (taken, plain):
         folder.parent.mkdir()
-        monkeypatch.setattr(mcap_storage, "PACK_CHUNK_INDEXES", folder == packed)
+        monkeypatch.setattr(mcap_storage, shortcut, folder == taken)
         interleaved_bag(folder, ticks=8_000)
-    assert (packed / "bag.mcap").read_bytes() == (listed / "bag.mcap").read_bytes()
-    with open(packed / "bag.mcap", "rb") as stream:
-        reader = make_reader(stream)
-        assert len(reader.get_summary().chunk_indexes) >= 3
-        indexed = [(m.log_time, c.topic, m.data) for _, c, m in
-                   reader.iter_messages(log_time_order=True)]
-    assert indexed == sorted_by_log_time(packed)
-
-
-def test_messages_written_directly_make_the_file_add_message_would(tmp_path, monkeypatch):
-    """The recorder writes each message's record itself (`DirectMessages`, one struct call)
-    where mcap's `add_message` builds it field by field: the file is byte for byte the
-    same (chunks, their message indexes and times out of log order, the statistics), and
-    mcap's indexed reader finds every message in it."""
-    from mcap.reader import make_reader
-
-    from fad_analysis.bag import mcap_storage
-    direct, added = tmp_path / "direct" / "bag", tmp_path / "added" / "bag"
-    for folder in (direct, added):
-        folder.parent.mkdir()
-        monkeypatch.setattr(mcap_storage, "DIRECT_MESSAGES", folder == direct)
-        interleaved_bag(folder, ticks=8_000)
-    assert (direct / "bag.mcap").read_bytes() == (added / "bag.mcap").read_bytes()
-    with open(direct / "bag.mcap", "rb") as stream:
+    assert (taken / "bag.mcap").read_bytes() == (plain / "bag.mcap").read_bytes()
+    with open(taken / "bag.mcap", "rb") as stream:
         reader = make_reader(stream)
         summary = reader.get_summary()
         assert len(summary.chunk_indexes) >= 3
         assert summary.statistics.message_count == 8_000 * len(TICK_TOPICS)
         indexed = [(m.log_time, c.topic, m.data) for _, c, m in
                    reader.iter_messages(log_time_order=True)]
-    assert indexed == sorted_by_log_time(direct)
+    assert indexed == sorted_by_log_time(taken)
 
 
 def test_log_order_of_a_bag_written_topic_after_topic_and_of_one_cut_short(tmp_path):
