@@ -84,7 +84,6 @@ class DirectMessages:
     FIXED = HEADER.size - 9  # the record's length less its data
 
     def __init__(self, writer: McapFileWriter):
-        self.writer = writer
         self.statistics = writer._Writer__statistics
         self.builder = writer._Writer__chunk_builder
         self.chunk_size = writer._Writer__chunk_size
