@@ -7,12 +7,16 @@ import os
 import signal
 import sys
 import time
+from typing import Any, Callable
+
+from rclpy.executors import ExternalShutdownException
+from rclpy.task import Future
 
 from fad_analysis.outputs import quiet_on_closed_pipe
 from fad_msgs_py.params import ParamError
 from fad_msgs_py.scenarios import describe
 from fad_msgs_py.topics import NODE_NAMES, PLANT_STATE
-from fad_ros.node_main import make_executor, spin_for
+from fad_ros.node_main import make_executor, spin_for, spin_until_done
 from fad_runner.capacity import FirstSecond
 from fad_runner.command_line import (check_outputs, make_folder, parse_args, resolve_params,
                                      summary_from_bag)
@@ -53,6 +57,41 @@ class InterruptsBetweenSpins:
         if self.pending:
             self.pending = False
             raise KeyboardInterrupt
+
+    def run(self, node, step: Callable[[], Any], period: float) -> Any:
+        """Spin, calling `step()` from a timer of `node` every `period` s, until it returns
+        something other than None: that, or what it raised, once the spin has returned (a
+        signal: KeyboardInterrupt). One spin for the run, not one a step: rclpy's
+        EventsExecutor leaks at each spin call (`node_main.spin_until_done`), and a loop
+        of 0.05 s spins grew the runner by 1.9 MiB an hour."""
+        over, outcome = Future(), []
+
+        def on_timer() -> None:
+            if over.done():
+                return
+            try:
+                if self.pending:
+                    self.pending = False
+                    raise KeyboardInterrupt
+                value = step()
+            except BaseException as exc:  # noqa: BLE001 - raised below, after the spin
+                outcome.append(exc)
+            else:
+                if value is None:
+                    return
+                outcome.append(value)
+            over.set_result(True)
+
+        timer = node.create_timer(period, on_timer)
+        try:
+            spin_until_done(self.executor, node, over)
+        finally:
+            node.destroy_timer(timer)
+        if not outcome:  # the context shut down under the spin
+            raise ExternalShutdownException()
+        if isinstance(outcome[0], BaseException):
+            raise outcome[0]
+        return outcome[0]
 
 
 def run_composed(ros_args: list[str], single_threaded: bool) -> int:

@@ -23,6 +23,12 @@ from fad_ros.node_main import TRACK_DRAIN, spin_for
 from fad_ros.ros_params import changed_in_force, with_changes
 from fad_runner.processes import NodeUsage, how_it_ended, last_error_line, stop
 
+# s between two looks at the run (`supervise`'s step, a timer of the observer's)
+POLL = 0.05
+# what the step returns when a lockstep run's nodes have all exited: drain the observer,
+# which cannot spin inside the step (a callback of its executor), then end the run
+DRAIN_THEN_END = "drain, then end"
+
 # Seconds a lockstep node may take to exit once every tick is in. Fast DDS 2.14.5 (the
 # only one these wheels offer) can livelock destroying a participant while others leave
 # at the same moment: the node spins in rmw destroy_participant ->
@@ -162,8 +168,10 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             code, message = 1, "; then ".join(m for m in (recording, message) if m)
         return code, message, now - start  # the run's wall time, before any stop
 
-    while True:
-        executor.spin_for(0.05)
+    def step():
+        """One look at the run, every POLL s while the observer spins: None while it goes
+        on, else (code, message, wall seconds), or DRAIN_THEN_END."""
+        nonlocal failure, linger, exited, completed_at, verdict_from, recording, now
         usage.sample(ticks=0 if lockstep else observer.count(PLANT_STATE))
         now = time.monotonic()
         if failure:
@@ -174,18 +182,18 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
                 if lockstep and plant_verdict_due(children, exited, health, logs,
                                                   plant_verdict) and \
                         waited < params["lockstep_timeout"] + PLANT_VERDICT_GRACE:
-                    continue
+                    return None
                 # the plant's own timeout waiting for a peer rules the recorder out
                 stall = lockstep and plant_verdict is None \
                     and recording_stall(health, recorded, observer.count(PLANT_STATE))
                 if stall and not plant_hold(health) and waited < RECORDER_CATCH_UP:
-                    continue  # a live recorder catches up meanwhile
+                    return None  # a live recorder catches up meanwhile
                 if stall:
                     return ended(1, stall)
                 if lockstep and exited:
                     failure = blame_stall(params, observer, children, exited, logs) + failure
                 return ended(1, failure)
-            continue
+            return None
         recording_failed = ""
         for role, child in list(watched.items()):
             code = child.poll()
@@ -218,10 +226,9 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             failure = f"{name} reported a fault: {message}"
         if failure:
             linger = FaultLinger(params, observer, now, children)
-            continue
+            return None
         if lockstep and all(c.poll() == 0 for c in watched.values()):
-            drain(observer, executor, ticks)
-            return ended(0, "")
+            return DRAIN_THEN_END  # drained once the spin has returned
         if lockstep and completed_at is None and all(
                 observer.count(t) >= ticks for t in observer.topics):
             completed_at = now
@@ -238,6 +245,14 @@ def supervise(params, children, observer, executor, logs, usage: NodeUsage,
             return ended(0, "")
         if not lockstep and first is None and now - start > STARTUP_LIMIT:
             return ended(1, "no plant sample arrived: the graph did not start")
+        return None
+
+    now = start
+    verdict = executor.run(observer, step, POLL)
+    if verdict is DRAIN_THEN_END:
+        drain(observer, executor, ticks)
+        return ended(0, "")
+    return verdict
 
 
 def drain(observer, executor, ticks: int | None = None, quiet: float = 5.0) -> None:

@@ -4,6 +4,7 @@ livelock ignores SIGINT and SIGTERM) is stopped once every tick is in, never wai
 import signal
 import subprocess
 import sys
+import time
 
 from fad_msgs_py.params import defaults
 from fad_runner import processes, supervisor
@@ -35,6 +36,12 @@ class CompleteObserver:
 class Idle:
     def spin_for(self, seconds):
         pass
+
+    def run(self, node, step, period):
+        """InterruptsBetweenSpins.run without a graph: the step every `period` s."""
+        while (verdict := step()) is None:
+            time.sleep(period)
+        return verdict
 
     def sample(self, ticks=0, force=False):
         pass
