@@ -41,7 +41,8 @@ class InterruptsBetweenSpins:
     """The observer's executor, taking Ctrl-C and SIGTERM between its spins: raised by the
     default handler inside a subscription callback, a KeyboardInterrupt is logged by the
     EventsExecutor as a FATAL callback exception, with its stack, before it ends the run
-    (CI, 2026-12-17). A signal now sets a flag, and the next spin's return raises."""
+    (CI, 2026-12-17). A signal now sets a flag, and the next spin's return raises (in
+    `run`, the next step ends the spin)."""
 
     def __init__(self, executor):
         self.executor = executor
