@@ -1,4 +1,4 @@
-"""How a node process spins: one executor call for the whole run (`spin_until_done`)."""
+"""How fad's processes spin: one executor call for a run (`spin_until_done`, `run`)."""
 
 import json
 import subprocess
@@ -6,12 +6,13 @@ import sys
 
 from graph_support import ROOT, isolated_env
 
-CHILD = """
-import json, signal, threading, time
+# A child process's own node and EventsExecutor, and a wrapper counting its spin calls
+SPINNING = """
+import json, os, signal, threading, time
 import rclpy
 from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
-from fad_ros.node_main import spin_until_done
 
 class Counting:
     def __init__(self, executor):
@@ -20,11 +21,14 @@ class Counting:
         self.calls += 1
         return self.executor.spin_until_future_complete(future, *args, **kwargs)
 
-from rclpy.signals import SignalHandlerOptions
 rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
 node = rclpy.create_node("fad_spin_probe")
 executor = EventsExecutor()
 executor.add_node(node)
+"""
+
+CHILD = SPINNING + """
+from fad_ros.node_main import spin_until_done
 done, handled = Future(), []
 start = time.monotonic()
 
@@ -60,24 +64,8 @@ def test_a_node_spins_once_for_its_run_and_still_handles_a_signal_while_idle():
     assert seen["handled"][0] < 10.0, seen
 
 
-RUNNER_CHILD = """
-import json, os, signal
-import rclpy
-from rclpy.experimental.events_executor import EventsExecutor
-from rclpy.signals import SignalHandlerOptions
+RUNNER_CHILD = SPINNING + """
 from fad_runner.main import InterruptsBetweenSpins
-
-class Counting:
-    def __init__(self, executor):
-        self.executor, self.calls = executor, 0
-    def spin_until_future_complete(self, future, *args, **kwargs):
-        self.calls += 1
-        return self.executor.spin_until_future_complete(future, *args, **kwargs)
-
-rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-node = rclpy.create_node("fad_runner_probe")
-executor = EventsExecutor()
-executor.add_node(node)
 counting = Counting(executor)
 supervised = InterruptsBetweenSpins(counting)
 steps = []
