@@ -53,11 +53,16 @@ class InterruptsBetweenSpins:
     def _on_signal(self, signum, frame) -> None:
         self.pending = True
 
-    def spin_for(self, seconds: float) -> None:
-        spin_for(self.executor, seconds)
+    def spin_until_future_complete(self, future, timeout_sec: float | None = None) -> None:
+        """The executor's, then a signal that came meanwhile is raised (so that
+        `node_main.spin_for` and `supervisor.drain` take this as an executor)."""
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout_sec)
         if self.pending:
             self.pending = False
             raise KeyboardInterrupt
+
+    def spin_for(self, seconds: float) -> None:
+        spin_for(self, seconds)
 
     def run(self, node, step: Callable[[], Any], period: float) -> Any:
         """Spin, calling `step()` from a timer of `node` every `period` s, until it returns

@@ -352,3 +352,32 @@ def test_a_second_writers_malformed_samples_are_left_out_of_the_summary():
     assert garbage is None
     kept = _well_formed([decoded[0], one_joint, decoded[1], garbage, decoded[2]])
     assert kept == decoded
+
+
+def test_a_lockstep_end_drains_a_lagging_observer_through_the_signal_taking_executor():
+    """At a lockstep run's end, once every node has exited, the supervisor drains an
+    observer still short of ticks through the executor it was given, the runner's
+    InterruptsBetweenSpins: before, `drain` called its `spin_until_future_complete`, which
+    it did not have (an AttributeError for any observer behind at the end)."""
+    from fad_runner.main import InterruptsBetweenSpins
+
+    class Catching:
+        """Each spin delivers one more tick on each topic of `observer`."""
+
+        def __init__(self, observer):
+            self.observer = observer
+
+        def spin_until_future_complete(self, future, timeout_sec):
+            for samples in self.observer.raw.values():
+                samples.append(b"")
+
+    observer = CompleteObserver(10)
+    for samples in observer.raw.values():
+        del samples[7:]  # three ticks behind
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        supervisor.drain(observer, InterruptsBetweenSpins(Catching(observer)), ticks=10)
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+    assert [observer.count(t) for t in observer.topics] == [10, 10]
