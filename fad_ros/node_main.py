@@ -75,14 +75,16 @@ def make_executor(kind: str = "single"):
     return SingleThreadedExecutor()
 
 
-def spin_until_done(executor, node: Node, done: Future) -> None:
+def spin_until_done(executor, node: Node, done: Future,
+                    on_poll: Callable[[], None] = lambda: None,
+                    period: float = STOP_POLL) -> None:
     """Spin until `done` completes, in one call of the executor an hour: rclpy's
     EventsExecutor leaks about 24 bytes at each call of `spin_until_future_complete` (the
     pybind11 function it makes for the future's callback), and a loop of STOP_POLL spins
-    grew each node by 0.9 MiB an hour (BENCHMARKS.md). A timer on `node` runs Python every
-    STOP_POLL s instead, where a signal is handled. (Without a timeout that executor's
-    call never returned and never ran a timer here.)"""
-    poll = node.create_timer(STOP_POLL, lambda: None)
+    grew each node by 0.9 MiB an hour (BENCHMARKS.md). A timer on `node` calls `on_poll`
+    every `period` s instead: it runs Python, where a signal is handled. (Without a
+    timeout that executor's call never returned and never ran a timer here.)"""
+    poll = node.create_timer(period, on_poll)
     try:
         while rclpy.ok() and not done.done():
             executor.spin_until_future_complete(done, timeout_sec=SPIN_CALL)

@@ -53,13 +53,16 @@ class InterruptsBetweenSpins:
     def _on_signal(self, signum, frame) -> None:
         self.pending = True
 
+    def _raise_pending(self) -> None:
+        if self.pending:
+            self.pending = False
+            raise KeyboardInterrupt
+
     def spin_until_future_complete(self, future, timeout_sec: float | None = None) -> None:
         """The executor's, then a signal that came meanwhile is raised (so that
         `node_main.spin_for` and `supervisor.drain` take this as an executor)."""
         self.executor.spin_until_future_complete(future, timeout_sec=timeout_sec)
-        if self.pending:
-            self.pending = False
-            raise KeyboardInterrupt
+        self._raise_pending()
 
     def spin_for(self, seconds: float) -> None:
         spin_for(self, seconds)
@@ -76,9 +79,7 @@ class InterruptsBetweenSpins:
             if over.done():
                 return
             try:
-                if self.pending:
-                    self.pending = False
-                    raise KeyboardInterrupt
+                self._raise_pending()
                 value = step()
             except BaseException as exc:  # noqa: BLE001 - raised below, after the spin
                 outcome.append(exc)
@@ -88,11 +89,7 @@ class InterruptsBetweenSpins:
                 outcome.append(value)
             over.set_result(True)
 
-        timer = node.create_timer(period, on_timer)
-        try:
-            spin_until_done(self.executor, node, over)
-        finally:
-            node.destroy_timer(timer)
+        spin_until_done(self.executor, node, over, on_timer, period)
         if not outcome:  # the context shut down under the spin
             raise ExternalShutdownException()
         if isinstance(outcome[0], BaseException):
