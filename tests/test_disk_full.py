@@ -123,10 +123,15 @@ def test_the_reserve_grows_with_the_bag_s_summary(tmp_path):
 
 def test_a_disk_another_program_fills_still_gets_the_bag_closed(small_disk):
     """The reserve holds the room to close: every message the writer took is in a bag
-    that rosbags reads, with its summary and metadata.yaml."""
+    that rosbags reads, with its summary and metadata.yaml. The disk fills once the first
+    1000 are written: filled while the writer looked at the disk, the recording stopped
+    on the part-filled disk's 0.50 MiB instead (a CI run, 2026-12-25)."""
     disk = small_disk(8)
     recorder = BagRecorder(disk / "bag", PLANT_ONLY)
     record_states(recorder, 1000)
+    deadline = time.monotonic() + 30.0
+    while recorder.counts[PLANT_STATE] < 1000 and time.monotonic() < deadline:
+        time.sleep(0.01)
     fill(disk)
     record_states(recorder, 3000, first=1000)
     recorder.close()
